@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.25)
+
+# ccache must be chosen before project() enables the languages.
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}" CACHE STRING "")
+endif()
+
+project(ego3dpose VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(EGO3DPOSE_SANITIZE "Build only the modules that do not link libtorch, with ASan+UBSan" OFF)
+option(EGO3DPOSE_WERROR "Treat warnings in our own code as errors" ON)
+option(EGO3DPOSE_BUILD_TESTS "Build the tests" ON)
+option(EGO3DPOSE_BUILD_BENCH "Build the benchmarks" ON)
+
+include(cmake/Ego3dposeTargets.cmake)
+include(cmake/Dependencies.cmake)
+
+enable_testing()
+
+# Modules in dependency order (DESIGN.md "Modules"). Those that link libtorch are left out of
+# the sanitizer build: Debian's libtorch is not built with ASan.
+set(EGO3DPOSE_MODULES core preproc sim data)
+set(EGO3DPOSE_TORCH_MODULES model)
+foreach(module IN LISTS EGO3DPOSE_MODULES)
+  if(EXISTS ${PROJECT_SOURCE_DIR}/src/${module}/CMakeLists.txt)
+    add_subdirectory(src/${module})
+  endif()
+endforeach()
+if(NOT EGO3DPOSE_SANITIZE)
+  foreach(module IN LISTS EGO3DPOSE_TORCH_MODULES)
+    if(EXISTS ${PROJECT_SOURCE_DIR}/src/${module}/CMakeLists.txt)
+      add_subdirectory(src/${module})
+    endif()
+  endforeach()
+  add_subdirectory(src/app)
+endif()
+if(EGO3DPOSE_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+if(EGO3DPOSE_BUILD_BENCH AND NOT EGO3DPOSE_SANITIZE)
+  add_subdirectory(bench)
+endif()

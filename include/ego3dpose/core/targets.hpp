@@ -1,0 +1,90 @@
+#pragma once
+// Training targets from one view's 2D and 3D joints (reference §4.3, §4.4, §2.4): joint heatmaps,
+// perspective-embedding (PE) limb maps, pixel lengths, limb angles and limb orientations.
+//
+// Plain C++ on float buffers (no libtorch), so the data loader's worker threads build targets and
+// the model only wraps them into tensors.
+// Thread contract: free functions without shared state; safe from any thread.
+
+#include <array>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include <ego3dpose/core/skeleton.hpp>
+
+namespace ego3dpose::targets {
+
+inline constexpr int kHeatmapSize = 64;
+
+enum class ThetaSource {
+  kPerView,     // θ from each view's own 3D joints (the paper's idea; our default)
+  kLeftForBoth  // the released code: the left view's θ for both views (reference §10.1)
+};
+
+struct TargetOptions {
+  int heatmap_size = kHeatmapSize;
+  // Side of the square image the 2D joints are given in (1024 for UnrealEgo's pts2d, 256 for
+  // the preprocessed input); 2D joints are divided by image_size / heatmap_size.
+  int image_size = 1024;
+  double pe_amplitude = 2.0;  // the loader's ×2 (reference §4.4 step 6)
+  ThetaSource theta_source = ThetaSource::kPerView;  // used by make_stereo_targets
+};
+
+// One view's targets. Maps are row-major [channel][row][col].
+struct ViewTargets {
+  std::vector<float> joint_heatmaps;  // [heatmap_joints][H][W], peak 1 (reference §4.3)
+  std::vector<float> pe_maps;         // [2·limbs][H][W]: cos maps of every limb, then sin maps
+  std::vector<float> pixel_lengths;   // [limbs]: ‖Δ2D‖ in heatmap pixels + 1
+  std::vector<float> limb_theta;      // [limbs]: the θ used for the PE maps (radians)
+};
+
+// Joint heatmaps for skeleton.heatmap_joints(): a single pixel at ⌊p / stride⌋ blurred with
+// σ = 1 and normalised to peak 1. A joint within 4 px (the kernel radius) outside the map still
+// shows its tail; one farther off, or non-finite, gives an all-zero channel.
+std::vector<float> joint_heatmaps(const Skeleton& skeleton,
+                                  const std::vector<Eigen::Vector2d>& pts2d,
+                                  const TargetOptions& options = {});
+
+// Per-limb angle θ = atan2(Δz, ‖(Δx, Δy)‖), Δ = parent − child, from camera-frame 3D joints.
+std::vector<float> limb_theta(const Skeleton& skeleton, const std::vector<Eigen::Vector3d>& pts3d);
+
+// Pixel lengths and the raw blurred line map per limb (no ×2, no cos/sin): the reprocessing
+// step of reference §4.4 steps 1–4. `raw_maps` is [limbs][H][W]. A limb with a non-finite 2D
+// endpoint gets an empty map and pixel length 1.
+void limb_line_maps(const Skeleton& skeleton, const std::vector<Eigen::Vector2d>& pts2d,
+                    const TargetOptions& options, std::vector<float>& pixel_lengths,
+                    std::vector<float>& raw_maps);
+
+// All targets of one view. `theta` overrides the view's own θ (for ThetaSource::kLeftForBoth);
+// pass nullptr to compute it from `pts3d`.
+ViewTargets make_view_targets(const Skeleton& skeleton, const std::vector<Eigen::Vector2d>& pts2d,
+                              const std::vector<Eigen::Vector3d>& pts3d,
+                              const TargetOptions& options = {},
+                              const std::vector<float>* theta = nullptr);
+
+// Both views' targets (index 0 = left, 1 = right); `options.theta_source` picks whose θ the right
+// view's PE maps use.
+std::array<ViewTargets, 2> make_stereo_targets(
+    const Skeleton& skeleton, const std::array<std::vector<Eigen::Vector2d>, 2>& pts2d,
+    const std::array<std::vector<Eigen::Vector3d>, 2>& pts3d, const TargetOptions& options = {});
+
+// Unit parent→child direction per limb ([limbs][3]) from a pose; the Stereo Matcher's target
+// (reference §2.4, gt_local_rot[2:]). A zero-length limb gives (0, 0, 0).
+std::vector<float> limb_orientations(const Skeleton& skeleton,
+                                     const std::vector<Eigen::Vector3d>& pose);
+
+// Zingl's anti-aliased line (scikit-image line_aa semantics, reference §4.4 step 3).
+struct LinePixel {
+  int x = 0;
+  int y = 0;
+  double value = 0.0;
+};
+std::vector<LinePixel> line_aa(int x0, int y0, int x1, int y1);
+
+// Separable Gaussian, σ = 1, truncate 4σ (9 taps), in place on an H×W map.
+enum class BorderMode { kConstantZero, kReflect };
+void gaussian_blur_sigma1(std::vector<float>& map, int height, int width, BorderMode border,
+                          size_t offset = 0);
+
+}  // namespace ego3dpose::targets

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# One-command setup for a fresh Debian 12 machine: installs every Debian package the project
+# needs, then configures and builds. Idempotent: rerunning only rebuilds what changed.
+#
+#   scripts/setup.sh            install packages, configure, build (build/)
+#   SKIP_APT=1 scripts/setup.sh skip the package step (already installed)
+#   BUILD_DIR=dir BUILD_TYPE=Debug CMAKE_ARGS="..." scripts/setup.sh
+set -euo pipefail
+
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+build_dir=${BUILD_DIR:-$repo/build}
+build_type=${BUILD_TYPE:-Release}
+jobs=${JOBS:-2}
+
+packages=(
+  # toolchain
+  g++ cmake ninja-build ccache pkg-config git clang-format
+  # libraries (DESIGN.md "Dependencies")
+  libtorch-dev libopencv-dev libeigen3-dev libspdlog-dev libfmt-dev libboost-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
+  libsystemd-dev libturbojpeg0-dev libv4l-dev
+  # Debian's libtorch links the reference BLAS by default (~6.5 GFLOP/s for a 4096^2 sgemm on
+  # a 2-core machine); OpenBLAS through the BLAS alternatives gives 150-250 GFLOP/s, and every
+  # Linear layer goes through BLAS.
+  libopenblas0-openmp
+)
+
+as_root() {
+  if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi
+}
+
+if [ -z "${SKIP_APT:-}" ]; then
+  missing=()
+  for p in "${packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    echo "setup: installing ${missing[*]}"
+    as_root apt-get update -q
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${missing[@]}"
+  else
+    echo "setup: all ${#packages[@]} Debian packages already installed"
+  fi
+  # Make sure the BLAS alternatives point at OpenBLAS (installing it normally does this, but a
+  # machine where someone pinned the reference BLAS by hand keeps its manual choice).
+  for alt in libblas.so.3-x86_64-linux-gnu liblapack.so.3-x86_64-linux-gnu; do
+    target=$(update-alternatives --list "$alt" 2>/dev/null | grep openblas-openmp | head -n 1 || true)
+    if [ -n "$target" ]; then as_root update-alternatives --set "$alt" "$target" >/dev/null; fi
+  done
+fi
+
+cmake -S "$repo" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${CMAKE_ARGS:-}
+cmake --build "$build_dir" -j "$jobs"
+echo "setup: built in $build_dir"

@@ -1,0 +1,18 @@
+# The CLI's subcommands live in a library so tests can drive them without a process.
+file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
+add_library(ego3dpose_cli_lib STATIC ${cli_sources})
+target_include_directories(ego3dpose_cli_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ego3dpose_cli_lib PUBLIC ego3dpose::core ego3dpose::preproc CLI11::CLI11)
+foreach(module sim data model)
+  if(TARGET ego3dpose_${module})
+    target_link_libraries(ego3dpose_cli_lib PUBLIC ego3dpose::${module})
+  endif()
+endforeach()
+target_compile_options(ego3dpose_cli_lib PRIVATE ${EGO3DPOSE_WARNINGS})
+target_compile_definitions(ego3dpose_cli_lib PRIVATE EGO3DPOSE_VERSION="${PROJECT_VERSION}")
+
+add_executable(ego3dpose ego3dpose_main.cpp)
+target_link_libraries(ego3dpose PRIVATE ego3dpose_cli_lib)
+target_compile_options(ego3dpose PRIVATE ${EGO3DPOSE_WARNINGS})
+target_compile_definitions(ego3dpose PRIVATE EGO3DPOSE_VERSION="${PROJECT_VERSION}")
+install(TARGETS ego3dpose RUNTIME DESTINATION bin)

@@ -1,0 +1,14 @@
+#pragma once
+// Each `ego3dpose` subcommand registers itself on the CLI11 app from its own file
+// (cmd_<name>.cpp), so adding one touches only this list and its own file.
+
+namespace CLI {
+class App;
+}
+
+namespace ego3dpose::app {
+
+void add_rig_command(CLI::App& app);
+void add_preprocess_command(CLI::App& app);
+
+}  // namespace ego3dpose::app

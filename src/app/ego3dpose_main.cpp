@@ -1,0 +1,26 @@
+// `ego3dpose`: one CLI for everything around the daemon (synth, train, eval, bench, ...).
+#include <exception>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"ego3dpose: egocentric 3D body pose from head-mounted stereo fisheye cameras"};
+  app.set_version_flag("--version", std::string("ego3dpose ") + EGO3DPOSE_VERSION);
+  app.require_subcommand(1);
+
+  ego3dpose::app::add_rig_command(app);
+  ego3dpose::app::add_preprocess_command(app);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const std::exception& e) {
+    std::cerr << "ego3dpose: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,70 @@
+#include <ego3dpose/core/logging.hpp>
+
+#include <mutex>
+
+#include <spdlog/cfg/env.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+
+#include <ego3dpose/core/config_reader.hpp>
+
+namespace ego3dpose {
+
+void LoggingConfig::load(ConfigReader& reader) {
+  reader.get("level", level);
+  reader.get("modules", modules);
+  for (const auto& [module, value] : modules) {
+    if (spdlog::level::from_str(value) == spdlog::level::off && value != "off") {
+      reader.fail("modules", "has an unknown level '" + value + "' for module '" + module +
+                                 "' (use trace, debug, info, warn, error, critical or off)");
+    }
+  }
+  if (spdlog::level::from_str(level) == spdlog::level::off && level != "off") {
+    reader.fail("level", "is not a level: '" + level +
+                             "' (use trace, debug, info, warn, error, critical or off)");
+  }
+}
+
+namespace log {
+namespace {
+
+struct Registry {
+  std::mutex mutex;
+  LoggingConfig config;
+};
+
+Registry& registry() {
+  static Registry r;
+  return r;
+}
+
+spdlog::level::level_enum level_for(const LoggingConfig& config, const std::string& module) {
+  auto it = config.modules.find(module);
+  return spdlog::level::from_str(it != config.modules.end() ? it->second : config.level);
+}
+
+}  // namespace
+
+std::shared_ptr<spdlog::logger> get(const std::string& module) {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  if (auto existing = spdlog::get(module)) return existing;
+  // Logs go to stderr, which journald captures under systemd; stdout stays for command output.
+  auto logger = spdlog::stderr_color_mt(module);
+  logger->set_level(level_for(r.config, module));
+  // SPDLOG_LEVEL, when set, wins over the config for every module.
+  spdlog::cfg::load_env_levels();
+  return logger;
+}
+
+void configure(const LoggingConfig& config) {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  r.config = config;
+  spdlog::apply_all([&](const std::shared_ptr<spdlog::logger>& logger) {
+    logger->set_level(level_for(config, logger->name()));
+  });
+  spdlog::cfg::load_env_levels();
+}
+
+}  // namespace log
+}  // namespace ego3dpose

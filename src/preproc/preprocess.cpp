@@ -1,0 +1,169 @@
+#include <ego3dpose/preproc/preprocess.hpp>
+
+#include <cmath>
+#include <stdexcept>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/rig.hpp>
+
+namespace ego3dpose::preproc {
+
+void PreprocConfig::load(ConfigReader& reader) {
+  reader.get("output_size", output_size);
+  reader.check(output_size >= 16 && output_size <= 4096, "output_size",
+               "must be between 16 and 4096 pixels");
+  std::string interp = interpolation == Interpolation::kArea ? "area" : "linear";
+  reader.get("interpolation", interp);
+  if (interp == "area") {
+    interpolation = Interpolation::kArea;
+  } else if (interp == "linear") {
+    interpolation = Interpolation::kLinear;
+  } else {
+    reader.fail("interpolation", "must be area or linear, got '" + interp + "'");
+  }
+  reader.get("mean", mean);
+  reader.get("std", std);
+  for (float s : std) reader.check(s > 0.0f, "std", "must be positive");
+  reader.get("flip_left", flip_left);
+  reader.get("flip_right", flip_right);
+}
+
+CropPlan plan_egocap_crop(const CameraModel& camera, int output_size, bool flip) {
+  if (output_size <= 0) throw std::invalid_argument("preprocess: output size must be positive");
+  CropPlan plan;
+  plan.source_width = camera.width();
+  plan.source_height = camera.height();
+  plan.output_size = output_size;
+  plan.flip = flip;
+  const int side = camera.height();
+  int x0 = 0;
+  if (camera.width() != camera.height()) {
+    // Column [⌊cx⌋ − side/2, ⌊cx⌋ + side/2), as EgoTAP's crop; our 2D labels use the same
+    // offset (EgoTAP's shifted them by an even-rounded one, off by a pixel for odd ⌊cx⌋).
+    x0 = static_cast<int>(std::floor(camera.principal_point().x())) - side / 2;
+  }
+  plan.crop = cv::Rect(x0, 0, side, side);
+  const double f = static_cast<double>(output_size) / side;
+  PixelTransform t;
+  t.scale_u = f;
+  t.scale_v = f;
+  t.offset_u = f * (0.5 - x0) - 0.5;
+  t.offset_v = f * 0.5 - 0.5;
+  if (flip) {
+    // u' = (S − 1) − u
+    t.scale_u = -t.scale_u;
+    t.offset_u = (output_size - 1) - t.offset_u;
+  }
+  plan.source_to_output = t;
+  return plan;
+}
+
+std::string describe(Status status, const cv::Mat& image, const CropPlan& plan) {
+  const std::string got = std::to_string(image.cols) + "x" + std::to_string(image.rows);
+  const std::string want =
+      std::to_string(plan.source_width) + "x" + std::to_string(plan.source_height);
+  switch (status) {
+    case Status::kOk: return "ok";
+    case Status::kEmpty: return "empty image";
+    case Status::kWrongSize: return "frame is " + got + ", the calibration is for " + want;
+    case Status::kWrongType:
+      return "frame has " + std::to_string(image.channels()) + " channels of depth " +
+             std::to_string(image.depth()) + "; expected 8-bit colour or grey";
+  }
+  return "unknown status";
+}
+
+ViewPreprocessor::ViewPreprocessor(const CropPlan& plan, const PreprocConfig& config)
+    : plan_(plan), config_(config) {
+  for (size_t c = 0; c < 3; ++c) {
+    scale_[c] = 1.0f / (255.0f * config.std[c]);
+    bias_[c] = -config.mean[c] / config.std[c];
+  }
+}
+
+std::unique_ptr<CameraModel> ViewPreprocessor::output_camera(const CameraModel& source) const {
+  return source.transformed(plan_.source_to_output, plan_.output_size, plan_.output_size);
+}
+
+Status ViewPreprocessor::run(const cv::Mat& image, ChannelOrder order, float* out_chw) {
+  if (image.empty()) return Status::kEmpty;
+  if (image.depth() != CV_8U || (image.channels() != 3 && image.channels() != 1)) {
+    return Status::kWrongType;
+  }
+  if (image.cols != plan_.source_width || image.rows != plan_.source_height) {
+    return Status::kWrongSize;
+  }
+  const cv::Rect bounds(0, 0, image.cols, image.rows);
+  const cv::Rect inside = plan_.crop & bounds;
+  cv::Mat square;
+  if (inside == plan_.crop) {
+    square = image(plan_.crop);  // a view: no copy
+  } else {
+    cv::copyMakeBorder(image(inside), padded_, inside.y - plan_.crop.y,
+                       plan_.crop.br().y - inside.br().y, inside.x - plan_.crop.x,
+                       plan_.crop.br().x - inside.br().x, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+    square = padded_;
+  }
+  const int s = plan_.output_size;
+  const int filter = config_.interpolation == Interpolation::kArea ? cv::INTER_AREA : cv::INTER_LINEAR;
+  cv::resize(square, resized_, cv::Size(s, s), 0, 0, filter);
+
+  const size_t plane = static_cast<size_t>(s) * static_cast<size_t>(s);
+  float* r_out = out_chw;
+  float* g_out = out_chw + plane;
+  float* b_out = out_chw + 2 * plane;
+  const int channels = resized_.channels();
+  // Offsets of R, G, B inside a source pixel.
+  const int ri = channels == 1 ? 0 : (order == ChannelOrder::kBgr ? 2 : 0);
+  const int gi = channels == 1 ? 0 : 1;
+  const int bi = channels == 1 ? 0 : (order == ChannelOrder::kBgr ? 0 : 2);
+  const float rs = scale_[0], gs = scale_[1], bs = scale_[2];
+  const float rb = bias_[0], gb = bias_[1], bb = bias_[2];
+  for (int y = 0; y < s; ++y) {
+    const uint8_t* row = resized_.ptr<uint8_t>(y);
+    const size_t base = static_cast<size_t>(y) * static_cast<size_t>(s);
+    if (!plan_.flip) {
+      for (int x = 0; x < s; ++x) {
+        const uint8_t* px = row + x * channels;
+        r_out[base + x] = px[ri] * rs + rb;
+        g_out[base + x] = px[gi] * gs + gb;
+        b_out[base + x] = px[bi] * bs + bb;
+      }
+    } else {
+      for (int x = 0; x < s; ++x) {
+        const uint8_t* px = row + (s - 1 - x) * channels;
+        r_out[base + x] = px[ri] * rs + rb;
+        g_out[base + x] = px[gi] * gs + gb;
+        b_out[base + x] = px[bi] * bs + bb;
+      }
+    }
+  }
+  return Status::kOk;
+}
+
+StereoPreprocessor::StereoPreprocessor(const StereoRig& rig, const PreprocConfig& config)
+    : left_(plan_egocap_crop(*rig.left, config.output_size, config.flip_left), config),
+      right_(plan_egocap_crop(*rig.right, config.output_size, config.flip_right), config),
+      left_camera_(left_.output_camera(*rig.left)),
+      right_camera_(right_.output_camera(*rig.right)) {}
+
+size_t StereoPreprocessor::floats_per_view() const {
+  const auto s = static_cast<size_t>(left_.plan().output_size);
+  return 3 * s * s;
+}
+
+Status StereoPreprocessor::run(const cv::Mat& left, const cv::Mat& right, ChannelOrder order,
+                               float* out) {
+  const Status s = left_.run(left, order, out);
+  if (s != Status::kOk) return s;
+  return right_.run(right, order, out + floats_per_view());
+}
+
+const CameraModel& StereoPreprocessor::output_camera(int eye) const {
+  return eye == 0 ? *left_camera_ : *right_camera_;
+}
+
+}  // namespace ego3dpose::preproc
