@@ -33,6 +33,7 @@ function(ego3dpose_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   target_compile_options(${name} PRIVATE ${EGO3DPOSE_WARNINGS})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE
     EGO3DPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     EGO3DPOSE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")

@@ -33,12 +33,12 @@ std::vector<double> json_numbers(const nlohmann::json& doc, const std::string& p
     out.push_back(x.get<double>());
     if (!std::isfinite(out.back())) bad(path, field, "contains a non-finite number");
   }
-  if (out.size() < min_size) {
-    bad(path, field, "needs at least " + std::to_string(min_size) + " values, has " +
-                         std::to_string(out.size()));
-  }
   if (exact_size && out.size() != exact_size) {
     bad(path, field, "needs exactly " + std::to_string(exact_size) + " values, has " +
+                         std::to_string(out.size()));
+  }
+  if (out.size() < min_size) {
+    bad(path, field, "needs at least " + std::to_string(min_size) + " values, has " +
                          std::to_string(out.size()));
   }
   return out;

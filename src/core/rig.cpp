@@ -139,7 +139,7 @@ Eigen::Isometry3d load_pose(ConfigReader& pose) {
     pose.check(std::abs(quat.norm() - 1.0) < 1e-3, "rotation_wxyz", "must be a unit quaternion");
     T.linear() = quat.normalized().toRotationMatrix();
   } else if (has_m) {
-    const YAML::Node m = pose.node()["rotation_matrix"];
+    const YAML::Node m = pose.raw("rotation_matrix");
     Eigen::Matrix3d R;
     pose.check(m.IsSequence() && m.size() == 3, "rotation_matrix", "must be 3 rows of 3 numbers");
     std::vector<double> row;
@@ -236,6 +236,8 @@ StereoRig load_rig(const std::string& path) {
   root.get("device_frame", description);
   for (const char* side : {"left", "right"}) {
     if (!root.has(side)) root.fail(side, "is required: the rig needs a left and a right camera");
+  }
+  for (const char* side : {"left", "right"}) {
     ConfigReader eye = root.child(side);
     if (!eye.has("camera")) eye.fail("camera", "is required");
     ConfigReader cam = eye.child("camera");

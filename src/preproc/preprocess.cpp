@@ -84,6 +84,40 @@ ViewPreprocessor::ViewPreprocessor(const CropPlan& plan, const PreprocConfig& co
   }
 }
 
+void ViewPreprocessor::box_downsample(const cv::Mat& square, int factor, const int* offsets,
+                                      float* const* planes) {
+  // Exact k×k box average straight into normalised float planes: the same filter as
+  // cv::INTER_AREA for an integer factor, without its intermediate 8-bit rounding, and about
+  // twice as fast because it is fused with the conversion.
+  const int s = plan_.output_size;
+  const int channels = square.channels();
+  const size_t row_values = static_cast<size_t>(square.cols) * static_cast<size_t>(channels);
+  row_sums_.resize(row_values);
+  const float inv_area = 1.0f / static_cast<float>(factor * factor);
+  for (int y = 0; y < s; ++y) {
+    // Vertical sums of the k source rows (uint16: k ≤ 16 keeps k²·255 in range).
+    const uint8_t* first = square.ptr<uint8_t>(y * factor);
+    for (size_t i = 0; i < row_values; ++i) row_sums_[i] = first[i];
+    for (int dy = 1; dy < factor; ++dy) {
+      const uint8_t* row = square.ptr<uint8_t>(y * factor + dy);
+      for (size_t i = 0; i < row_values; ++i) row_sums_[i] = static_cast<uint16_t>(row_sums_[i] + row[i]);
+    }
+    const size_t base = static_cast<size_t>(y) * static_cast<size_t>(s);
+    for (int c = 0; c < 3; ++c) {
+      float* out = planes[c] + base;
+      const float scale = scale_[static_cast<size_t>(c)] * inv_area;
+      const float bias = bias_[static_cast<size_t>(c)];
+      const uint16_t* in = row_sums_.data() + offsets[c];
+      for (int x = 0; x < s; ++x) {
+        const uint16_t* px = in + static_cast<size_t>(x) * static_cast<size_t>(factor * channels);
+        int sum = 0;
+        for (int dx = 0; dx < factor; ++dx) sum += px[dx * channels];
+        out[plan_.flip ? s - 1 - x : x] = static_cast<float>(sum) * scale + bias;
+      }
+    }
+  }
+}
+
 std::unique_ptr<CameraModel> ViewPreprocessor::output_camera(const CameraModel& source) const {
   return source.transformed(plan_.source_to_output, plan_.output_size, plan_.output_size);
 }
@@ -108,36 +142,34 @@ Status ViewPreprocessor::run(const cv::Mat& image, ChannelOrder order, float* ou
     square = padded_;
   }
   const int s = plan_.output_size;
-  const int filter = config_.interpolation == Interpolation::kArea ? cv::INTER_AREA : cv::INTER_LINEAR;
-  cv::resize(square, resized_, cv::Size(s, s), 0, 0, filter);
-
-  const size_t plane = static_cast<size_t>(s) * static_cast<size_t>(s);
-  float* r_out = out_chw;
-  float* g_out = out_chw + plane;
-  float* b_out = out_chw + 2 * plane;
-  const int channels = resized_.channels();
+  const int channels = square.channels();
   // Offsets of R, G, B inside a source pixel.
   const int ri = channels == 1 ? 0 : (order == ChannelOrder::kBgr ? 2 : 0);
   const int gi = channels == 1 ? 0 : 1;
   const int bi = channels == 1 ? 0 : (order == ChannelOrder::kBgr ? 0 : 2);
-  const float rs = scale_[0], gs = scale_[1], bs = scale_[2];
-  const float rb = bias_[0], gb = bias_[1], bb = bias_[2];
+  const size_t plane = static_cast<size_t>(s) * static_cast<size_t>(s);
+  float* planes[3] = {out_chw, out_chw + plane, out_chw + 2 * plane};
+  const int offsets[3] = {ri, gi, bi};
+
+  const int factor = square.rows / s;
+  if (config_.interpolation == Interpolation::kArea && factor * s == square.rows &&
+      factor <= kMaxBoxFactor) {
+    box_downsample(square, factor, offsets, planes);
+    return Status::kOk;
+  }
+  const int filter =
+      config_.interpolation == Interpolation::kArea ? cv::INTER_AREA : cv::INTER_LINEAR;
+  cv::resize(square, resized_, cv::Size(s, s), 0, 0, filter);
   for (int y = 0; y < s; ++y) {
     const uint8_t* row = resized_.ptr<uint8_t>(y);
     const size_t base = static_cast<size_t>(y) * static_cast<size_t>(s);
-    if (!plan_.flip) {
+    for (int c = 0; c < 3; ++c) {
+      float* out = planes[c] + base;
+      const uint8_t* in = row + offsets[c];
+      const float scale = scale_[static_cast<size_t>(c)], bias = bias_[static_cast<size_t>(c)];
       for (int x = 0; x < s; ++x) {
-        const uint8_t* px = row + x * channels;
-        r_out[base + x] = px[ri] * rs + rb;
-        g_out[base + x] = px[gi] * gs + gb;
-        b_out[base + x] = px[bi] * bs + bb;
-      }
-    } else {
-      for (int x = 0; x < s; ++x) {
-        const uint8_t* px = row + (s - 1 - x) * channels;
-        r_out[base + x] = px[ri] * rs + rb;
-        g_out[base + x] = px[gi] * gs + gb;
-        b_out[base + x] = px[bi] * bs + bb;
+        const int sx = plan_.flip ? s - 1 - x : x;
+        out[x] = in[sx * channels] * scale + bias;
       }
     }
   }

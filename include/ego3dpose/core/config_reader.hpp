@@ -42,6 +42,8 @@ class ConfigReader {
   // A nested mapping (an empty one when absent).
   ConfigReader child(const std::string& key);
   bool has(const std::string& key) const;
+  // The raw YAML value of a key (marked as known), for shapes the typed getters do not cover.
+  YAML::Node raw(const std::string& key) { return lookup(key); }
   // The keys of this mapping, in file order.
   std::vector<std::string> keys() const;
   // Marks every key below this node as known (for free-form sections such as per-module levels).

@@ -8,8 +8,10 @@
 // u to f·(u + 0.5) − 0.5 (what cv::resize's area and linear filters sample).
 
 #include <array>
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
@@ -71,12 +73,16 @@ class ViewPreprocessor {
   std::unique_ptr<CameraModel> output_camera(const CameraModel& source) const;
 
  private:
+  static constexpr int kMaxBoxFactor = 16;
+  void box_downsample(const cv::Mat& square, int factor, const int* offsets, float* const* planes);
+
   CropPlan plan_;
   PreprocConfig config_;
   std::array<float, 3> scale_{};  // per RGB channel: 1 / (255 · std)
   std::array<float, 3> bias_{};   // −mean / std
   cv::Mat padded_;
   cv::Mat resized_;
+  std::vector<uint16_t> row_sums_;
 };
 
 // Both eyes of a rig: 2×3×S×S floats, left then right.

@@ -1,0 +1,150 @@
+#include <ego3dpose/core/calibration_io.hpp>
+
+#include <gtest/gtest.h>
+#include <opencv2/core/persistence.hpp>
+
+#include "support/temp_dir.hpp"
+#include "support/unrealego_fixture.hpp"
+
+namespace ego3dpose {
+namespace {
+
+std::string calibration_error(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const CalibrationError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(UnrealEgoCalibration, LoadsTheJsonLayoutWithCodeCentreOrder) {
+  test::TempDir dir;
+  const auto path = dir.write("fisheye.calibration.json", test::unrealego_calibration_json());
+  const auto camera = load_unrealego_calibration(path);
+  EXPECT_EQ(camera->width(), 1024);
+  EXPECT_EQ(camera->params().convention, OcamCamera::Convention::kUnrealEgo);
+  const auto proj = camera->project({10, 20, 30});
+  EXPECT_NEAR(proj.pixel.x(), 648.086878, 1e-5);
+  EXPECT_NEAR(proj.pixel.y(), 785.533435, 1e-5);
+}
+
+TEST(UnrealEgoCalibration, ReadmeCentreOrderSwapsTheCentre) {
+  test::TempDir dir;
+  const auto path = dir.write("c.json", test::unrealego_calibration_json());
+  const auto code = load_unrealego_calibration(path);
+  const auto readme = load_unrealego_calibration(path, {OcamCamera::CenterOrder::kReadme});
+  const Eigen::Vector2d shift = readme->principal_point() - code->principal_point();
+  EXPECT_NEAR(shift.x(), 0.245328, 1e-5);  // the 0.245 px caveat of reference §3.2
+  EXPECT_NEAR(shift.y(), -0.245328, 1e-5);
+}
+
+TEST(UnrealEgoCalibration, MalformedFilesNameFileAndField) {
+  test::TempDir dir;
+  std::string json = test::unrealego_calibration_json();
+  const auto no_affine = dir.write(
+      "a.json", json.replace(json.find("\"affine\""), 8, "\"affinity\""));
+  std::string msg = calibration_error([&] { load_unrealego_calibration(no_affine); });
+  EXPECT_NE(msg.find(no_affine + ": affine is missing"), std::string::npos) << msg;
+
+  const auto bad_size = dir.write("b.json", R"({"size": [1024], "image_center": [1, 2]})");
+  msg = calibration_error([&] { load_unrealego_calibration(bad_size); });
+  EXPECT_NE(msg.find("size needs exactly 2 values"), std::string::npos) << msg;
+
+  const auto not_json = dir.write("c.json", "{ size: ");
+  msg = calibration_error([&] { load_unrealego_calibration(not_json); });
+  EXPECT_NE(msg.find(not_json + ": not valid JSON"), std::string::npos) << msg;
+
+  msg = calibration_error([&] { load_unrealego_calibration(dir.file("missing.json")); });
+  EXPECT_NE(msg.find("cannot open"), std::string::npos) << msg;
+}
+
+// An OCamCalib calib_results.txt with the UnrealEgo polynomials, in OCamCalib's own frame.
+std::string ocamcalib_text() {
+  const auto p = test::unrealego_params();
+  std::string s = "#polynomial coefficients for the DIRECT mapping function\n\n";
+  s += std::to_string(p.poly_cam2world.size());
+  for (double a : p.poly_cam2world) s += " " + std::to_string(a);
+  s += "\n\n#polynomial coefficients for the inverse mapping function\n\n";
+  char buf[64];
+  s += std::to_string(p.poly_world2cam.size());
+  for (double b : p.poly_world2cam) {
+    std::snprintf(buf, sizeof buf, " %.9f", b);
+    s += buf;
+  }
+  s += "\n\n#center: \"row\" and \"column\", starting from 0 (C convention)\n\n";
+  s += "500.25 640.75\n\n#affine parameters \"c\", \"d\", \"e\"\n\n1.0002 0.0001 -0.0003\n\n";
+  s += "#image size: \"height\" and \"width\"\n\n1024 1280\n";
+  return s;
+}
+
+TEST(OcamCalibText, LoadsTheFiveDataLines) {
+  test::TempDir dir;
+  const auto path = dir.write("stereo_c00_f_calibration.txt", ocamcalib_text());
+  const auto camera = load_ocamcalib_txt(path);
+  EXPECT_EQ(camera->width(), 1280);
+  EXPECT_EQ(camera->height(), 1024);
+  EXPECT_EQ(camera->params().convention, OcamCamera::Convention::kOCamCalib);
+  EXPECT_NEAR(camera->principal_point().x(), 640.75, 1e-12);  // column
+  EXPECT_NEAR(camera->principal_point().y(), 500.25, 1e-12);  // row
+  // A point right of the axis lands right of the centre, one below lands below.
+  EXPECT_GT(camera->project({0.3, 0.0, 1.0}).pixel.x(), 700);
+  EXPECT_GT(camera->project({0.0, 0.3, 1.0}).pixel.y(), 560);
+}
+
+TEST(OcamCalibText, MalformedFilesNameLineAndField) {
+  test::TempDir dir;
+  std::string text = ocamcalib_text();
+  const auto bad_number = dir.write("a.txt", text.replace(text.find("1.0002"), 6, "1.0x02"));
+  std::string msg = calibration_error([&] { load_ocamcalib_txt(bad_number); });
+  EXPECT_NE(msg.find(bad_number + ":15: affine (c, d, e): '1.0x02' is not a number"),
+            std::string::npos)
+      << msg;
+
+  std::string t2 = ocamcalib_text();
+  const auto bad_count = dir.write("b.txt", t2.replace(0, t2.find('\n') + 2,
+                                                       "#direct\n\n9"));
+  msg = calibration_error([&] { load_ocamcalib_txt(bad_count); });
+  EXPECT_NE(msg.find("cam2world polynomial: the first number must be the count"),
+            std::string::npos)
+      << msg;
+
+  const auto truncated = dir.write("c.txt", "#a\n\n2 1 2\n\n#b\n\n2 3 4\n");
+  msg = calibration_error([&] { load_ocamcalib_txt(truncated); });
+  EXPECT_NE(msg.find("centre (row, column) is missing"), std::string::npos) << msg;
+}
+
+TEST(OpenCvFisheyeYaml, LoadsWhatFileStorageWrites) {
+  test::TempDir dir;
+  const auto path = dir.file("fisheye.yaml");
+  {
+    cv::FileStorage fs(path, cv::FileStorage::WRITE);
+    fs << "image_width" << 1280 << "image_height" << 1024;
+    fs << "camera_matrix" << cv::Mat(cv::Matx33d(310.5, 0.2, 640.1, 0, 311.5, 511.9, 0, 0, 1));
+    fs << "distortion_coefficients" << cv::Mat(cv::Vec4d(0.01, -0.002, 0.0003, -0.00004));
+  }
+  const auto camera = load_opencv_fisheye_yaml(path);
+  EXPECT_EQ(camera->width(), 1280);
+  EXPECT_DOUBLE_EQ(camera->params().fx, 310.5);
+  EXPECT_DOUBLE_EQ(camera->params().skew, 0.2 / 310.5);
+  EXPECT_DOUBLE_EQ(camera->params().k4, -0.00004);
+  EXPECT_DOUBLE_EQ(camera->principal_point().y(), 511.9);
+}
+
+TEST(OpenCvFisheyeYaml, MalformedFilesNameTheField) {
+  test::TempDir dir;
+  const auto no_d = dir.write("a.yaml",
+                              "%YAML:1.0\n---\nimage_width: 10\nimage_height: 10\ncamera_matrix: "
+                              "!!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n  data: [1, 0, 5, "
+                              "0, 1, 5, 0, 0, 1]\n");
+  std::string msg = calibration_error([&] { load_opencv_fisheye_yaml(no_d); });
+  EXPECT_NE(msg.find(no_d + ": distortion_coefficients or D is missing"), std::string::npos)
+      << msg;
+  const auto short_k =
+      dir.write("b.yaml", "image_width: 10\nimage_height: 10\nK: [1, 2]\nD: [0, 0, 0, 0]\n");
+  msg = calibration_error([&] { load_opencv_fisheye_yaml(short_k); });
+  EXPECT_NE(msg.find("K must have 9 values, has 2"), std::string::npos) << msg;
+}
+
+}  // namespace
+}  // namespace ego3dpose
