@@ -4,6 +4,7 @@
 
 #include <spdlog/cfg/env.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
+#include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
 
@@ -22,6 +23,13 @@ void LoggingConfig::load(ConfigReader& reader) {
     reader.fail("level", "is not a level: '" + level +
                              "' (use trace, debug, info, warn, error, critical or off)");
   }
+}
+
+YAML::Node LoggingConfig::to_yaml() const {
+  YAML::Node node;
+  node["level"] = level;
+  for (const auto& [module, value] : modules) node["modules"][module] = value;
+  return node;
 }
 
 namespace log {

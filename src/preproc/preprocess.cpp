@@ -5,6 +5,8 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/rig.hpp>
@@ -29,6 +31,20 @@ void PreprocConfig::load(ConfigReader& reader) {
   for (float s : std) reader.check(s > 0.0f, "std", "must be positive");
   reader.get("flip_left", flip_left);
   reader.get("flip_right", flip_right);
+}
+
+YAML::Node PreprocConfig::to_yaml() const {
+  YAML::Node node;
+  node["output_size"] = output_size;
+  node["interpolation"] = interpolation == Interpolation::kArea ? "area" : "linear";
+  for (size_t c = 0; c < 3; ++c) {
+    // As short decimals: a float printed at full precision reads 0.485000014.
+    node["mean"].push_back(fmt::format("{:g}", mean[c]));
+    node["std"].push_back(fmt::format("{:g}", std[c]));
+  }
+  node["flip_left"] = flip_left;
+  node["flip_right"] = flip_right;
+  return node;
 }
 
 CropPlan plan_egocap_crop(const CameraModel& camera, int output_size, bool flip) {

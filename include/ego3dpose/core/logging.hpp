@@ -11,6 +11,10 @@
 
 #include <spdlog/spdlog.h>
 
+namespace YAML {
+class Node;
+}
+
 namespace ego3dpose {
 
 class ConfigReader;
@@ -20,6 +24,8 @@ struct LoggingConfig {
   std::map<std::string, std::string> modules;  // per-module overrides
 
   void load(ConfigReader& reader);
+  // The effective values, for printing the config at start-up.
+  YAML::Node to_yaml() const;
 };
 
 namespace log {

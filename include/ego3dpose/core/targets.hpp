@@ -27,7 +27,7 @@ struct TargetOptions {
   // Side of the square image the 2D joints are given in (1024 for UnrealEgo's pts2d, 256 for
   // the preprocessed input); 2D joints are divided by image_size / heatmap_size.
   int image_size = 1024;
-  double pe_amplitude = 2.0;  // the loader's ×2 (reference §4.4 step 6)
+  double pe_amplitude = 2.0;                         // the loader's ×2 (reference §4.4 step 6)
   ThetaSource theta_source = ThetaSource::kPerView;  // used by make_stereo_targets
 };
 

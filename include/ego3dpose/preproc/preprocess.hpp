@@ -17,6 +17,10 @@
 
 #include <ego3dpose/core/camera.hpp>
 
+namespace YAML {
+class Node;
+}
+
 namespace ego3dpose {
 class ConfigReader;
 struct StereoRig;
@@ -40,6 +44,7 @@ struct PreprocConfig {
   bool flip_right = false;
 
   void load(ConfigReader& reader);
+  YAML::Node to_yaml() const;
 };
 
 // Where the crop lies in the source image and how source pixels map to output pixels.

@@ -1,0 +1,50 @@
+#include "app_config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <ego3dpose/core/config_reader.hpp>
+
+#include "support/temp_dir.hpp"
+
+namespace ego3dpose::app {
+namespace {
+
+const std::string kSource = EGO3DPOSE_SOURCE_DIR;
+
+TEST(AppConfig, ShippedConfigLoadsAndNamesAnExistingRig) {
+  const AppConfig config = load_app_config(kSource + "/config/ego3dpose.yaml");
+  EXPECT_EQ(config.rig, kSource + "/config/rigs/glasses-kb-1024.yaml");
+  EXPECT_EQ(config.preproc.output_size, 256);
+  EXPECT_EQ(config.logging.level, "info");
+  // The printed config has every section.
+  const YAML::Node printed = config.to_yaml();
+  EXPECT_EQ(printed["preproc"]["interpolation"].as<std::string>(), "area");
+  EXPECT_EQ(printed["preproc"]["mean"].size(), 3u);
+}
+
+std::string load_error(const std::string& text) {
+  test::TempDir dir;
+  try {
+    const std::string rig = text.find("rig:") == std::string::npos
+                                ? "rig: " + kSource + "/config/rigs/glasses-kb-1024.yaml\n"
+                                : "";
+    load_app_config(dir.write("ego3dpose.yaml", rig + text));
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(AppConfig, BadValuesNameTheKey) {
+  EXPECT_NE(load_error("preproc:\n  output_size: 8\n").find("preproc.output_size must be between"),
+            std::string::npos);
+  EXPECT_NE(load_error("preproc:\n  interpolation: cubic\n")
+                .find("preproc.interpolation must be area or linear, got 'cubic'"),
+            std::string::npos);
+  EXPECT_NE(load_error("rig: nowhere.yaml\n").find("rig names a rig file that does not exist"),
+            std::string::npos);
+  EXPECT_NE(load_error("logging: [1, 2]\n").find("logging must be a mapping"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace ego3dpose::app

@@ -1,0 +1,523 @@
+// Training targets (reference §4.3, §4.4, §2.4) against the golden vectors of reference §11.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/core/targets.hpp>
+
+namespace ego3dpose::targets {
+namespace {
+
+constexpr int kSize = 64;
+constexpr size_t kPlane = static_cast<size_t>(kSize) * kSize;
+constexpr double kGoldenTol = 1e-4;
+
+// Reference §11: a synthetic skeleton in the left-camera frame (cm) and its fisheye 2D joints.
+std::vector<Eigen::Vector3d> golden_pts3d() {
+  return {{0, -8, 5},     {0, 5, 10},    {-18, 12, 15},  {18, 12, 15},
+          {-28, 35, 20},  {28, 35, 20},  {-30, 55, 35},  {26, 52, 12},
+          {-12, 60, 40},  {12, 60, 40},  {-14, 100, 55}, {14, 100, 50},
+          {-15, 140, 70}, {15, 138, 65}, {-15, 145, 85}, {15, 143, 80}};
+}
+
+std::vector<Eigen::Vector2d> golden_pts2d() {
+  return {{510.85715, 75.541317},   {510.881372, 740.757113}, {159.684182, 745.233127},
+          {862.07889, 745.267698},  {217.385056, 877.981326}, {804.387683, 878.010217},
+          {296.110647, 904.865902}, {739.422531, 968.196328}, {426.574076, 932.68652},
+          {595.202645, 932.694819}, {448.328286, 957.980479}, {574.761522, 967.35032},
+          {461.852269, 968.79937},  {561.216885, 974.130357}, {465.224618, 952.540209},
+          {557.726401, 957.635595}};
+}
+
+struct GoldenLimb {
+  double pixel_length;
+  double theta;
+  double sum_unblurred_sq;
+  double max_blurred;
+  double sum_blurred;
+  double cos_map_max;
+};
+
+const std::array<GoldenLimb, 14> kGolden = {{
+    {22.951607, -0.253328, 15.696931, 0.383081, 23.023722, 0.74171},
+    {22.951656, -0.253328, 15.696931, 0.383081, 23.023722, 0.74171},
+    {10.046638, -0.196783, 7.533747, 0.383758, 10.266874, 0.752703},
+    {10.046073, -0.196783, 7.533747, 0.383758, 10.266874, 0.752703},
+    {6.199347, -0.641115, 4.651383, 0.361216, 6.42914, 0.578978},
+    {7.946788, 0.4372, 5.994887, 0.384493, 8.338108, 0.696655},
+    {21.383911, -0.477006, 14.515357, 0.375815, 21.257679, 0.667729},
+    {21.382273, -0.477006, 14.515357, 0.375815, 21.257679, 0.667729},
+    {3.085131, -0.35836, 2.633437, 0.312797, 3.316571, 0.585852},
+    {3.514678, -0.244685, 2.633437, 0.312797, 3.316571, 0.60696},
+    {2.082436, -0.358668, 2.171573, 0.274254, 2.57971, 0.513603},
+    {1.946678, -0.375843, 2.171573, 0.274254, 2.57971, 0.510221},
+    {2.037825, -1.249046, 2.0, 0.255689, 1.995301, 0.161712},
+    {2.053751, -1.249046, 2.0, 0.255689, 1.995301, 0.161712},
+}};
+
+// Reference §11: limb 4's blurred map, rows 53..59, cols 13..19.
+const std::array<std::array<double, 7>, 7> kLimb4Window = {{
+    {0.015157, 0.031314, 0.031903, 0.019594, 0.008386, 0.002918, 0.000954},
+    {0.069465, 0.146603, 0.157959, 0.110627, 0.061194, 0.030120, 0.012699},
+    {0.121403, 0.269807, 0.328054, 0.287606, 0.215821, 0.142407, 0.075353},
+    {0.084974, 0.210137, 0.312689, 0.361216, 0.361216, 0.312689, 0.210137},
+    {0.025846, 0.075353, 0.142407, 0.215821, 0.287606, 0.328054, 0.269807},
+    {0.003662, 0.012699, 0.030120, 0.061194, 0.110627, 0.157959, 0.146603},
+    {0.000238, 0.000954, 0.002918, 0.008386, 0.019594, 0.031903, 0.031314},
+}};
+
+// The σ = 1 kernel, taps 0..4 (reference §4.3).
+const std::array<double, 5> kKernelHalf = {0.39894346935609776, 0.24197144565660073,
+                                           0.053991127420704395, 0.004431861620031266,
+                                           0.00013383062461474175};
+constexpr double kDiscretePeak = 0.15915589174187972;
+
+float at(const std::vector<float>& maps, size_t channel, int row, int col) {
+  return maps[channel * kPlane + static_cast<size_t>(row) * kSize + static_cast<size_t>(col)];
+}
+
+const float* plane(const std::vector<float>& maps, size_t channel) {
+  return maps.data() + channel * kPlane;
+}
+
+double plane_max(const std::vector<float>& maps, size_t channel) {
+  return static_cast<double>(
+      *std::max_element(plane(maps, channel), plane(maps, channel) + kPlane));
+}
+
+double plane_sum(const std::vector<float>& maps, size_t channel) {
+  return std::accumulate(plane(maps, channel), plane(maps, channel) + kPlane, 0.0);
+}
+
+// 2D joints in heatmap pixels, for hand-made cases (the default image is 1024 px, stride 16).
+std::vector<Eigen::Vector2d> grid_joints(const Skeleton& skeleton, Eigen::Vector2d fill) {
+  return std::vector<Eigen::Vector2d>(static_cast<size_t>(skeleton.num_joints()), fill * 16.0);
+}
+
+// The value line_aa gave pixel (x, y), or −1 if it did not emit it. The reference's emission order
+// differs from a plain walk's, and no pixel is emitted twice, so pixels are compared as a set.
+double value_at(const std::vector<LinePixel>& px, int x, int y) {
+  for (const LinePixel& p : px) {
+    if (p.x == x && p.y == y) return p.value;
+  }
+  return -1.0;
+}
+
+TEST(LineAa, GoldenShallowSegment) {
+  const std::vector<LinePixel> px = line_aa(10, 10, 20, 14);
+  ASSERT_EQ(px.size(), 23u);
+  const std::array<LinePixel, 8> head = {{{10, 10, 1.0},
+                                          {10, 11, 0.0715},
+                                          {11, 10, 0.6286},
+                                          {12, 10, 0.2572},
+                                          {11, 11, 0.4429},
+                                          {12, 11, 0.8143},
+                                          {13, 11, 0.8143},
+                                          {13, 12, 0.2572}}};
+  EXPECT_EQ(px.front().x, head[0].x);
+  EXPECT_EQ(px.front().y, head[0].y);
+  for (size_t i = 0; i < head.size(); ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_NEAR(value_at(px, head[i].x, head[i].y), head[i].value, kGoldenTol);
+  }
+  EXPECT_EQ(px.back().x, 20);
+  EXPECT_EQ(px.back().y, 14);
+  EXPECT_NEAR(px.back().value, 1.0, 1e-12);
+}
+
+TEST(LineAa, GoldenSteepSegmentAndNoPixelTwice) {
+  const std::vector<LinePixel> px = line_aa(3, 40, 9, 30);
+  ASSERT_EQ(px.size(), 23u);
+  const std::array<LinePixel, 5> head = {
+      {{3, 40, 1.0}, {4, 40, 0.1425}, {3, 39, 0.4855}, {4, 39, 0.657}, {4, 38, 0.8285}}};
+  EXPECT_EQ(px.front().x, head[0].x);
+  EXPECT_EQ(px.front().y, head[0].y);
+  for (size_t i = 0; i < head.size(); ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_NEAR(value_at(px, head[i].x, head[i].y), head[i].value, kGoldenTol);
+  }
+  for (size_t i = 0; i < px.size(); ++i) {
+    EXPECT_GE(px[i].value, 0.0);
+    EXPECT_LE(px[i].value, 1.0);
+    for (size_t j = i + 1; j < px.size(); ++j) {
+      EXPECT_FALSE(px[i].x == px[j].x && px[i].y == px[j].y) << "pixel emitted twice";
+    }
+  }
+}
+
+TEST(LineAa, ZeroLengthIsOnePixelOfOne) {
+  const std::vector<LinePixel> px = line_aa(5, 7, 5, 7);
+  ASSERT_EQ(px.size(), 1u);
+  EXPECT_EQ(px[0].x, 5);
+  EXPECT_EQ(px[0].y, 7);
+  EXPECT_DOUBLE_EQ(px[0].value, 1.0);
+}
+
+TEST(PeGolden, PixelLengthsAndTheta) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<float> lengths;
+  std::vector<float> raw;
+  limb_line_maps(sk, golden_pts2d(), {}, lengths, raw);
+  const std::vector<float> theta = limb_theta(sk, golden_pts3d());
+  ASSERT_EQ(lengths.size(), 14u);
+  ASSERT_EQ(theta.size(), 14u);
+  for (size_t l = 0; l < 14; ++l) {
+    SCOPED_TRACE(l);
+    EXPECT_NEAR(lengths[l], kGolden[l].pixel_length, kGoldenTol);
+    EXPECT_NEAR(theta[l], kGolden[l].theta, kGoldenTol);
+  }
+}
+
+TEST(PeGolden, UnblurredLineEnergy) {
+  // Σ of squared un-blurred line values: the rint-rounded 64-grid endpoints drawn with line_aa
+  // (every golden limb lies inside the map, so no pixel is clipped).
+  const Skeleton& sk = unrealego_skeleton();
+  const std::vector<Eigen::Vector2d> pts2d = golden_pts2d();
+  for (size_t l = 0; l < 14; ++l) {
+    SCOPED_TRACE(l);
+    const Limb limb = sk.limbs()[l];
+    const Eigen::Vector2d a = pts2d[static_cast<size_t>(limb.parent)] / 16.0;
+    const Eigen::Vector2d b = pts2d[static_cast<size_t>(limb.child)] / 16.0;
+    double sum_sq = 0.0;
+    for (const LinePixel& px : line_aa(
+             static_cast<int>(std::nearbyint(a.x())), static_cast<int>(std::nearbyint(a.y())),
+             static_cast<int>(std::nearbyint(b.x())), static_cast<int>(std::nearbyint(b.y())))) {
+      ASSERT_TRUE(px.x >= 0 && px.x < kSize && px.y >= 0 && px.y < kSize);
+      sum_sq += px.value * px.value;
+    }
+    EXPECT_NEAR(sum_sq, kGolden[l].sum_unblurred_sq, kGoldenTol);
+  }
+}
+
+TEST(PeGolden, BlurredMapsMaxAndSum) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<float> lengths;
+  std::vector<float> raw;
+  limb_line_maps(sk, golden_pts2d(), {}, lengths, raw);
+  ASSERT_EQ(raw.size(), 14 * kPlane);
+  for (size_t l = 0; l < 14; ++l) {
+    SCOPED_TRACE(l);
+    EXPECT_NEAR(plane_max(raw, l), kGolden[l].max_blurred, kGoldenTol);
+    EXPECT_NEAR(plane_sum(raw, l), kGolden[l].sum_blurred, kGoldenTol);
+  }
+}
+
+TEST(PeGolden, Limb4WindowAndArgmax) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<float> lengths;
+  std::vector<float> raw;
+  limb_line_maps(sk, golden_pts2d(), {}, lengths, raw);
+  for (int r = 0; r < 7; ++r) {
+    for (int c = 0; c < 7; ++c) {
+      EXPECT_NEAR(at(raw, 4, 53 + r, 13 + c),
+                  kLimb4Window[static_cast<size_t>(r)][static_cast<size_t>(c)], kGoldenTol)
+          << "row " << 53 + r << " col " << 13 + c;
+    }
+  }
+  // numpy's argmax: the first maximum in row-major order. (56,16) and (56,17) tie in exact
+  // arithmetic, so allow float rounding between them.
+  const float* p = plane(raw, 4);
+  const size_t first_max = static_cast<size_t>(std::max_element(p, p + kPlane) - p);
+  const double max = static_cast<double>(p[first_max]);
+  EXPECT_NEAR(static_cast<double>(at(raw, 4, 56, 16)), max, 1e-6);
+  for (size_t i = 0; i < 56 * kSize + 16; ++i) {
+    EXPECT_LT(static_cast<double>(p[i]), max - 1e-6) << "an earlier pixel " << i << " is a maximum";
+  }
+}
+
+TEST(PeGolden, LoaderMapsCosMaximaAndSinSigns) {
+  const Skeleton& sk = unrealego_skeleton();
+  const ViewTargets t = make_view_targets(sk, golden_pts2d(), golden_pts3d());
+  ASSERT_EQ(t.pe_maps.size(), 28 * kPlane);
+  for (size_t l = 0; l < 14; ++l) {
+    SCOPED_TRACE(l);
+    EXPECT_NEAR(plane_max(t.pe_maps, l), kGolden[l].cos_map_max, kGoldenTol);
+    const double sin_max = plane_max(t.pe_maps, 14 + l);
+    if (l == 5) {
+      EXPECT_NEAR(sin_max, 0.325592, kGoldenTol);
+    } else {
+      EXPECT_LE(sin_max, 0.0);
+      const float* s = plane(t.pe_maps, 14 + l);
+      EXPECT_LT(*std::min_element(s, s + kPlane), 0.0f) << "sin map should carry the limb";
+    }
+  }
+}
+
+TEST(PeMaps, ChannelLayoutIsAmplitudeTimesCosThenSin) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<float> lengths;
+  std::vector<float> raw;
+  limb_line_maps(sk, golden_pts2d(), {}, lengths, raw);
+  const ViewTargets t = make_view_targets(sk, golden_pts2d(), golden_pts3d());
+  EXPECT_EQ(t.pixel_lengths, lengths);
+  for (size_t l = 0; l < 14; ++l) {
+    const double th = static_cast<double>(t.limb_theta[l]);
+    for (size_t i = 0; i < kPlane; i += 7) {
+      const double v = static_cast<double>(raw[l * kPlane + i]);
+      EXPECT_NEAR(static_cast<double>(t.pe_maps[l * kPlane + i]), 2.0 * v * std::cos(th), 1e-6);
+      EXPECT_NEAR(static_cast<double>(t.pe_maps[(14 + l) * kPlane + i]), 2.0 * v * std::sin(th),
+                  1e-6);
+    }
+  }
+}
+
+TEST(PeMaps, EndpointsRoundHalfToEven) {
+  // Limb 0 is neck(1) → upperarm_l(2). A vertical limb at x = 2.5 is drawn in column 2 and one at
+  // x = 3.5 in column 4 (numpy rint), never at 3.
+  const Skeleton& sk = unrealego_skeleton();
+  for (const auto& [x, expected_col] : std::vector<std::pair<double, int>>{{2.5, 2}, {3.5, 4}}) {
+    std::vector<Eigen::Vector2d> pts = grid_joints(sk, {40.0, 40.0});
+    pts[1] = Eigen::Vector2d(x, 10.0) * 16.0;
+    pts[2] = Eigen::Vector2d(x, 20.0) * 16.0;
+    std::vector<float> lengths;
+    std::vector<float> raw;
+    limb_line_maps(sk, pts, {}, lengths, raw);
+    EXPECT_NEAR(lengths[0], 11.0, 1e-6);
+    int best = -1;
+    float best_v = -1.0f;
+    for (int c = 0; c < kSize; ++c) {
+      if (at(raw, 0, 15, c) > best_v) {
+        best_v = at(raw, 0, 15, c);
+        best = c;
+      }
+    }
+    EXPECT_EQ(best, expected_col) << "x = " << x;
+  }
+}
+
+TEST(PeMaps, PartlyVisibleLimbIsDrawnPartlyAndFarEndpointsAreSafe) {
+  // A horizontal limb on row 30 from column 50 to far off the right edge: columns 50..63 carry the
+  // line, whether the far end is 20 px or 10⁹ px away.
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<float> near_raw;
+  std::vector<float> far_raw;
+  std::vector<float> lengths;
+  std::vector<Eigen::Vector2d> pts = grid_joints(sk, {10.0, 10.0});
+  pts[1] = Eigen::Vector2d(50.0, 30.0) * 16.0;
+  pts[2] = Eigen::Vector2d(84.0, 30.0) * 16.0;
+  limb_line_maps(sk, pts, {}, lengths, near_raw);
+  EXPECT_NEAR(lengths[0], 35.0, 1e-5);
+  pts[2] = Eigen::Vector2d(1e9, 30.0) * 16.0;
+  limb_line_maps(sk, pts, {}, lengths, far_raw);
+  EXPECT_GT(lengths[0], 1e8f);
+  for (size_t i = 0; i < kPlane; ++i)
+    ASSERT_FLOAT_EQ(near_raw[i], far_raw[i]) << i;
+  // Inside a long line the blur keeps ≈ the centre tap's 0.399; at the line's start and at the
+  // map's edge half the kernel is missing (≈ 0.279).
+  EXPECT_NEAR(at(near_raw, 0, 30, 56), 0.39894, 1e-4);
+  EXPECT_GT(at(near_raw, 0, 30, 63), 0.25f);
+  EXPECT_GT(at(near_raw, 0, 30, 50), 0.25f);
+  EXPECT_LT(at(near_raw, 0, 30, 45), 0.01f);
+}
+
+TEST(PeMaps, NonFiniteJointDrawsNothing) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<Eigen::Vector2d> pts = golden_pts2d();
+  pts[2] = Eigen::Vector2d(std::nan(""), 3.0);
+  std::vector<float> lengths;
+  std::vector<float> raw;
+  limb_line_maps(sk, pts, {}, lengths, raw);
+  EXPECT_EQ(lengths[0], 1.0f);
+  EXPECT_EQ(plane_max(raw, 0), 0.0);
+  EXPECT_NEAR(plane_max(raw, 1), kGolden[1].max_blurred, kGoldenTol);  // neighbours unaffected
+}
+
+TEST(JointHeatmaps, KernelProfileAndUnitPeakAtFlooredPixel) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<Eigen::Vector2d> pts(16);
+  for (int j = 0; j < 16; ++j) {
+    // Fractional positions spread over the map; ⌊p/16⌋ = (col 3j + 5, row 60 − 3j).
+    pts[static_cast<size_t>(j)] = {(3.0 * j + 5.0) * 16.0 + 15.9, (60.0 - 3.0 * j) * 16.0 + 0.3};
+  }
+  const std::vector<float> maps = joint_heatmaps(sk, pts);
+  ASSERT_EQ(maps.size(), 15 * kPlane);
+  for (size_t k = 0; k < 15; ++k) {
+    SCOPED_TRACE(k);
+    const int j = static_cast<int>(k) + 1;  // channel k is joint k + 1: the head has no map
+    const int col = 3 * j + 5;
+    const int row = 60 - 3 * j;
+    EXPECT_FLOAT_EQ(at(maps, k, row, col), 1.0f);
+    EXPECT_FLOAT_EQ(static_cast<float>(plane_max(maps, k)), 1.0f);
+    for (int d = 1; d <= 4; ++d) {
+      const double expected = kKernelHalf[static_cast<size_t>(d)] / kKernelHalf[0];
+      if (row + d < kSize) {
+        EXPECT_NEAR(at(maps, k, row + d, col), expected, 1e-7);
+      }
+      if (col - d >= 0) {
+        EXPECT_NEAR(at(maps, k, row, col - d), expected, 1e-7);
+      }
+    }
+    if (row + 5 < kSize) {
+      EXPECT_EQ(at(maps, k, row + 5, col), 0.0f);
+    }
+  }
+}
+
+TEST(JointHeatmaps, OffMapJointGivesZeroChannelAndEdgeJointItsTail) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<Eigen::Vector2d> pts = grid_joints(sk, {32.0, 32.0});
+  pts[1] = {-200.0, 500.0};                     // 12.5 px left of the map
+  pts[2] = {std::nan(""), 500.0};               // no 2D position
+  pts[3] = Eigen::Vector2d(-1.5, 20.0) * 16.0;  // column −2: its tail reaches column 0
+  pts[4] = Eigen::Vector2d(65.2, 20.0) * 16.0;  // column 65: its tail reaches column 63
+  pts[5] = Eigen::Vector2d(20.0, 68.0) * 16.0;  // row 68: just beyond the 4-px reach
+  const std::vector<float> maps = joint_heatmaps(sk, pts);
+  EXPECT_EQ(plane_max(maps, 0), 0.0);
+  EXPECT_EQ(plane_max(maps, 1), 0.0);
+  EXPECT_EQ(plane_max(maps, 4), 0.0);
+  const double tail2 = kKernelHalf[2] / kKernelHalf[0];
+  EXPECT_NEAR(at(maps, 2, 20, 0), tail2, 1e-7);
+  EXPECT_NEAR(plane_max(maps, 2), tail2, 1e-7);
+  EXPECT_NEAR(at(maps, 3, 20, 63), tail2, 1e-7);
+  EXPECT_FLOAT_EQ(at(maps, 5, 32, 32), 1.0f);
+}
+
+TEST(JointHeatmaps, EqualsPaddedCanvasBlurWithReflectBorders) {
+  // The EgoTAP recipe literally: a single pixel on a canvas padded by 4, scipy's reflect blur,
+  // crop, divide by the discrete peak 0.15915589174187972.
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<Eigen::Vector2d> pts = grid_joints(sk, {0.0, 0.0});
+  const std::array<Eigen::Vector2d, 4> cases = {
+      {{0.2, 0.7}, {63.9, 63.1}, {-3.5, 30.0}, {30.0, 66.5}}};
+  for (size_t i = 0; i < cases.size(); ++i)
+    pts[i + 1] = cases[i] * 16.0;
+  const std::vector<float> maps = joint_heatmaps(sk, pts);
+  constexpr int kPad = 4;
+  constexpr int kCanvas = kSize + 2 * kPad;
+  for (size_t i = 0; i < cases.size(); ++i) {
+    SCOPED_TRACE(i);
+    std::vector<float> canvas(static_cast<size_t>(kCanvas) * kCanvas, 0.0f);
+    const int row = static_cast<int>(std::floor(cases[i].y())) + kPad;
+    const int col = static_cast<int>(std::floor(cases[i].x())) + kPad;
+    canvas[static_cast<size_t>(row) * kCanvas + static_cast<size_t>(col)] = 1.0f;
+    gaussian_blur_sigma1(canvas, kCanvas, kCanvas, BorderMode::kReflect);
+    for (int r = 0; r < kSize; ++r) {
+      for (int c = 0; c < kSize; ++c) {
+        const double expected =
+            static_cast<double>(
+                canvas[static_cast<size_t>(r + kPad) * kCanvas + static_cast<size_t>(c + kPad)]) /
+            kDiscretePeak;
+        ASSERT_NEAR(at(maps, i, r, c), expected, 1e-6) << r << "," << c;
+      }
+    }
+  }
+}
+
+TEST(GaussianBlur, KernelTapsAndBorderModes) {
+  // An impulse in the middle of a 9×9 map: the blur is the outer product of the 9-tap kernel.
+  std::vector<float> map(81, 0.0f);
+  map[4 * 9 + 4] = 1.0f;
+  gaussian_blur_sigma1(map, 9, 9, BorderMode::kConstantZero);
+  for (int d = 0; d <= 4; ++d) {
+    EXPECT_NEAR(map[4 * 9 + static_cast<size_t>(4 + d)],
+                kKernelHalf[0] * kKernelHalf[static_cast<size_t>(d)], 1e-8);
+  }
+  EXPECT_NEAR(map[4 * 9 + 4], kDiscretePeak, 1e-8);
+  // A 1×1 map: every tap mirrors back onto the pixel (reflect keeps the value), while zero
+  // borders keep only the centre tap in each direction.
+  std::vector<float> one{2.0f};
+  gaussian_blur_sigma1(one, 1, 1, BorderMode::kReflect);
+  EXPECT_NEAR(one[0], 2.0, 1e-6);
+  one = {2.0f};
+  gaussian_blur_sigma1(one, 1, 1, BorderMode::kConstantZero);
+  EXPECT_NEAR(one[0], 2.0 * kDiscretePeak, 1e-6);
+  // The offset addresses one channel of a stack and leaves the others alone.
+  std::vector<float> stack(3 * 81, 0.0f);
+  stack[81 + 40] = 1.0f;
+  stack[2 * 81 + 40] = 1.0f;
+  gaussian_blur_sigma1(stack, 9, 9, BorderMode::kConstantZero, 81);
+  EXPECT_NEAR(stack[81 + 40], kDiscretePeak, 1e-8);
+  EXPECT_EQ(stack[2 * 81 + 40], 1.0f);
+  EXPECT_THROW(gaussian_blur_sigma1(stack, 9, 9, BorderMode::kConstantZero, 2 * 81 + 1),
+               std::invalid_argument);
+}
+
+TEST(LimbTheta, AxisAlignedLimbGivesPlusMinusHalfPiNotNan) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<Eigen::Vector3d> pts = golden_pts3d();
+  pts[2] = pts[1] + Eigen::Vector3d(0, 0, -7);  // limb 0: parent farther along z than the child
+  pts[3] = pts[1] + Eigen::Vector3d(0, 0, 4);   // limb 1: parent nearer
+  pts[4] = pts[2];                              // limb 2: zero length
+  const std::vector<float> theta = limb_theta(sk, pts);
+  EXPECT_NEAR(theta[0], M_PI / 2, 1e-6);
+  EXPECT_NEAR(theta[1], -M_PI / 2, 1e-6);
+  EXPECT_TRUE(std::isfinite(theta[2]));
+  EXPECT_EQ(theta[2], 0.0f);
+  pts[5] = Eigen::Vector3d(std::nan(""), 0, 0);
+  EXPECT_THROW(limb_theta(sk, pts), std::invalid_argument);
+}
+
+TEST(StereoTargets, ThetaSourcePerViewOrLeftForBoth) {
+  const Skeleton& sk = unrealego_skeleton();
+  // The right view's 3D joints: the body rotated 0.3 rad about y and shifted, so every limb's θ
+  // differs from the left view's (2D joints kept equal to isolate the θ choice).
+  std::array<std::vector<Eigen::Vector3d>, 2> pts3d{golden_pts3d(), golden_pts3d()};
+  const Eigen::Matrix3d rot = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  for (Eigen::Vector3d& p : pts3d[1])
+    p = rot * p + Eigen::Vector3d(-6, 0, 0);
+  const std::array<std::vector<Eigen::Vector2d>, 2> pts2d{golden_pts2d(), golden_pts2d()};
+
+  TargetOptions per_view;
+  const auto a = make_stereo_targets(sk, pts2d, pts3d, per_view);
+  EXPECT_EQ(a[0].limb_theta, limb_theta(sk, pts3d[0]));
+  EXPECT_EQ(a[1].limb_theta, limb_theta(sk, pts3d[1]));
+  EXPECT_NE(a[0].limb_theta, a[1].limb_theta);
+
+  TargetOptions left_for_both;
+  left_for_both.theta_source = ThetaSource::kLeftForBoth;
+  const auto b = make_stereo_targets(sk, pts2d, pts3d, left_for_both);
+  EXPECT_EQ(b[1].limb_theta, a[0].limb_theta);
+  // Same 2D joints in both views here, so with the left θ the right maps equal the left ones.
+  EXPECT_EQ(b[1].pe_maps, a[0].pe_maps);
+  EXPECT_NE(a[1].pe_maps, a[0].pe_maps);
+  // The joint heatmaps and pixel lengths never depend on θ.
+  EXPECT_EQ(b[1].joint_heatmaps, a[1].joint_heatmaps);
+  EXPECT_EQ(b[1].pixel_lengths, a[1].pixel_lengths);
+
+  const std::vector<float> wrong(13, 0.0f);
+  EXPECT_THROW(make_view_targets(sk, pts2d[0], pts3d[0], {}, &wrong), std::invalid_argument);
+}
+
+TEST(ImageSize, PreprocessedInputUsesStrideFour) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<Eigen::Vector2d> pts(16, Eigen::Vector2d(128.0, 64.0));
+  TargetOptions options;
+  options.image_size = 256;
+  const std::vector<float> maps = joint_heatmaps(sk, pts, options);
+  EXPECT_FLOAT_EQ(at(maps, 0, 16, 32), 1.0f);
+  EXPECT_THROW(joint_heatmaps(sk, std::vector<Eigen::Vector2d>(15), options),
+               std::invalid_argument);
+}
+
+TEST(LimbOrientations, UnitParentToChildVectors) {
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<Eigen::Vector3d> pose = golden_pts3d();
+  pose[15] = pose[13];  // limb 13 of zero length
+  const std::vector<float> dirs = limb_orientations(sk, pose);
+  ASSERT_EQ(dirs.size(), 42u);
+  // Limb 0: neck (0, 5, 10) → upperarm_l (−18, 12, 15).
+  const Eigen::Vector3d d0 = Eigen::Vector3d(-18, 7, 5).normalized();
+  EXPECT_NEAR(dirs[0], d0.x(), 1e-6);
+  EXPECT_NEAR(dirs[1], d0.y(), 1e-6);
+  EXPECT_NEAR(dirs[2], d0.z(), 1e-6);
+  for (size_t l = 0; l < 13; ++l) {
+    const Eigen::Vector3d u(dirs[3 * l], dirs[3 * l + 1], dirs[3 * l + 2]);
+    EXPECT_NEAR(u.norm(), 1.0, 1e-6);
+    const Limb limb = sk.limbs()[l];
+    const Eigen::Vector3d bone =
+        pose[static_cast<size_t>(limb.child)] - pose[static_cast<size_t>(limb.parent)];
+    EXPECT_GT(u.dot(bone), 0.0);
+  }
+  EXPECT_EQ(dirs[39], 0.0f);
+  EXPECT_EQ(dirs[40], 0.0f);
+  EXPECT_EQ(dirs[41], 0.0f);
+}
+
+}  // namespace
+}  // namespace ego3dpose::targets
