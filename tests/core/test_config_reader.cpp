@@ -1,6 +1,7 @@
 #include <ego3dpose/core/config_reader.hpp>
 
 #include <gtest/gtest.h>
+#include <spdlog/sinks/ringbuffer_sink.h>
 
 #include <ego3dpose/core/logging.hpp>
 
@@ -94,7 +95,15 @@ TEST(ConfigReader, ReportsUnknownKeysWithTheirPath) {
   s.load(child);
   const auto unknown = r.unknown_keys();
   EXPECT_EQ(unknown, (std::vector<std::string>{"section.szie", "section.extra", "typo_section"}));
-  r.warn_unknown_keys();  // logs; must not throw
+  // The warning names the file and the key, so a typo is found from the log alone.
+  auto sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(8);
+  auto logger = log::get("config");
+  logger->sinks().push_back(sink);
+  r.warn_unknown_keys();
+  logger->sinks().pop_back();
+  const auto lines = sink->last_formatted();
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_NE(lines[0].find("u.yaml: unknown key 'section.szie'"), std::string::npos) << lines[0];
 }
 
 TEST(ConfigReader, ListsAndMaps) {
