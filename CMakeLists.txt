@@ -30,7 +30,7 @@ enable_testing()
 
 # Modules in dependency order (DESIGN.md "Modules"). Those that link libtorch are left out of
 # the sanitizer build: Debian's libtorch is not built with ASan.
-set(EGO3DPOSE_MODULES core preproc sim data)
+set(EGO3DPOSE_MODULES core preproc sim data capture publish pipeline)
 set(EGO3DPOSE_TORCH_MODULES model)
 foreach(module IN LISTS EGO3DPOSE_MODULES)
   if(EXISTS ${PROJECT_SOURCE_DIR}/src/${module}/CMakeLists.txt)
