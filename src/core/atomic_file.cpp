@@ -27,6 +27,18 @@ void fsync_path(const std::string& path, int flags) {
 
 }  // namespace
 
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail("cannot open", path, errno ? errno : ENOENT);
+  std::string text;
+  char chunk[65536];
+  while (in.read(chunk, sizeof chunk) || in.gcount() > 0) {
+    text.append(chunk, static_cast<size_t>(in.gcount()));
+  }
+  if (in.bad()) fail("read failed", path, errno ? errno : EIO);
+  return text;
+}
+
 void write_file_atomically(const std::string& path,
                            const std::function<void(std::ostream&)>& writer) {
   const std::filesystem::path target(path);

@@ -5,17 +5,18 @@
 #include <sstream>
 
 #include <nlohmann/json.hpp>
+#include <ego3dpose/core/atomic_file.hpp>
 #include <yaml-cpp/yaml.h>
 
 namespace ego3dpose {
 namespace {
 
 std::string read_text(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw CalibrationError(path + ": cannot open the calibration file");
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
+  try {
+    return read_file(path);
+  } catch (const std::runtime_error& e) {
+    throw CalibrationError(std::string(e.what()) + " (calibration file)");
+  }
 }
 
 [[noreturn]] void bad(const std::string& path, const std::string& field, const std::string& what) {

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <sstream>
 
+#include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/core/logging.hpp>
 
 namespace ego3dpose {
@@ -23,11 +24,13 @@ ConfigReader::ConfigReader(YAML::Node node, std::string path, std::shared_ptr<St
     : node_(std::move(node)), path_(std::move(path)), state_(std::move(state)) {}
 
 ConfigReader ConfigReader::from_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open the file");
-  std::stringstream text;
-  text << in.rdbuf();
-  return from_string(text.str(), path);
+  std::string text;
+  try {
+    text = read_file(path);
+  } catch (const std::runtime_error& e) {
+    throw ConfigError(e.what());
+  }
+  return from_string(text, path);
 }
 
 ConfigReader ConfigReader::from_string(const std::string& text, const std::string& source_name) {

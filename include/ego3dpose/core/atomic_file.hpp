@@ -1,5 +1,5 @@
 #pragma once
-// Writing files so that a crash never leaves one half-written: write a temporary file beside the
+// Reading whole files, and writing them so that a crash never leaves one half-written: write a temporary file beside the
 // target, fsync it, rename it over the target, fsync the folder.
 
 #include <functional>
@@ -7,6 +7,9 @@
 #include <string>
 
 namespace ego3dpose {
+
+// The whole file as bytes; throws std::runtime_error "<path>: cannot open: <errno message>".
+std::string read_file(const std::string& path);
 
 // Throws std::runtime_error naming the path and errno's message on failure; the target is then
 // untouched and the temporary file removed.
