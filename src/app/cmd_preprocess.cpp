@@ -60,13 +60,13 @@ void run(const PreprocessArgs& args) {
   const cv::Mat left = read_image(args.left);
   const cv::Mat right = read_image(args.right);
   std::vector<float> tensor(pre.output_floats());
-  const auto status = pre.run(left, right, preproc::ChannelOrder::kBgr, tensor.data());
+  int failed_eye = -1;
+  const auto status =
+      pre.run(left, right, preproc::ChannelOrder::kBgr, tensor.data(), &failed_eye);
   if (status != preproc::Status::kOk) {
-    const bool left_bad = pre.view(0).plan().source_width != left.cols ||
-                          pre.view(0).plan().source_height != left.rows;
-    throw std::runtime_error((left_bad ? args.left : args.right) + ": " +
-                             preproc::describe(status, left_bad ? left : right,
-                                               pre.view(left_bad ? 0 : 1).plan()));
+    throw std::runtime_error((failed_eye == 0 ? args.left : args.right) + ": " +
+                             preproc::describe(status, failed_eye == 0 ? left : right,
+                                               pre.view(failed_eye).plan()));
   }
   std::filesystem::create_directories(args.out);
   const std::filesystem::path out(args.out);

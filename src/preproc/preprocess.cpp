@@ -204,10 +204,15 @@ size_t StereoPreprocessor::floats_per_view() const {
 }
 
 Status StereoPreprocessor::run(const cv::Mat& left, const cv::Mat& right, ChannelOrder order,
-                               float* out) {
-  const Status s = left_.run(left, order, out);
-  if (s != Status::kOk) return s;
-  return right_.run(right, order, out + floats_per_view());
+                               float* out, int* failed_eye) {
+  Status s = left_.run(left, order, out);
+  if (s != Status::kOk) {
+    if (failed_eye) *failed_eye = 0;
+    return s;
+  }
+  s = right_.run(right, order, out + floats_per_view());
+  if (s != Status::kOk && failed_eye) *failed_eye = 1;
+  return s;
 }
 
 const CameraModel& StereoPreprocessor::output_camera(int eye) const {

@@ -96,7 +96,9 @@ class StereoPreprocessor {
  public:
   StereoPreprocessor(const StereoRig& rig, const PreprocConfig& config);
 
-  Status run(const cv::Mat& left, const cv::Mat& right, ChannelOrder order, float* out);
+  // On failure `failed_eye` (if given) is set to the eye that failed: 0 left, 1 right.
+  Status run(const cv::Mat& left, const cv::Mat& right, ChannelOrder order, float* out,
+             int* failed_eye = nullptr);
 
   size_t floats_per_view() const;
   size_t output_floats() const { return 2 * floats_per_view(); }

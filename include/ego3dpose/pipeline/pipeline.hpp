@@ -1,0 +1,138 @@
+#pragma once
+// The serving pipeline (DESIGN "Data flow"): FrameSource → newest-wins slot → preprocessing and
+// inference → publishers. The same stages run threaded (the daemon: a capture thread and an
+// inference thread) or stepped in the caller's thread (replay tests, evaluation), and give the
+// same poses for the same frames.
+//
+// Thread contract: start/stop/step from one controlling thread; status() from any thread.
+// Sinks are called from the inference thread and must only enqueue.
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <vector>
+
+#include <ego3dpose/capture/frame_source.hpp>
+#include <ego3dpose/core/pose_frame.hpp>
+#include <ego3dpose/pipeline/newest_wins_slot.hpp>
+#include <ego3dpose/pipeline/stage_stats.hpp>
+#include <ego3dpose/preproc/preprocess.hpp>
+
+namespace YAML {
+class Node;
+}
+
+namespace ego3dpose {
+class ConfigReader;
+}
+
+namespace ego3dpose::pipeline {
+
+class SystemdNotifier;
+
+// The network behind an interface, so the pipeline (and its sanitizer tests) need no libtorch;
+// the daemon adapts model::PoseEstimator to it.
+class PoseModel {
+ public:
+  virtual ~PoseModel() = default;
+  // `input` is 2×3×S×S floats, left then right (preproc's output). Fills joints_m,
+  // limb_directions, valid and confidence of `out`.
+  virtual void estimate(const float* input, PoseFrame& out) = 0;
+};
+
+// Where poses go: publishers, recorders. Must not block (enqueue and return).
+class PoseSink {
+ public:
+  virtual ~PoseSink() = default;
+  virtual void publish(const std::shared_ptr<const PoseFrame>& pose) = 0;
+  virtual void publish_status(const PipelineStatus& status) = 0;
+};
+
+struct PipelineConfig {
+  int frame_timeout_ms = 100;    // how long a stage waits before checking for stop/status
+  int status_period_ms = 1000;   // status messages to sinks, STATUS= to systemd, log line
+  int latency_window = 1024;     // samples for the p50/p99 latency
+  int pose_pool = 8;             // PoseFrames in circulation (publishers hold a few)
+
+  void load(ConfigReader& reader);
+  YAML::Node to_yaml() const;
+};
+
+class Pipeline {
+ public:
+  Pipeline(capture::FrameSource& source, preproc::StereoPreprocessor& preprocessor,
+           PoseModel& model, std::vector<PoseSink*> sinks, const PipelineConfig& config,
+           SystemdNotifier* notifier = nullptr);
+  ~Pipeline();
+  Pipeline(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  // Threaded mode. start() starts the source; stop() stops capture, lets inference finish the
+  // frame it has, and joins both threads. The source's start errors are returned.
+  capture::StartResult start();
+  void stop();
+  bool running() const { return running_.load(); }
+  // Returns when the source reports end of stream (replay) or stop() is called elsewhere.
+  void wait_until_finished();
+
+  // Stepped mode: one frame through every stage in the caller's thread.
+  enum class StepResult { kPose, kTimeout, kNoSignal, kEndOfStream, kError, kRejected };
+  StepResult step(std::chrono::nanoseconds timeout);
+
+  PipelineStatus status() const;
+  uint64_t poses_published() const { return published_.load(); }
+
+ private:
+  void capture_loop();
+  void inference_loop();
+  // The stages, shared by both modes.
+  bool process(capture::StereoFrame&& frame);  // false: frame rejected (counted)
+  void maybe_report(int64_t now_ns, bool force = false);
+  std::shared_ptr<PoseFrame> free_pose();
+  void note_capture_status(const capture::NextResult& result);
+
+  capture::FrameSource& source_;
+  preproc::StereoPreprocessor& preprocessor_;
+  PoseModel& model_;
+  std::vector<PoseSink*> sinks_;
+  PipelineConfig config_;
+  SystemdNotifier* notifier_;
+
+  NewestWinsSlot<capture::StereoFrame> slot_;
+  std::vector<float> input_;                        // 2×3×S×S, reused every frame
+  std::vector<std::shared_ptr<PoseFrame>> poses_;   // pool: reused when only we hold one
+  size_t next_pose_ = 0;
+
+  std::thread capture_thread_;
+  std::thread inference_thread_;
+  std::atomic<bool> running_{false};
+  std::atomic<bool> stop_requested_{false};
+  std::atomic<bool> end_of_stream_{false};
+  std::atomic<bool> no_signal_{false};
+  std::atomic<int64_t> capture_heartbeat_ns_{0};
+  std::atomic<uint64_t> frames_in_{0};
+  std::atomic<uint64_t> published_{0};
+  std::atomic<uint64_t> rejected_{0};
+
+  // Inference-thread state for reports.
+  LatencyWindow latency_;
+  RateMeter rate_in_;
+  RateMeter rate_out_;
+  uint64_t frames_in_reported_ = 0;
+  int64_t last_report_ns_ = 0;
+
+  mutable std::mutex status_mutex_;
+  PipelineStatus status_;
+  std::mutex finished_mutex_;
+  std::condition_variable finished_cv_;
+};
+
+// CLOCK_MONOTONIC now, in nanoseconds (the clock of V4L2 timestamps).
+int64_t monotonic_now_ns();
+
+}  // namespace ego3dpose::pipeline

@@ -1,0 +1,268 @@
+#include <ego3dpose/pipeline/pipeline.hpp>
+
+#include <time.h>
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/pipeline/systemd_notify.hpp>
+
+namespace ego3dpose::pipeline {
+
+int64_t monotonic_now_ns() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+void PipelineConfig::load(ConfigReader& reader) {
+  reader.get("frame_timeout_ms", frame_timeout_ms);
+  reader.check(frame_timeout_ms >= 1 && frame_timeout_ms <= 10000, "frame_timeout_ms",
+               "must be between 1 and 10000");
+  reader.get("status_period_ms", status_period_ms);
+  reader.check(status_period_ms >= 50 && status_period_ms <= 60000, "status_period_ms",
+               "must be between 50 and 60000");
+  reader.get("latency_window", latency_window);
+  reader.check(latency_window >= 16 && latency_window <= 1000000, "latency_window",
+               "must be between 16 and 1000000 samples");
+  reader.get("pose_pool", pose_pool);
+  reader.check(pose_pool >= 2 && pose_pool <= 1024, "pose_pool", "must be between 2 and 1024");
+}
+
+YAML::Node PipelineConfig::to_yaml() const {
+  YAML::Node node;
+  node["frame_timeout_ms"] = frame_timeout_ms;
+  node["status_period_ms"] = status_period_ms;
+  node["latency_window"] = latency_window;
+  node["pose_pool"] = pose_pool;
+  return node;
+}
+
+Pipeline::Pipeline(capture::FrameSource& source, preproc::StereoPreprocessor& preprocessor,
+                   PoseModel& model, std::vector<PoseSink*> sinks, const PipelineConfig& config,
+                   SystemdNotifier* notifier)
+    : source_(source),
+      preprocessor_(preprocessor),
+      model_(model),
+      sinks_(std::move(sinks)),
+      config_(config),
+      notifier_(notifier),
+      input_(preprocessor.output_floats()),
+      latency_(static_cast<size_t>(config.latency_window)) {
+  poses_.reserve(static_cast<size_t>(config.pose_pool));
+  for (int i = 0; i < config.pose_pool; ++i) poses_.push_back(std::make_shared<PoseFrame>());
+  status_.source = source_.describe();
+}
+
+Pipeline::~Pipeline() { stop(); }
+
+capture::StartResult Pipeline::start() {
+  auto started = source_.start();
+  if (!started.ok) return started;
+  stop_requested_ = false;
+  end_of_stream_ = false;
+  running_ = true;
+  {
+    std::lock_guard<std::mutex> lock(status_mutex_);
+    status_.state = "running";
+  }
+  capture_thread_ = std::thread([this] { capture_loop(); });
+  inference_thread_ = std::thread([this] { inference_loop(); });
+  return started;
+}
+
+void Pipeline::stop() {
+  if (!capture_thread_.joinable() && !inference_thread_.joinable()) return;
+  stop_requested_ = true;
+  if (capture_thread_.joinable()) capture_thread_.join();
+  slot_.close();  // inference finishes what it holds, then sees the end of the stream
+  if (inference_thread_.joinable()) inference_thread_.join();
+  source_.stop();
+  running_ = false;
+  std::lock_guard<std::mutex> lock(finished_mutex_);
+  finished_cv_.notify_all();
+}
+
+void Pipeline::wait_until_finished() {
+  std::unique_lock<std::mutex> lock(finished_mutex_);
+  finished_cv_.wait(lock, [this] { return end_of_stream_.load() || !running_.load(); });
+}
+
+void Pipeline::note_capture_status(const capture::NextResult& result) {
+  if (result.status == capture::FrameStatus::kNoSignal) {
+    if (!no_signal_.exchange(true)) {
+      log::get("pipeline")->warn("no signal from {}: {}", source_.describe(), result.message);
+    }
+  } else if (result.status == capture::FrameStatus::kOk) {
+    if (no_signal_.exchange(false)) log::get("pipeline")->info("signal back from {}", source_.describe());
+  }
+}
+
+void Pipeline::capture_loop() {
+  const auto timeout = std::chrono::milliseconds(config_.frame_timeout_ms);
+  while (!stop_requested_.load()) {
+    capture_heartbeat_ns_ = monotonic_now_ns();
+    capture::NextResult result = source_.next(timeout);
+    note_capture_status(result);
+    if (result.status == capture::FrameStatus::kOk) {
+      frames_in_.fetch_add(1, std::memory_order_relaxed);
+      slot_.put(std::move(result.frame));
+    } else if (result.status == capture::FrameStatus::kEndOfStream) {
+      break;
+    } else if (result.status == capture::FrameStatus::kError) {
+      log::get("pipeline")->error("{} failed: {}", source_.describe(), result.message);
+      break;
+    }
+  }
+  capture_heartbeat_ns_ = monotonic_now_ns();
+  slot_.close();
+}
+
+void Pipeline::inference_loop() {
+  const auto timeout = std::chrono::milliseconds(config_.frame_timeout_ms);
+  for (;;) {
+    std::optional<capture::StereoFrame> frame = slot_.take(timeout);
+    const int64_t now = monotonic_now_ns();
+    if (frame) {
+      process(std::move(*frame));
+    } else if (slot_.closed()) {
+      break;
+    }
+    maybe_report(monotonic_now_ns());
+    // Ping the watchdog only while both threads are making progress: a capture thread stuck in
+    // an ioctl (it always returns within its timeout otherwise) stops the pings.
+    if (notifier_) {
+      const int64_t heartbeat_age = now - capture_heartbeat_ns_.load();
+      if (heartbeat_age < 2 * 1000000LL * config_.frame_timeout_ms + 1000000000LL) {
+        notifier_->watchdog(now);
+      }
+    }
+  }
+  end_of_stream_ = true;
+  maybe_report(monotonic_now_ns(), true);
+  {
+    std::lock_guard<std::mutex> lock(status_mutex_);
+    status_.state = stop_requested_.load() ? "stopping" : "finished";
+  }
+  std::lock_guard<std::mutex> lock(finished_mutex_);
+  finished_cv_.notify_all();
+}
+
+std::shared_ptr<PoseFrame> Pipeline::free_pose() {
+  // A PoseFrame is reused once every publisher has let go of it (only the pool holds it).
+  for (size_t i = 0; i < poses_.size(); ++i) {
+    auto& candidate = poses_[(next_pose_ + i) % poses_.size()];
+    if (candidate.use_count() == 1) {
+      next_pose_ = (next_pose_ + i + 1) % poses_.size();
+      return candidate;
+    }
+  }
+  // Every pose is still held (a sink keeps them too long): grow rather than overwrite one a
+  // client is reading. Rare, and logged.
+  log::get("pipeline")->warn("all {} pose frames are held by publishers; adding one", poses_.size());
+  poses_.push_back(std::make_shared<PoseFrame>());
+  return poses_.back();
+}
+
+bool Pipeline::process(capture::StereoFrame&& frame) {
+  const int64_t dequeued = monotonic_now_ns();
+  int failed_eye = -1;
+  const auto status = preprocessor_.run(frame.left, frame.right, preproc::ChannelOrder::kBgr,
+                                        input_.data(), &failed_eye);
+  if (status != preproc::Status::kOk) {
+    rejected_.fetch_add(1, std::memory_order_relaxed);
+    const cv::Mat& bad = failed_eye == 0 ? frame.left : frame.right;
+    log::get("pipeline")->warn("frame {} rejected ({} eye): {}", frame.sequence,
+                               failed_eye == 0 ? "left" : "right",
+                               preproc::describe(status, bad, preprocessor_.view(failed_eye).plan()));
+    return false;
+  }
+  const int64_t preprocessed = monotonic_now_ns();
+  const uint64_t sequence = frame.sequence;
+  const int64_t capture_ns = frame.timestamp_ns;
+  frame = capture::StereoFrame{};  // give the buffers back before the (slow) network runs
+
+  std::shared_ptr<PoseFrame> pose = free_pose();
+  pose->sequence = sequence;
+  pose->times = StageTimes{};
+  pose->times.capture_ns = capture_ns;
+  pose->times.dequeued_ns = dequeued;
+  pose->times.preprocessed_ns = preprocessed;
+  model_.estimate(input_.data(), *pose);
+  pose->times.inferred_ns = monotonic_now_ns();
+  pose->times.published_ns = monotonic_now_ns();
+  std::shared_ptr<const PoseFrame> shared = pose;
+  for (PoseSink* sink : sinks_) sink->publish(shared);
+  latency_.add(pose->times.published_ns - capture_ns);
+  rate_out_.tick();
+  published_.fetch_add(1, std::memory_order_relaxed);
+  return true;
+}
+
+void Pipeline::maybe_report(int64_t now_ns, bool force) {
+  if (!force && now_ns - last_report_ns_ < 1000000LL * config_.status_period_ms) return;
+  const bool first = last_report_ns_ == 0;
+  last_report_ns_ = now_ns;
+  const uint64_t in = frames_in_.load(std::memory_order_relaxed);
+  rate_in_.tick(in - frames_in_reported_);
+  frames_in_reported_ = in;
+
+  PipelineStatus s;
+  s.time_ns = now_ns;
+  s.source = source_.describe();
+  s.state = end_of_stream_.load() ? "finished" : no_signal_.load() ? "no_signal" : "running";
+  s.frames_in_per_s = rate_in_.rate_per_s(now_ns);
+  s.frames_out_per_s = rate_out_.rate_per_s(now_ns);
+  s.latency_p50_ms = latency_.percentile_ms(50);
+  s.latency_p99_ms = latency_.percentile_ms(99);
+  const capture::DropCounters c = source_.counters();
+  s.drops["stale"] = slot_.dropped() + c.stale;
+  s.drops["unpaired"] = c.unpaired;
+  s.drops["corrupt"] = c.corrupt;
+  s.drops["wrong_size"] = c.wrong_size + rejected_.load(std::memory_order_relaxed);
+  s.drops["bad_timestamp"] = c.bad_timestamp;
+  s.drops["driver"] = c.driver;
+  s.drops["pool_exhausted"] = c.pool_exhausted;
+  s.drops["reconnects"] = c.reconnects;
+  {
+    std::lock_guard<std::mutex> lock(status_mutex_);
+    s.clients = status_.clients;
+    status_ = s;
+  }
+  for (PoseSink* sink : sinks_) sink->publish_status(s);
+  if (first && !force) return;  // the first report only starts the rate intervals
+  const std::string line =
+      fmt::format("{}: {:.1f} fps in, {:.1f} fps out, latency p50 {:.1f} ms p99 {:.1f} ms, "
+                  "dropped {} stale {} unpaired {} corrupt",
+                  s.state, s.frames_in_per_s, s.frames_out_per_s, s.latency_p50_ms,
+                  s.latency_p99_ms, s.drops["stale"], s.drops["unpaired"], s.drops["corrupt"]);
+  log::get("pipeline")->info("{}", line);
+  if (notifier_) notifier_->status(line);
+}
+
+PipelineStatus Pipeline::status() const {
+  std::lock_guard<std::mutex> lock(status_mutex_);
+  return status_;
+}
+
+Pipeline::StepResult Pipeline::step(std::chrono::nanoseconds timeout) {
+  capture::NextResult result = source_.next(timeout);
+  note_capture_status(result);
+  switch (result.status) {
+    case capture::FrameStatus::kOk:
+      frames_in_.fetch_add(1, std::memory_order_relaxed);
+      return process(std::move(result.frame)) ? StepResult::kPose : StepResult::kRejected;
+    case capture::FrameStatus::kTimeout: return StepResult::kTimeout;
+    case capture::FrameStatus::kNoSignal: return StepResult::kNoSignal;
+    case capture::FrameStatus::kEndOfStream:
+      end_of_stream_ = true;
+      maybe_report(monotonic_now_ns(), true);
+      return StepResult::kEndOfStream;
+    case capture::FrameStatus::kError: return StepResult::kError;
+  }
+  return StepResult::kError;
+}
+
+}  // namespace ego3dpose::pipeline

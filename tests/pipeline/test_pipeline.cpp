@@ -1,0 +1,182 @@
+#include <ego3dpose/pipeline/pipeline.hpp>
+
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include <ego3dpose/core/rig.hpp>
+
+namespace ego3dpose::pipeline {
+namespace {
+
+using namespace std::chrono_literals;
+
+// A recorded sequence held in memory: hand-made, timestamped stereo frames, then end of stream.
+// Frames whose size is wrong or that come after a "no signal" mark exercise those paths.
+class ScriptedSource final : public capture::FrameSource {
+ public:
+  struct Item {
+    capture::FrameStatus status = capture::FrameStatus::kOk;
+    int brightness = 0;
+    int64_t timestamp_ns = 0;
+    cv::Size size{64, 64};
+  };
+  explicit ScriptedSource(std::vector<Item> items) : items_(items.begin(), items.end()) {}
+
+  capture::StartResult start() override { return {}; }
+  capture::NextResult next(std::chrono::nanoseconds) override {
+    capture::NextResult r;
+    if (items_.empty()) {
+      r.status = capture::FrameStatus::kEndOfStream;
+      return r;
+    }
+    const Item item = items_.front();
+    items_.pop_front();
+    r.status = item.status;
+    if (item.status == capture::FrameStatus::kOk) {
+      r.frame.left = cv::Mat(item.size, CV_8UC3, cv::Scalar::all(item.brightness));
+      r.frame.right = cv::Mat(item.size, CV_8UC3, cv::Scalar::all(255 - item.brightness));
+      r.frame.timestamp_ns = item.timestamp_ns;
+      r.frame.sequence = sequence_++;
+    } else {
+      r.message = "scripted";
+    }
+    return r;
+  }
+  void stop() override {}
+  capture::DropCounters counters() const override { return {}; }
+  std::string describe() const override { return "scripted"; }
+
+ private:
+  std::deque<Item> items_;
+  uint64_t sequence_ = 0;
+};
+
+// A stand-in for the network whose output is a known function of the input, so a test can
+// tell which frame a pose came from: joint 0 x = mean of the left image's first float.
+class InputEchoModel final : public PoseModel {
+ public:
+  void estimate(const float* input, PoseFrame& out) override {
+    out.joints_m.fill(0.0f);
+    out.joints_m[0] = input[0];
+    out.valid = true;
+    out.confidence = 1.0f;
+  }
+};
+
+class RecordingSink final : public PoseSink {
+ public:
+  void publish(const std::shared_ptr<const PoseFrame>& pose) override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    poses.push_back(*pose);
+    cv_.notify_all();
+  }
+  void publish_status(const PipelineStatus& status) override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    statuses.push_back(status);
+  }
+  std::vector<PoseFrame> poses;
+  std::vector<PipelineStatus> statuses;
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable cv_;
+};
+
+StereoRig small_rig() {
+  KannalaBrandtCamera::Params p;
+  p.width = p.height = 64;
+  p.fx = p.fy = 20;
+  p.cx = p.cy = 31.5;
+  StereoRig rig;
+  rig.left = std::make_unique<KannalaBrandtCamera>(p);
+  rig.right = std::make_unique<KannalaBrandtCamera>(p);
+  return rig;
+}
+
+preproc::PreprocConfig small_preproc() {
+  preproc::PreprocConfig c;
+  c.output_size = 16;
+  return c;
+}
+
+float expected_echo(int brightness) {
+  return (static_cast<float>(brightness) / 255.0f - 0.485f) / 0.229f;
+}
+
+TEST(Pipeline, SteppedModeRunsEveryFrameThroughEveryStageInOrder) {
+  std::vector<ScriptedSource::Item> items;
+  for (int i = 0; i < 5; ++i) items.push_back({capture::FrameStatus::kOk, 40 * i, 1000 + i * 33, {64, 64}});
+  ScriptedSource source(items);
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  InputEchoModel model;
+  RecordingSink sink;
+  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+  int poses = 0;
+  while (pipeline.step(10ms) == Pipeline::StepResult::kPose) ++poses;
+  EXPECT_EQ(poses, 5);
+  ASSERT_EQ(sink.poses.size(), 5u);
+  for (size_t i = 0; i < 5; ++i) {
+    EXPECT_EQ(sink.poses[i].sequence, i);
+    EXPECT_EQ(sink.poses[i].times.capture_ns, 1000 + static_cast<int64_t>(i) * 33);
+    EXPECT_NEAR(sink.poses[i].joints_m[0], expected_echo(40 * static_cast<int>(i)), 1e-5);
+    const auto& t = sink.poses[i].times;
+    EXPECT_LE(t.dequeued_ns, t.preprocessed_ns);
+    EXPECT_LE(t.preprocessed_ns, t.inferred_ns);
+    EXPECT_LE(t.inferred_ns, t.published_ns);
+  }
+  ASSERT_FALSE(sink.statuses.empty());  // the end of the stream sends a final status
+  EXPECT_EQ(sink.statuses.back().state, "finished");
+}
+
+TEST(Pipeline, BadFramesAreRejectedAndCountedWithoutStoppingTheStream) {
+  ScriptedSource source({{capture::FrameStatus::kOk, 10, 1, {64, 64}},
+                         {capture::FrameStatus::kOk, 20, 2, {32, 64}},  // wrong size
+                         {capture::FrameStatus::kNoSignal, 0, 0, {}},
+                         {capture::FrameStatus::kOk, 30, 3, {64, 64}}});
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  InputEchoModel model;
+  RecordingSink sink;
+  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+  std::vector<Pipeline::StepResult> results;
+  for (;;) {
+    const auto r = pipeline.step(10ms);
+    results.push_back(r);
+    if (r == Pipeline::StepResult::kEndOfStream) break;
+  }
+  using R = Pipeline::StepResult;
+  EXPECT_EQ(results, (std::vector<R>{R::kPose, R::kRejected, R::kNoSignal, R::kPose, R::kEndOfStream}));
+  EXPECT_EQ(sink.poses.size(), 2u);
+  EXPECT_EQ(pipeline.status().drops.at("wrong_size"), 1u);
+}
+
+TEST(Pipeline, ThreadedModeDeliversTheNewestFramesAndEndsWithTheStream) {
+  std::vector<ScriptedSource::Item> items;
+  for (int i = 0; i < 200; ++i) items.push_back({capture::FrameStatus::kOk, i % 256, 1000 + i, {64, 64}});
+  ScriptedSource source(items);
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  InputEchoModel model;
+  RecordingSink sink;
+  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+  ASSERT_TRUE(pipeline.start().ok);
+  pipeline.wait_until_finished();
+  pipeline.stop();
+  ASSERT_FALSE(sink.poses.empty());
+  // Newest wins: whatever was dropped, poses never go back in time and the last frame arrives.
+  for (size_t i = 1; i < sink.poses.size(); ++i) {
+    EXPECT_GT(sink.poses[i].sequence, sink.poses[i - 1].sequence);
+  }
+  EXPECT_EQ(sink.poses.back().sequence, 199u);
+  const auto status = pipeline.status();
+  EXPECT_EQ(status.drops.at("stale") + sink.poses.size(), 200u);
+}
+
+}  // namespace
+}  // namespace ego3dpose::pipeline
