@@ -1,0 +1,112 @@
+// The pipeline's steady state allocates nothing per frame: frames come from a pool, the input
+// tensor and PoseFrames are reused, the hand-off is a preallocated triple buffer.
+// Checked by counting every operator new in this process while frames flow.
+#include <algorithm>
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include <gtest/gtest.h>
+
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/pipeline/pipeline.hpp>
+
+// The replacement operators below pair malloc with free; GCC cannot see that across inlining.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<uint64_t> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t size) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
+  if (void* p = std::malloc(size ? size : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace ego3dpose::pipeline {
+namespace {
+
+using namespace std::chrono_literals;
+
+// A live-like source: fills pool buffers in place, as the V4L2 source does.
+class PooledSource final : public capture::FrameSource {
+ public:
+  PooledSource() : pool_(6, 64, 64, CV_8UC3) {}
+  capture::StartResult start() override { return {}; }
+  capture::NextResult next(std::chrono::nanoseconds) override {
+    capture::NextResult r;
+    capture::PoolLease left = pool_.acquire(), right = pool_.acquire();
+    if (!left || !right) {
+      r.status = capture::FrameStatus::kError;
+      return r;
+    }
+    // Filled by hand: cv::Mat::setTo allocates a scratch buffer per call.
+    fill(left.image(), static_cast<uint8_t>(sequence_ % 200));
+    fill(right.image(), 50);
+    r.status = capture::FrameStatus::kOk;
+    r.frame.left = left.image();
+    r.frame.right = right.image();
+    r.frame.timestamp_ns = monotonic_now_ns();
+    r.frame.sequence = sequence_++;
+    r.frame.leases[0] = std::move(left);
+    r.frame.leases[1] = std::move(right);
+    return r;
+  }
+  void stop() override {}
+  capture::DropCounters counters() const override { return {}; }
+  std::string describe() const override { return "pooled"; }
+
+ private:
+  static void fill(cv::Mat& image, uint8_t value) {
+    std::fill(image.data, image.data + image.total() * image.elemSize(), value);
+  }
+  capture::FramePool pool_;
+  uint64_t sequence_ = 0;
+};
+
+class SumModel final : public PoseModel {
+ public:
+  void estimate(const float* input, PoseFrame& out) override {
+    out.joints_m[0] = input[0] + input[100];
+    out.valid = true;
+  }
+};
+
+class LatestSink final : public PoseSink {
+ public:
+  void publish(const std::shared_ptr<const PoseFrame>& pose) override { last = pose; }
+  void publish_status(const PipelineStatus&) override {}
+  std::shared_ptr<const PoseFrame> last;
+};
+
+TEST(PipelineAllocations, SteadyStateAllocatesNothingPerFrame) {
+  KannalaBrandtCamera::Params p;
+  p.width = p.height = 64;
+  p.fx = p.fy = 20;
+  p.cx = p.cy = 31.5;
+  StereoRig rig;
+  rig.left = std::make_unique<KannalaBrandtCamera>(p);
+  rig.right = std::make_unique<KannalaBrandtCamera>(p);
+  preproc::PreprocConfig pc;
+  pc.output_size = 32;
+  preproc::StereoPreprocessor pre(rig, pc);
+  PooledSource source;
+  SumModel model;
+  LatestSink sink;
+  PipelineConfig config;
+  config.status_period_ms = 60000;  // reports (once a second in the daemon) are not per frame
+  Pipeline pipeline(source, pre, model, {&sink}, config);
+  for (int i = 0; i < 50; ++i) ASSERT_EQ(pipeline.step(10ms), Pipeline::StepResult::kPose);  // warm-up
+  g_counting = true;
+  for (int i = 0; i < 1000; ++i) ASSERT_EQ(pipeline.step(10ms), Pipeline::StepResult::kPose);
+  g_counting = false;
+  EXPECT_EQ(g_allocations.load(), 0u);
+  EXPECT_EQ(sink.last->sequence, 1049u);
+}
+
+}  // namespace
+}  // namespace ego3dpose::pipeline
