@@ -1,10 +1,11 @@
 # The CLI's subcommands live in a library so tests can drive them without a process.
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/app_config.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/app_config.cpp ${CMAKE_CURRENT_SOURCE_DIR}/daemon.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/sources.cpp)
 add_library(ego3dpose_cli_lib STATIC ${cli_sources})
 target_include_directories(ego3dpose_cli_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ego3dpose_cli_lib PUBLIC ego3dpose::core ego3dpose::preproc CLI11::CLI11)
-foreach(module sim data model)
+foreach(module sim data capture publish pipeline model)
   if(TARGET ego3dpose_${module})
     target_link_libraries(ego3dpose_cli_lib PUBLIC ego3dpose::${module})
   endif()
@@ -18,3 +19,10 @@ target_compile_options(ego3dpose PRIVATE ${EGO3DPOSE_WARNINGS})
 target_compile_definitions(ego3dpose PRIVATE EGO3DPOSE_VERSION="${PROJECT_VERSION}")
 set_target_properties(ego3dpose PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 install(TARGETS ego3dpose RUNTIME DESTINATION bin)
+
+add_executable(ego3dposed ego3dposed_main.cpp)
+target_link_libraries(ego3dposed PRIVATE ego3dpose_cli_lib)
+target_compile_options(ego3dposed PRIVATE ${EGO3DPOSE_WARNINGS})
+target_compile_definitions(ego3dposed PRIVATE EGO3DPOSE_VERSION="${PROJECT_VERSION}")
+set_target_properties(ego3dposed PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+install(TARGETS ego3dposed RUNTIME DESTINATION bin)

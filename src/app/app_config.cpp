@@ -6,36 +6,80 @@
 
 namespace ego3dpose::app {
 
+namespace fs = std::filesystem;
+
+void SyntheticSourceConfig::load(ConfigReader& reader) {
+  reader.get("synth_config", synth_config);
+  int64_t s = static_cast<int64_t>(seed);
+  reader.get("seed", s);
+  reader.check(s >= 0, "seed", "must not be negative");
+  seed = static_cast<uint64_t>(s);
+  reader.get("rate_hz", rate_hz);
+  reader.check(rate_hz >= 0 && rate_hz <= 240, "rate_hz", "must be in [0, 240] (0 = flat out)");
+}
+
+YAML::Node SyntheticSourceConfig::to_yaml() const {
+  YAML::Node node;
+  node["synth_config"] = synth_config;
+  node["seed"] = seed;
+  node["rate_hz"] = rate_hz;
+  return node;
+}
+
 YAML::Node AppConfig::to_yaml() const {
   YAML::Node node;
   node["logging"] = logging.to_yaml();
   node["rig"] = rig;
   node["preproc"] = preproc.to_yaml();
+  node["capture"] = capture.to_yaml();
+  node["synthetic"] = synthetic.to_yaml();
+  YAML::Node m;
+  m["checkpoint"] = model.checkpoint;
+  m["threads"] = model.threads;
+  m["warmup_runs"] = model.warmup_runs;
+  m["device"] = model.device;
+  m["channels_last"] = model.channels_last;
+  node["model"] = m;
+  node["publish"] = publish.to_yaml();
+  node["pipeline"] = pipeline.to_yaml();
   return node;
 }
 
-AppConfig load_app_config(const std::string& path) {
-  ConfigReader root = ConfigReader::from_file(path);
+std::string resolve_config_path(const std::string& config_file, const std::string& path) {
+  if (path.empty() || fs::path(path).is_absolute()) return path;
+  const auto dir = fs::path(config_file).parent_path();
+  const auto beside = dir / path;
+  const auto above = dir.parent_path() / path;
+  // Beside the config file, else beside its folder (config/x.yaml naming "config/rigs/..").
+  return (fs::exists(beside) || !fs::exists(above) ? beside : above).lexically_normal().string();
+}
+
+AppConfig load_app_config(const std::string& path,
+                          const std::vector<std::pair<std::string, std::string>>& overrides) {
+  ConfigReader root = ConfigReader::from_file(path, overrides);
   AppConfig config;
   ConfigReader logging = root.child("logging");
   config.logging.load(logging);
   root.get("rig", config.rig);
-  std::filesystem::path rig(config.rig);
-  if (rig.is_relative()) {
-    // Relative to the config file's folder's parent when the file sits in config/ (so
-    // "config/rigs/x.yaml" works from the repository and from /etc/ego3dpose alike), else to
-    // the config file's folder.
-    const auto dir = std::filesystem::path(path).parent_path();
-    const auto beside = dir / rig;
-    const auto above = dir.parent_path() / rig;
-    config.rig = (std::filesystem::exists(beside) || !std::filesystem::exists(above) ? beside : above)
-                     .lexically_normal()
-                     .string();
-  }
-  root.check(std::filesystem::exists(config.rig), "rig",
-             "names a rig file that does not exist: " + config.rig);
+  config.rig = resolve_config_path(path, config.rig);
+  root.check(fs::exists(config.rig), "rig", "names a rig file that does not exist: " + config.rig);
   ConfigReader preproc = root.child("preproc");
   config.preproc.load(preproc);
+  ConfigReader capture = root.child("capture");
+  config.capture.load(capture);
+  if (!config.capture.replay_path.empty()) {
+    config.capture.replay_path = resolve_config_path(path, config.capture.replay_path);
+  }
+  ConfigReader synthetic = root.child("synthetic");
+  config.synthetic.load(synthetic);
+  config.synthetic.synth_config = resolve_config_path(path, config.synthetic.synth_config);
+  ConfigReader model = root.child("model");
+  config.model.load(model);
+  config.model.checkpoint = resolve_config_path(path, config.model.checkpoint);
+  ConfigReader publish = root.child("publish");
+  config.publish.load(publish);
+  ConfigReader pipeline = root.child("pipeline");
+  config.pipeline.load(pipeline);
   root.warn_unknown_keys();
   return config;
 }

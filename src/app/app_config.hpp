@@ -1,28 +1,54 @@
 #pragma once
-// The `ego3dpose` / `ego3dposed` config file (config/ego3dpose.yaml): one typed section per
+// The config file of `ego3dposed` and `ego3dpose` (config/ego3dpose.yaml): one typed section per
 // module, loaded with messages that name the key, printed in full at start-up.
-// Later modules (model, capture, publish) add their sections here.
 
+#include <cstdint>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <yaml-cpp/yaml.h>
 
+#include <ego3dpose/capture/capture_config.hpp>
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/model/pose_estimator.hpp>
+#include <ego3dpose/pipeline/pipeline.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
+#include <ego3dpose/publish/publish_config.hpp>
 
 namespace ego3dpose::app {
+
+// The live synthetic source (`capture.source: synthetic`).
+struct SyntheticSourceConfig {
+  std::string synth_config;  // a synth config file (config/synth/*.yaml); "" = defaults
+  uint64_t seed = 1;
+  double rate_hz = 15.0;
+
+  void load(ConfigReader& reader);
+  YAML::Node to_yaml() const;
+};
 
 struct AppConfig {
   LoggingConfig logging;
   // Calibration is kept apart from tuning: the rig file holds the cameras.
   std::string rig = "config/rigs/glasses-kb-1024.yaml";
   preproc::PreprocConfig preproc;
+  capture::CaptureConfig capture;
+  SyntheticSourceConfig synthetic;
+  model::PoseEstimatorConfig model;
+  publish::PublishConfig publish;
+  pipeline::PipelineConfig pipeline;
 
   YAML::Node to_yaml() const;
 };
 
-// Loads and validates; relative paths are resolved against the config file's folder. Unknown
-// keys are logged as warnings. Throws ConfigError.
-AppConfig load_app_config(const std::string& path);
+// Loads and validates; relative paths are resolved against the config file's folder (or its
+// parent, so that "config/..." works from the repository root). Unknown keys are logged as
+// warnings. Throws ConfigError.
+AppConfig load_app_config(const std::string& path,
+                          const std::vector<std::pair<std::string, std::string>>& overrides = {});
+
+// A path from the config resolved as load_app_config does.
+std::string resolve_config_path(const std::string& config_file, const std::string& path);
 
 }  // namespace ego3dpose::app

@@ -10,5 +10,10 @@ namespace ego3dpose::app {
 
 void add_rig_command(CLI::App& app);
 void add_preprocess_command(CLI::App& app);
+void add_config_command(CLI::App& app);
+void add_train_command(CLI::App& app);
+void add_bench_command(CLI::App& app);
+void add_synth_command(CLI::App& app);
+void add_probe_command(CLI::App& app);
 
 }  // namespace ego3dpose::app

@@ -33,6 +33,38 @@ ConfigReader ConfigReader::from_file(const std::string& path) {
   return from_string(text, path);
 }
 
+ConfigReader ConfigReader::from_file(const std::string& path, const Overrides& overrides) {
+  ConfigReader reader = from_file(path);
+  for (const auto& [key, value] : overrides) {
+    YAML::Node parsed;
+    try {
+      parsed = YAML::Load(value);
+    } catch (const YAML::Exception& e) {
+      throw ConfigError("command line: " + key + "=" + value + ": not a YAML value: " + e.msg);
+    }
+    // Walk (creating) the mappings down to the key. yaml-cpp's operator[] on a non-const node
+    // returns handles into the same tree, so assigning through them edits the root.
+    std::vector<YAML::Node> nodes{reader.node_};
+    size_t start = 0;
+    for (;;) {
+      const size_t dot = key.find('.', start);
+      const std::string part = key.substr(start, dot == std::string::npos ? dot : dot - start);
+      if (part.empty()) throw ConfigError("command line: '" + key + "' is not a key path");
+      if (nodes.back().IsDefined() && !nodes.back().IsMap() && !nodes.back().IsNull()) {
+        throw ConfigError("command line: " + key + ": '" + part + "' is inside a value that is not a mapping");
+      }
+      if (dot == std::string::npos) {
+        nodes.back()[part] = parsed;
+        break;
+      }
+      nodes.push_back(nodes.back()[part]);
+      start = dot + 1;
+    }
+  }
+  if (!overrides.empty()) reader.state_->source += " (with command-line overrides)";
+  return reader;
+}
+
 ConfigReader ConfigReader::from_string(const std::string& text, const std::string& source_name) {
   YAML::Node root;
   try {

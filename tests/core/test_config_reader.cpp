@@ -141,3 +141,42 @@ TEST(Logging, ModulesGetNamedLoggersWithConfiguredLevels) {
 
 }  // namespace
 }  // namespace ego3dpose
+
+namespace ego3dpose {
+namespace {
+
+TEST(ConfigReader, CommandLineOverridesReplaceAndAddKeys) {
+  test::TempDir dir;
+  const auto path = dir.write("c.yaml", "publish:\n  tcp_port: 7450\n  bind_address: 127.0.0.1\n");
+  auto r = ConfigReader::from_file(
+      path, {{"publish.tcp_port", "9000"}, {"capture.source", "synthetic"}, {"level", "debug"}});
+  auto publish = r.child("publish");
+  int port = 0;
+  std::string bind;
+  publish.get("tcp_port", port);
+  publish.get("bind_address", bind);
+  EXPECT_EQ(port, 9000);
+  EXPECT_EQ(bind, "127.0.0.1");
+  std::string source;
+  r.child("capture").get("source", source);
+  EXPECT_EQ(source, "synthetic");
+  std::string level;
+  r.get("level", level);
+  EXPECT_EQ(level, "debug");
+  EXPECT_NE(r.source().find("command-line overrides"), std::string::npos);
+}
+
+TEST(ConfigReader, BadOverridesAreNamed) {
+  test::TempDir dir;
+  const auto path = dir.write("c.yaml", "publish:\n  tcp_port: 7450\n");
+  try {
+    ConfigReader::from_file(path, {{"publish.tcp_port.deeper", "1"}});
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("publish.tcp_port.deeper"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ConfigReader::from_file(path, {{"a..b", "1"}}), ConfigError);
+}
+
+}  // namespace
+}  // namespace ego3dpose

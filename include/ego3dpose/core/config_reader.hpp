@@ -15,6 +15,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <yaml-cpp/yaml.h>
@@ -31,6 +32,10 @@ class ConfigReader {
  public:
   // Parses the file; throws ConfigError for a missing file or a YAML syntax error.
   static ConfigReader from_file(const std::string& path);
+  // The same with "a.b.c" = YAML value overrides applied on top (command-line options); a bad
+  // override key or value is a ConfigError naming it.
+  using Overrides = std::vector<std::pair<std::string, std::string>>;
+  static ConfigReader from_file(const std::string& path, const Overrides& overrides);
   static ConfigReader from_string(const std::string& text, const std::string& source_name);
 
   // Optional key: leaves `out` (the default) unchanged when absent or null.

@@ -1,0 +1,98 @@
+// Synthetic-data rendering throughput: stereo pairs per second at 256×256 (the direct path the
+// trainer uses) and at the native 1024×1024, with both cores (--benchmark_filter=.../threads:2).
+// EGO3DPOSE_BENCH_DUMP=<dir> also writes one rendered pair there as PNG, for a look.
+#include <atomic>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+
+#include <benchmark/benchmark.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/preproc/preprocess.hpp>
+#include <ego3dpose/sim/synth.hpp>
+
+namespace {
+
+using namespace ego3dpose;
+
+std::string rig_path() {
+  if (const char* env = std::getenv("EGO3DPOSE_RIG")) return env;
+  return (std::filesystem::path(__FILE__).parent_path().parent_path() / "config" / "rigs" /
+          "glasses-kb-1024.yaml")
+      .string();
+}
+
+struct Fixture {
+  explicit Fixture(bool direct256) {
+    rig = load_rig(rig_path());
+    sim::SynthConfig config;
+    config.frames_per_sequence = 64;
+    std::unique_ptr<CameraModel> left, right;
+    if (direct256) {
+      preproc::PreprocConfig pc;
+      left = preproc::ViewPreprocessor(preproc::plan_egocap_crop(*rig.left, 256, false), pc)
+                 .output_camera(*rig.left);
+      right = preproc::ViewPreprocessor(preproc::plan_egocap_crop(*rig.right, 256, false), pc)
+                  .output_camera(*rig.right);
+    } else {
+      left = rig.left->clone();
+      right = rig.right->clone();
+    }
+    generator =
+        std::make_unique<sim::SynthGenerator>(config, rig, std::move(left), std::move(right), 1);
+    for (int i = 0; i < 8; ++i)
+      sequences.push_back(generator->make_sequence(i));
+    if (const char* dir = std::getenv("EGO3DPOSE_BENCH_DUMP")) {
+      const auto frame = generator->render_frame(sequences[0], 10);
+      const std::string tag = direct256 ? "256" : "native";
+      cv::imwrite(std::string(dir) + "/bench_left_" + tag + ".png", frame.images[0]);
+      cv::imwrite(std::string(dir) + "/bench_right_" + tag + ".png", frame.images[1]);
+    }
+  }
+  StereoRig rig;
+  std::unique_ptr<sim::SynthGenerator> generator;
+  std::vector<sim::Sequence> sequences;
+};
+
+Fixture& fixture(bool direct256) {
+  static Fixture f256(true);
+  if (direct256) return f256;
+  static Fixture native(false);
+  return native;
+}
+
+// One stereo pair per iteration: render both views, ground truth and augmentation.
+void render_pairs(benchmark::State& state, bool direct256) {
+  Fixture& f = fixture(direct256);
+  size_t k = static_cast<size_t>(state.thread_index()) * 7;
+  for (auto _ : state) {
+    const auto& seq = f.sequences[k % f.sequences.size()];
+    auto frame = f.generator->render_frame(seq, k % seq.frame_indices.size());
+    benchmark::DoNotOptimize(frame.images[0].data);
+    ++k;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+void BM_StereoPair256(benchmark::State& state) {
+  render_pairs(state, true);
+}
+void BM_StereoPairNative1024(benchmark::State& state) {
+  render_pairs(state, false);
+}
+
+void BM_MakeSequence(benchmark::State& state) {
+  Fixture& f = fixture(true);
+  int i = 100;
+  for (auto _ : state)
+    benchmark::DoNotOptimize(f.generator->make_sequence(i++).clip.frames.size());
+  state.SetItemsProcessed(state.iterations());
+}
+
+BENCHMARK(BM_StereoPair256)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StereoPairNative1024)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MakeSequence)->Unit(benchmark::kMillisecond);
+
+}  // namespace

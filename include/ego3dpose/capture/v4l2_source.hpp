@@ -1,0 +1,128 @@
+#pragma once
+// Live V4L2 frame sources: two cameras paired by timestamp, or one side-by-side stereo camera.
+//
+// Both run the same engine: non-blocking MMAP streaming on every device, poll() for readiness,
+// drain each ready device with DQBUF until EAGAIN, convert each frame (MJPEG decode or YUYV →
+// BGR) into a pool buffer and re-queue the driver buffer at once. A device that fails with
+// ENODEV/EIO (or any other error) closes the set; it is reopened with exponential back-off while
+// next() reports no_signal, and streaming resumes when it is back.
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <spdlog/logger.h>
+
+#include <ego3dpose/capture/capture_config.hpp>
+#include <ego3dpose/capture/frame_source.hpp>
+#include <ego3dpose/capture/mjpeg.hpp>
+#include <ego3dpose/capture/v4l2_device.hpp>
+
+namespace ego3dpose::capture {
+
+// Allows one message per interval and counts the rest, for errors that repeat every frame.
+// Thread contract: thread-bound.
+class LogLimiter {
+ public:
+  LogLimiter() = default;
+  explicit LogLimiter(int64_t interval_ns) : interval_ns_(interval_ns) {}
+  // True when a message may be logged now; `suppressed` gets the count held back since the last.
+  bool allow(int64_t now_ns, uint64_t& suppressed);
+
+ private:
+  int64_t interval_ns_ = 5'000'000'000;
+  int64_t last_ns_ = INT64_MIN;
+  uint64_t held_ = 0;
+};
+
+// Thread contract: see FrameSource (one consumer thread).
+class V4l2Source : public FrameSource {
+ public:
+  V4l2Source(const CaptureConfig& config, Syscalls& sys);
+  ~V4l2Source() override;
+
+  StartResult start() override;
+  NextResult next(std::chrono::nanoseconds timeout) override;
+  void stop() override;
+  DropCounters counters() const override;
+  std::string describe() const override;
+
+  bool connected() const { return connected_; }
+
+ private:
+  struct Pending {
+    PoolLease lease;
+    int64_t timestamp_ns = 0;
+    uint32_t sequence = 0;
+  };
+  static constexpr int kPendingPerEye = 3;
+  struct Eye {
+    std::unique_ptr<V4l2Device> device;
+    std::array<Pending, kPendingPerEye> pending;
+    int pending_count = 0;
+    bool have_last = false;
+    bool have_sequence = false;
+    int64_t last_timestamp_ns = 0;
+    uint32_t last_sequence = 0;
+    int bad_timestamps_in_row = 0;
+  };
+  enum class Counter {
+    kDelivered,
+    kUnpaired,
+    kCorrupt,
+    kWrongSize,
+    kBadTimestamp,
+    kDriver,
+    kPoolExhausted,
+    kStale,
+    kReconnects,
+    kCount
+  };
+  enum class LogKind { kDevice, kReconnect, kCorrupt, kWrongSize, kTimestamp, kPool, kCount };
+
+  bool pair_mode() const { return config_.source == SourceKind::kV4l2Pair; }
+  IoStatus open_all();
+  void close_all();
+  void lose_devices(const IoStatus& why);
+  void drain(int eye_index, int64_t now_ns);
+  void handle_buffer(int eye_index, DriverBufferLease& buffer, int64_t now_ns);
+  bool convert(const DriverBufferLease& buffer, cv::Mat& out, int64_t now_ns);
+  bool accept_timestamp(Eye& eye, int64_t timestamp_ns, int64_t now_ns);
+  void try_pair();
+  void offer(StereoFrame&& frame);
+  void drop_pending_front(Eye& eye);
+  void count(Counter c, uint64_t n = 1) {
+    counters_[static_cast<size_t>(c)].fetch_add(n, std::memory_order_relaxed);
+  }
+  // True when a message of this kind may be logged now; `suffix` notes how many were held back.
+  bool may_log(LogKind kind, int64_t now_ns, std::string& suffix);
+  NextResult deliver(int64_t now_ns);
+  int64_t pair_tolerance_ns() const;
+
+  CaptureConfig config_;
+  Syscalls& sys_;
+  uint32_t fourcc_ = 0;
+  std::unique_ptr<FramePool> pool_;
+  std::vector<Eye> eyes_;
+  MjpegDecoder decoder_;
+  cv::Mat yuyv_header_;  // re-pointed at each YUYV driver buffer (no allocation)
+  std::string error_text_;
+
+  bool started_ = false;
+  bool connected_ = false;
+  int64_t retry_at_ns_ = 0;
+  int64_t backoff_ns_ = 0;
+  int64_t last_delivery_ns_ = 0;
+  std::string lost_reason_;
+  StereoFrame ready_;
+  bool have_ready_ = false;
+  uint64_t next_sequence_ = 0;
+  std::array<std::atomic<uint64_t>, static_cast<size_t>(Counter::kCount)> counters_{};
+  std::array<LogLimiter, static_cast<size_t>(LogKind::kCount)> limiters_{};
+  std::shared_ptr<spdlog::logger> logger_;
+};
+
+}  // namespace ego3dpose::capture

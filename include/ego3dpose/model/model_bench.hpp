@@ -1,0 +1,37 @@
+#pragma once
+// Forward-pass timing of a model preset with random weights, for `ego3dpose bench model` and
+// bench/bench_model.cpp. Torch-free header.
+//
+// Thread contract: sets libtorch's global intra-op thread count; call from one thread.
+
+#include <cstdint>
+#include <vector>
+
+#include <ego3dpose/model/model_config.hpp>
+
+namespace ego3dpose::model {
+
+struct ForwardTimingOptions {
+  int threads = 2;
+  int batch = 1;
+  int warmup = 2;
+  int iterations = 20;
+  bool reconstruct = false;  // inference does not run the heatmap reconstructor
+  bool stage1_only = false;  // only the heatmap networks (the released code's stage-1 forward)
+};
+
+struct ForwardTiming {
+  std::vector<double> ms_per_batch;  // one per timed iteration
+  double median_ms_per_batch = 0.0;
+  double median_ms_per_pair = 0.0;
+  // Process CPU time (all threads) per pair: on a shared machine, with 1 thread, an estimate of
+  // the wall time the pass would take on a quiet one.
+  double median_cpu_ms_per_pair = 0.0;
+  int64_t parameters = 0;
+  double macs_per_pair = 0.0;
+};
+
+// Eval mode, c10::InferenceMode, the whole model (stage 1 + stage 2) on random input.
+ForwardTiming time_forward(const ModelConfig& config, const ForwardTimingOptions& options);
+
+}  // namespace ego3dpose::model

@@ -1,0 +1,113 @@
+#pragma once
+// Architecture of the Ego3DPose network: preset, ablation variant and layer widths
+// (reference §5). Torch-free, so the CLI and the daemon can read and print it.
+//
+// Thread contract: plain values; safe to copy and read from any thread.
+
+#include <array>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace ego3dpose {
+class ConfigReader;
+class Skeleton;
+}  // namespace ego3dpose
+
+namespace ego3dpose::model {
+
+// The paper's ablations (Tables 3 and 4).
+enum class Variant {
+  kBaseline,    // "baseline": UnrealEgo, joint heatmaps → plain autoencoder (reference §5.4)
+  kBaselinePH,  // "b+ph": joint + PE heatmaps → plain autoencoder (heatmap encoder only)
+  kBaselineSM,  // "b+sm": joint heatmaps; Stereo Matcher on each limb's two joint heatmaps
+  kFull,        // "full" (B+PH+SM): the released Ego3DPose model (reference §5.3)
+  kHeOd,        // "he+od": heatmap encoder + one orientation decoder for all limbs at once
+  kSmOnly,      // "sm": Stereo Matcher path only; the pose decoder sees only the orientations
+};
+
+std::string to_string(Variant variant);
+// Throws std::invalid_argument naming the unknown value and the valid ones.
+Variant variant_from_string(std::string_view name);
+
+// Which parts a variant builds.
+struct VariantParts {
+  bool joint_heatmaps = false;      // Net_J (15 joint heatmaps per view)
+  bool pe_heatmaps = false;         // Net_P (2·14 PE maps per view)
+  bool heatmap_encoder = false;     // full-body path → latent z (and the reconstructor)
+  bool encoder_sees_pe = false;     // the heatmap encoder's input includes the PE maps
+  bool stereo_matcher = false;      // per-limb path, shared weights, limbs folded into the batch
+  bool matcher_on_joints = false;   // the matcher reads [L parent, L child, R parent, R child]
+  bool orientation_decoder = false; // one network for all limb orientations (HE+OD)
+};
+VariantParts variant_parts(Variant variant);
+
+// One stereo heatmap network (ResNet-18 encoder shared by both views + stereo U-Net decoder).
+struct HeatmapNetConfig {
+  int trunk_width = 64;         // ResNet-18 base width; 64 = torchvision's ResNet-18
+  bool keep_unused_fc = true;   // keep torchvision's unused fc (for weight files and §5.7)
+  // 1×1 lateral widths on the stereo-concatenated layer1..layer4 (paper: 128, 256, 516, 1024).
+  std::array<int, 4> lateral = {128, 256, 516, 1024};
+  // Widths of conv_up1, conv_up2, conv_up3 (paper: 512, 512, 1024).
+  std::array<int, 3> up = {512, 512, 1024};
+};
+
+// Stage-2 network (reference §5.3, §5.4).
+struct AutoencoderConfig {
+  std::array<int, 3> conv = {64, 128, 256};     // heatmap encoder convBlocks (k4 s2)
+  std::array<int, 2> fc = {2048, 512};          // heatmap encoder fcBlocks before the latent
+  int latent = 20;                              // z
+  std::array<int, 3> matcher_conv = {64, 128, 256};
+  std::array<int, 2> matcher_fc = {2048, 512};
+  int matcher_latent = 10;
+  int matcher_mlp = 32;
+  int pose_hidden = 32;                         // pose decoder fcBlocks
+};
+
+// Input normalisation and output units; stored in checkpoints so inference cannot disagree
+// with training.
+struct Normalisation {
+  std::array<float, 3> image_mean = {0.485F, 0.456F, 0.406F};  // ImageNet, RGB
+  std::array<float, 3> image_std = {0.229F, 0.224F, 0.225F};
+  // The network's pose output is in centimetres (as the released code), so the §6 loss weights
+  // keep their meaning; multiply by this to get metres.
+  double pose_unit_m = 0.01;
+};
+
+struct ModelConfig {
+  std::string preset = "paper";
+  Variant variant = Variant::kFull;
+  std::string joint_set = "unrealego";
+  int image_size = 256;          // square input per view; heatmaps are image_size / 4
+  // One heatmap network with both heads' channels instead of separate Net_J and Net_P (lite).
+  bool shared_heatmap_net = false;
+  HeatmapNetConfig heatmap;
+  AutoencoderConfig autoencoder;
+  Normalisation normalisation;
+
+  // "paper" or "lite"; throws std::invalid_argument for another name.
+  static ModelConfig from_preset(std::string_view name);
+  static std::vector<std::string> preset_names();
+
+  // Reads `preset` first (its values become the defaults), then any override key.
+  // Throws ConfigError naming the key.
+  void load(ConfigReader& reader);
+  // Checks widths and sizes; throws std::invalid_argument naming the field.
+  void validate() const;
+  // JSON text that `load` reads back (JSON is YAML).
+  std::string to_json() const;
+
+  int heatmap_size() const { return image_size / 4; }
+  const Skeleton& skeleton() const;
+  int num_joints() const;
+  int num_heatmaps() const;  // per view
+  int num_limbs() const;
+};
+
+// Multiply-accumulates of the Conv, ConvTranspose and Linear layers of one forward pass for one
+// stereo pair (the reference §5.8 convention: BN, activations, pooling, upsampling left out).
+double forward_macs(const ModelConfig& config, bool reconstruct = false);
+// The heatmap networks' share of it.
+double stage1_macs(const ModelConfig& config);
+
+}  // namespace ego3dpose::model

@@ -1,0 +1,93 @@
+#pragma once
+// Checkpoint files: the network's weights with everything needed to rebuild and use it
+// (model config, preset, variant, joint set, normalisation, source revision, training progress),
+// plus optional extra sections (optimiser state for resume). Written atomically.
+//
+// File layout (little-endian), version 1:
+//   16 bytes  magic "EGO3DPOSE-CKPT\n\0"
+//   u32       format version
+//   u64       metadata length N, then N bytes of JSON metadata; metadata["sections"] lists
+//             {name, bytes, fnv1a64} of each section in file order
+//   sections  concatenated; each is a libtorch archive (torch::serialize::OutputArchive zip)
+// A file with another magic, a newer version, a truncated body or a bad checksum is rejected with
+// a CheckpointError that names the file and says which.
+//
+// Also: a loader for converted torchvision ResNet-18 weights (see load_torchvision_resnet18).
+//
+// Thread contract: free functions; safe from any thread on distinct modules/files.
+
+#include <cstdint>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include <ego3dpose/model/model_config.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
+
+namespace ego3dpose::model {
+
+class CheckpointError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+inline constexpr uint32_t kCheckpointVersion = 1;
+
+struct CheckpointInfo {
+  ModelConfig model;
+  std::string stage;            // "stage1", "stage2", "untrained", …
+  int64_t epoch = 0;            // completed epochs of `stage`
+  int64_t step = 0;             // optimiser steps of `stage`
+  std::string source_revision;  // git revision of the code that wrote the file
+  std::string created_utc;      // ISO 8601
+  std::string training_config;  // the trainer's full config as JSON (may be empty)
+};
+
+// The source revision this library was built from ("unknown" outside a git checkout).
+std::string build_source_revision();
+
+// Module parameters and buffers, by their dotted names, into archive bytes and back.
+std::string serialize_module(const torch::nn::Module& module);
+// Loads every parameter and buffer of `module` from `bytes`; throws CheckpointError naming the
+// first missing key or shape mismatch (`what` names the file for the message).
+void deserialize_module(torch::nn::Module& module, const std::string& bytes,
+                        const std::string& what);
+std::string serialize_optimizer(const torch::optim::Optimizer& optimizer);
+void deserialize_optimizer(torch::optim::Optimizer& optimizer, const std::string& bytes,
+                           const std::string& what);
+
+// Writes atomically (temp file + rename). Section "model" must be present for load_model.
+void write_checkpoint(const std::string& path, const CheckpointInfo& info,
+                      const std::map<std::string, std::string>& sections);
+
+struct CheckpointFile {
+  CheckpointInfo info;
+  std::map<std::string, std::string> sections;
+};
+// Throws CheckpointError (bad magic, unsupported version, truncated, checksum, bad metadata).
+CheckpointFile read_checkpoint(const std::string& path);
+
+// Convenience: the network alone.
+void save_model(const std::string& path, const CheckpointInfo& info, Ego3DPoseNet& net);
+// Builds the network from the file's config and loads its weights; info is filled when given.
+Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info = nullptr);
+
+// Converted torchvision ResNet-18 (ImageNet) weights. Expected file: a Python dict of tensors
+// with torchvision's state_dict names, saved with torch.save, e.g.
+//   import torch, torchvision
+//   m = torchvision.models.resnet18(weights="IMAGENET1K_V1")
+//   torch.save({k: v for k, v in m.state_dict().items()}, "resnet18_imagenet.pt")
+// (a plain dict, not the OrderedDict itself). Loads conv1, bn1, layer1..layer4 (and fc when the
+// encoder keeps it); the encoder's width must be 64. Returns the number of tensors loaded.
+// Throws CheckpointError naming a missing key or a shape mismatch.
+int load_torchvision_resnet18(ResNet18Encoder& encoder, const std::string& path);
+// Writes an encoder's weights in that format (for tests and for exporting).
+void save_torchvision_format(const ResNet18Encoder& encoder, const std::string& path);
+// Writes any name → tensor dict in that format (torch.load reads it as a dict), atomically.
+void save_tensor_dict(const std::map<std::string, torch::Tensor>& tensors,
+                      const std::string& path);
+
+}  // namespace ego3dpose::model

@@ -1,0 +1,257 @@
+#pragma once
+// The Ego3DPose networks in libtorch (reference §5): ResNet-18 encoder, stereo U-Net decoder,
+// heatmap networks (Net_J, Net_P), the stage-2 autoencoder with the Stereo Matcher, and the
+// whole two-stage model. Internal to src/model and its tests; includes torch.
+//
+// Thread contract: modules are thread-bound (training); a module in eval mode may run forward
+// from one thread at a time.
+
+#include <torch/torch.h>
+
+#include <ego3dpose/model/model_config.hpp>
+
+namespace ego3dpose::model {
+
+// --- building blocks (reference §5) ------------------------------------------------------------
+
+// Conv2d(k4, s2, p1) → BatchNorm2d → LeakyReLU(0.2).
+struct ConvBlockImpl : torch::nn::Module {
+  ConvBlockImpl(int64_t in_channels, int64_t out_channels);
+  torch::Tensor forward(const torch::Tensor& x);
+  torch::nn::Conv2d conv{nullptr};
+  torch::nn::BatchNorm2d bn{nullptr};
+};
+TORCH_MODULE(ConvBlock);
+
+// ConvTranspose2d(k4, s2, p1) → BatchNorm2d → LeakyReLU(0.2): doubles H and W.
+struct DeconvBlockImpl : torch::nn::Module {
+  DeconvBlockImpl(int64_t in_channels, int64_t out_channels);
+  torch::Tensor forward(const torch::Tensor& x);
+  torch::nn::ConvTranspose2d deconv{nullptr};
+  torch::nn::BatchNorm2d bn{nullptr};
+};
+TORCH_MODULE(DeconvBlock);
+
+// Linear → BatchNorm1d → LeakyReLU(0.2).
+struct FcBlockImpl : torch::nn::Module {
+  FcBlockImpl(int64_t in_features, int64_t out_features);
+  torch::Tensor forward(const torch::Tensor& x);
+  torch::nn::Linear fc{nullptr};
+  torch::nn::BatchNorm1d bn{nullptr};
+};
+TORCH_MODULE(FcBlock);
+
+// --- ResNet-18 encoder (reference §5.1) --------------------------------------------------------
+
+// torchvision's BasicBlock; member names match torchvision's state_dict keys.
+struct BasicBlockImpl : torch::nn::Module {
+  BasicBlockImpl(int64_t in_channels, int64_t out_channels, int64_t stride);
+  torch::Tensor forward(const torch::Tensor& x);
+  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  torch::nn::BatchNorm2d bn1{nullptr}, bn2{nullptr};
+  torch::nn::Sequential downsample{nullptr};
+};
+TORCH_MODULE(BasicBlock);
+
+struct ResNetFeatures {
+  torch::Tensor layer1;  // w × S/4
+  torch::Tensor layer2;  // 2w × S/8
+  torch::Tensor layer3;  // 4w × S/16
+  torch::Tensor layer4;  // 8w × S/32
+};
+
+struct ResNet18Options {
+  int64_t width = 64;      // 64 = torchvision's ResNet-18
+  bool with_fc = true;     // torchvision's fc (1000 classes), kept but never run
+};
+
+// Parameter names equal torchvision's (conv1, bn1, layer1.0.conv1, …, fc), so converted
+// torchvision weights load by name (checkpoint.hpp).
+struct ResNet18EncoderImpl : torch::nn::Module {
+  explicit ResNet18EncoderImpl(const ResNet18Options& options);
+  ResNetFeatures forward(const torch::Tensor& image);
+  ResNet18Options options;
+  torch::nn::Conv2d conv1{nullptr};
+  torch::nn::BatchNorm2d bn1{nullptr};
+  torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr}, layer4{nullptr};
+  torch::nn::Linear fc{nullptr};
+};
+TORCH_MODULE(ResNet18Encoder);
+
+// --- stereo heatmap network (reference §5.2) ---------------------------------------------------
+
+struct StereoDecoderOptions {
+  std::array<int64_t, 4> in_channels{};  // stereo-concatenated layer1..layer4 widths
+  std::array<int64_t, 4> lateral{};      // 1×1 lateral widths
+  std::array<int64_t, 3> up{};           // conv_up1, conv_up2, conv_up3 widths
+  int64_t out_channels = 0;              // 2·K: left view's K channels, then the right's
+};
+
+struct StereoDecoderImpl : torch::nn::Module {
+  explicit StereoDecoderImpl(const StereoDecoderOptions& options);
+  torch::Tensor forward(const ResNetFeatures& left, const ResNetFeatures& right);
+  StereoDecoderOptions options;
+  torch::nn::Conv2d layer1_1x1{nullptr}, layer2_1x1{nullptr}, layer3_1x1{nullptr},
+      layer4_1x1{nullptr};
+  torch::nn::Conv2d conv_up3{nullptr}, conv_up2{nullptr}, conv_up1{nullptr};
+  torch::nn::Conv2d conv_last{nullptr};
+};
+TORCH_MODULE(StereoDecoder);
+
+struct HeatmapNetOptions {
+  HeatmapNetConfig config;
+  int64_t channels_per_view = 0;  // K
+};
+
+// ResNet-18 encoder run once per view (two calls: per-view BatchNorm statistics, §5.1), then the
+// stereo decoder. forward: (B,3,S,S) ×2 → (B, 2K, S/4, S/4).
+struct HeatmapNetImpl : torch::nn::Module {
+  explicit HeatmapNetImpl(const HeatmapNetOptions& options);
+  torch::Tensor forward(const torch::Tensor& left, const torch::Tensor& right);
+  HeatmapNetOptions options;
+  ResNet18Encoder encoder{nullptr};
+  StereoDecoder decoder{nullptr};
+};
+TORCH_MODULE(HeatmapNet);
+
+// --- stage-2 autoencoder (reference §5.3, §5.4) ------------------------------------------------
+
+// convBlock ×3 → flatten → fcBlock ×3: the heatmap encoder and the Stereo Matcher's trunk.
+struct HeatmapEncoderOptions {
+  int64_t in_channels = 0;
+  int64_t heatmap_size = 64;
+  std::array<int64_t, 3> conv{};
+  std::array<int64_t, 2> fc{};
+  int64_t out_features = 0;
+};
+struct HeatmapEncoderImpl : torch::nn::Module {
+  explicit HeatmapEncoderImpl(const HeatmapEncoderOptions& options);
+  torch::Tensor forward(const torch::Tensor& x);
+  HeatmapEncoderOptions options;
+  ConvBlock conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
+  FcBlock fc1{nullptr}, fc2{nullptr}, fc3{nullptr};
+};
+TORCH_MODULE(HeatmapEncoder);
+
+// fcBlock ×(hidden.size()) then a plain Linear.
+struct MlpImpl : torch::nn::Module {
+  MlpImpl(int64_t in_features, std::vector<int64_t> hidden, int64_t out_features);
+  torch::Tensor forward(torch::Tensor x);
+  torch::nn::Sequential blocks{nullptr};
+  torch::nn::Linear out{nullptr};
+};
+TORCH_MODULE(Mlp);
+
+// Heatmap reconstructor: fcBlock ×3 → (C, S/8, S/8) → deconvBlock ×3 (the last with BN + LReLU).
+struct HeatmapReconstructorOptions {
+  int64_t latent = 20;
+  int64_t heatmap_size = 64;
+  std::array<int64_t, 3> conv{};  // mirrors the encoder's conv widths
+  std::array<int64_t, 2> fc{};
+  int64_t out_channels = 0;
+};
+struct HeatmapReconstructorImpl : torch::nn::Module {
+  explicit HeatmapReconstructorImpl(const HeatmapReconstructorOptions& options);
+  torch::Tensor forward(const torch::Tensor& z);
+  HeatmapReconstructorOptions options;
+  FcBlock fc1{nullptr}, fc2{nullptr}, fc3{nullptr};
+  DeconvBlock deconv1{nullptr}, deconv2{nullptr}, deconv3{nullptr};
+};
+TORCH_MODULE(HeatmapReconstructor);
+
+// The limb path: one set of weights for all limbs, limbs folded into the batch (row b·L + ℓ):
+// input (B·rows, C, H, W) → (B, rows·out_per_row). The Stereo Matcher has C = 4 and rows = L;
+// the HE+OD orientation decoder reuses it with C = 4L, rows = 1, out = 3L.
+struct StereoMatcherOptions {
+  int64_t in_channels = 4;
+  int64_t heatmap_size = 64;
+  int64_t rows_per_sample = 14;
+  int64_t out_per_row = 3;
+  std::array<int64_t, 3> conv{};
+  std::array<int64_t, 2> fc{};
+  int64_t latent = 10;
+  int64_t mlp = 32;
+};
+struct StereoMatcherImpl : torch::nn::Module {
+  explicit StereoMatcherImpl(const StereoMatcherOptions& options);
+  torch::Tensor forward(const torch::Tensor& folded);
+  StereoMatcherOptions options;
+  HeatmapEncoder trunk{nullptr};
+  Mlp mlp{nullptr};
+};
+TORCH_MODULE(StereoMatcher);
+
+struct AutoencoderOutput {
+  torch::Tensor pose;            // (B, J, 3), pelvis-relative, network units (cm)
+  torch::Tensor limb_rot;        // (B, 3L) limb-major, undefined without a limb path
+  torch::Tensor reconstruction;  // (B, C_in, H, W), undefined unless asked for / no encoder
+  torch::Tensor latent;          // (B, latent), undefined without the heatmap encoder
+};
+
+// The stage-2 network of every variant. Inputs are the stereo heatmap stacks of stage 1:
+// joint (B, 2·NH, H, W) = [L joints, R joints] and pe (B, 4·L, H, W) = [L cos, L sin, R cos,
+// R sin]; pass an undefined tensor for a stack the variant does not use.
+struct Ego3DAutoencoderImpl : torch::nn::Module {
+  explicit Ego3DAutoencoderImpl(const ModelConfig& config);
+  AutoencoderOutput forward(const torch::Tensor& joint, const torch::Tensor& pe,
+                            bool reconstruct);
+  // The heatmap encoder's input (and the reconstructor's target layout).
+  torch::Tensor encoder_input(const torch::Tensor& joint, const torch::Tensor& pe) const;
+  // The matcher's input: (B·L, 4, H, W).
+  torch::Tensor fold_limbs(const torch::Tensor& joint, const torch::Tensor& pe) const;
+
+  VariantParts parts;
+  int64_t num_joints, num_heatmaps, num_limbs, heatmap_size;
+  torch::Tensor limb_joint_channels;  // (L·4) channel indices for b+sm
+  HeatmapEncoder encoder{nullptr};
+  HeatmapReconstructor reconstructor{nullptr};
+  StereoMatcher matcher{nullptr};
+  StereoMatcher orientation_decoder{nullptr};
+  Mlp pose_decoder{nullptr};
+};
+TORCH_MODULE(Ego3DAutoencoder);
+
+// --- the whole model ---------------------------------------------------------------------------
+
+struct Ego3DPoseOutput {
+  torch::Tensor joint_heatmaps;  // (B, 2·NH, H, W) or undefined
+  torch::Tensor pe_heatmaps;     // (B, 4·L, H, W) or undefined
+  AutoencoderOutput stage2;
+};
+
+// Stage 1 (Net_J, Net_P; or one shared heatmap net with both heads' channels) + stage 2.
+struct Ego3DPoseNetImpl : torch::nn::Module {
+  explicit Ego3DPoseNetImpl(const ModelConfig& config);
+  // Stage 1 only.
+  void heatmaps(const torch::Tensor& left, const torch::Tensor& right, torch::Tensor& joint,
+                torch::Tensor& pe);
+  Ego3DPoseOutput forward(const torch::Tensor& left, const torch::Tensor& right,
+                          bool reconstruct = false);
+  // The stage-1 modules (for freezing, optimisers, and the BatchNorm quirk).
+  std::vector<torch::nn::Module*> heatmap_modules();
+
+  ModelConfig config;
+  VariantParts parts;
+  HeatmapNet joint_net{nullptr};   // Net_J ("heatmap_j")
+  HeatmapNet pe_net{nullptr};      // Net_P ("heatmap_p")
+  HeatmapNet shared_net{nullptr};  // both heads' channels ("heatmap_shared", lite)
+  Ego3DAutoencoder autoencoder{nullptr};
+};
+TORCH_MODULE(Ego3DPoseNet);
+
+// Reference §5.6: decoder-only Kaiming init for heatmap nets (the backbone keeps torchvision's
+// initialisation, i.e. ImageNet weights when loaded), whole-network init for the autoencoder.
+void init_heatmap_decoder(torch::nn::Module& decoder);
+void init_autoencoder(torch::nn::Module& autoencoder);
+
+// Converts 4-d parameters and buffers to channels-last (NHWC) memory: oneDNN's fast layout on
+// CPU. Inputs should then be channels-last too. Values and results are unchanged.
+void to_channels_last(torch::nn::Module& module);
+// Inference on CPU: flush denormals to zero (randomly initialised and lightly trained nets
+// produce denormals that slow x86 arithmetic many-fold). Process-wide setting.
+void set_inference_float_mode();
+
+// Σ numel of parameters (no buffers).
+int64_t count_parameters(const torch::nn::Module& module);
+
+}  // namespace ego3dpose::model

@@ -1,0 +1,76 @@
+#pragma once
+// Inference: loads a checkpoint and turns preprocessed stereo pairs into 3D poses.
+// Torch-free public header (pimpl), so the daemon and the CLI do not include libtorch.
+//
+// Thread contract: thread-bound. One thread at a time may call estimate*(); libtorch's intra-op
+// thread count is process-wide and is set from the config at construction.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <ego3dpose/model/model_config.hpp>
+
+namespace ego3dpose {
+class ConfigReader;
+}
+
+namespace ego3dpose::model {
+
+struct PoseEstimatorConfig {
+  std::string checkpoint;     // path of an ego3dpose checkpoint (required)
+  int threads = 2;            // libtorch intra-op threads
+  int warmup_runs = 2;        // forward passes at load, so the first real frame is not slow
+  std::string device = "cpu"; // "cpu" or "cuda" / "cuda:N" with a CUDA libtorch
+  bool channels_last = true;  // NHWC memory (oneDNN's fast path on CPU); same results
+
+  // Keys: checkpoint (required), threads, warmup_runs, device, channels_last.
+  void load(ConfigReader& reader);
+};
+
+struct PoseEstimate {
+  // J×3 joints, metres, pelvis-relative, in the left camera's orientation (x right, y down,
+  // z forward), reference §1.1 order.
+  std::vector<float> joints_m;
+  // L×3 unit parent→child limb directions in the same frame, reference §1.2 order. From the limb
+  // path when the variant has one, else from the predicted joints.
+  std::vector<float> limb_directions;
+  // L: ‖raw limb-path output‖ (trained towards 1; the only confidence-like signal the released
+  // network has, reference §10.4). Empty when the variant has no limb path.
+  std::vector<float> limb_norms;
+  // Only when asked for: [2·NH][H][W] joint maps (left, right) and [4·L][H][W] PE maps
+  // (L cos, L sin, R cos, R sin); empty when the variant has no such maps.
+  std::vector<float> joint_heatmaps;
+  std::vector<float> pe_heatmaps;
+};
+
+class PoseEstimator {
+ public:
+  // Loads the checkpoint (CheckpointError on a bad file), moves it to the device, sets the
+  // thread count and runs the warm-up passes.
+  explicit PoseEstimator(const PoseEstimatorConfig& config);
+  ~PoseEstimator();
+  PoseEstimator(PoseEstimator&&) noexcept;
+  PoseEstimator& operator=(PoseEstimator&&) noexcept;
+  PoseEstimator(const PoseEstimator&) = delete;
+  PoseEstimator& operator=(const PoseEstimator&) = delete;
+
+  const ModelConfig& model_config() const;
+  // The input normalisation the network was trained with (check it against preprocessing).
+  const Normalisation& normalisation() const;
+  int image_size() const;
+  // Floats of one stereo pair: 2×3×S×S (left view then right, RGB planes).
+  size_t floats_per_pair() const;
+
+  // One pair: `stereo_chw` holds floats_per_pair() floats as preprocessing writes them.
+  PoseEstimate estimate(const float* stereo_chw, bool with_heatmaps = false);
+  // `batch` pairs, back to back.
+  std::vector<PoseEstimate> estimate_batch(const float* stereo_chw, int batch,
+                                           bool with_heatmaps = false);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ego3dpose::model

@@ -1,0 +1,97 @@
+#pragma once
+// Two-stage training of Ego3DPose (reference §7). Torch-free public header for the CLI.
+//
+// Stage 1 trains the heatmap networks (Net_J with L_JH, Net_P with L_PH, or the lite preset's
+// shared network with both) with Adam; stage 2 freezes them and trains the autoencoder with
+// D-Adaptation SGD on their predicted heatmaps. Both use the "lambda" schedule stepped per epoch:
+// multiplier 1 − max(0, e − niter)/(niter_decay + 1) for epoch e = 1..niter+niter_decay.
+//
+// Output folder: last.ckpt (weights + optimiser + progress, after every epoch: resume point),
+// stage1.ckpt, stage2.ckpt and model.ckpt (the final network for PoseEstimator), best.ckpt (the
+// lowest validation MPJPE of stage 2 when a validation source is given), loss_log.jsonl (one
+// JSON object per logged step), config.json (the full config). All files written atomically
+// except the append-only log.
+//
+// Thread contract: thread-bound; run() blocks. Sets libtorch's global thread count.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include <ego3dpose/core/sample.hpp>
+#include <ego3dpose/model/model_config.hpp>
+
+namespace ego3dpose {
+class ConfigReader;
+}
+
+namespace ego3dpose::model {
+
+struct LossWeights;  // nn/losses.hpp
+
+struct StageSchedule {
+  int niter = 5;          // epochs at the full rate
+  int niter_decay = 5;    // epochs of linear decay
+  int64_t max_steps = 0;  // > 0: stop the stage after this many optimiser steps
+  double lr = 1e-3;
+
+  int epochs() const { return niter + niter_decay; }
+  // The lambda schedule's multiplier for 1-based epoch e.
+  double multiplier(int epoch) const;
+};
+
+struct TrainerConfig {
+  ModelConfig model;
+  std::string stages = "both";  // "stage1", "stage2" or "both"
+  int batch_size = 16;
+  uint64_t seed = 0;
+  std::string device = "cpu";   // "cpu", "cuda", "cuda:N"
+  int threads = 2;
+  StageSchedule stage1{5, 5, 0, 1e-3};
+  StageSchedule stage2{5, 10, 0, 1.0};
+  // Stage 2 optimiser: "dadapt_sgd" (Ego3DPose) or "adam" (lr stage2.lr; the UnrealEgo repo).
+  std::string stage2_optimizer = "dadapt_sgd";
+  double dadapt_growth_rate = 1.02;
+  double dadapt_d0 = 1e-6;
+  // The released code leaves the frozen heatmap networks in train mode during stage 2 (their
+  // BatchNorm uses batch statistics and keeps updating running stats). Default: off (eval mode,
+  // the clean choice); true replicates the quirk.
+  bool stage2_heatmap_bn_train_mode = false;
+  int log_every = 10;            // steps between progress lines and log records
+  bool resume = true;            // continue from <out>/last.ckpt when it exists
+  int checkpoint_every_epochs = 1;  // last.ckpt after every N-th epoch (and the last one)
+  std::string init_checkpoint;   // optional: start from these weights (e.g. a stage-1 run)
+  std::string resnet_weights;    // optional: converted torchvision ResNet-18 file (checkpoint.hpp)
+  std::shared_ptr<LossWeights> losses;  // null: the released scripts' weights
+
+  // Sections: model, train (the keys above), losses (LossWeights). Errors name the key.
+  void load(ConfigReader& reader);
+  std::string to_json() const;
+};
+
+struct TrainSummary {
+  int64_t stage1_steps = 0;
+  int64_t stage2_steps = 0;
+  double final_loss = 0.0;
+  std::string model_path;  // <out>/model.ckpt
+};
+
+class Trainer {
+ public:
+  // `validation` may be null. Creates `out_dir`.
+  Trainer(TrainerConfig config, const SampleSource& train, const SampleSource* validation,
+          std::string out_dir);
+  ~Trainer();
+  Trainer(const Trainer&) = delete;
+  Trainer& operator=(const Trainer&) = delete;
+
+  TrainSummary run();
+  // Mean MPJPE in mm of the current network (eval mode) over `source`.
+  double evaluate_mpjpe_mm(const SampleSource& source);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ego3dpose::model

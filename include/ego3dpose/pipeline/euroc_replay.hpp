@@ -1,0 +1,23 @@
+#pragma once
+// Replay of a recorded sequence in the EuRoC / TUM-VI layout (src/data's reader) through the
+// capture module's replay source: the same pacing, looping and drop counting as a folder replay,
+// with the recording's own cameras.
+
+#include <memory>
+
+#include <ego3dpose/capture/capture_config.hpp>
+#include <ego3dpose/capture/frame_source.hpp>
+#include <ego3dpose/capture/replay.hpp>
+#include <ego3dpose/core/rig.hpp>
+
+namespace ego3dpose::pipeline {
+
+struct EurocReplay {
+  std::unique_ptr<capture::FrameSource> source;
+  StereoRig rig;  // from the sequence's sensor.yaml files
+};
+
+// Reads `config.replay_path` (throws DatasetError naming the file on a bad sequence).
+EurocReplay make_euroc_replay(const capture::CaptureConfig& config, capture::Clock& clock);
+
+}  // namespace ego3dpose::pipeline

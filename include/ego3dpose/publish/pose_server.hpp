@@ -1,0 +1,89 @@
+#pragma once
+// Streams poses to network clients: binary TCP, JSON lines over TCP, and WebSocket JSON
+// (docs/protocol.md). Built in the Beast chat-multi shape (STYLE 13): one io_context thread owns
+// every socket; each message is serialised once per encoding and shared by all clients; each
+// client has one write in flight and a bounded queue where the newest pose wins.
+//
+// Thread contract: publish(), publish_status(), stats(), client_count() and wait_for_clients()
+// wait_for_clients_at_most() are thread-safe and may be called from any thread; publish() and publish_status() never block
+// on the network (they hand the value to the io thread through a short mutex-guarded queue).
+// start() and stop() are called once each by the owner, not concurrently with each other.
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <ego3dpose/core/pose_frame.hpp>
+#include <ego3dpose/publish/publish_config.hpp>
+#include <ego3dpose/publish/wire.hpp>
+
+namespace ego3dpose::publish {
+
+enum class Transport : uint8_t { kTcp, kJsonLines, kWebSocket };
+const char* transport_name(Transport transport);
+
+struct ClientStats {
+  std::string peer;  // "address:port"
+  Transport transport = Transport::kTcp;
+  Format format = Format::kBinary;
+  uint64_t poses_sent = 0;
+  uint64_t poses_dropped = 0;       // queue full: the oldest queued pose was discarded
+  uint64_t poses_rate_limited = 0;  // skipped by the client's max_rate_hz
+  uint64_t bytes_sent = 0;
+};
+
+struct ServerStats {
+  uint32_t clients = 0;            // connected and counted against max_clients
+  uint64_t accepted = 0;
+  uint64_t refused = 0;            // over max_clients
+  uint64_t bad_clients = 0;        // dropped for sending garbage
+  uint64_t poses_published = 0;    // handed to publish()
+  uint64_t handoff_drops = 0;      // dropped before the io thread saw them (it fell behind)
+  std::vector<ClientStats> per_client;
+};
+
+class ServerCore;
+
+class PoseServer {
+ public:
+  // `hello` is what every client receives first (make_hello(unrealego_skeleton(), ...)).
+  PoseServer(PublishConfig config, HelloMessage hello);
+  ~PoseServer();  // stop()
+  PoseServer(const PoseServer&) = delete;
+  PoseServer& operator=(const PoseServer&) = delete;
+
+  // Binds the enabled servers and starts the io thread. Throws std::runtime_error naming the
+  // address, port and reason when a port cannot be bound.
+  void start();
+  // Stops accepting, lets each client receive what is queued and a "shutting_down" error
+  // message, then closes; a client that does not read is cut off after drain_timeout_ms.
+  // Idempotent; returns once the io thread has exited.
+  void stop();
+
+  void publish(std::shared_ptr<const PoseFrame> pose);
+  // Status messages are coalesced: only the newest one not yet sent is kept. Its `clients`
+  // field is replaced by this server's client count.
+  void publish_status(const PipelineStatus& status);
+
+  // Bound ports after start() (the real one when the config asked for port 0); 0 if disabled.
+  uint16_t tcp_port() const;
+  uint16_t json_port() const;
+  uint16_t websocket_port() const;
+
+  uint32_t client_count() const;
+  // Waits until at least `count` clients are connected (hello queued); false on timeout.
+  bool wait_for_clients(uint32_t count, std::chrono::milliseconds timeout) const;
+  // Waits until at most `count` clients are connected; false on timeout.
+  bool wait_for_clients_at_most(uint32_t count, std::chrono::milliseconds timeout) const;
+  // A consistent snapshot, taken on the io thread (waits for it, at most about a second).
+  ServerStats stats() const;
+
+  const PublishConfig& config() const;
+
+ private:
+  std::unique_ptr<ServerCore> core_;
+};
+
+}  // namespace ego3dpose::publish

@@ -1,0 +1,126 @@
+#pragma once
+// The synthetic data generator: a motion library (mocap files and/or procedural motion), random
+// subjects, environments and glasses mounts, rendered through the rig's cameras.
+//
+// Sequences are planned deterministically from (seed, sequence index), so any sequence can be
+// (re)made on its own: generation is resumable and parallel. Splits are by motion and subject:
+// every motion and every subject belongs to exactly one of train / validation / test.
+//
+// Thread contract: a SynthGenerator is immutable after construction; make_sequence and
+// render_frame may run on several threads at once.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/sim/body.hpp>
+#include <ego3dpose/sim/renderer.hpp>
+#include <ego3dpose/sim/retarget.hpp>
+
+namespace ego3dpose {
+class ConfigReader;
+}
+
+namespace ego3dpose::sim {
+
+enum class Split { kTrain, kValidation, kTest };
+const char* split_name(Split split);  // "train", "validation", "test"
+// The split of a motion or subject identity (a stable hash: ~80 / 10 / 10 %).
+Split split_of(const std::string& identity);
+
+struct SynthConfig {
+  std::string rig;                       // rig file; "" = config/rigs/glasses-kb-1024.yaml
+  std::string image_mode = "direct256";  // "direct256" or "native"
+  std::string sensor = "1024x1024";      // native size: "1024x1024" or "1280x1024"
+  double baseline_m = 0.0;  // > 0: move the cameras to this distance (about their midpoint)
+  double fps = 30.0;
+  int frames_per_sequence = 40;
+  int frame_stride = 2;  // motion frames between dataset frames
+  int subjects = 40;
+  std::vector<std::string> motion_paths;  // BVH / DeepMimic files or folders; "" entries skipped
+  double mocap_fraction = 0.7;            // share of sequences from files when there are any
+  bool procedural = true;
+  bool mirror = true;
+  double speed_min = 0.8, speed_max = 1.25;
+  double noise_rad = 0.02;
+  HeadMount mount;
+  SubjectOptions subject_options;
+  bool augment = true;
+  AugmentOptions augment_options;
+  int threads = 2;
+
+  void load(ConfigReader& reader);
+};
+
+// Everything that is fixed for one sequence.
+struct Sequence {
+  int index = 0;
+  Split split = Split::kTrain;
+  std::string motion_id;  // split identity of the motion
+  MotionClip clip;        // retargeted to the subject, placed in the environment
+  Subject subject;
+  Environment environment;
+  Eigen::Isometry3d T_head_from_device = Eigen::Isometry3d::Identity();
+  std::vector<size_t> frame_indices;  // clip frames used, one per dataset frame
+  // Relative folder like UnrealEgo's: <environment>/<subject>/<category>/<motion>_<index>.
+  std::string relative_path() const;
+};
+
+struct RenderedFrame {
+  std::array<cv::Mat, 2> images;  // BGR, render size
+  std::array<cv::Mat, 2> labels;  // capsule index per pixel (when asked for)
+  std::array<ViewGroundTruth, 2> views;
+  Eigen::Isometry3d T_world_from_device = Eigen::Isometry3d::Identity();
+  BodyPose pose;
+  double ground_z = 0.0;
+};
+
+class SynthGenerator {
+ public:
+  // `render_left/right`: the models of the images to render (the rig's own for "native", the
+  // preprocessed 256×256 model for "direct256"; the caller derives them with preproc so the
+  // crop is the serving crop).
+  SynthGenerator(const SynthConfig& config, const StereoRig& rig,
+                 std::unique_ptr<CameraModel> render_left,
+                 std::unique_ptr<CameraModel> render_right, uint64_t seed);
+
+  Sequence make_sequence(int index) const;
+  RenderedFrame render_frame(const Sequence& sequence, size_t frame, bool with_labels = false,
+                             bool augment = true) const;
+
+  const CameraModel& render_camera(int eye) const {
+    return rays_[static_cast<size_t>(eye)]->camera();
+  }
+  const StereoRig& rig() const { return rig_; }
+  size_t library_size() const { return library_.size(); }
+  const SynthConfig& config() const { return config_; }
+
+ private:
+  struct LibraryClip {
+    std::string id;  // file stem (split identity)
+    SourceMotion motion;
+    const JointMap* map = nullptr;
+    std::string category, unrealego_category;
+  };
+  void load_library();
+
+  SynthConfig config_;
+  StereoRig rig_;
+  std::array<std::unique_ptr<CameraRays>, 2> rays_;
+  std::array<cv::Mat, 2> masks_;
+  uint64_t seed_;
+  std::vector<JointMap> maps_;
+  std::vector<LibraryClip> library_;
+};
+
+// Native camera model for a sensor name: the rig camera itself ("1024x1024"), or padded
+// horizontally to 1280×1024 (EgoCap's sensor size) with the same lens.
+std::unique_ptr<CameraModel> sensor_camera(const CameraModel& rig_camera,
+                                           const std::string& sensor);
+
+}  // namespace ego3dpose::sim

@@ -1,0 +1,75 @@
+// `ego3dpose bench model --preset NAME [--threads N] [--batch N]`: median forward latency of the
+// whole network (stage 1 + stage 2, eval mode, random weights) per stereo pair.
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <ego3dpose/model/model_bench.hpp>
+#include <ego3dpose/model/model_config.hpp>
+
+#include "commands.hpp"
+
+namespace ego3dpose::app {
+
+namespace {
+
+struct BenchModelArgs {
+  std::string preset = "lite";
+  std::string variant = "full";
+  int threads = 2;
+  int batch = 1;
+  int iterations = 0;  // 0: chosen by preset
+  int warmup = 2;
+  bool stage1_only = false;
+};
+
+void run_bench_model(const BenchModelArgs& args) {
+  model::ModelConfig config = model::ModelConfig::from_preset(args.preset);
+  config.variant = model::variant_from_string(args.variant);
+  model::ForwardTimingOptions options;
+  options.threads = args.threads;
+  options.batch = args.batch;
+  options.warmup = args.warmup;
+  options.stage1_only = args.stage1_only;
+  // The paper preset is ~55 GMAC per pair: a few iterations are enough for a stable median.
+  options.iterations = args.iterations > 0 ? args.iterations : (args.preset == "paper" ? 5 : 50);
+  const model::ForwardTiming t = model::time_forward(config, options);
+  std::cout << fmt::format(
+      "preset {} variant {}{}: {} parameters, {:.3f} GMAC per stereo pair\n", args.preset,
+      args.variant, args.stage1_only ? " (stage 1 only)" : "", t.parameters,
+      t.macs_per_pair / 1e9);
+  std::cout << fmt::format("threads {} batch {} iterations {}: median {:.2f} ms per batch\n",
+                           args.threads, args.batch, options.iterations, t.median_ms_per_batch);
+  std::cout << fmt::format("process CPU time {:.2f} ms per stereo pair (all threads)\n",
+                           t.median_cpu_ms_per_pair);
+  std::cout << fmt::format("median {:.2f} ms per stereo pair\n", t.median_ms_per_pair);
+}
+
+}  // namespace
+
+void add_bench_command(CLI::App& app) {
+  auto* bench = app.add_subcommand("bench", "Measure the speed of components");
+  bench->require_subcommand(1);
+  auto* model_cmd =
+      bench->add_subcommand("model", "Forward latency of the network per stereo pair");
+  auto args = std::make_shared<BenchModelArgs>();
+  model_cmd->add_option("--preset", args->preset, "Model preset (paper, lite)")
+      ->check(CLI::IsMember(model::ModelConfig::preset_names()));
+  model_cmd->add_option("--variant", args->variant,
+                        "Variant (baseline, b+ph, b+sm, full, he+od, sm)");
+  model_cmd->add_option("--threads", args->threads, "Intra-op threads")->check(CLI::PositiveNumber);
+  model_cmd->add_option("--batch", args->batch, "Stereo pairs per forward pass")
+      ->check(CLI::PositiveNumber);
+  model_cmd->add_option("--iterations", args->iterations, "Timed iterations (default by preset)")
+      ->check(CLI::NonNegativeNumber);
+  model_cmd->add_option("--warmup", args->warmup, "Untimed iterations first")
+      ->check(CLI::NonNegativeNumber);
+  model_cmd->add_flag("--stage1-only", args->stage1_only,
+                      "Time only the heatmap networks (the released code's stage 1)");
+  model_cmd->callback([args] { run_bench_model(*args); });
+}
+
+}  // namespace ego3dpose::app

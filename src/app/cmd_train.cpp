@@ -1,0 +1,87 @@
+// `ego3dpose train --config FILE --out DIR`: two-stage training (docs/model.md).
+//
+// The config has the trainer's sections (model, train, losses; see model/trainer.hpp) and a
+// `data` section naming the training set. Dataset readers (synthetic renders, UnrealEgo, EgoCap)
+// live in src/data; until one is wired in here, the only source is `kind: blobs`, the
+// procedural smoke-test set of model/blob_samples.hpp.
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/model/blob_samples.hpp>
+#include <ego3dpose/model/trainer.hpp>
+
+#include "commands.hpp"
+
+namespace ego3dpose::app {
+
+namespace {
+
+struct TrainArgs {
+  std::string config;
+  std::string out;
+};
+
+std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string& split,
+                                          int image_size) {
+  std::string kind = "blobs";
+  data.get("kind", kind);
+  if (kind != "blobs") {
+    data.fail("kind", "unknown data source '" + kind + "' (this build knows: blobs)");
+  }
+  ConfigReader part = data.child(split);
+  model::BlobSamplesConfig b;
+  b.image_size = image_size;
+  int64_t count = split == "train" ? 64 : 0;
+  part.get("count", count);
+  part.check(count >= 0, "count", "must not be negative");
+  b.count = static_cast<size_t>(count);
+  int64_t seed = split == "train" ? 1 : 2;
+  part.get("seed", seed);
+  part.check(seed >= 0, "seed", "must not be negative");
+  b.seed = static_cast<uint64_t>(seed);
+  part.get("joint_jitter_m", b.joint_jitter_m);
+  if (b.count == 0) return nullptr;
+  return std::make_unique<model::BlobSampleSource>(b);
+}
+
+void run_train(const TrainArgs& args) {
+  ConfigReader root = ConfigReader::from_file(args.config);
+  model::TrainerConfig config;
+  config.load(root);
+  ConfigReader data = root.child("data");
+  std::unique_ptr<SampleSource> train = make_source(data, "train", config.model.image_size);
+  std::unique_ptr<SampleSource> validation =
+      make_source(data, "validation", config.model.image_size);
+  if (!train) root.fail("data.train.count", "the training set is empty");
+  root.warn_unknown_keys();
+  std::cout << "config:\n" << config.to_json() << "\n";
+  model::Trainer trainer(config, *train, validation.get(), args.out);
+  const model::TrainSummary summary = trainer.run();
+  std::cout << fmt::format("stage 1: {} steps, stage 2: {} steps, final loss {:.5g}\n",
+                           summary.stage1_steps, summary.stage2_steps, summary.final_loss);
+  if (validation) {
+    std::cout << fmt::format("validation MPJPE {:.2f} mm\n",
+                             trainer.evaluate_mpjpe_mm(*validation));
+  }
+  std::cout << "model: " << summary.model_path << "\n";
+}
+
+}  // namespace
+
+void add_train_command(CLI::App& app) {
+  auto* cmd = app.add_subcommand("train", "Train the network (stage 1 heatmaps, stage 2 pose)");
+  auto args = std::make_shared<TrainArgs>();
+  cmd->add_option("--config", args->config, "Training config (YAML)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--out", args->out, "Output folder (checkpoints, loss log)")->required();
+  cmd->callback([args] { run_train(*args); });
+}
+
+}  // namespace ego3dpose::app

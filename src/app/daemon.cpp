@@ -1,0 +1,207 @@
+#include "daemon.hpp"
+
+#include <pthread.h>
+#include <signal.h>
+
+#include <cmath>
+#include <exception>
+#include <iostream>
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/model/pose_estimator.hpp>
+#include <ego3dpose/pipeline/pipeline.hpp>
+#include <ego3dpose/pipeline/systemd_notify.hpp>
+#include <ego3dpose/publish/pose_server.hpp>
+
+#include "app_config.hpp"
+#include "sources.hpp"
+
+namespace ego3dpose::app {
+namespace {
+
+// The network behind the pipeline's interface.
+class EstimatorModel final : public pipeline::PoseModel {
+ public:
+  explicit EstimatorModel(model::PoseEstimator& estimator) : estimator_(estimator) {}
+  void estimate(const float* input, PoseFrame& out) override {
+    const model::PoseEstimate e = estimator_.estimate(input);
+    std::copy_n(e.joints_m.begin(), std::min(e.joints_m.size(), out.joints_m.size()),
+                out.joints_m.begin());
+    std::copy_n(e.limb_directions.begin(),
+                std::min(e.limb_directions.size(), out.limb_directions.size()),
+                out.limb_directions.begin());
+    out.valid = true;
+    // The limb path is trained to output unit vectors; how far their norms stray from 1 is the
+    // only confidence-like signal the network has (reference §10.4).
+    float confidence = 1.0f;
+    if (!e.limb_norms.empty()) {
+      float sum = 0.0f;
+      for (float n : e.limb_norms) sum += std::exp(-std::abs(n - 1.0f) * 4.0f);
+      confidence = sum / static_cast<float>(e.limb_norms.size());
+    }
+    out.confidence = confidence;
+  }
+
+ private:
+  model::PoseEstimator& estimator_;
+};
+
+class ServerSink final : public pipeline::PoseSink {
+ public:
+  explicit ServerSink(publish::PoseServer& server) : server_(server) {}
+  void publish(const std::shared_ptr<const PoseFrame>& pose) override { server_.publish(pose); }
+  void publish_status(const PipelineStatus& status) override { server_.publish_status(status); }
+
+ private:
+  publish::PoseServer& server_;
+};
+
+ConfigReader::Overrides overrides_of(const DaemonOptions& o) {
+  ConfigReader::Overrides out;
+  auto add = [&](const char* key, const std::string& value) { out.emplace_back(key, value); };
+  if (o.source) add("capture.source", *o.source);
+  if (o.replay) add("capture.replay.path", *o.replay);
+  if (o.rate) {
+    add("capture.replay.rate", fmt::format("{}", *o.rate));
+    add("synthetic.rate_hz", fmt::format("{}", *o.rate));
+  }
+  if (o.loop) add("capture.replay.loop", *o.loop ? "true" : "false");
+  if (o.model) add("model.checkpoint", *o.model);
+  if (o.bind) add("publish.bind_address", *o.bind);
+  if (o.tcp_port) add("publish.tcp_port", std::to_string(*o.tcp_port));
+  if (o.json_port) add("publish.json_port", std::to_string(*o.json_port));
+  if (o.websocket_port) add("publish.websocket_port", std::to_string(*o.websocket_port));
+  if (o.log_level) add("logging.level", *o.log_level);
+  return out;
+}
+
+std::string yaml_text(const YAML::Node& node) {
+  YAML::Emitter out;
+  out << node;
+  return out.c_str();
+}
+
+// SIGHUP: re-read the config and apply what can change without a restart (log levels); say
+// which other changes need one.
+void reload(const DaemonOptions& options, AppConfig& running) {
+  auto logger = log::get("daemon");
+  try {
+    AppConfig fresh = load_app_config(options.config, overrides_of(options));
+    log::configure(fresh.logging);
+    running.logging = fresh.logging;
+    const std::string before = yaml_text(running.to_yaml());
+    const std::string after = yaml_text(fresh.to_yaml());
+    if (before != after) {
+      logger->warn("reload: logging applied; other changed settings take effect after a restart");
+    } else {
+      logger->info("reload: config unchanged apart from logging");
+    }
+  } catch (const std::exception& e) {
+    logger->error("reload failed, keeping the running config: {}", e.what());
+  }
+}
+
+}  // namespace
+
+int run_daemon(const DaemonOptions& options) {
+  // Signals are taken synchronously by the main thread; every thread started later inherits
+  // the mask, so no capture or inference thread is interrupted by them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGHUP);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  auto logger = log::get("daemon");
+  AppConfig config;
+  try {
+    config = load_app_config(options.config, overrides_of(options));
+  } catch (const ConfigError& e) {
+    std::cerr << "ego3dposed: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "ego3dposed: " << options.config << ": " << e.what() << "\n";
+    return 2;
+  }
+  log::configure(config.logging);
+  logger->info("ego3dposed {} starting with {}", EGO3DPOSE_VERSION, options.config);
+  logger->info("effective config:\n{}", yaml_text(config.to_yaml()));
+
+  pipeline::SystemdNotifier notifier;
+  try {
+    SourceSetup setup = make_source(config);
+    logger->info("source: {}", setup.source->describe());
+    logger->info("cameras: left {}; right {}", setup.rig.left->describe(), setup.rig.right->describe());
+
+    model::PoseEstimator estimator(config.model);
+    if (estimator.image_size() != config.preproc.output_size) {
+      throw ConfigError(fmt::format("{}: preproc.output_size is {} but the model {} takes {}x{}",
+                                    options.config, config.preproc.output_size,
+                                    config.model.checkpoint, estimator.image_size(),
+                                    estimator.image_size()));
+    }
+    logger->info("model {} loaded and warmed up", config.model.checkpoint);
+    preproc::StereoPreprocessor preprocessor(setup.rig, config.preproc);
+
+    publish::PoseServer server(config.publish,
+                               publish::make_hello(unrealego_skeleton(),
+                                                   std::string("ego3dpose ") + EGO3DPOSE_VERSION));
+    server.start();
+    logger->info("serving on {}: binary tcp {}, json lines {}, websocket {}",
+                 config.publish.bind_address, server.tcp_port(), server.json_port(),
+                 server.websocket_port());
+
+    EstimatorModel model(estimator);
+    ServerSink sink(server);
+    pipeline::Pipeline pipeline(*setup.source, preprocessor, model, {&sink}, config.pipeline,
+                                &notifier);
+    const auto started = pipeline.start();
+    if (!started.ok) {
+      logger->error("source {} did not start: {}", setup.source->describe(), started.message);
+      server.stop();
+      return 1;
+    }
+    notifier.ready(fmt::format("serving on {}:{}", config.publish.bind_address, server.tcp_port()));
+
+    for (;;) {
+      timespec wait{0, 100'000'000};
+      const int sig = sigtimedwait(&signals, nullptr, &wait);
+      if (sig == SIGTERM || sig == SIGINT) {
+        logger->info("{}: stopping", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+        break;
+      }
+      if (sig == SIGHUP) {
+        notifier.reloading(pipeline::monotonic_now_ns());
+        reload(options, config);
+        notifier.ready();
+        continue;
+      }
+      if (options.max_poses && pipeline.poses_published() >= options.max_poses) break;
+      if (options.exit_at_end && pipeline.status().state == "finished") {
+        logger->info("the source ended");
+        break;
+      }
+    }
+    notifier.stopping();
+    pipeline.stop();
+    server.stop();
+    logger->info("stopped after {} poses", pipeline.poses_published());
+    return 0;
+  } catch (const ConfigError& e) {
+    logger->error("{}", e.what());
+    std::cerr << "ego3dposed: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    logger->error("{}", e.what());
+    std::cerr << "ego3dposed: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace ego3dpose::app

@@ -1,0 +1,35 @@
+#pragma once
+// `ego3dposed`: the service. Loads the config, the model and the source, serves poses until
+// SIGTERM/SIGINT (graceful: stop capture, drain, close clients), reloads on SIGHUP what can be
+// reloaded, and talks to systemd (READY=1 after the model is warm and the sockets are bound,
+// WATCHDOG=1 from the processing loop, STATUS= with rate and latency).
+
+#include <optional>
+#include <string>
+
+namespace ego3dpose::app {
+
+struct DaemonOptions {
+  std::string config = "config/ego3dpose.yaml";
+  // Command-line overrides of config keys.
+  std::optional<std::string> source;       // capture.source
+  std::optional<std::string> replay;       // capture.replay.path
+  std::optional<double> rate;              // capture.replay.rate / synthetic.rate_hz
+  std::optional<bool> loop;                // capture.replay.loop
+  std::optional<std::string> model;        // model.checkpoint
+  std::optional<std::string> bind;         // publish.bind_address
+  std::optional<int> tcp_port;             // publish.tcp_port
+  std::optional<int> json_port;            // publish.json_port
+  std::optional<int> websocket_port;       // publish.websocket_port
+  std::optional<std::string> log_level;    // logging.level
+  // Exit after this many poses (tests, benchmarks); 0 = run until a signal or end of stream.
+  uint64_t max_poses = 0;
+  // Exit when a replay ends (default) or keep serving status until a signal.
+  bool exit_at_end = true;
+};
+
+// Returns the process exit code: 0 after a clean stop, 2 for a bad config, 1 for other start-up
+// failures. Never throws.
+int run_daemon(const DaemonOptions& options);
+
+}  // namespace ego3dpose::app

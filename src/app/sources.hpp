@@ -1,0 +1,23 @@
+#pragma once
+// Builds the frame source a config names, with the rig its images are in.
+
+#include <memory>
+
+#include <ego3dpose/capture/frame_source.hpp>
+#include <ego3dpose/core/rig.hpp>
+
+#include "app_config.hpp"
+
+namespace ego3dpose::app {
+
+struct SourceSetup {
+  std::unique_ptr<capture::FrameSource> source;
+  // The cameras of the frames the source delivers: the config's rig for cameras and folders;
+  // the recording's own for an EuRoC sequence; the input-size rig for the synthetic source.
+  StereoRig rig;
+};
+
+// Throws ConfigError / std::runtime_error naming the file or device when it cannot be built.
+SourceSetup make_source(const AppConfig& config);
+
+}  // namespace ego3dpose::app

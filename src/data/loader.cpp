@@ -1,0 +1,211 @@
+#include <algorithm>
+#include <filesystem>
+#include <numeric>
+#include <random>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/data/loader.hpp>
+
+namespace ego3dpose::data {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A stand-in model for images without calibration: only its size and centre are used (the crop
+// is centred on the principal point).
+std::unique_ptr<CameraModel> centred_model(int width, int height) {
+  KannalaBrandtCamera::Params p;
+  p.width = width;
+  p.height = height;
+  p.fx = p.fy = 0.3 * height;
+  p.cx = 0.5 * (width - 1);
+  p.cy = 0.5 * (height - 1);
+  return std::make_unique<KannalaBrandtCamera>(p);
+}
+
+}  // namespace
+
+DatasetSource::DatasetSource(std::string root, std::vector<FrameRef> frames, SourceOptions options)
+    : root_(std::move(root)), frames_(std::move(frames)), options_(std::move(options)) {
+  std::string rig_path = options_.rig_path;
+  if (rig_path.empty() && fs::exists(fs::path(root_) / "rig.yaml")) {
+    rig_path = (fs::path(root_) / "rig.yaml").string();
+  }
+  if (!rig_path.empty()) {
+    const StereoRig rig = load_rig(rig_path);
+    cameras_[0] = rig.left->clone();
+    cameras_[1] = rig.right->clone();
+  }
+}
+
+std::unique_ptr<DatasetSource> DatasetSource::open(const std::string& root,
+                                                   const std::string& split,
+                                                   SourceOptions options) {
+  return std::make_unique<DatasetSource>(root, index_split(root, split), std::move(options));
+}
+
+StereoSample DatasetSource::load(size_t index) const {
+  const FrameRef& ref = frames_.at(index);
+  const FrameRecord rec = read_frame_json(ref.json_path);
+  const Skeleton& skeleton = unrealego_skeleton();
+  const int S = options_.preproc.output_size;
+  StereoSample sample;
+  sample.image_size = S;
+  std::array<std::vector<Eigen::Vector3d>, 2> pts3d;
+  std::array<std::vector<Eigen::Vector2d>, 2> pts2d;
+  for (int v = 0; v < 2; ++v) {
+    const auto i = static_cast<size_t>(v);
+    const std::string& path = ref.image_paths[i];
+    const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+    if (image.empty()) throw DatasetError(path + ": missing or not a decodable image");
+    std::unique_ptr<CameraModel> fallback;
+    const CameraModel* camera = cameras_[i].get();
+    if (!camera || camera->width() != image.cols || camera->height() != image.rows) {
+      fallback = centred_model(image.cols, image.rows);
+      camera = fallback.get();
+    }
+    const bool flip = v == 0 ? options_.preproc.flip_left : options_.preproc.flip_right;
+    const preproc::CropPlan plan = preproc::plan_egocap_crop(*camera, S, flip);
+    preproc::ViewPreprocessor pre(plan, options_.preproc);
+    sample.images[i].resize(3 * static_cast<size_t>(S) * static_cast<size_t>(S));
+    const preproc::Status status =
+        pre.run(image, preproc::ChannelOrder::kBgr, sample.images[i].data());
+    if (status != preproc::Status::kOk) {
+      throw DatasetError(path + ": " + preproc::describe(status, image, plan));
+    }
+    pts3d[i] = rec.pts3d(v, ref.json_path);
+    // 2D joints are in the stored image's pixels; scale them when the JSON says the image had
+    // another size (e.g. UnrealEgo's 1024 labels with images stored smaller).
+    const double sx = rec.image_width > 0 ? static_cast<double>(image.cols) / rec.image_width : 1.0;
+    const double sy =
+        rec.image_height > 0 ? static_cast<double>(image.rows) / rec.image_height : 1.0;
+    for (const auto& p : rec.pts2d(v, ref.json_path)) {
+      const Eigen::Vector2d in_image(sx * (p.x() + 0.5) - 0.5, sy * (p.y() + 0.5) - 0.5);
+      pts2d[i].push_back(plan.source_to_output.apply(in_image));
+    }
+  }
+  targets::TargetOptions target_options;
+  target_options.image_size = S;
+  const std::vector<float> left_theta = targets::limb_theta(skeleton, pts3d[0]);
+  for (int v = 0; v < 2; ++v) {
+    const auto i = static_cast<size_t>(v);
+    const std::vector<float>* theta =
+        (v == 1 && options_.theta == targets::ThetaSource::kLeftForBoth) ? &left_theta : nullptr;
+    sample.targets[i] =
+        targets::make_view_targets(skeleton, pts2d[i], pts3d[i], target_options, theta);
+  }
+  const Eigen::Vector3d pelvis = rec.pelvis(0, ref.json_path);
+  std::vector<Eigen::Vector3d> local;
+  for (const auto& p : pts3d[0]) {
+    local.push_back(p - pelvis);
+    for (int k = 0; k < 3; ++k)
+      sample.pose_local_m.push_back(static_cast<float>(p[k] - pelvis[k]));
+  }
+  sample.limb_directions = targets::limb_orientations(skeleton, local);
+  // The UnrealEgo id where there is one (ours record it; real UnrealEgo has it as the folder
+  // above the motion), else our motion name.
+  sample.category = !rec.unrealego_category.empty() ? rec.unrealego_category
+                    : !rec.category.empty()         ? rec.category
+                                                    : ref.category_id;
+  sample.id = ref.sequence_dir + "/" + ref.stem;
+  return sample;
+}
+
+BatchLoader::BatchLoader(const SampleSource& source, LoaderOptions options)
+    : source_(source), options_(options) {
+  if (options_.batch_size == 0) throw std::invalid_argument("loader: batch_size must be positive");
+  if (options_.threads < 1) options_.threads = 1;
+  if (options_.prefetch_batches == 0) options_.prefetch_batches = 1;
+}
+
+BatchLoader::~BatchLoader() {
+  stop_workers();
+}
+
+size_t BatchLoader::batches_per_epoch() const {
+  const size_t n = source_.size();
+  return options_.drop_last ? n / options_.batch_size
+                            : (n + options_.batch_size - 1) / options_.batch_size;
+}
+
+void BatchLoader::stop_workers() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  for (auto& t : workers_)
+    t.join();
+  workers_.clear();
+}
+
+void BatchLoader::start_epoch(int epoch) {
+  stop_workers();
+  order_.resize(source_.size());
+  std::iota(order_.begin(), order_.end(), size_t{0});
+  if (options_.shuffle) {
+    std::mt19937_64 rng(options_.seed * 0x9E3779B97F4A7C15ULL + static_cast<uint64_t>(epoch));
+    // Fisher–Yates with our own draws: std::shuffle's use of the engine is implementation-defined.
+    for (size_t i = order_.size(); i > 1; --i)
+      std::swap(order_[i - 1], order_[rng() % i]);
+  }
+  num_batches_ = batches_per_epoch();
+  next_to_claim_ = 0;
+  next_to_return_ = 0;
+  ready_.clear();
+  stopping_ = false;
+  for (int t = 0; t < options_.threads; ++t)
+    workers_.emplace_back([this] { worker(); });
+}
+
+void BatchLoader::worker() {
+  auto logger = log::get("data");
+  while (true) {
+    size_t b = 0;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      cv_.wait(lock, [&] {
+        return stopping_ || next_to_claim_ >= num_batches_ ||
+               next_to_claim_ < next_to_return_ + options_.prefetch_batches;
+      });
+      if (stopping_ || next_to_claim_ >= num_batches_) return;
+      b = next_to_claim_++;
+    }
+    std::vector<StereoSample> batch;
+    const size_t begin = b * options_.batch_size;
+    const size_t end = std::min(begin + options_.batch_size, order_.size());
+    for (size_t k = begin; k < end; ++k) {
+      try {
+        batch.push_back(source_.load(order_[k]));
+      } catch (const std::exception& e) {
+        ++skipped_;
+        logger->warn("skipped sample {}: {}", order_[k], e.what());
+      }
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      ready_[b] = std::move(batch);
+    }
+    cv_.notify_all();
+  }
+}
+
+bool BatchLoader::next(std::vector<StereoSample>& batch) {
+  while (true) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    if (workers_.empty() || next_to_return_ >= num_batches_) return false;
+    cv_.wait(lock, [&] { return ready_.count(next_to_return_) > 0; });
+    batch = std::move(ready_[next_to_return_]);
+    ready_.erase(next_to_return_);
+    ++next_to_return_;
+    lock.unlock();
+    cv_.notify_all();
+    if (!batch.empty()) return true;
+  }
+}
+
+}  // namespace ego3dpose::data

@@ -1,0 +1,332 @@
+#include <ego3dpose/model/model_config.hpp>
+
+#include <cmath>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/skeleton.hpp>
+
+namespace ego3dpose::model {
+
+namespace {
+
+struct VariantName {
+  Variant variant;
+  const char* name;
+};
+constexpr VariantName kVariantNames[] = {
+    {Variant::kBaseline, "baseline"}, {Variant::kBaselinePH, "b+ph"},
+    {Variant::kBaselineSM, "b+sm"},   {Variant::kFull, "full"},
+    {Variant::kHeOd, "he+od"},        {Variant::kSmOnly, "sm"},
+};
+
+template <size_t N>
+void get_int_array(ConfigReader& reader, const std::string& key, std::array<int, N>& out) {
+  if (!reader.has(key)) return;
+  std::vector<double> values;
+  reader.get(key, values);
+  reader.check(values.size() == N, key, "must have " + std::to_string(N) + " elements");
+  for (size_t i = 0; i < N; ++i) {
+    reader.check(values[i] == std::floor(values[i]) && values[i] > 0.0, key,
+                 "element " + std::to_string(i) + " must be a positive integer");
+    out[i] = static_cast<int>(values[i]);
+  }
+}
+
+void positive(int value, const std::string& field) {
+  if (value <= 0) {
+    throw std::invalid_argument("model config: " + field + " must be positive, got " +
+                                std::to_string(value));
+  }
+}
+
+}  // namespace
+
+std::string to_string(Variant variant) {
+  for (const auto& v : kVariantNames) {
+    if (v.variant == variant) return v.name;
+  }
+  return "unknown";
+}
+
+Variant variant_from_string(std::string_view name) {
+  std::string valid;
+  for (const auto& v : kVariantNames) {
+    if (name == v.name) return v.variant;
+    valid += valid.empty() ? "" : ", ";
+    valid += v.name;
+  }
+  throw std::invalid_argument("unknown model variant '" + std::string(name) +
+                              "' (valid: " + valid + ")");
+}
+
+VariantParts variant_parts(Variant variant) {
+  VariantParts p;
+  switch (variant) {
+    case Variant::kBaseline:
+      p.joint_heatmaps = true;
+      p.heatmap_encoder = true;
+      break;
+    case Variant::kBaselinePH:
+      p.joint_heatmaps = p.pe_heatmaps = true;
+      p.heatmap_encoder = p.encoder_sees_pe = true;
+      break;
+    case Variant::kBaselineSM:
+      p.joint_heatmaps = true;
+      p.heatmap_encoder = true;
+      p.stereo_matcher = p.matcher_on_joints = true;
+      break;
+    case Variant::kFull:
+      p.joint_heatmaps = p.pe_heatmaps = true;
+      p.heatmap_encoder = p.encoder_sees_pe = true;
+      p.stereo_matcher = true;
+      break;
+    case Variant::kHeOd:
+      p.joint_heatmaps = p.pe_heatmaps = true;
+      p.heatmap_encoder = p.encoder_sees_pe = true;
+      p.orientation_decoder = true;
+      break;
+    case Variant::kSmOnly:
+      p.pe_heatmaps = true;
+      p.stereo_matcher = true;
+      break;
+  }
+  return p;
+}
+
+std::vector<std::string> ModelConfig::preset_names() { return {"paper", "lite"}; }
+
+ModelConfig ModelConfig::from_preset(std::string_view name) {
+  ModelConfig c;
+  if (name == "paper") {
+    c.preset = "paper";
+    return c;  // the defaults are the released architecture
+  }
+  if (name == "lite") {
+    // Same components, sized for ≤ 33 ms per stereo pair on a 2-core CPU (docs/model.md).
+    c.preset = "lite";
+    c.shared_heatmap_net = true;
+    c.heatmap.trunk_width = 12;
+    c.heatmap.keep_unused_fc = false;
+    c.heatmap.lateral = {16, 24, 48, 96};
+    c.heatmap.up = {24, 32, 48};
+    c.autoencoder.conv = {16, 32, 64};
+    c.autoencoder.fc = {256, 64};
+    c.autoencoder.latent = 20;
+    c.autoencoder.matcher_conv = {8, 16, 32};
+    c.autoencoder.matcher_fc = {128, 32};
+    c.autoencoder.matcher_latent = 10;
+    c.autoencoder.matcher_mlp = 32;
+    c.autoencoder.pose_hidden = 32;
+    return c;
+  }
+  throw std::invalid_argument("unknown model preset '" + std::string(name) +
+                              "' (valid: paper, lite)");
+}
+
+void ModelConfig::load(ConfigReader& reader) {
+  std::string preset_name = preset;
+  reader.get("preset", preset_name);
+  try {
+    *this = from_preset(preset_name);
+  } catch (const std::invalid_argument& e) {
+    reader.fail("preset", e.what());
+  }
+  std::string variant_name = to_string(variant);
+  reader.get("variant", variant_name);
+  try {
+    variant = variant_from_string(variant_name);
+  } catch (const std::invalid_argument& e) {
+    reader.fail("variant", e.what());
+  }
+  reader.get("joint_set", joint_set);
+  try {
+    (void)skeleton_by_name(joint_set);
+  } catch (const std::exception& e) {
+    reader.fail("joint_set", e.what());
+  }
+  reader.get("image_size", image_size);
+  reader.check(image_size > 0 && image_size % 32 == 0, "image_size",
+               "must be a positive multiple of 32");
+  reader.get("shared_heatmap_net", shared_heatmap_net);
+
+  ConfigReader h = reader.child("heatmap");
+  h.get("trunk_width", heatmap.trunk_width);
+  h.check(heatmap.trunk_width > 0, "trunk_width", "must be positive");
+  h.get("keep_unused_fc", heatmap.keep_unused_fc);
+  get_int_array(h, "lateral", heatmap.lateral);
+  get_int_array(h, "up", heatmap.up);
+
+  ConfigReader a = reader.child("autoencoder");
+  get_int_array(a, "conv", autoencoder.conv);
+  get_int_array(a, "fc", autoencoder.fc);
+  a.get("latent", autoencoder.latent);
+  get_int_array(a, "matcher_conv", autoencoder.matcher_conv);
+  get_int_array(a, "matcher_fc", autoencoder.matcher_fc);
+  a.get("matcher_latent", autoencoder.matcher_latent);
+  a.get("matcher_mlp", autoencoder.matcher_mlp);
+  a.get("pose_hidden", autoencoder.pose_hidden);
+  for (const char* key : {"latent", "matcher_latent", "matcher_mlp", "pose_hidden"}) {
+    int v = 0;
+    a.get(key, v);
+    a.check(!a.has(key) || v > 0, key, "must be positive");
+  }
+
+  ConfigReader n = reader.child("normalisation");
+  n.get("image_mean", normalisation.image_mean);
+  n.get("image_std", normalisation.image_std);
+  for (float s : normalisation.image_std) n.check(s > 0.0F, "image_std", "must be positive");
+  n.get("pose_unit_m", normalisation.pose_unit_m);
+  n.check(normalisation.pose_unit_m > 0.0, "pose_unit_m", "must be positive");
+}
+
+void ModelConfig::validate() const {
+  (void)variant_from_string(to_string(variant));
+  (void)skeleton();
+  if (image_size <= 0 || image_size % 32 != 0) {
+    throw std::invalid_argument("model config: image_size must be a positive multiple of 32");
+  }
+  positive(heatmap.trunk_width, "heatmap.trunk_width");
+  for (int v : heatmap.lateral) positive(v, "heatmap.lateral");
+  for (int v : heatmap.up) positive(v, "heatmap.up");
+  for (int v : autoencoder.conv) positive(v, "autoencoder.conv");
+  for (int v : autoencoder.fc) positive(v, "autoencoder.fc");
+  for (int v : autoencoder.matcher_conv) positive(v, "autoencoder.matcher_conv");
+  for (int v : autoencoder.matcher_fc) positive(v, "autoencoder.matcher_fc");
+  positive(autoencoder.latent, "autoencoder.latent");
+  positive(autoencoder.matcher_latent, "autoencoder.matcher_latent");
+  positive(autoencoder.matcher_mlp, "autoencoder.matcher_mlp");
+  positive(autoencoder.pose_hidden, "autoencoder.pose_hidden");
+}
+
+std::string ModelConfig::to_json() const {
+  nlohmann::json j;
+  j["preset"] = preset;
+  j["variant"] = to_string(variant);
+  j["joint_set"] = joint_set;
+  j["image_size"] = image_size;
+  j["shared_heatmap_net"] = shared_heatmap_net;
+  j["heatmap"] = {{"trunk_width", heatmap.trunk_width},
+                  {"keep_unused_fc", heatmap.keep_unused_fc},
+                  {"lateral", heatmap.lateral},
+                  {"up", heatmap.up}};
+  j["autoencoder"] = {{"conv", autoencoder.conv},
+                      {"fc", autoencoder.fc},
+                      {"latent", autoencoder.latent},
+                      {"matcher_conv", autoencoder.matcher_conv},
+                      {"matcher_fc", autoencoder.matcher_fc},
+                      {"matcher_latent", autoencoder.matcher_latent},
+                      {"matcher_mlp", autoencoder.matcher_mlp},
+                      {"pose_hidden", autoencoder.pose_hidden}};
+  j["normalisation"] = {{"image_mean", normalisation.image_mean},
+                        {"image_std", normalisation.image_std},
+                        {"pose_unit_m", normalisation.pose_unit_m}};
+  return j.dump(2);
+}
+
+const Skeleton& ModelConfig::skeleton() const { return skeleton_by_name(joint_set); }
+int ModelConfig::num_joints() const { return skeleton().num_joints(); }
+int ModelConfig::num_heatmaps() const {
+  return static_cast<int>(skeleton().heatmap_joints().size());
+}
+int ModelConfig::num_limbs() const { return skeleton().num_limbs(); }
+
+namespace {
+
+double sq(double x) { return x * x; }
+
+// One ResNet-18 view at side `s`, base width `w`.
+double resnet_macs(double s, double w) {
+  double m = sq(s / 2) * w * 3 * 49;  // conv1
+  m += 4 * sq(s / 4) * w * w * 9;     // layer1
+  double in = w;
+  double side = s / 4;
+  for (int stage = 0; stage < 3; ++stage) {  // layer2..layer4: stride 2, doubling width
+    side /= 2;
+    const double out = in * 2;
+    m += sq(side) * (out * in * 9 + 3 * out * out * 9 + out * in);
+    in = out;
+  }
+  return m;
+}
+
+double heatmap_net_macs(const ModelConfig& c, double channels_per_view) {
+  const double s = c.image_size;
+  const double w = c.heatmap.trunk_width;
+  const double h = s / 4;
+  const auto& l = c.heatmap.lateral;
+  const auto& u = c.heatmap.up;
+  double m = 2 * resnet_macs(s, w);
+  m += sq(h) * l[0] * 2 * w + sq(h / 2) * l[1] * 4 * w + sq(h / 4) * l[2] * 8 * w +
+       sq(h / 8) * l[3] * 16 * w;
+  m += sq(h / 4) * u[2] * (l[3] + l[2]) * 9;
+  m += sq(h / 2) * u[1] * (u[2] + l[1]) * 9;
+  m += sq(h) * u[0] * (u[1] + l[0]) * 9;
+  m += sq(h) * 2 * channels_per_view * u[0];
+  return m;
+}
+
+// convBlock ×3 + fcBlock ×3 on an h×h input.
+double encoder_macs(double in, double h, const std::array<int, 3>& conv,
+                    const std::array<int, 2>& fc, double out) {
+  double m = sq(h / 2) * conv[0] * in * 16 + sq(h / 4) * conv[1] * conv[0] * 16 +
+             sq(h / 8) * conv[2] * conv[1] * 16;
+  m += conv[2] * sq(h / 8) * fc[0] + double(fc[0]) * fc[1] + fc[1] * out;
+  return m;
+}
+
+double mlp_macs(double in, double hidden, double out) {
+  return in * hidden + hidden * hidden + hidden * out;
+}
+
+}  // namespace
+
+double stage1_macs(const ModelConfig& c) {
+  const VariantParts p = variant_parts(c.variant);
+  const double nh = c.num_heatmaps();
+  const double nl = c.num_limbs();
+  if (c.shared_heatmap_net) {
+    return heatmap_net_macs(c, (p.joint_heatmaps ? nh : 0) + (p.pe_heatmaps ? 2 * nl : 0));
+  }
+  double m = 0;
+  if (p.joint_heatmaps) m += heatmap_net_macs(c, nh);
+  if (p.pe_heatmaps) m += heatmap_net_macs(c, 2 * nl);
+  return m;
+}
+
+double forward_macs(const ModelConfig& c, bool reconstruct) {
+  const VariantParts p = variant_parts(c.variant);
+  const double nh = c.num_heatmaps();
+  const double nl = c.num_limbs();
+  const double h = c.heatmap_size();
+  const AutoencoderConfig& a = c.autoencoder;
+  double m = stage1_macs(c);
+  double pose_in = 0;
+  if (p.heatmap_encoder) {
+    const double in = 2 * nh + (p.encoder_sees_pe ? 4 * nl : 0);
+    m += encoder_macs(in, h, a.conv, a.fc, a.latent);
+    pose_in += a.latent;
+    if (reconstruct) {
+      m += double(a.latent) * a.fc[1] + double(a.fc[1]) * a.fc[0] +
+           double(a.fc[0]) * a.conv[2] * sq(h / 8);
+      m += sq(h / 8) * a.conv[2] * a.conv[1] * 16 + sq(h / 4) * a.conv[1] * a.conv[0] * 16 +
+           sq(h / 2) * a.conv[0] * in * 16;
+    }
+  }
+  if (p.stereo_matcher) {
+    m += nl * (encoder_macs(4, h, a.matcher_conv, a.matcher_fc, a.matcher_latent) +
+               mlp_macs(a.matcher_latent, a.matcher_mlp, 3));
+    pose_in += 3 * nl;
+  }
+  if (p.orientation_decoder) {
+    m += encoder_macs(4 * nl, h, a.matcher_conv, a.matcher_fc, a.matcher_latent * nl) +
+         mlp_macs(a.matcher_latent * nl, a.matcher_mlp * 4, 3 * nl);
+    pose_in += 3 * nl;
+  }
+  m += mlp_macs(pose_in, a.pose_hidden, 3 * c.num_joints());
+  return m;
+}
+
+}  // namespace ego3dpose::model

@@ -1,0 +1,475 @@
+#include <ego3dpose/model/nn/networks.hpp>
+
+#include <stdexcept>
+
+#include <ego3dpose/core/skeleton.hpp>
+
+namespace ego3dpose::model {
+
+namespace F = torch::nn::functional;
+
+namespace {
+
+constexpr double kLeakySlope = 0.2;
+
+torch::Tensor leaky(const torch::Tensor& x) {
+  return F::leaky_relu(x, F::LeakyReLUFuncOptions().negative_slope(kLeakySlope));
+}
+
+torch::Tensor up2(const torch::Tensor& x) {
+  return F::interpolate(x, F::InterpolateFuncOptions()
+                               .scale_factor(std::vector<double>{2.0, 2.0})
+                               .mode(torch::kBilinear)
+                               .align_corners(true));
+}
+
+torch::nn::Conv2d conv(int64_t in, int64_t out, int64_t k, int64_t stride, int64_t pad,
+                       bool bias) {
+  return torch::nn::Conv2d(
+      torch::nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(bias));
+}
+
+std::array<int64_t, 3> widen(const std::array<int, 3>& a) {
+  return {a[0], a[1], a[2]};
+}
+std::array<int64_t, 2> widen(const std::array<int, 2>& a) { return {a[0], a[1]}; }
+
+torch::nn::Sequential make_layer(int64_t in, int64_t out, int64_t stride) {
+  torch::nn::Sequential layer;
+  layer->push_back(BasicBlock(in, out, stride));
+  layer->push_back(BasicBlock(out, out, 1));
+  return layer;
+}
+
+void kaiming_fan_in(torch::nn::Module& root, bool bn2d_uniform) {
+  torch::NoGradGuard no_grad;
+  for (auto& m : root.modules(/*include_self=*/false)) {
+    torch::Tensor* weight = nullptr;
+    torch::Tensor* bias = nullptr;
+    if (auto* c = m->as<torch::nn::Conv2d>()) {
+      weight = &c->weight;
+      bias = &c->bias;
+    } else if (auto* d = m->as<torch::nn::ConvTranspose2d>()) {
+      weight = &d->weight;
+      bias = &d->bias;
+    } else if (auto* l = m->as<torch::nn::Linear>()) {
+      weight = &l->weight;
+      bias = &l->bias;
+    } else if (auto* bn = m->as<torch::nn::BatchNorm2d>()) {
+      // The released init matches only "BatchNorm2d" by class name; BatchNorm1d keeps 1/0.
+      if (bn2d_uniform) {
+        bn->weight.uniform_(0.02, 1.0);
+        bn->bias.zero_();
+      }
+      continue;
+    } else {
+      continue;
+    }
+    torch::nn::init::kaiming_normal_(*weight, 0.0, torch::kFanIn, torch::kReLU);
+    if (bias->defined()) bias->zero_();
+  }
+}
+
+}  // namespace
+
+// --- blocks ------------------------------------------------------------------------------------
+
+ConvBlockImpl::ConvBlockImpl(int64_t in_channels, int64_t out_channels)
+    : conv(register_module("conv", ego3dpose::model::conv(in_channels, out_channels, 4, 2, 1,
+                                                          true))),
+      bn(register_module("bn", torch::nn::BatchNorm2d(out_channels))) {}
+
+torch::Tensor ConvBlockImpl::forward(const torch::Tensor& x) { return leaky(bn(conv(x))); }
+
+DeconvBlockImpl::DeconvBlockImpl(int64_t in_channels, int64_t out_channels)
+    : deconv(register_module(
+          "deconv", torch::nn::ConvTranspose2d(
+                        torch::nn::ConvTranspose2dOptions(in_channels, out_channels, 4)
+                            .stride(2)
+                            .padding(1)))),
+      bn(register_module("bn", torch::nn::BatchNorm2d(out_channels))) {}
+
+torch::Tensor DeconvBlockImpl::forward(const torch::Tensor& x) { return leaky(bn(deconv(x))); }
+
+FcBlockImpl::FcBlockImpl(int64_t in_features, int64_t out_features)
+    : fc(register_module("fc", torch::nn::Linear(in_features, out_features))),
+      bn(register_module("bn", torch::nn::BatchNorm1d(out_features))) {}
+
+torch::Tensor FcBlockImpl::forward(const torch::Tensor& x) { return leaky(bn(fc(x))); }
+
+// --- ResNet-18 ---------------------------------------------------------------------------------
+
+BasicBlockImpl::BasicBlockImpl(int64_t in_channels, int64_t out_channels, int64_t stride)
+    : conv1(register_module("conv1", conv(in_channels, out_channels, 3, stride, 1, false))),
+      conv2(register_module("conv2", conv(out_channels, out_channels, 3, 1, 1, false))),
+      bn1(register_module("bn1", torch::nn::BatchNorm2d(out_channels))),
+      bn2(register_module("bn2", torch::nn::BatchNorm2d(out_channels))) {
+  if (stride != 1 || in_channels != out_channels) {
+    downsample = register_module(
+        "downsample", torch::nn::Sequential(conv(in_channels, out_channels, 1, stride, 0, false),
+                                            torch::nn::BatchNorm2d(out_channels)));
+  }
+}
+
+torch::Tensor BasicBlockImpl::forward(const torch::Tensor& x) {
+  torch::Tensor out = torch::relu(bn1(conv1(x)));
+  out = bn2(conv2(out));
+  out = out + (downsample ? downsample->forward(x) : x);
+  return torch::relu(out);
+}
+
+ResNet18EncoderImpl::ResNet18EncoderImpl(const ResNet18Options& opts) : options(opts) {
+  const int64_t w = options.width;
+  conv1 = register_module("conv1", conv(3, w, 7, 2, 3, false));
+  bn1 = register_module("bn1", torch::nn::BatchNorm2d(w));
+  layer1 = register_module("layer1", make_layer(w, w, 1));
+  layer2 = register_module("layer2", make_layer(w, 2 * w, 2));
+  layer3 = register_module("layer3", make_layer(2 * w, 4 * w, 2));
+  layer4 = register_module("layer4", make_layer(4 * w, 8 * w, 2));
+  if (options.with_fc) fc = register_module("fc", torch::nn::Linear(8 * w, 1000));
+  // torchvision's own initialisation (what `pretrained=False` gives): Kaiming-normal fan_out
+  // for convs, BN 1/0. ImageNet weights, when a user has them, overwrite it.
+  torch::NoGradGuard no_grad;
+  for (auto& m : modules(/*include_self=*/false)) {
+    if (auto* c = m->as<torch::nn::Conv2d>()) {
+      torch::nn::init::kaiming_normal_(c->weight, 0.0, torch::kFanOut, torch::kReLU);
+    } else if (auto* bn = m->as<torch::nn::BatchNorm2d>()) {
+      bn->weight.fill_(1.0);
+      bn->bias.zero_();
+    }
+  }
+}
+
+ResNetFeatures ResNet18EncoderImpl::forward(const torch::Tensor& image) {
+  torch::Tensor x = torch::relu(bn1(conv1(image)));
+  x = F::max_pool2d(x, F::MaxPool2dFuncOptions(3).stride(2).padding(1));
+  ResNetFeatures f;
+  f.layer1 = layer1->forward(x);
+  f.layer2 = layer2->forward(f.layer1);
+  f.layer3 = layer3->forward(f.layer2);
+  f.layer4 = layer4->forward(f.layer3);
+  return f;
+}
+
+// --- stereo decoder ----------------------------------------------------------------------------
+
+StereoDecoderImpl::StereoDecoderImpl(const StereoDecoderOptions& opts) : options(opts) {
+  const auto& in = options.in_channels;
+  const auto& lat = options.lateral;
+  const auto& up = options.up;
+  layer1_1x1 = register_module("layer1_1x1", conv(in[0], lat[0], 1, 1, 0, true));
+  layer2_1x1 = register_module("layer2_1x1", conv(in[1], lat[1], 1, 1, 0, true));
+  layer3_1x1 = register_module("layer3_1x1", conv(in[2], lat[2], 1, 1, 0, true));
+  layer4_1x1 = register_module("layer4_1x1", conv(in[3], lat[3], 1, 1, 0, true));
+  conv_up3 = register_module("conv_up3", conv(lat[3] + lat[2], up[2], 3, 1, 1, true));
+  conv_up2 = register_module("conv_up2", conv(up[2] + lat[1], up[1], 3, 1, 1, true));
+  conv_up1 = register_module("conv_up1", conv(up[1] + lat[0], up[0], 3, 1, 1, true));
+  conv_last = register_module("conv_last", conv(up[0], options.out_channels, 1, 1, 0, true));
+}
+
+torch::Tensor StereoDecoderImpl::forward(const ResNetFeatures& left, const ResNetFeatures& right) {
+  // Concatenation order is always [upsampled decoder feature, skip] (reference §5.2).
+  torch::Tensor x = torch::relu(layer4_1x1(torch::cat({left.layer4, right.layer4}, 1)));
+  x = up2(x);
+  torch::Tensor skip = torch::relu(layer3_1x1(torch::cat({left.layer3, right.layer3}, 1)));
+  x = torch::relu(conv_up3(torch::cat({x, skip}, 1)));
+  x = up2(x);
+  skip = torch::relu(layer2_1x1(torch::cat({left.layer2, right.layer2}, 1)));
+  x = torch::relu(conv_up2(torch::cat({x, skip}, 1)));
+  x = up2(x);
+  skip = torch::relu(layer1_1x1(torch::cat({left.layer1, right.layer1}, 1)));
+  x = torch::relu(conv_up1(torch::cat({x, skip}, 1)));
+  return conv_last(x);
+}
+
+HeatmapNetImpl::HeatmapNetImpl(const HeatmapNetOptions& opts) : options(opts) {
+  const auto& c = options.config;
+  const int64_t w = c.trunk_width;
+  encoder = register_module("encoder", ResNet18Encoder(ResNet18Options{w, c.keep_unused_fc}));
+  StereoDecoderOptions d;
+  d.in_channels = {2 * w, 4 * w, 8 * w, 16 * w};
+  d.lateral = {c.lateral[0], c.lateral[1], c.lateral[2], c.lateral[3]};
+  d.up = {c.up[0], c.up[1], c.up[2]};
+  d.out_channels = 2 * options.channels_per_view;
+  decoder = register_module("decoder", StereoDecoder(d));
+  init_heatmap_decoder(*decoder);
+}
+
+torch::Tensor HeatmapNetImpl::forward(const torch::Tensor& left, const torch::Tensor& right) {
+  if (is_training()) {
+    // Two calls, not one 2B batch: BatchNorm statistics per view, as the released code (§5.1).
+    ResNetFeatures fl = encoder->forward(left);
+    ResNetFeatures fr = encoder->forward(right);
+    return decoder->forward(fl, fr);
+  }
+  // In eval mode BatchNorm uses running statistics, so one call on both views is the same
+  // function and halves the number of (small, batch-1) kernels on CPU.
+  const int64_t b = left.size(0);
+  ResNetFeatures f =
+      encoder->forward(torch::cat({left, right}, 0).contiguous(left.suggest_memory_format()));
+  auto half = [b](const torch::Tensor& t, int64_t i) { return t.narrow(0, i * b, b); };
+  ResNetFeatures fl{half(f.layer1, 0), half(f.layer2, 0), half(f.layer3, 0), half(f.layer4, 0)};
+  ResNetFeatures fr{half(f.layer1, 1), half(f.layer2, 1), half(f.layer3, 1), half(f.layer4, 1)};
+  return decoder->forward(fl, fr);
+}
+
+// --- autoencoder parts -------------------------------------------------------------------------
+
+HeatmapEncoderImpl::HeatmapEncoderImpl(const HeatmapEncoderOptions& opts) : options(opts) {
+  conv1 = register_module("conv1", ConvBlock(options.in_channels, options.conv[0]));
+  conv2 = register_module("conv2", ConvBlock(options.conv[0], options.conv[1]));
+  conv3 = register_module("conv3", ConvBlock(options.conv[1], options.conv[2]));
+  const int64_t s = options.heatmap_size / 8;
+  fc1 = register_module("fc1", FcBlock(options.conv[2] * s * s, options.fc[0]));
+  fc2 = register_module("fc2", FcBlock(options.fc[0], options.fc[1]));
+  fc3 = register_module("fc3", FcBlock(options.fc[1], options.out_features));
+}
+
+torch::Tensor HeatmapEncoderImpl::forward(const torch::Tensor& x) {
+  torch::Tensor h = conv3(conv2(conv1(x)));
+  h = h.flatten(1);  // C-order: channel, row, col
+  return fc3(fc2(fc1(h)));
+}
+
+MlpImpl::MlpImpl(int64_t in_features, std::vector<int64_t> hidden, int64_t out_features) {
+  blocks = register_module("blocks", torch::nn::Sequential());
+  int64_t in = in_features;
+  for (int64_t h : hidden) {
+    blocks->push_back(FcBlock(in, h));
+    in = h;
+  }
+  out = register_module("out", torch::nn::Linear(in, out_features));
+}
+
+torch::Tensor MlpImpl::forward(torch::Tensor x) { return out(blocks->forward(x)); }
+
+HeatmapReconstructorImpl::HeatmapReconstructorImpl(const HeatmapReconstructorOptions& opts)
+    : options(opts) {
+  const int64_t s = options.heatmap_size / 8;
+  fc1 = register_module("fc1", FcBlock(options.latent, options.fc[1]));
+  fc2 = register_module("fc2", FcBlock(options.fc[1], options.fc[0]));
+  fc3 = register_module("fc3", FcBlock(options.fc[0], options.conv[2] * s * s));
+  deconv1 = register_module("deconv1", DeconvBlock(options.conv[2], options.conv[1]));
+  deconv2 = register_module("deconv2", DeconvBlock(options.conv[1], options.conv[0]));
+  deconv3 = register_module("deconv3", DeconvBlock(options.conv[0], options.out_channels));
+}
+
+torch::Tensor HeatmapReconstructorImpl::forward(const torch::Tensor& z) {
+  const int64_t s = options.heatmap_size / 8;
+  torch::Tensor h = fc3(fc2(fc1(z))).view({z.size(0), options.conv[2], s, s});
+  return deconv3(deconv2(deconv1(h)));
+}
+
+StereoMatcherImpl::StereoMatcherImpl(const StereoMatcherOptions& opts) : options(opts) {
+  HeatmapEncoderOptions e;
+  e.in_channels = options.in_channels;
+  e.heatmap_size = options.heatmap_size;
+  e.conv = options.conv;
+  e.fc = options.fc;
+  e.out_features = options.latent;
+  trunk = register_module("trunk", HeatmapEncoder(e));
+  mlp = register_module("mlp", Mlp(options.latent, std::vector<int64_t>{options.mlp, options.mlp},
+                                   options.out_per_row));
+}
+
+torch::Tensor StereoMatcherImpl::forward(const torch::Tensor& folded) {
+  const int64_t batch = folded.size(0) / options.rows_per_sample;
+  return mlp(trunk(folded)).reshape({batch, options.rows_per_sample * options.out_per_row});
+}
+
+// --- autoencoder -------------------------------------------------------------------------------
+
+Ego3DAutoencoderImpl::Ego3DAutoencoderImpl(const ModelConfig& config)
+    : parts(variant_parts(config.variant)),
+      num_joints(config.num_joints()),
+      num_heatmaps(config.num_heatmaps()),
+      num_limbs(config.num_limbs()),
+      heatmap_size(config.heatmap_size()) {
+  const AutoencoderConfig& a = config.autoencoder;
+  int64_t pose_in = 0;
+  if (parts.heatmap_encoder) {
+    const int64_t in = 2 * num_heatmaps + (parts.encoder_sees_pe ? 4 * num_limbs : 0);
+    HeatmapEncoderOptions e;
+    e.in_channels = in;
+    e.heatmap_size = heatmap_size;
+    e.conv = widen(a.conv);
+    e.fc = widen(a.fc);
+    e.out_features = a.latent;
+    encoder = register_module("encoder", HeatmapEncoder(e));
+    HeatmapReconstructorOptions r;
+    r.latent = a.latent;
+    r.heatmap_size = heatmap_size;
+    r.conv = widen(a.conv);
+    r.fc = widen(a.fc);
+    r.out_channels = in;
+    reconstructor = register_module("reconstructor", HeatmapReconstructor(r));
+    pose_in += a.latent;
+  }
+  StereoMatcherOptions m;
+  m.heatmap_size = heatmap_size;
+  m.conv = widen(a.matcher_conv);
+  m.fc = widen(a.matcher_fc);
+  m.latent = a.matcher_latent;
+  m.mlp = a.matcher_mlp;
+  if (parts.stereo_matcher) {
+    m.in_channels = 4;
+    m.rows_per_sample = num_limbs;
+    m.out_per_row = 3;
+    matcher = register_module("matcher", StereoMatcher(m));
+    pose_in += 3 * num_limbs;
+  }
+  if (parts.orientation_decoder) {
+    // One network for all limbs at once (the paper gives no widths: the matcher's, with the
+    // latent and MLP widened for L limbs; docs/model.md).
+    m.in_channels = 4 * num_limbs;
+    m.rows_per_sample = 1;
+    m.out_per_row = 3 * num_limbs;
+    m.latent = a.matcher_latent * num_limbs;
+    m.mlp = a.matcher_mlp * 4;
+    orientation_decoder = register_module("orientation_decoder", StereoMatcher(m));
+    pose_in += 3 * num_limbs;
+  }
+  if (parts.matcher_on_joints) {
+    // Joint j's heatmap channel is its position in heatmap_joints(); right view after left.
+    const Skeleton& sk = config.skeleton();
+    const auto& hj = sk.heatmap_joints();
+    auto channel_of = [&](int joint) -> int64_t {
+      for (size_t i = 0; i < hj.size(); ++i) {
+        if (hj[i] == joint) return static_cast<int64_t>(i);
+      }
+      throw std::invalid_argument("variant b+sm: limb joint '" + sk.joint(joint).name +
+                                  "' has no joint heatmap in joint set '" + sk.name() + "'");
+    };
+    std::vector<int64_t> idx;
+    for (const Limb& limb : sk.limbs()) {
+      const int64_t p = channel_of(limb.parent);
+      const int64_t c = channel_of(limb.child);
+      idx.insert(idx.end(), {p, c, num_heatmaps + p, num_heatmaps + c});
+    }
+    limb_joint_channels = torch::tensor(idx, torch::kLong);
+  }
+  pose_decoder = register_module(
+      "pose_decoder", Mlp(pose_in, std::vector<int64_t>{a.pose_hidden, a.pose_hidden},
+                          3 * num_joints));
+  init_autoencoder(*this);
+}
+
+torch::Tensor Ego3DAutoencoderImpl::encoder_input(const torch::Tensor& joint,
+                                                  const torch::Tensor& pe) const {
+  if (parts.encoder_sees_pe) return torch::cat({joint, pe}, 1);
+  return joint;
+}
+
+torch::Tensor Ego3DAutoencoderImpl::fold_limbs(const torch::Tensor& joint,
+                                               const torch::Tensor& pe) const {
+  const int64_t h = heatmap_size;
+  if (parts.matcher_on_joints) {
+    const int64_t batch = joint.size(0);
+    return joint.index_select(1, limb_joint_channels.to(joint.device()))
+        .reshape({batch * num_limbs, 4, h, h});
+  }
+  // [L cos, L sin, R cos, R sin] × L limbs → (B, L, 4, H, W) → (B·L, 4, H, W).
+  const int64_t batch = pe.size(0);
+  return pe.reshape({batch, 4, num_limbs, h, h})
+      .permute({0, 2, 1, 3, 4})
+      .reshape({batch * num_limbs, 4, h, h});
+}
+
+AutoencoderOutput Ego3DAutoencoderImpl::forward(const torch::Tensor& joint,
+                                                const torch::Tensor& pe, bool reconstruct) {
+  AutoencoderOutput out;
+  const int64_t batch = joint.defined() ? joint.size(0) : pe.size(0);
+  std::vector<torch::Tensor> decoder_in;
+  if (parts.heatmap_encoder) {
+    out.latent = encoder->forward(encoder_input(joint, pe));
+    decoder_in.push_back(out.latent);
+    if (reconstruct) out.reconstruction = reconstructor->forward(out.latent);
+  }
+  if (parts.stereo_matcher) {
+    out.limb_rot = matcher->forward(fold_limbs(joint, pe));
+  } else if (parts.orientation_decoder) {
+    out.limb_rot = orientation_decoder->forward(pe);
+  }
+  // The pose loss must not reach the limb path: it is trained by the orientation loss alone.
+  if (out.limb_rot.defined()) decoder_in.push_back(out.limb_rot.detach());
+  out.pose = pose_decoder->forward(torch::cat(decoder_in, 1)).view({batch, num_joints, 3});
+  return out;
+}
+
+// --- whole model -------------------------------------------------------------------------------
+
+Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
+    : config(cfg), parts(variant_parts(cfg.variant)) {
+  config.validate();
+  const int64_t nh = config.num_heatmaps();
+  const int64_t pe = 2 * config.num_limbs();
+  if (config.shared_heatmap_net) {
+    const int64_t k = (parts.joint_heatmaps ? nh : 0) + (parts.pe_heatmaps ? pe : 0);
+    shared_net = register_module("heatmap_shared", HeatmapNet(HeatmapNetOptions{config.heatmap, k}));
+  } else {
+    if (parts.joint_heatmaps) {
+      joint_net = register_module("heatmap_j", HeatmapNet(HeatmapNetOptions{config.heatmap, nh}));
+    }
+    if (parts.pe_heatmaps) {
+      pe_net = register_module("heatmap_p", HeatmapNet(HeatmapNetOptions{config.heatmap, pe}));
+    }
+  }
+  autoencoder = register_module("autoencoder", Ego3DAutoencoder(config));
+}
+
+void Ego3DPoseNetImpl::heatmaps(const torch::Tensor& left, const torch::Tensor& right,
+                                torch::Tensor& joint, torch::Tensor& pe) {
+  joint = torch::Tensor();
+  pe = torch::Tensor();
+  if (shared_net) {
+    torch::Tensor out = shared_net->forward(left, right);
+    const int64_t k = shared_net->options.channels_per_view;
+    const int64_t nj = parts.joint_heatmaps ? config.num_heatmaps() : 0;
+    if (parts.joint_heatmaps) {
+      joint = torch::cat({out.slice(1, 0, nj), out.slice(1, k, k + nj)}, 1);
+    }
+    if (parts.pe_heatmaps) pe = torch::cat({out.slice(1, nj, k), out.slice(1, k + nj, 2 * k)}, 1);
+    return;
+  }
+  if (joint_net) joint = joint_net->forward(left, right);
+  if (pe_net) pe = pe_net->forward(left, right);
+}
+
+Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch::Tensor& right,
+                                          bool reconstruct) {
+  Ego3DPoseOutput out;
+  heatmaps(left, right, out.joint_heatmaps, out.pe_heatmaps);
+  out.stage2 = autoencoder->forward(out.joint_heatmaps, out.pe_heatmaps, reconstruct);
+  return out;
+}
+
+std::vector<torch::nn::Module*> Ego3DPoseNetImpl::heatmap_modules() {
+  std::vector<torch::nn::Module*> m;
+  for (HeatmapNet* net : {&joint_net, &pe_net, &shared_net}) {
+    if (*net) m.push_back(net->get());
+  }
+  return m;
+}
+
+void init_heatmap_decoder(torch::nn::Module& decoder) { kaiming_fan_in(decoder, false); }
+void init_autoencoder(torch::nn::Module& autoencoder) { kaiming_fan_in(autoencoder, true); }
+
+void to_channels_last(torch::nn::Module& module) {
+  torch::NoGradGuard no_grad;
+  for (auto& p : module.parameters(true)) {
+    if (p.dim() == 4) p.set_data(p.contiguous(at::MemoryFormat::ChannelsLast));
+  }
+  for (auto& b : module.buffers(true)) {
+    if (b.dim() == 4) b.set_data(b.contiguous(at::MemoryFormat::ChannelsLast));
+  }
+}
+
+void set_inference_float_mode() { at::globalContext().setFlushDenormal(true); }
+
+int64_t count_parameters(const torch::nn::Module& module) {
+  int64_t n = 0;
+  for (const auto& p : module.parameters(/*recurse=*/true)) n += p.numel();
+  return n;
+}
+
+}  // namespace ego3dpose::model

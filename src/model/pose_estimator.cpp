@@ -1,0 +1,145 @@
+#include <ego3dpose/model/pose_estimator.hpp>
+
+#include <cmath>
+#include <stdexcept>
+
+#include <torch/torch.h>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/model/nn/checkpoint.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
+
+namespace ego3dpose::model {
+
+void PoseEstimatorConfig::load(ConfigReader& reader) {
+  reader.require("checkpoint", checkpoint);
+  reader.get("threads", threads);
+  reader.check(threads >= 1, "threads", "must be at least 1");
+  reader.get("warmup_runs", warmup_runs);
+  reader.check(warmup_runs >= 0, "warmup_runs", "must not be negative");
+  reader.get("device", device);
+  try {
+    (void)torch::Device(device);
+  } catch (const c10::Error&) {
+    reader.fail("device", "must be 'cpu', 'cuda' or 'cuda:N', got '" + device + "'");
+  }
+  reader.get("channels_last", channels_last);
+}
+
+struct PoseEstimator::Impl {
+  PoseEstimatorConfig config;
+  CheckpointInfo info;
+  Ego3DPoseNet net{nullptr};
+  torch::Device device{torch::kCPU};
+  std::vector<Limb> limbs;
+
+  std::vector<PoseEstimate> run(const float* data, int batch, bool with_heatmaps) {
+    c10::InferenceMode inference;
+    const int64_t s = info.model.image_size;
+    // from_blob does not copy; the tensor is used only inside this call, while `data` lives.
+    torch::Tensor pairs =
+        torch::from_blob(const_cast<float*>(data), {batch, 2, 3, s, s}, torch::kFloat);
+    const auto format =
+        config.channels_last ? at::MemoryFormat::ChannelsLast : at::MemoryFormat::Contiguous;
+    torch::Tensor left = pairs.select(1, 0).to(device).contiguous(format);
+    torch::Tensor right = pairs.select(1, 1).to(device).contiguous(format);
+    Ego3DPoseOutput out = net->forward(left, right, /*reconstruct=*/false);
+
+    const double unit = info.model.normalisation.pose_unit_m;
+    torch::Tensor pose = (out.stage2.pose.to(torch::kCPU).to(torch::kDouble) * unit)
+                             .to(torch::kFloat)
+                             .contiguous();
+    torch::Tensor rot;
+    if (out.stage2.limb_rot.defined()) rot = out.stage2.limb_rot.to(torch::kCPU).contiguous();
+    torch::Tensor joint_maps, pe_maps;
+    if (with_heatmaps) {
+      if (out.joint_heatmaps.defined()) {
+        joint_maps = out.joint_heatmaps.to(torch::kCPU).contiguous();
+      }
+      if (out.pe_heatmaps.defined()) pe_maps = out.pe_heatmaps.to(torch::kCPU).contiguous();
+    }
+    const int64_t nj = info.model.num_joints();
+    const int64_t nl = info.model.num_limbs();
+    std::vector<PoseEstimate> results(static_cast<size_t>(batch));
+    for (int b = 0; b < batch; ++b) {
+      PoseEstimate& e = results[static_cast<size_t>(b)];
+      const float* p = pose.data_ptr<float>() + b * nj * 3;
+      e.joints_m.assign(p, p + nj * 3);
+      e.limb_directions.resize(static_cast<size_t>(nl * 3));
+      if (rot.defined()) e.limb_norms.resize(static_cast<size_t>(nl));
+      for (int64_t l = 0; l < nl; ++l) {
+        float v[3];
+        if (rot.defined()) {
+          const float* r = rot.data_ptr<float>() + b * nl * 3 + l * 3;
+          v[0] = r[0];
+          v[1] = r[1];
+          v[2] = r[2];
+        } else {
+          const Limb& limb = limbs[static_cast<size_t>(l)];
+          for (int k = 0; k < 3; ++k) v[k] = p[limb.child * 3 + k] - p[limb.parent * 3 + k];
+        }
+        const float n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        if (rot.defined()) e.limb_norms[static_cast<size_t>(l)] = n;
+        for (int k = 0; k < 3; ++k) {
+          e.limb_directions[static_cast<size_t>(l * 3 + k)] = n > 0.0F ? v[k] / n : 0.0F;
+        }
+      }
+      auto copy_maps = [b](const torch::Tensor& maps, std::vector<float>& target) {
+        if (!maps.defined()) return;
+        const int64_t per = maps.numel() / maps.size(0);
+        const float* m = maps.data_ptr<float>() + b * per;
+        target.assign(m, m + per);
+      };
+      copy_maps(joint_maps, e.joint_heatmaps);
+      copy_maps(pe_maps, e.pe_heatmaps);
+    }
+    return results;
+  }
+};
+
+PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::make_unique<Impl>()) {
+  impl_->config = config;
+  torch::set_num_threads(config.threads);
+  set_inference_float_mode();
+  impl_->device = torch::Device(config.device);
+  impl_->net = load_model(config.checkpoint, &impl_->info);
+  impl_->net->eval();
+  impl_->net->to(impl_->device);
+  if (config.channels_last) to_channels_last(*impl_->net);
+  impl_->limbs = impl_->info.model.skeleton().limbs();
+  std::vector<float> zeros(floats_per_pair(), 0.0F);
+  for (int i = 0; i < config.warmup_runs; ++i) (void)impl_->run(zeros.data(), 1, false);
+  log::get("model")->info("loaded '{}' (preset {}, variant {}, stage {}, revision {}) on {} with {} "
+                          "threads",
+                          config.checkpoint, impl_->info.model.preset,
+                          to_string(impl_->info.model.variant), impl_->info.stage,
+                          impl_->info.source_revision, config.device, config.threads);
+}
+
+PoseEstimator::~PoseEstimator() = default;
+PoseEstimator::PoseEstimator(PoseEstimator&&) noexcept = default;
+PoseEstimator& PoseEstimator::operator=(PoseEstimator&&) noexcept = default;
+
+const ModelConfig& PoseEstimator::model_config() const { return impl_->info.model; }
+const Normalisation& PoseEstimator::normalisation() const {
+  return impl_->info.model.normalisation;
+}
+int PoseEstimator::image_size() const { return impl_->info.model.image_size; }
+size_t PoseEstimator::floats_per_pair() const {
+  const auto s = static_cast<size_t>(image_size());
+  return 2 * 3 * s * s;
+}
+
+PoseEstimate PoseEstimator::estimate(const float* stereo_chw, bool with_heatmaps) {
+  return impl_->run(stereo_chw, 1, with_heatmaps).front();
+}
+
+std::vector<PoseEstimate> PoseEstimator::estimate_batch(const float* stereo_chw, int batch,
+                                                        bool with_heatmaps) {
+  if (batch < 1) throw std::invalid_argument("PoseEstimator::estimate_batch: batch must be ≥ 1");
+  return impl_->run(stereo_chw, batch, with_heatmaps);
+}
+
+}  // namespace ego3dpose::model

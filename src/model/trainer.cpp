@@ -1,0 +1,552 @@
+// GCC 12 reports -Wnull-dereference false positives inside inlined nlohmann::json and libtorch
+// container code here (system headers, but the inlining point is this file).
+#pragma GCC diagnostic ignored "-Wnull-dereference"
+
+#include <ego3dpose/model/trainer.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <random>
+#include <set>
+#include <stdexcept>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/model/nn/checkpoint.hpp>
+#include <ego3dpose/model/nn/dadapt_sgd.hpp>
+#include <ego3dpose/model/nn/losses.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
+
+namespace ego3dpose::model {
+
+namespace fs = std::filesystem;
+
+double StageSchedule::multiplier(int epoch) const {
+  return 1.0 - static_cast<double>(std::max(0, epoch - niter)) / (niter_decay + 1.0);
+}
+
+namespace {
+
+void load_schedule(ConfigReader& r, StageSchedule& s) {
+  r.get("niter", s.niter);
+  r.check(s.niter >= 0, "niter", "must not be negative");
+  r.get("niter_decay", s.niter_decay);
+  r.check(s.niter_decay >= 0, "niter_decay", "must not be negative");
+  r.check(s.epochs() >= 1, "niter", "niter + niter_decay must be at least 1");
+  r.get("max_steps", s.max_steps);
+  r.check(s.max_steps >= 0, "max_steps", "must not be negative");
+  r.get("lr", s.lr);
+  r.check(s.lr > 0.0 && std::isfinite(s.lr), "lr", "must be a positive number");
+}
+
+nlohmann::json schedule_json(const StageSchedule& s) {
+  return {{"niter", s.niter}, {"niter_decay", s.niter_decay}, {"max_steps", s.max_steps},
+          {"lr", s.lr}};
+}
+
+std::string format_duration(double seconds) {
+  const auto s = static_cast<int64_t>(std::max(0.0, seconds));
+  return fmt::format("{:02d}:{:02d}:{:02d}", s / 3600, (s / 60) % 60, s % 60);
+}
+
+struct Batch {
+  torch::Tensor left, right;   // (B, 3, S, S)
+  torch::Tensor joint_gt;      // (B, 2·NH, H, W)
+  torch::Tensor pe_gt;         // (B, 4·L, H, W)
+  torch::Tensor pixel_lengths; // (B, 2, L)
+  torch::Tensor pose_cm;       // (B, J, 3) in network units
+  torch::Tensor limb_rot;      // (B, L, 3)
+};
+
+void check_size(const std::vector<float>& v, size_t expected, const StereoSample& s,
+                const char* field) {
+  if (v.size() != expected) {
+    throw std::invalid_argument(fmt::format("sample '{}': {} has {} values, the model expects {}",
+                                            s.id, field, v.size(), expected));
+  }
+}
+
+}  // namespace
+
+void TrainerConfig::load(ConfigReader& reader) {
+  ConfigReader m = reader.child("model");
+  model.load(m);
+  ConfigReader t = reader.child("train");
+  t.get("stages", stages);
+  t.check(stages == "stage1" || stages == "stage2" || stages == "both", "stages",
+          "must be stage1, stage2 or both");
+  t.get("batch_size", batch_size);
+  t.check(batch_size >= 1, "batch_size", "must be at least 1");
+  int64_t seed_value = static_cast<int64_t>(seed);
+  t.get("seed", seed_value);
+  t.check(seed_value >= 0, "seed", "must not be negative");
+  seed = static_cast<uint64_t>(seed_value);
+  t.get("device", device);
+  try {
+    (void)torch::Device(device);
+  } catch (const c10::Error&) {
+    t.fail("device", "must be 'cpu', 'cuda' or 'cuda:N', got '" + device + "'");
+  }
+  t.get("threads", threads);
+  t.check(threads >= 1, "threads", "must be at least 1");
+  t.get("log_every", log_every);
+  t.check(log_every >= 1, "log_every", "must be at least 1");
+  t.get("resume", resume);
+  t.get("checkpoint_every_epochs", checkpoint_every_epochs);
+  t.check(checkpoint_every_epochs >= 1, "checkpoint_every_epochs", "must be at least 1");
+  t.get("init_checkpoint", init_checkpoint);
+  t.get("resnet_weights", resnet_weights);
+  ConfigReader s1 = t.child("stage1");
+  load_schedule(s1, stage1);
+  ConfigReader s2 = t.child("stage2");
+  load_schedule(s2, stage2);
+  s2.get("optimizer", stage2_optimizer);
+  s2.check(stage2_optimizer == "dadapt_sgd" || stage2_optimizer == "adam", "optimizer",
+           "must be dadapt_sgd or adam");
+  s2.get("growth_rate", dadapt_growth_rate);
+  s2.check(dadapt_growth_rate >= 1.0, "growth_rate", "must be at least 1");
+  s2.get("d0", dadapt_d0);
+  s2.check(dadapt_d0 > 0.0, "d0", "must be positive");
+  s2.get("heatmap_bn_train_mode", stage2_heatmap_bn_train_mode);
+  losses = std::make_shared<LossWeights>();
+  ConfigReader l = reader.child("losses");
+  losses->load(l);
+}
+
+std::string TrainerConfig::to_json() const {
+  const LossWeights w = losses ? *losses : LossWeights{};
+  nlohmann::json j;
+  j["model"] = nlohmann::json::parse(model.to_json());
+  j["train"] = {{"stages", stages},
+                {"batch_size", batch_size},
+                {"seed", seed},
+                {"device", device},
+                {"threads", threads},
+                {"log_every", log_every},
+                {"resume", resume},
+                {"checkpoint_every_epochs", checkpoint_every_epochs},
+                {"init_checkpoint", init_checkpoint},
+                {"resnet_weights", resnet_weights},
+                {"stage1", schedule_json(stage1)},
+                {"stage2", schedule_json(stage2)}};
+  j["train"]["stage2"]["optimizer"] = stage2_optimizer;
+  j["train"]["stage2"]["growth_rate"] = dadapt_growth_rate;
+  j["train"]["stage2"]["d0"] = dadapt_d0;
+  j["train"]["stage2"]["heatmap_bn_train_mode"] = stage2_heatmap_bn_train_mode;
+  j["losses"] = {{"mpjpe", w.mpjpe},
+                 {"cos_sim", w.cos_sim},
+                 {"heatmap_rec", w.heatmap_rec},
+                 {"rot_heatmap_rec", w.rot_heatmap_rec},
+                 {"rot", w.rot},
+                 {"heatmap", w.heatmap},
+                 {"rot_heatmap", w.rot_heatmap}};
+  return j.dump(2);
+}
+
+struct Trainer::Impl {
+  TrainerConfig config;
+  const SampleSource& train;
+  const SampleSource* validation;
+  fs::path out_dir;
+  LossWeights weights;
+  VariantParts parts;
+  std::vector<int> parents;
+  torch::Device device{torch::kCPU};
+  Ego3DPoseNet net{nullptr};
+  std::ofstream loss_log;
+  std::shared_ptr<spdlog::logger> log = log::get("model");
+  double best_mpjpe_mm = std::numeric_limits<double>::infinity();
+  double last_loss = 0.0;
+
+  Impl(TrainerConfig c, const SampleSource& t, const SampleSource* v, std::string o)
+      : config(std::move(c)), train(t), validation(v), out_dir(std::move(o)) {
+    weights = config.losses ? *config.losses : LossWeights{};
+    parts = variant_parts(config.model.variant);
+    parents = config.model.skeleton().parents();
+    device = torch::Device(config.device);
+  }
+
+  Batch make_batch(const SampleSource& source, const std::vector<size_t>& indices) const {
+    const ModelConfig& m = config.model;
+    const auto s = static_cast<size_t>(m.image_size);
+    const auto h = static_cast<size_t>(m.heatmap_size());
+    const auto nh = static_cast<size_t>(m.num_heatmaps());
+    const auto nl = static_cast<size_t>(m.num_limbs());
+    const auto nj = static_cast<size_t>(m.num_joints());
+    const auto b = static_cast<int64_t>(indices.size());
+    std::vector<float> left, right, joint, pe, lengths, pose, rot;
+    for (size_t i : indices) {
+      const StereoSample sample = source.load(i);
+      if (sample.image_size != m.image_size) {
+        throw std::invalid_argument(fmt::format("sample '{}': image size {}, the model takes {}",
+                                                sample.id, sample.image_size, m.image_size));
+      }
+      check_size(sample.images[0], 3 * s * s, sample, "left image");
+      check_size(sample.images[1], 3 * s * s, sample, "right image");
+      left.insert(left.end(), sample.images[0].begin(), sample.images[0].end());
+      right.insert(right.end(), sample.images[1].begin(), sample.images[1].end());
+      for (const auto& t : sample.targets) {
+        check_size(t.joint_heatmaps, nh * h * h, sample, "joint_heatmaps");
+        joint.insert(joint.end(), t.joint_heatmaps.begin(), t.joint_heatmaps.end());
+      }
+      for (const auto& t : sample.targets) {
+        check_size(t.pe_maps, 2 * nl * h * h, sample, "pe_maps");
+        pe.insert(pe.end(), t.pe_maps.begin(), t.pe_maps.end());
+        check_size(t.pixel_lengths, nl, sample, "pixel_lengths");
+        lengths.insert(lengths.end(), t.pixel_lengths.begin(), t.pixel_lengths.end());
+      }
+      check_size(sample.pose_local_m, nj * 3, sample, "pose_local_m");
+      for (float p : sample.pose_local_m) {
+        pose.push_back(static_cast<float>(static_cast<double>(p) / m.normalisation.pose_unit_m));
+      }
+      check_size(sample.limb_directions, nl * 3, sample, "limb_directions");
+      rot.insert(rot.end(), sample.limb_directions.begin(), sample.limb_directions.end());
+    }
+    auto tensor = [&](std::vector<float>& v, std::vector<int64_t> shape) {
+      return torch::from_blob(v.data(), shape, torch::kFloat).clone().to(device);
+    };
+    const auto S = static_cast<int64_t>(s), H = static_cast<int64_t>(h);
+    Batch batch;
+    batch.left = tensor(left, {b, 3, S, S});
+    batch.right = tensor(right, {b, 3, S, S});
+    batch.joint_gt = tensor(joint, {b, static_cast<int64_t>(2 * nh), H, H});
+    batch.pe_gt = tensor(pe, {b, static_cast<int64_t>(4 * nl), H, H});
+    batch.pixel_lengths = tensor(lengths, {b, 2, static_cast<int64_t>(nl)});
+    batch.pose_cm = tensor(pose, {b, static_cast<int64_t>(nj), 3});
+    batch.limb_rot = tensor(rot, {b, static_cast<int64_t>(nl), 3});
+    return batch;
+  }
+
+  std::vector<torch::Tensor> heatmap_parameters() {
+    std::vector<torch::Tensor> params;
+    for (auto* m : net->heatmap_modules()) {
+      for (auto& p : m->parameters()) params.push_back(p);
+    }
+    return params;
+  }
+
+  LossTerms stage1_step(const Batch& b, torch::optim::Optimizer& opt) {
+    net->train();
+    torch::Tensor joint, pe;
+    net->heatmaps(b.left, b.right, joint, pe);
+    LossTerms all;
+    all.total = torch::zeros({}, b.left.options());
+    auto add = [&](const LossTerms& t) {
+      all.terms.insert(all.terms.end(), t.terms.begin(), t.terms.end());
+      all.total = all.total + t.total;
+    };
+    if (joint.defined()) add(joint_heatmap_loss(joint, b.joint_gt, weights));
+    if (pe.defined()) add(pe_heatmap_loss(pe, b.pe_gt, b.pixel_lengths, weights));
+    opt.zero_grad();
+    all.total.backward();
+    opt.step();
+    return all;
+  }
+
+  Stage2Terms stage2_terms() const {
+    Stage2Terms t;
+    t.joint_reconstruction = parts.heatmap_encoder;
+    t.pe_reconstruction = parts.heatmap_encoder && parts.encoder_sees_pe;
+    t.limb_orientation = parts.stereo_matcher || parts.orientation_decoder;
+    return t;
+  }
+
+  LossTerms stage2_forward(const Batch& b, AutoencoderOutput& out) {
+    torch::Tensor joint, pe;
+    {
+      torch::NoGradGuard no_grad;
+      net->heatmaps(b.left, b.right, joint, pe);
+    }
+    out = net->autoencoder->forward(joint, pe, parts.heatmap_encoder);
+    Stage2LossInputs in;
+    in.pose_pred = out.pose;
+    in.pose_gt = b.pose_cm;
+    in.pixel_lengths = b.pixel_lengths;
+    in.limb_rot_pred = out.limb_rot;
+    in.limb_rot_gt = b.limb_rot;
+    if (parts.heatmap_encoder) {
+      const int64_t nj = 2 * config.model.num_heatmaps();
+      in.joint_heatmaps = joint;
+      in.joint_reconstruction = out.reconstruction.slice(1, 0, nj);
+      if (parts.encoder_sees_pe) {
+        in.pe_heatmaps = pe;
+        in.pe_reconstruction = out.reconstruction.slice(1, nj, out.reconstruction.size(1));
+      }
+    }
+    return stage2_loss(in, parents, stage2_terms(), weights);
+  }
+
+  void set_stage2_modes() {
+    net->train();
+    // Without the quirk the frozen networks run in eval mode (running statistics, no updates).
+    if (!config.stage2_heatmap_bn_train_mode) {
+      for (auto* m : net->heatmap_modules()) m->eval();
+    }
+  }
+
+  LossTerms stage2_step(const Batch& b, torch::optim::Optimizer& opt) {
+    set_stage2_modes();
+    AutoencoderOutput out;
+    LossTerms terms = stage2_forward(b, out);
+    opt.zero_grad();
+    terms.total.backward();
+    opt.step();
+    return terms;
+  }
+
+  void write_log(const std::string& stage, int epoch, int64_t step, double lr, double rate,
+                 const LossTerms& terms) {
+    nlohmann::json j;
+    j["stage"] = stage;
+    j["epoch"] = epoch;
+    j["step"] = step;
+    j["lr"] = lr;
+    j["samples_per_s"] = rate;
+    j["total"] = terms.total.item<double>();
+    for (const auto& t : terms.terms) j[t.name] = t.value.item<double>();
+    loss_log << j.dump() << "\n";
+    loss_log.flush();
+  }
+
+  void save_progress(const std::string& path, const std::string& stage, int epoch, int64_t step,
+                     bool complete, const torch::optim::Optimizer* opt) {
+    CheckpointInfo info;
+    info.model = config.model;
+    info.stage = stage;
+    info.epoch = epoch;
+    info.step = step;
+    info.training_config = config.to_json();
+    std::map<std::string, std::string> sections{{"model", serialize_module(*net)}};
+    if (opt != nullptr) sections["optimizer"] = serialize_optimizer(*opt);
+    nlohmann::json progress = {{"stage", stage}, {"epoch", epoch}, {"step", step},
+                               {"complete", complete}};
+    if (std::isfinite(best_mpjpe_mm)) progress["best_mpjpe_mm"] = best_mpjpe_mm;
+    sections["trainer"] = progress.dump();
+    write_checkpoint(path, info, sections);
+  }
+
+  // Runs epochs start_epoch+1..epochs of one stage. Returns the steps done in the stage.
+  int64_t run_stage(const std::string& stage, const StageSchedule& schedule,
+                    torch::optim::Optimizer& opt, int start_epoch, int64_t start_step,
+                    const std::function<LossTerms(const Batch&, torch::optim::Optimizer&)>& step_fn) {
+    const size_t n = train.size();
+    const auto batch_size = static_cast<size_t>(config.batch_size);
+    if (n < batch_size) {
+      throw std::invalid_argument(fmt::format(
+          "training set has {} samples, fewer than train.batch_size {}", n, batch_size));
+    }
+    const int64_t steps_per_epoch = static_cast<int64_t>(n / batch_size);  // drop_last
+    int64_t total = steps_per_epoch * schedule.epochs();
+    if (schedule.max_steps > 0) total = std::min(total, schedule.max_steps);
+    int64_t step = start_step;
+    const auto t0 = std::chrono::steady_clock::now();
+    int64_t steps_this_run = 0;
+    for (int epoch = start_epoch + 1; epoch <= schedule.epochs() && step < total; ++epoch) {
+      const double lr = schedule.lr * schedule.multiplier(epoch);
+      for (auto& group : opt.param_groups()) group.options().set_lr(lr);
+      // The order depends only on (seed, stage, epoch), so a resumed run sees the same batches.
+      std::vector<size_t> order(n);
+      std::iota(order.begin(), order.end(), size_t{0});
+      std::mt19937_64 rng(config.seed * 1000003ULL + (stage == "stage1" ? 0U : 500U) +
+                          static_cast<uint64_t>(epoch));
+      std::shuffle(order.begin(), order.end(), rng);
+      for (int64_t s = 0; s < steps_per_epoch && step < total; ++s) {
+        const auto first = order.begin() + static_cast<std::ptrdiff_t>(s * config.batch_size);
+        const std::vector<size_t> idx(first, first + static_cast<std::ptrdiff_t>(batch_size));
+        const Batch b = make_batch(train, idx);
+        const LossTerms terms = step_fn(b, opt);
+        ++step;
+        ++steps_this_run;
+        last_loss = terms.total.item<double>();
+        if (!std::isfinite(last_loss)) {
+          throw std::runtime_error(fmt::format("{} epoch {} step {}: loss is {}", stage, epoch,
+                                               step, last_loss));
+        }
+        if (step % config.log_every == 0 || step == total || s + 1 == steps_per_epoch) {
+          const double elapsed =
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          const double steps_per_s = static_cast<double>(steps_this_run) / std::max(elapsed, 1e-9);
+          const double rate = steps_per_s * static_cast<double>(batch_size);
+          std::string line = fmt::format("{} epoch {}/{} step {}/{} {:.1f} samples/s ETA {} lr {:.3g} loss {:.5g}",
+                                         stage, epoch, schedule.epochs(), step, total, rate,
+                                         format_duration(static_cast<double>(total - step) / steps_per_s), lr,
+                                         last_loss);
+          for (const auto& t : terms.terms) {
+            line += fmt::format(" {} {:.4g}", t.name, t.value.item<double>());
+          }
+          log->info("{}", line);
+          write_log(stage, epoch, step, lr, rate, terms);
+        }
+      }
+      const bool complete = epoch == schedule.epochs() || step >= total;
+      if (stage == "stage2" && validation != nullptr && validation->size() > 0) {
+        const double mpjpe = evaluate(*validation);
+        log->info("{} epoch {}: validation MPJPE {:.2f} mm", stage, epoch, mpjpe);
+        if (mpjpe < best_mpjpe_mm) {
+          best_mpjpe_mm = mpjpe;
+          save_progress((out_dir / "best.ckpt").string(), stage, epoch, step, complete, nullptr);
+        }
+      }
+      if (complete || epoch % config.checkpoint_every_epochs == 0) {
+        save_progress((out_dir / "last.ckpt").string(), stage, epoch, step, complete, &opt);
+      }
+    }
+    return step;
+  }
+
+  double evaluate(const SampleSource& source) {
+    net->eval();
+    torch::NoGradGuard no_grad;
+    double sum = 0.0;
+    const size_t n = source.size();
+    const auto bs = static_cast<size_t>(config.batch_size);
+    for (size_t first = 0; first < n; first += bs) {
+      std::vector<size_t> idx;
+      for (size_t i = first; i < std::min(n, first + bs); ++i) idx.push_back(i);
+      const Batch b = make_batch(source, idx);
+      Ego3DPoseOutput out = net->forward(b.left, b.right, false);
+      // Per-sample MPJPE in network units, then mm.
+      torch::Tensor err = (out.stage2.pose - b.pose_cm).norm(2, 2).mean(1);
+      sum += err.sum().item<double>() * config.model.normalisation.pose_unit_m * 1000.0;
+    }
+    return n == 0 ? 0.0 : sum / static_cast<double>(n);
+  }
+
+  void build_network() {
+    torch::manual_seed(config.seed);
+    net = Ego3DPoseNet(config.model);
+    if (!config.resnet_weights.empty()) {
+      for (auto* m : net->heatmap_modules()) {
+        auto* hm = dynamic_cast<HeatmapNetImpl*>(m);
+        if (hm == nullptr) continue;
+        const int n = load_torchvision_resnet18(hm->encoder, config.resnet_weights);
+        log->info("loaded {} ResNet-18 tensors from '{}'", n, config.resnet_weights);
+      }
+    }
+    if (!config.init_checkpoint.empty()) {
+      CheckpointFile file = read_checkpoint(config.init_checkpoint);
+      auto it = file.sections.find("model");
+      if (it == file.sections.end()) {
+        throw CheckpointError(config.init_checkpoint + ": checkpoint has no model weights");
+      }
+      deserialize_module(*net, it->second, config.init_checkpoint);
+      log->info("initialised from '{}' ({} epoch {})", config.init_checkpoint, file.info.stage,
+                file.info.epoch);
+    }
+    net->to(device);
+  }
+
+  TrainSummary run() {
+    torch::set_num_threads(config.threads);
+    fs::create_directories(out_dir);
+    build_network();
+    write_file_atomically((out_dir / "config.json").string(), config.to_json() + "\n");
+
+    // Resume state.
+    std::string resumed_stage;
+    int resumed_epoch = 0;
+    int64_t resumed_step = 0;
+    bool resumed_complete = false;
+    std::string optimizer_state;
+    const fs::path last = out_dir / "last.ckpt";
+    if (config.resume && fs::exists(last)) {
+      CheckpointFile file = read_checkpoint(last.string());
+      deserialize_module(*net, file.sections.at("model"), last.string());
+      const auto progress = nlohmann::json::parse(file.sections.at("trainer"));
+      resumed_stage = progress.at("stage").get<std::string>();
+      resumed_epoch = progress.at("epoch").get<int>();
+      resumed_step = progress.at("step").get<int64_t>();
+      resumed_complete = progress.at("complete").get<bool>();
+      best_mpjpe_mm = progress.value("best_mpjpe_mm", best_mpjpe_mm);
+      if (file.sections.count("optimizer") != 0) optimizer_state = file.sections.at("optimizer");
+      log->info("resuming from '{}': {} epoch {} step {}{}", last.string(), resumed_stage,
+                resumed_epoch, resumed_step, resumed_complete ? " (complete)" : "");
+    }
+    loss_log.open(out_dir / "loss_log.jsonl", std::ios::app);
+    if (!loss_log) throw std::runtime_error((out_dir / "loss_log.jsonl").string() + ": cannot open");
+
+    TrainSummary summary;
+    const bool do1 = config.stages != "stage2";
+    const bool do2 = config.stages != "stage1";
+    const bool stage1_done = resumed_stage == "stage2" || (resumed_stage == "stage1" && resumed_complete);
+    if (do1 && !stage1_done) {
+      torch::optim::Adam adam(heatmap_parameters(), torch::optim::AdamOptions(config.stage1.lr)
+                                                        .betas({0.9, 0.999})
+                                                        .eps(1e-8)
+                                                        .weight_decay(0.0));
+      const bool resuming = resumed_stage == "stage1";
+      if (resuming && !optimizer_state.empty()) {
+        deserialize_optimizer(adam, optimizer_state, last.string());
+      }
+      summary.stage1_steps = run_stage(
+          "stage1", config.stage1, adam, resuming ? resumed_epoch : 0,
+          resuming ? resumed_step : 0,
+          [this](const Batch& b, torch::optim::Optimizer& o) { return stage1_step(b, o); });
+      save_progress((out_dir / "stage1.ckpt").string(), "stage1", config.stage1.epochs(),
+                    summary.stage1_steps, true, nullptr);
+    }
+    if (do2) {
+      for (auto& p : heatmap_parameters()) p.set_requires_grad(false);
+      std::unique_ptr<torch::optim::Optimizer> opt;
+      if (config.stage2_optimizer == "adam") {
+        opt = std::make_unique<torch::optim::Adam>(net->autoencoder->parameters(),
+                                                   torch::optim::AdamOptions(config.stage2.lr));
+      } else {
+        DAdaptSGDOptions o(config.stage2.lr);
+        o.growth_rate(config.dadapt_growth_rate);
+        o.d0(config.dadapt_d0);
+        opt = std::make_unique<DAdaptSGD>(net->autoencoder->parameters(), o);
+      }
+      const bool resuming = resumed_stage == "stage2";
+      if (resuming && resumed_complete) {
+        log->info("stage 2 already complete in '{}'", last.string());
+      } else {
+        if (resuming && !optimizer_state.empty()) {
+          deserialize_optimizer(*opt, optimizer_state, last.string());
+        }
+        summary.stage2_steps = run_stage(
+            "stage2", config.stage2, *opt, resuming ? resumed_epoch : 0,
+            resuming ? resumed_step : 0,
+            [this](const Batch& b, torch::optim::Optimizer& o) { return stage2_step(b, o); });
+      }
+      save_progress((out_dir / "stage2.ckpt").string(), "stage2", config.stage2.epochs(),
+                    summary.stage2_steps, true, nullptr);
+    }
+    CheckpointInfo info;
+    info.model = config.model;
+    info.stage = do2 ? "stage2" : "stage1";
+    info.epoch = do2 ? config.stage2.epochs() : config.stage1.epochs();
+    info.step = do2 ? summary.stage2_steps : summary.stage1_steps;
+    info.training_config = config.to_json();
+    summary.model_path = (out_dir / "model.ckpt").string();
+    write_checkpoint(summary.model_path, info, {{"model", serialize_module(*net)}});
+    summary.final_loss = last_loss;
+    log->info("training finished: {}", summary.model_path);
+    return summary;
+  }
+};
+
+Trainer::Trainer(TrainerConfig config, const SampleSource& train, const SampleSource* validation,
+                 std::string out_dir)
+    : impl_(std::make_unique<Impl>(std::move(config), train, validation, std::move(out_dir))) {}
+
+Trainer::~Trainer() = default;
+
+TrainSummary Trainer::run() { return impl_->run(); }
+
+double Trainer::evaluate_mpjpe_mm(const SampleSource& source) {
+  if (!impl_->net) impl_->build_network();
+  return impl_->evaluate(source);
+}
+
+}  // namespace ego3dpose::model

@@ -1,0 +1,714 @@
+// PoseServer: the listeners, the hand-off from the inference thread, the per-client queue policy
+// (Session) and the TCP transport. The WebSocket transport is in websocket_session.cpp.
+
+#include <ego3dpose/publish/pose_server.hpp>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <future>
+#include <stdexcept>
+
+#include <boost/asio/post.hpp>
+#include <boost/asio/write.hpp>
+#include <fmt/format.h>
+
+#include <ego3dpose/core/logging.hpp>
+
+#include "session.hpp"
+
+namespace ego3dpose::publish {
+
+namespace {
+
+// A refused or misbehaving client gets this long to read our error message and close.
+constexpr auto kLingerTimeout = std::chrono::milliseconds(1000);
+// Beyond this many sockets (refused ones still lingering included) new connections are closed
+// without a message, so a connection flood cannot grow memory.
+constexpr size_t kMaxSocketsOverLimit = 64;
+constexpr auto kAcceptRetry = std::chrono::milliseconds(100);
+constexpr size_t kReadChunkBytes = 4096;
+
+std::string endpoint_text(const tcp::socket& socket) {
+  error_code ec;
+  const tcp::endpoint remote = socket.remote_endpoint(ec);
+  if (ec) return "unknown peer";
+  if (remote.address().is_v6()) return fmt::format("[{}]:{}", remote.address().to_string(), remote.port());
+  return fmt::format("{}:{}", remote.address().to_string(), remote.port());
+}
+
+// Plain TCP: binary frames or JSON lines, depending on the session's format.
+class TcpSession final : public Session {
+ public:
+  TcpSession(ServerCore& core, tcp::socket socket, std::string peer, Transport transport,
+             bool counted)
+      : Session(core, std::move(peer), transport,
+                transport == Transport::kTcp ? Format::kBinary : Format::kJson, counted),
+        socket_(std::move(socket)),
+        linger_(core.io()) {}
+
+  void start() override {
+    begin();
+    read();
+  }
+
+ private:
+  void read() {
+    socket_.async_read_some(
+        asio::buffer(buffer_), [self = shared_this()](const error_code& ec, size_t n) {
+          if (self->finished()) return;
+          if (ec) {
+            self->on_read_error(ec);
+            return;
+          }
+          self->on_stream_bytes(self->buffer_.data(), n);
+          if (!self->finished()) self->read();
+        });
+  }
+
+  void write_message(std::string_view bytes, bool /*binary*/) override {
+    asio::async_write(socket_, asio::buffer(bytes.data(), bytes.size()),
+                      [self = shared_this()](const error_code& ec, size_t n) {
+                        self->on_write_done(ec, n);
+                      });
+  }
+
+  void close_transport(CloseKind kind) override {
+    error_code ec;
+    socket_.shutdown(tcp::socket::shutdown_send, ec);
+    if (kind == CloseKind::kShutdown) {
+      finish("server stopping");
+      return;
+    }
+    // Keep reading (and discarding) until the client closes, so our error message is not lost
+    // to a reset caused by unread input; give up after the linger timeout.
+    linger_.expires_after(kLingerTimeout);
+    linger_.async_wait([self = shared_this()](const error_code& wait_ec) {
+      if (!wait_ec) self->finish("closed after linger timeout");
+    });
+  }
+
+  void abort_transport() override {
+    linger_.cancel();
+    error_code ec;
+    socket_.close(ec);
+  }
+
+  std::shared_ptr<TcpSession> shared_this() {
+    return std::static_pointer_cast<TcpSession>(shared_from_this());
+  }
+
+  tcp::socket socket_;
+  asio::steady_timer linger_;
+  std::array<uint8_t, kReadChunkBytes> buffer_{};
+};
+
+}  // namespace
+
+int64_t monotonic_now_ns() {
+  // std::chrono::steady_clock is CLOCK_MONOTONIC on Linux, the clock of our frame timestamps.
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+const char* transport_name(Transport transport) {
+  switch (transport) {
+    case Transport::kTcp: return "tcp";
+    case Transport::kJsonLines: return "json-lines";
+    case Transport::kWebSocket: return "websocket";
+  }
+  return "?";
+}
+
+OutgoingPtr make_outgoing(const ServerMessage& message, bool binary, bool json) {
+  auto out = std::make_shared<Outgoing>();
+  out->type = message_type(message);
+  if (binary) out->binary = encode_binary(message);
+  if (json) out->json = encode_json(message);
+  if (const auto* pose = std::get_if<PoseFrame>(&message)) {
+    out->time_ns = pose->times.capture_ns != 0 ? pose->times.capture_ns : pose->times.published_ns;
+  }
+  return out;
+}
+
+std::shared_ptr<Session> make_tcp_session(ServerCore& core, tcp::socket socket, std::string peer,
+                                          Transport transport, bool counted) {
+  return std::make_shared<TcpSession>(core, std::move(socket), std::move(peer), transport,
+                                      counted);
+}
+
+// ---- Session: the per-client queue policy ----------------------------------------------------------
+
+Session::Session(ServerCore& core, std::string peer, Transport transport, Format format,
+                 bool counted)
+    : core_(core),
+      log_(core.log()),
+      peer_(std::move(peer)),
+      transport_(transport),
+      format_(format),
+      holds_slot_(counted) {
+  stats_.peer = peer_;
+  stats_.transport = transport_;
+  stats_.format = format_;
+}
+
+ClientStats Session::stats() const {
+  ClientStats s = stats_;
+  s.format = format_;
+  return s;
+}
+
+void Session::begin() {
+  if (state_ != State::kStarting) return;
+  if (holds_slot_) {
+    state_ = State::kOpen;
+    announced_ = true;
+    queue_.push_back({core_.hello(), MessageType::kHello});
+    core_.client_announced();
+    write_next();
+    return;
+  }
+  state_ = State::kClosing;
+  const std::string why =
+      fmt::format("client limit of {} reached; try again later", core_.config().max_clients);
+  queue_.push_back({make_outgoing(ErrorMessage{ErrorCode::kClientLimit, why}, true, true),
+                    MessageType::kError});
+  close_after_queue(CloseKind::kRefused);
+}
+
+void Session::deliver(const OutgoingPtr& message) {
+  if (state_ != State::kOpen) return;
+  if (message->type == MessageType::kStatus) {
+    if (!status_enabled_) return;
+    for (Queued& queued : queue_) {
+      if (queued.type == MessageType::kStatus) {
+        queued.message = message;  // coalesced: the newest status replaces the unsent one
+        return;
+      }
+    }
+    queue_.push_back({message, MessageType::kStatus});
+    write_next();
+    return;
+  }
+  if (max_rate_hz_ > 0.0f && last_pose_ns_) {
+    const int64_t since = message->time_ns - *last_pose_ns_;
+    // 5% slack so a stream at exactly the requested rate passes despite timestamp jitter; a
+    // timestamp that goes back (a replay that loops) restarts the count.
+    const double min_gap_ns = 0.95e9 / static_cast<double>(max_rate_hz_);
+    if (since >= 0 && static_cast<double>(since) < min_gap_ns) {
+      ++stats_.poses_rate_limited;
+      return;
+    }
+  }
+  last_pose_ns_ = message->time_ns;
+  if (queued_poses_ >= static_cast<size_t>(core_.config().queue_depth)) {
+    const auto oldest = std::find_if(queue_.begin(), queue_.end(), [](const Queued& q) {
+      return q.type == MessageType::kPose;
+    });
+    if (oldest != queue_.end()) {
+      queue_.erase(oldest);
+      --queued_poses_;
+      ++stats_.poses_dropped;
+    }
+  }
+  queue_.push_back({message, MessageType::kPose});
+  ++queued_poses_;
+  write_next();
+}
+
+void Session::write_next() {
+  while (!writing_ && state_ != State::kClosed && state_ != State::kStarting) {
+    if (queue_.empty()) {
+      if (close_when_empty_) {
+        const CloseKind kind = *close_when_empty_;
+        close_when_empty_.reset();
+        close_transport(kind);
+      }
+      return;
+    }
+    Queued next = std::move(queue_.front());
+    queue_.pop_front();
+    if (next.type == MessageType::kPose) --queued_poses_;
+    const std::string& bytes = next.message->bytes(format_);
+    if (bytes.empty()) {
+      // Defensive: poses and status carry both encodings (drain_handoff), so this is not
+      // expected; a message without this client's encoding is skipped, never sent empty.
+      if (next.type == MessageType::kPose) ++stats_.poses_dropped;
+      continue;
+    }
+    in_flight_ = std::move(next.message);
+    in_flight_type_ = next.type;
+    writing_ = true;
+    write_message(bytes, format_ == Format::kBinary);
+  }
+}
+
+void Session::on_write_done(const error_code& ec, size_t bytes) {
+  writing_ = false;
+  if (state_ == State::kClosed) return;
+  if (ec) {
+    finish("write failed: " + ec.message());
+    return;
+  }
+  stats_.bytes_sent += bytes;
+  if (in_flight_type_ == MessageType::kPose) ++stats_.poses_sent;
+  in_flight_.reset();
+  write_next();
+}
+
+void Session::on_stream_bytes(const uint8_t* data, size_t size) {
+  if (discarding_input()) return;
+  pending_input_.insert(pending_input_.end(), data, data + size);
+  size_t offset = 0;
+  while (state_ == State::kOpen && offset < pending_input_.size()) {
+    const Scan<ClientMessage> scan =
+        scan_client_stream(pending_input_.data() + offset, pending_input_.size() - offset);
+    if (scan.status == ScanStatus::kNeedMore) break;
+    if (scan.status == ScanStatus::kError) {
+      reject(scan.error);
+      return;
+    }
+    offset += scan.consumed;
+    if (scan.status == ScanStatus::kIgnored) {
+      log_->debug("client {} ({}): ignored a message of an unknown type", peer_,
+                  transport_name(transport_));
+    } else if (scan.status == ScanStatus::kMessage) {
+      handle(*scan.message);
+    }
+  }
+  if (state_ == State::kOpen) {
+    pending_input_.erase(pending_input_.begin(),
+                         pending_input_.begin() + static_cast<std::ptrdiff_t>(offset));
+  } else {
+    pending_input_.clear();
+  }
+}
+
+void Session::on_message(std::string_view bytes) {
+  if (discarding_input()) return;
+  const Scan<ClientMessage> scan = parse_client_message(bytes);
+  if (scan.status == ScanStatus::kError) {
+    reject(scan.error);
+  } else if (scan.status == ScanStatus::kMessage) {
+    handle(*scan.message);
+  } else {
+    log_->debug("client {} ({}): ignored a message of an unknown type", peer_,
+                transport_name(transport_));
+  }
+}
+
+void Session::on_read_error(const error_code& ec) {
+  if (state_ == State::kClosed) return;
+  if (state_ == State::kOpen) {
+    finish("disconnected (" + ec.message() + ")");
+  } else {
+    finish("closed (" + ec.message() + ")");
+  }
+}
+
+void Session::handle(const ClientMessage& message) {
+  if (const auto* ping = std::get_if<PingMessage>(&message)) {
+    auto pong = make_outgoing(PongMessage{ping->token, monotonic_now_ns()}, true, true);
+    for (Queued& queued : queue_) {
+      if (queued.type == MessageType::kPong) {
+        queued.message = std::move(pong);  // a client that pings faster than it reads
+        return;
+      }
+    }
+    queue_.push_back({std::move(pong), MessageType::kPong});
+    write_next();
+    return;
+  }
+  const auto& subscribe = std::get<SubscribeMessage>(message);
+  if (subscribe.max_rate_hz) {
+    max_rate_hz_ = *subscribe.max_rate_hz;
+    last_pose_ns_.reset();
+  }
+  if (subscribe.status) {
+    status_enabled_ = *subscribe.status;
+    if (!status_enabled_) {
+      queue_.erase(std::remove_if(queue_.begin(), queue_.end(),
+                                  [](const Queued& q) { return q.type == MessageType::kStatus; }),
+                   queue_.end());
+    }
+  }
+  if (subscribe.format && *subscribe.format != format_) {
+    format_ = *subscribe.format;
+    // The hello in the new encoding marks the switch; it goes before anything still queued.
+    queue_.push_front({core_.hello(), MessageType::kHello});
+  }
+  log_->debug("client {} ({}): subscribe format={} max_rate_hz={} status={}", peer_,
+              transport_name(transport_), format_name(format_), max_rate_hz_, status_enabled_);
+  write_next();
+}
+
+void Session::drop_queued_poses() {
+  queue_.erase(std::remove_if(queue_.begin(), queue_.end(),
+                              [](const Queued& q) {
+                                return q.type == MessageType::kPose ||
+                                       q.type == MessageType::kStatus;
+                              }),
+               queue_.end());
+  queued_poses_ = 0;
+}
+
+void Session::reject(const std::string& why) {
+  log_->warn("client {} ({}) sent a bad message, disconnecting it: {}", peer_,
+             transport_name(transport_), why);
+  core_.count_bad_client();
+  leave_open();
+  state_ = State::kClosing;
+  drop_queued_poses();
+  queue_.push_back({make_outgoing(ErrorMessage{ErrorCode::kBadMessage, why}, true, true),
+                    MessageType::kError});
+  close_after_queue(CloseKind::kBadMessage);
+}
+
+void Session::drain_and_close() {
+  if (state_ == State::kClosed) return;
+  if (state_ == State::kStarting) {
+    finish("server stopping");
+    return;
+  }
+  if (state_ == State::kOpen) {
+    leave_open();
+    state_ = State::kClosing;
+    queue_.push_back({make_outgoing(ErrorMessage{ErrorCode::kShuttingDown, "server stopping"},
+                                    true, true),
+                      MessageType::kError});
+  }
+  close_after_queue(CloseKind::kShutdown);
+}
+
+void Session::close_after_queue(CloseKind kind) {
+  close_when_empty_ = kind;
+  write_next();
+}
+
+void Session::leave_open() {
+  if (holds_slot_) {
+    core_.client_left(announced_);
+    holds_slot_ = false;
+    announced_ = false;
+  }
+}
+
+void Session::finish(const std::string& reason) {
+  if (state_ == State::kClosed) return;
+  const auto self = shared_from_this();  // session_closed() may drop the last other owner
+  const bool was_client = holds_slot_;
+  leave_open();
+  state_ = State::kClosed;
+  abort_transport();
+  if (was_client || stats_.poses_sent > 0) {
+    log_->info("client {} ({}) {}; sent {} poses, dropped {}, rate-limited {}", peer_,
+               transport_name(transport_), reason, stats_.poses_sent, stats_.poses_dropped,
+               stats_.poses_rate_limited);
+  } else {
+    log_->debug("client {} ({}) {}", peer_, transport_name(transport_), reason);
+  }
+  core_.session_closed(this);
+}
+
+// ---- ServerCore ----------------------------------------------------------------------------------
+
+ServerCore::ServerCore(PublishConfig config, HelloMessage hello)
+    : config_(std::move(config)),
+      hello_(make_outgoing(hello, true, true)),
+      log_(log::get("publish")),
+      drain_timer_(io_),
+      handoff_capacity_(std::max<size_t>(64, static_cast<size_t>(config_.queue_depth))) {
+  handoff_poses_.reserve(handoff_capacity_);
+  draining_poses_.reserve(handoff_capacity_);
+}
+
+ServerCore::~ServerCore() { stop(); }
+
+void ServerCore::listen(Transport transport, int requested_port) {
+  error_code ec;
+  const asio::ip::address address = asio::ip::make_address(config_.bind_address, ec);
+  if (ec) {
+    throw std::runtime_error(fmt::format("publish: bad bind_address '{}': {}",
+                                         config_.bind_address, ec.message()));
+  }
+  auto listener = std::make_unique<Listener>(io_, transport);
+  const tcp::endpoint endpoint(address, static_cast<uint16_t>(requested_port));
+  const auto fail = [&](const char* step) {
+    throw std::runtime_error(fmt::format("publish: cannot listen for {} clients on {}:{} ({}): {}",
+                                         transport_name(transport), config_.bind_address, requested_port,
+                                         step, ec.message()));
+  };
+  listener->acceptor.open(endpoint.protocol(), ec);
+  if (ec) fail("socket");
+  listener->acceptor.set_option(asio::socket_base::reuse_address(true), ec);
+  if (ec) fail("SO_REUSEADDR");
+  listener->acceptor.bind(endpoint, ec);
+  if (ec) fail("bind");
+  listener->acceptor.listen(asio::socket_base::max_listen_connections, ec);
+  if (ec) fail("listen");
+  ports_[static_cast<size_t>(transport)] = listener->acceptor.local_endpoint(ec).port();
+  log_->info("serving {} clients on {}:{}", transport_name(transport), config_.bind_address,
+             port(transport));
+  listeners_.push_back(std::move(listener));
+}
+
+void ServerCore::start() {
+  if (started_) throw std::logic_error("PoseServer::start called twice");
+  if (config_.tcp_enabled) listen(Transport::kTcp, config_.tcp_port);
+  if (config_.json_enabled) listen(Transport::kJsonLines, config_.json_port);
+  if (config_.websocket_enabled) listen(Transport::kWebSocket, config_.websocket_port);
+  for (auto& listener : listeners_) accept_next(*listener);
+  {
+    std::lock_guard<std::mutex> lock(handoff_mutex_);
+    accepting_handoff_ = true;
+  }
+  work_.emplace(asio::make_work_guard(io_));
+  thread_ = std::thread([this] {
+    for (;;) {
+      try {
+        io_.run();
+        return;
+      } catch (const std::exception& e) {
+        // A handler that throws is a bug; log it and keep serving the other clients.
+        log_->error("io thread: unexpected exception: {}", e.what());
+      }
+    }
+  });
+  started_ = true;
+}
+
+void ServerCore::stop() {
+  if (!started_ || stopped_.exchange(true)) return;
+  asio::post(io_, [this] { begin_stop(); });
+  work_.reset();
+  thread_.join();
+  log_->info("publisher stopped: {} clients served, {} refused, {} dropped for bad input",
+             accepted_.load(), refused_.load(), bad_clients_.load());
+}
+
+void ServerCore::accept_next(Listener& listener) {
+  listener.acceptor.async_accept([this, &listener](const error_code& ec, tcp::socket socket) {
+    on_accept(listener, ec, std::move(socket));
+  });
+}
+
+void ServerCore::on_accept(Listener& listener, const error_code& ec, tcp::socket socket) {
+  if (stopping_ || ec == asio::error::operation_aborted) return;
+  if (ec) {
+    // E.g. EMFILE: retry shortly instead of spinning on the same error.
+    log_->warn("accept on port {} failed: {}", port(listener.transport), ec.message());
+    listener.retry.expires_after(kAcceptRetry);
+    listener.retry.async_wait([this, &listener](const error_code& wait_ec) {
+      if (!wait_ec && !stopping_) accept_next(listener);
+    });
+    return;
+  }
+  const std::string peer = endpoint_text(socket);
+  if (sessions_.size() >= static_cast<size_t>(config_.max_clients) + kMaxSocketsOverLimit) {
+    ++refused_;
+    log_->debug("closing connection from {} at once: too many sockets", peer);
+    error_code close_ec;
+    socket.close(close_ec);
+    accept_next(listener);
+    return;
+  }
+  error_code opt_ec;
+  socket.set_option(tcp::no_delay(true), opt_ec);
+  if (config_.send_buffer_bytes > 0) {
+    socket.set_option(asio::socket_base::send_buffer_size(config_.send_buffer_bytes), opt_ec);
+  }
+  const bool counted = slots_used_ < static_cast<uint32_t>(config_.max_clients);
+  if (counted) {
+    ++slots_used_;
+    ++accepted_;
+    log_->info("client {} connected ({}), {} of {} client slots in use", peer,
+               transport_name(listener.transport), slots_used_, config_.max_clients);
+  } else {
+    ++refused_;
+    log_->warn("refusing client {} ({}): client limit of {} reached", peer,
+               transport_name(listener.transport), config_.max_clients);
+  }
+  std::shared_ptr<Session> session =
+      listener.transport == Transport::kWebSocket
+          ? make_websocket_session(*this, std::move(socket), peer, counted)
+          : make_tcp_session(*this, std::move(socket), peer, listener.transport, counted);
+  sessions_.emplace(session.get(), session);
+  session->start();
+  accept_next(listener);
+}
+
+void ServerCore::client_announced() {
+  {
+    std::lock_guard<std::mutex> lock(clients_mutex_);
+    ++clients_;
+  }
+  clients_changed_.notify_all();
+}
+
+void ServerCore::client_left(bool announced) {
+  --slots_used_;
+  if (announced) {
+    {
+      std::lock_guard<std::mutex> lock(clients_mutex_);
+      --clients_;
+    }
+    clients_changed_.notify_all();
+  }
+}
+
+bool ServerCore::wait_for_clients(uint32_t count, std::chrono::milliseconds timeout) const {
+  std::unique_lock<std::mutex> lock(clients_mutex_);
+  return clients_changed_.wait_for(lock, timeout, [&] { return clients_.load() >= count; });
+}
+
+bool ServerCore::wait_for_clients_at_most(uint32_t count, std::chrono::milliseconds timeout) const {
+  std::unique_lock<std::mutex> lock(clients_mutex_);
+  return clients_changed_.wait_for(lock, timeout, [&] { return clients_.load() <= count; });
+}
+
+void ServerCore::session_closed(Session* session) {
+  sessions_.erase(session);
+  maybe_finish_stop();
+}
+
+void ServerCore::publish(std::shared_ptr<const PoseFrame> pose) {
+  if (!pose) return;
+  ++poses_published_;
+  bool post = false;
+  {
+    std::lock_guard<std::mutex> lock(handoff_mutex_);
+    if (!accepting_handoff_) return;
+    if (handoff_poses_.size() >= handoff_capacity_) {
+      handoff_poses_.erase(handoff_poses_.begin());
+      ++handoff_drops_;
+    }
+    handoff_poses_.push_back(std::move(pose));
+    post = !drain_posted_;
+    drain_posted_ = true;
+  }
+  if (post) asio::post(io_, [this] { drain_handoff(); });
+}
+
+void ServerCore::publish_status(const PipelineStatus& status) {
+  bool post = false;
+  {
+    std::lock_guard<std::mutex> lock(handoff_mutex_);
+    if (!accepting_handoff_) return;
+    handoff_status_ = status;
+    post = !drain_posted_;
+    drain_posted_ = true;
+  }
+  if (post) asio::post(io_, [this] { drain_handoff(); });
+}
+
+void ServerCore::drain_handoff() {
+  std::optional<PipelineStatus> status;
+  {
+    std::lock_guard<std::mutex> lock(handoff_mutex_);
+    draining_poses_.swap(handoff_poses_);
+    status.swap(handoff_status_);
+    drain_posted_ = false;
+  }
+  // Both encodings are made whenever anyone listens (a few microseconds per pose), so a client
+  // that switches format never finds a queued pose without its new encoding.
+  bool anyone = false;
+  for (const auto& [raw, session] : sessions_) anyone = anyone || session->open();
+  if (!stopping_ && anyone) {
+    for (const auto& pose : draining_poses_) {
+      const OutgoingPtr message = make_outgoing(*pose, true, true);
+      for (const auto& [raw, session] : sessions_) session->deliver(message);
+    }
+    if (status) {
+      status->clients = clients_.load();
+      const OutgoingPtr message = make_outgoing(*status, true, true);
+      for (const auto& [raw, session] : sessions_) session->deliver(message);
+    }
+  }
+  draining_poses_.clear();
+}
+
+void ServerCore::begin_stop() {
+  stopping_ = true;
+  {
+    std::lock_guard<std::mutex> lock(handoff_mutex_);
+    accepting_handoff_ = false;
+    handoff_poses_.clear();
+    handoff_status_.reset();
+  }
+  for (auto& listener : listeners_) {
+    error_code ec;
+    listener->acceptor.close(ec);
+    listener->retry.cancel();
+  }
+  // Copy: a session may finish (and leave the map) inside drain_and_close().
+  std::vector<std::shared_ptr<Session>> sessions;
+  for (const auto& [raw, session] : sessions_) sessions.push_back(session);
+  for (const auto& session : sessions) session->drain_and_close();
+  if (sessions_.empty()) return;
+  drain_timer_.expires_after(std::chrono::milliseconds(config_.drain_timeout_ms));
+  drain_timer_.async_wait([this](const error_code& ec) {
+    if (ec) return;
+    std::vector<std::shared_ptr<Session>> left;
+    for (const auto& [raw, session] : sessions_) left.push_back(session);
+    for (const auto& session : left) session->finish("cut off: did not drain in time");
+  });
+}
+
+void ServerCore::maybe_finish_stop() {
+  if (stopping_ && sessions_.empty()) drain_timer_.cancel();
+}
+
+ServerStats ServerCore::collect_stats() const {
+  ServerStats s;
+  s.clients = clients_.load();
+  s.accepted = accepted_.load();
+  s.refused = refused_.load();
+  s.bad_clients = bad_clients_.load();
+  s.poses_published = poses_published_.load();
+  s.handoff_drops = handoff_drops_.load();
+  for (const auto& [raw, session] : sessions_) {
+    if (session->open()) s.per_client.push_back(session->stats());
+  }
+  return s;
+}
+
+ServerStats ServerCore::stats() {
+  if (!started_ || stopped_) return collect_stats();
+  auto promise = std::make_shared<std::promise<ServerStats>>();
+  std::future<ServerStats> future = promise->get_future();
+  asio::post(io_, [this, promise] { promise->set_value(collect_stats()); });
+  if (future.wait_for(std::chrono::seconds(1)) == std::future_status::ready) return future.get();
+  ServerStats s;  // the io thread is stuck: counters only
+  s.clients = clients_.load();
+  s.accepted = accepted_.load();
+  s.refused = refused_.load();
+  s.bad_clients = bad_clients_.load();
+  s.poses_published = poses_published_.load();
+  s.handoff_drops = handoff_drops_.load();
+  return s;
+}
+
+// ---- PoseServer --------------------------------------------------------------------------------
+
+PoseServer::PoseServer(PublishConfig config, HelloMessage hello)
+    : core_(std::make_unique<ServerCore>(std::move(config), std::move(hello))) {}
+PoseServer::~PoseServer() { stop(); }
+void PoseServer::start() { core_->start(); }
+void PoseServer::stop() { core_->stop(); }
+void PoseServer::publish(std::shared_ptr<const PoseFrame> pose) { core_->publish(std::move(pose)); }
+void PoseServer::publish_status(const PipelineStatus& status) { core_->publish_status(status); }
+uint16_t PoseServer::tcp_port() const { return core_->port(Transport::kTcp); }
+uint16_t PoseServer::json_port() const { return core_->port(Transport::kJsonLines); }
+uint16_t PoseServer::websocket_port() const { return core_->port(Transport::kWebSocket); }
+uint32_t PoseServer::client_count() const { return core_->client_count(); }
+bool PoseServer::wait_for_clients(uint32_t count, std::chrono::milliseconds timeout) const {
+  return core_->wait_for_clients(count, timeout);
+}
+bool PoseServer::wait_for_clients_at_most(uint32_t count, std::chrono::milliseconds timeout) const {
+  return core_->wait_for_clients_at_most(count, timeout);
+}
+ServerStats PoseServer::stats() const { return core_->stats(); }
+const PublishConfig& PoseServer::config() const { return core_->config(); }
+
+}  // namespace ego3dpose::publish

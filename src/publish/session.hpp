@@ -1,0 +1,212 @@
+#pragma once
+// Internals of PoseServer shared by the TCP and WebSocket sessions.
+//
+// Thread contract: everything here runs on the server's single io thread, except the hand-off
+// members of ServerCore marked "any thread".
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <map>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <spdlog/spdlog.h>
+
+#include <ego3dpose/publish/pose_server.hpp>
+
+namespace ego3dpose::publish {
+
+namespace asio = boost::asio;
+using tcp = asio::ip::tcp;
+using error_code = boost::system::error_code;
+
+// One message, encoded once per format and shared by every client's queue.
+struct Outgoing {
+  MessageType type = MessageType::kPose;
+  std::string binary;
+  std::string json;      // ends in '\n'
+  int64_t time_ns = 0;   // poses: capture time (for max_rate_hz)
+  const std::string& bytes(Format format) const { return format == Format::kBinary ? binary : json; }
+};
+using OutgoingPtr = std::shared_ptr<const Outgoing>;
+
+OutgoingPtr make_outgoing(const ServerMessage& message, bool binary, bool json);
+
+class ServerCore;
+
+// Why a session closes once its queue is written.
+enum class CloseKind { kRefused, kBadMessage, kShutdown };
+
+int64_t monotonic_now_ns();
+
+// One client connection. The base class owns the queue policy; subclasses own the transport.
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(ServerCore& core, std::string peer, Transport transport, Format format, bool counted);
+  virtual ~Session() = default;
+  Session(const Session&) = delete;
+  Session& operator=(const Session&) = delete;
+
+  // Handshake (WebSocket) and the first read; then the subclass calls begin().
+  virtual void start() = 0;
+
+  // A pose or a status: queued with the drop policy (newest pose wins, status coalesced).
+  void deliver(const OutgoingPtr& message);
+  // stop(): queue a "shutting_down" error, close once the queue is written.
+  void drain_and_close();
+  // Closes the socket now and removes the session (idempotent).
+  void finish(const std::string& reason);
+
+  bool open() const { return state_ == State::kOpen; }
+  Format format() const { return format_; }
+  ClientStats stats() const;
+
+ protected:
+  // Writes one message; the subclass calls on_write_done() when it completes.
+  virtual void write_message(std::string_view bytes, bool binary) = 0;
+  // After the last message: close gracefully (TCP shutdown, WebSocket close handshake) and
+  // call finish() once done.
+  virtual void close_transport(CloseKind kind) = 0;
+  // Close the socket now (called by finish()).
+  virtual void abort_transport() = 0;
+
+  // Subclass hooks.
+  void begin();  // transport ready: queue the hello, or the refusal for an uncounted session
+  void on_write_done(const error_code& ec, size_t bytes);
+  void on_stream_bytes(const uint8_t* data, size_t size);  // TCP: framing + parse
+  void on_message(std::string_view bytes);                // WebSocket: one whole message
+  void on_read_error(const error_code& ec);
+  bool discarding_input() const { return state_ != State::kOpen; }
+  bool finished() const { return state_ == State::kClosed; }
+  const std::string& peer() const { return peer_; }
+
+  ServerCore& core_;
+  std::shared_ptr<spdlog::logger> log_;
+
+ private:
+  enum class State { kStarting, kOpen, kClosing, kClosed };
+  struct Queued {
+    OutgoingPtr message;
+    MessageType type;
+  };
+
+  void handle(const ClientMessage& message);
+  void reject(const std::string& why);  // bad input: error message, then close
+  void leave_open();
+  void close_after_queue(CloseKind kind);
+  void drop_queued_poses();
+  void write_next();
+
+  std::string peer_;
+  Transport transport_;
+  Format format_;
+  bool holds_slot_;   // counted against max_clients
+  bool announced_ = false;  // counted in client_count()
+  State state_ = State::kStarting;
+  std::optional<CloseKind> close_when_empty_;
+  bool writing_ = false;
+  bool status_enabled_ = true;
+  float max_rate_hz_ = 0.0f;
+  std::optional<int64_t> last_pose_ns_;
+  std::deque<Queued> queue_;
+  OutgoingPtr in_flight_;
+  MessageType in_flight_type_ = MessageType::kPose;
+  size_t queued_poses_ = 0;
+  std::vector<uint8_t> pending_input_;
+  ClientStats stats_;
+};
+
+// Creates the WebSocket session (websocket_session.cpp keeps Beast out of the other files).
+std::shared_ptr<Session> make_websocket_session(ServerCore& core, tcp::socket socket,
+                                                std::string peer, bool counted);
+std::shared_ptr<Session> make_tcp_session(ServerCore& core, tcp::socket socket, std::string peer,
+                                          Transport transport, bool counted);
+
+class ServerCore {
+ public:
+  ServerCore(PublishConfig config, HelloMessage hello);
+  ~ServerCore();
+
+  void start();
+  void stop();
+  void publish(std::shared_ptr<const PoseFrame> pose);  // any thread
+  void publish_status(const PipelineStatus& status);    // any thread
+  ServerStats stats();                                  // any thread
+  uint32_t client_count() const { return clients_.load(); }          // any thread
+  bool wait_for_clients(uint32_t count, std::chrono::milliseconds timeout) const;  // any thread
+  bool wait_for_clients_at_most(uint32_t count, std::chrono::milliseconds timeout) const;
+
+  // For sessions (io thread).
+  const PublishConfig& config() const { return config_; }
+  const OutgoingPtr& hello() const { return hello_; }
+  asio::io_context& io() { return io_; }
+  const std::shared_ptr<spdlog::logger>& log() const { return log_; }
+  void session_closed(Session* session);
+  void count_bad_client() { ++bad_clients_; }
+  void client_announced();        // a counted session queued its hello
+  void client_left(bool announced);  // a counted session stopped receiving poses
+
+  uint16_t port(Transport transport) const { return ports_[static_cast<size_t>(transport)]; }
+
+ private:
+  struct Listener {
+    Listener(asio::io_context& io, Transport t) : transport(t), acceptor(io), retry(io) {}
+    Transport transport;
+    tcp::acceptor acceptor;
+    asio::steady_timer retry;  // after an accept error such as EMFILE
+  };
+
+  void listen(Transport transport, int port);
+  void accept_next(Listener& listener);
+  void on_accept(Listener& listener, const error_code& ec, tcp::socket socket);
+  void drain_handoff();
+  void begin_stop();
+  void maybe_finish_stop();
+  ServerStats collect_stats() const;
+
+  PublishConfig config_;
+  OutgoingPtr hello_;
+  std::shared_ptr<spdlog::logger> log_;
+  asio::io_context io_;
+  std::optional<asio::executor_work_guard<asio::io_context::executor_type>> work_;
+  std::thread thread_;
+  std::vector<std::unique_ptr<Listener>> listeners_;
+  std::map<Session*, std::shared_ptr<Session>> sessions_;  // io thread
+  uint32_t slots_used_ = 0;                                // io thread
+  asio::steady_timer drain_timer_;
+  bool stopping_ = false;  // io thread
+  uint16_t ports_[3] = {0, 0, 0};
+  std::atomic<bool> started_{false};
+  std::atomic<bool> stopped_{false};
+
+  // Hand-off from publish()/publish_status() (any thread) to the io thread.
+  std::mutex handoff_mutex_;
+  std::vector<std::shared_ptr<const PoseFrame>> handoff_poses_;
+  std::vector<std::shared_ptr<const PoseFrame>> draining_poses_;  // io thread
+  std::optional<PipelineStatus> handoff_status_;
+  bool drain_posted_ = false;
+  bool accepting_handoff_ = false;
+  size_t handoff_capacity_ = 64;
+
+  std::atomic<uint32_t> clients_{0};
+  mutable std::mutex clients_mutex_;
+  mutable std::condition_variable clients_changed_;
+  std::atomic<uint64_t> accepted_{0};
+  std::atomic<uint64_t> refused_{0};
+  std::atomic<uint64_t> bad_clients_{0};
+  std::atomic<uint64_t> poses_published_{0};
+  std::atomic<uint64_t> handoff_drops_{0};
+};
+
+}  // namespace ego3dpose::publish

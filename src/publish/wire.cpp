@@ -1,0 +1,1088 @@
+// Binary and JSON encodings of the protocol (docs/protocol.md). The JSON text is written by hand
+// (fmt) so floats come out in their shortest round-tripping form; it is read with nlohmann::json
+// with exceptions off, and every field is type-checked before use.
+
+#include <ego3dpose/publish/wire.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <type_traits>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+namespace ego3dpose::publish {
+namespace {
+
+using Json = nlohmann::json;
+
+constexpr size_t kPosePayloadBytes =
+    8 + 5 * 8 + 4 + 4 + 4 * 3 * (unrealego::kNumJoints + unrealego::kNumLimbs);
+constexpr size_t kSubscribePayloadBytes = 8;
+constexpr size_t kPingPayloadBytes = 8;
+constexpr size_t kPongPayloadBytes = 16;
+constexpr size_t kMaxJoints = 256;
+constexpr size_t kMaxDropReasons = 256;
+
+// ---- little-endian bytes -----------------------------------------------------------------------
+
+class ByteWriter {
+ public:
+  explicit ByteWriter(std::string& out) : out_(out) {}
+  void u8(uint8_t v) { out_.push_back(static_cast<char>(v)); }
+  void u16(uint16_t v) { put(v, 2); }
+  void u32(uint32_t v) { put(v, 4); }
+  void u64(uint64_t v) { put(v, 8); }
+  void i16(int16_t v) { u16(static_cast<uint16_t>(v)); }
+  void i64(int64_t v) { u64(static_cast<uint64_t>(v)); }
+  void f32(float v) {
+    uint32_t bits = 0;
+    std::memcpy(&bits, &v, sizeof bits);
+    u32(bits);
+  }
+  void f64(double v) {
+    uint64_t bits = 0;
+    std::memcpy(&bits, &v, sizeof bits);
+    u64(bits);
+  }
+  // u16 length + bytes; longer strings are cut at kMaxStringBytes (the reader's limit).
+  void str(std::string_view s) {
+    const size_t n = std::min(s.size(), kMaxStringBytes);
+    u16(static_cast<uint16_t>(n));
+    out_.append(s.data(), n);
+  }
+
+ private:
+  void put(uint64_t v, int bytes) {
+    for (int i = 0; i < bytes; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
+  }
+  std::string& out_;
+};
+
+// Reads within [data, data + size); after the first out-of-bounds read every read fails.
+class ByteReader {
+ public:
+  ByteReader(const uint8_t* data, size_t size) : data_(data), size_(size) {}
+  bool ok() const { return ok_; }
+  size_t remaining() const { return ok_ ? size_ - pos_ : 0; }
+  uint8_t u8() { return static_cast<uint8_t>(get(1)); }
+  uint16_t u16() { return static_cast<uint16_t>(get(2)); }
+  uint32_t u32() { return static_cast<uint32_t>(get(4)); }
+  uint64_t u64() { return get(8); }
+  int16_t i16() { return static_cast<int16_t>(u16()); }
+  int64_t i64() { return static_cast<int64_t>(u64()); }
+  float f32() {
+    const uint32_t bits = u32();
+    float v = 0.0f;
+    std::memcpy(&v, &bits, sizeof v);
+    return v;
+  }
+  double f64() {
+    const uint64_t bits = u64();
+    double v = 0.0;
+    std::memcpy(&v, &bits, sizeof v);
+    return v;
+  }
+  std::string str() {
+    const size_t n = u16();
+    if (!ok_ || n > kMaxStringBytes || n > size_ - pos_) {
+      ok_ = false;
+      return {};
+    }
+    std::string s(reinterpret_cast<const char*>(data_ + pos_), n);
+    pos_ += n;
+    return s;
+  }
+
+ private:
+  uint64_t get(size_t bytes) {
+    if (!ok_ || bytes > size_ - pos_) {
+      ok_ = false;
+      return 0;
+    }
+    uint64_t v = 0;
+    for (size_t i = 0; i < bytes; ++i) v |= static_cast<uint64_t>(data_[pos_ + i]) << (8 * i);
+    pos_ += bytes;
+    return v;
+  }
+  const uint8_t* data_;
+  size_t size_;
+  size_t pos_ = 0;
+  bool ok_ = true;
+};
+
+const uint8_t* as_bytes(std::string_view s) { return reinterpret_cast<const uint8_t*>(s.data()); }
+
+// Header + payload; the payload is written by `body` after a placeholder length.
+template <typename Body>
+std::string frame(MessageType type, Body&& body) {
+  std::string out;
+  ByteWriter w(out);
+  w.u32(kMagic);
+  w.u16(kProtocolVersion);
+  w.u16(static_cast<uint16_t>(type));
+  w.u32(0);
+  body(w);
+  const auto length = static_cast<uint32_t>(out.size() - kHeaderBytes);
+  for (int i = 0; i < 4; ++i) out[8 + static_cast<size_t>(i)] = static_cast<char>((length >> (8 * i)) & 0xffu);
+  return out;
+}
+
+struct Header {
+  uint32_t magic = 0;
+  uint16_t version = 0;
+  uint16_t type = 0;
+  uint32_t length = 0;
+};
+
+Header read_header(const uint8_t* data) {
+  ByteReader r(data, kHeaderBytes);
+  Header h;
+  h.magic = r.u32();
+  h.version = r.u16();
+  h.type = r.u16();
+  h.length = r.u32();
+  return h;
+}
+
+// The first bytes of a binary message must be a prefix of the magic; checked as soon as they
+// arrive so garbage is rejected without waiting for a full header.
+bool magic_prefix_ok(const uint8_t* data, size_t size) {
+  static constexpr uint8_t kMagicBytes[4] = {'E', '3', 'D', 'P'};
+  for (size_t i = 0; i < size && i < 4; ++i) {
+    if (data[i] != kMagicBytes[i]) return false;
+  }
+  return true;
+}
+
+std::string hex_prefix(const uint8_t* data, size_t size) {
+  std::string s;
+  for (size_t i = 0; i < size && i < 8; ++i) s += fmt::format("{:02x}", data[i]);
+  return s;
+}
+
+// ---- JSON writing ------------------------------------------------------------------------------
+
+void json_string(std::string& out, std::string_view s) {
+  out.push_back('"');
+  for (const char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    switch (c) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\r': out += "\\r"; break;
+      case '\t': out += "\\t"; break;
+      default:
+        if (u < 0x20) {
+          fmt::format_to(std::back_inserter(out), "\\u{:04x}", u);
+        } else {
+          out.push_back(c);
+        }
+    }
+  }
+  out.push_back('"');
+}
+
+// JSON has no NaN or infinity: those are written as null and read back as NaN.
+template <typename F>
+void json_number(std::string& out, F v) {
+  if (std::isfinite(v)) {
+    fmt::format_to(std::back_inserter(out), "{}", v);
+  } else {
+    out += "null";
+  }
+}
+
+void json_int(std::string& out, int64_t v) { fmt::format_to(std::back_inserter(out), "{}", v); }
+void json_uint(std::string& out, uint64_t v) { fmt::format_to(std::back_inserter(out), "{}", v); }
+
+void json_key(std::string& out, std::string_view key) {
+  if (out.back() != '{') out.push_back(',');
+  json_string(out, key);
+  out.push_back(':');
+}
+
+template <size_t N>
+void json_vec3_array(std::string& out, const std::array<float, N>& values) {
+  static_assert(N % 3 == 0);
+  out.push_back('[');
+  for (size_t i = 0; i < N; i += 3) {
+    if (i != 0) out.push_back(',');
+    out.push_back('[');
+    json_number(out, values[i]);
+    out.push_back(',');
+    json_number(out, values[i + 1]);
+    out.push_back(',');
+    json_number(out, values[i + 2]);
+    out.push_back(']');
+  }
+  out.push_back(']');
+}
+
+// ---- JSON reading (no exceptions: every access is checked first) --------------------------------
+
+const Json* member(const Json& object, const char* key) {
+  const auto it = object.find(key);
+  return it == object.end() ? nullptr : &*it;
+}
+
+bool read_string(const Json& object, const char* key, std::string& out) {
+  const Json* v = member(object, key);
+  if (v == nullptr || !v->is_string()) return false;
+  out = v->get_ref<const std::string&>();
+  return out.size() <= kMaxStringBytes;
+}
+
+bool read_int64(const Json& object, const char* key, int64_t& out) {
+  const Json* v = member(object, key);
+  if (v == nullptr) return false;
+  if (v->is_number_unsigned()) {
+    const auto u = v->get<uint64_t>();
+    if (u > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) return false;
+    out = static_cast<int64_t>(u);
+    return true;
+  }
+  if (v->is_number_integer()) {
+    out = v->get<int64_t>();
+    return true;
+  }
+  return false;
+}
+
+bool read_uint64(const Json& object, const char* key, uint64_t& out) {
+  const Json* v = member(object, key);
+  if (v == nullptr || !v->is_number_unsigned()) return false;
+  out = v->get<uint64_t>();
+  return true;
+}
+
+// A number, or null for a non-finite value.
+bool read_double_value(const Json& v, double& out) {
+  if (v.is_null()) {
+    out = std::numeric_limits<double>::quiet_NaN();
+    return true;
+  }
+  if (!v.is_number()) return false;
+  out = v.get<double>();
+  return true;
+}
+
+bool read_double(const Json& object, const char* key, double& out) {
+  const Json* v = member(object, key);
+  return v != nullptr && read_double_value(*v, out);
+}
+
+template <size_t N>
+bool read_vec3_array(const Json& object, const char* key, std::array<float, N>& out) {
+  const Json* v = member(object, key);
+  if (v == nullptr || !v->is_array() || v->size() != N / 3) return false;
+  for (size_t i = 0; i < N / 3; ++i) {
+    const Json& row = (*v)[i];
+    if (!row.is_array() || row.size() != 3) return false;
+    for (size_t k = 0; k < 3; ++k) {
+      double d = 0.0;
+      if (!read_double_value(row[k], d)) return false;
+      out[3 * i + k] = static_cast<float>(d);
+    }
+  }
+  return true;
+}
+
+Json parse_json(std::string_view text) {
+  return Json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
+}
+
+std::string_view trim(std::string_view s) {
+  const auto is_space = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; };
+  while (!s.empty() && is_space(s.front())) s.remove_prefix(1);
+  while (!s.empty() && is_space(s.back())) s.remove_suffix(1);
+  return s;
+}
+
+std::optional<Format> format_from_name(std::string_view name) {
+  if (name == "binary") return Format::kBinary;
+  if (name == "json") return Format::kJson;
+  return std::nullopt;
+}
+
+ErrorCode error_code_from_name(std::string_view name) {
+  for (const ErrorCode code : {ErrorCode::kClientLimit, ErrorCode::kBadMessage,
+                               ErrorCode::kShuttingDown}) {
+    if (name == error_code_name(code)) return code;
+  }
+  return ErrorCode::kUnknown;
+}
+
+// ---- server messages: binary -------------------------------------------------------------------
+
+std::string encode_hello_binary(const HelloMessage& m) {
+  return frame(MessageType::kHello, [&](ByteWriter& w) {
+    w.u16(m.protocol_version);
+    w.u16(static_cast<uint16_t>(m.joint_names.size()));
+    w.u16(static_cast<uint16_t>(m.limbs.size()));
+    w.u16(0);
+    w.str(m.server);
+    w.str(m.skeleton);
+    w.str(m.units);
+    w.str(m.frame);
+    w.str(m.clock);
+    for (size_t j = 0; j < m.joint_names.size(); ++j) {
+      w.str(m.joint_names[j]);
+      w.i16(static_cast<int16_t>(j < m.parents.size() ? m.parents[j] : static_cast<int>(j)));
+    }
+    for (const Limb& limb : m.limbs) {
+      w.i16(static_cast<int16_t>(limb.parent));
+      w.i16(static_cast<int16_t>(limb.child));
+    }
+  });
+}
+
+std::string encode_pose_binary(const PoseFrame& p) {
+  return frame(MessageType::kPose, [&](ByteWriter& w) {
+    w.u64(p.sequence);
+    w.i64(p.times.capture_ns);
+    w.i64(p.times.dequeued_ns);
+    w.i64(p.times.preprocessed_ns);
+    w.i64(p.times.inferred_ns);
+    w.i64(p.times.published_ns);
+    w.f32(p.confidence);
+    w.u8(p.valid ? 1 : 0);
+    w.u8(static_cast<uint8_t>(unrealego::kNumJoints));
+    w.u8(static_cast<uint8_t>(unrealego::kNumLimbs));
+    w.u8(0);
+    for (const float v : p.joints_m) w.f32(v);
+    for (const float v : p.limb_directions) w.f32(v);
+  });
+}
+
+std::string encode_status_binary(const PipelineStatus& s) {
+  return frame(MessageType::kStatus, [&](ByteWriter& w) {
+    w.i64(s.time_ns);
+    w.f64(s.frames_in_per_s);
+    w.f64(s.frames_out_per_s);
+    w.f64(s.latency_p50_ms);
+    w.f64(s.latency_p99_ms);
+    w.u32(s.clients);
+    const size_t drops = std::min(s.drops.size(), kMaxDropReasons);
+    w.u16(static_cast<uint16_t>(drops));
+    w.u16(0);
+    w.str(s.state);
+    w.str(s.source);
+    size_t written = 0;
+    for (const auto& [reason, count] : s.drops) {
+      if (written++ == drops) break;
+      w.str(reason);
+      w.u64(count);
+    }
+  });
+}
+
+Result<ServerMessage> decode_hello_payload(ByteReader& r) {
+  HelloMessage m;
+  m.protocol_version = r.u16();
+  const size_t joints = r.u16();
+  const size_t limbs = r.u16();
+  r.u16();
+  if (joints > kMaxJoints || limbs > kMaxJoints) {
+    return Result<ServerMessage>::failure("hello: too many joints or limbs");
+  }
+  m.server = r.str();
+  m.skeleton = r.str();
+  m.units = r.str();
+  m.frame = r.str();
+  m.clock = r.str();
+  for (size_t j = 0; j < joints && r.ok(); ++j) {
+    m.joint_names.push_back(r.str());
+    m.parents.push_back(r.i16());
+  }
+  for (size_t l = 0; l < limbs && r.ok(); ++l) {
+    Limb limb;
+    limb.parent = r.i16();
+    limb.child = r.i16();
+    m.limbs.push_back(limb);
+  }
+  if (!r.ok()) return Result<ServerMessage>::failure("hello: payload truncated");
+  return ServerMessage{std::move(m)};
+}
+
+Result<ServerMessage> decode_pose_payload(ByteReader& r) {
+  if (r.remaining() < kPosePayloadBytes) {
+    return Result<ServerMessage>::failure(
+        fmt::format("pose: payload of {} bytes, need {}", r.remaining(), kPosePayloadBytes));
+  }
+  PoseFrame p;
+  p.sequence = r.u64();
+  p.times.capture_ns = r.i64();
+  p.times.dequeued_ns = r.i64();
+  p.times.preprocessed_ns = r.i64();
+  p.times.inferred_ns = r.i64();
+  p.times.published_ns = r.i64();
+  p.confidence = r.f32();
+  p.valid = r.u8() != 0;
+  const int joints = r.u8();
+  const int limbs = r.u8();
+  r.u8();
+  if (joints != unrealego::kNumJoints || limbs != unrealego::kNumLimbs) {
+    return Result<ServerMessage>::failure(
+        fmt::format("pose: {} joints and {} limbs, this reader knows {} and {}", joints, limbs,
+                    unrealego::kNumJoints, unrealego::kNumLimbs));
+  }
+  for (float& v : p.joints_m) v = r.f32();
+  for (float& v : p.limb_directions) v = r.f32();
+  return ServerMessage{p};
+}
+
+Result<ServerMessage> decode_status_payload(ByteReader& r) {
+  PipelineStatus s;
+  s.time_ns = r.i64();
+  s.frames_in_per_s = r.f64();
+  s.frames_out_per_s = r.f64();
+  s.latency_p50_ms = r.f64();
+  s.latency_p99_ms = r.f64();
+  s.clients = r.u32();
+  const size_t drops = r.u16();
+  r.u16();
+  s.state = r.str();
+  s.source = r.str();
+  if (drops > kMaxDropReasons) return Result<ServerMessage>::failure("status: too many drop reasons");
+  for (size_t i = 0; i < drops && r.ok(); ++i) {
+    std::string reason = r.str();
+    const uint64_t count = r.u64();
+    s.drops[reason] = count;
+  }
+  if (!r.ok()) return Result<ServerMessage>::failure("status: payload truncated");
+  return ServerMessage{std::move(s)};
+}
+
+// Decodes the payload of a known server message type; nullopt for an unknown type.
+std::optional<Result<ServerMessage>> decode_server_payload(uint16_t type, const uint8_t* payload,
+                                                           size_t size) {
+  ByteReader r(payload, size);
+  switch (static_cast<MessageType>(type)) {
+    case MessageType::kHello: return decode_hello_payload(r);
+    case MessageType::kPose: return decode_pose_payload(r);
+    case MessageType::kStatus: return decode_status_payload(r);
+    case MessageType::kPong: {
+      if (size < kPongPayloadBytes) return Result<ServerMessage>::failure("pong: payload truncated");
+      PongMessage m;
+      m.token = r.u64();
+      m.server_time_ns = r.i64();
+      return Result<ServerMessage>(ServerMessage{m});
+    }
+    case MessageType::kError: {
+      ErrorMessage m;
+      const uint16_t code = r.u16();
+      m.code = code <= static_cast<uint16_t>(ErrorCode::kShuttingDown) ? static_cast<ErrorCode>(code)
+                                                                        : ErrorCode::kUnknown;
+      m.message = r.str();
+      if (!r.ok()) return Result<ServerMessage>::failure("error: payload truncated");
+      return Result<ServerMessage>(ServerMessage{std::move(m)});
+    }
+    default: return std::nullopt;
+  }
+}
+
+// ---- server messages: JSON ---------------------------------------------------------------------
+
+std::string encode_hello_json(const HelloMessage& m) {
+  std::string out = "{";
+  json_key(out, "type");
+  json_string(out, "hello");
+  json_key(out, "protocol");
+  json_uint(out, m.protocol_version);
+  json_key(out, "server");
+  json_string(out, m.server);
+  json_key(out, "skeleton");
+  json_string(out, m.skeleton);
+  json_key(out, "units");
+  json_string(out, m.units);
+  json_key(out, "frame");
+  json_string(out, m.frame);
+  json_key(out, "clock");
+  json_string(out, m.clock);
+  json_key(out, "joints");
+  out.push_back('[');
+  for (size_t j = 0; j < m.joint_names.size(); ++j) {
+    if (j != 0) out.push_back(',');
+    out.push_back('{');
+    json_key(out, "name");
+    json_string(out, m.joint_names[j]);
+    json_key(out, "parent");
+    json_int(out, j < m.parents.size() ? m.parents[j] : static_cast<int64_t>(j));
+    out.push_back('}');
+  }
+  out.push_back(']');
+  json_key(out, "limbs");
+  out.push_back('[');
+  for (size_t l = 0; l < m.limbs.size(); ++l) {
+    if (l != 0) out.push_back(',');
+    out.push_back('[');
+    json_int(out, m.limbs[l].parent);
+    out.push_back(',');
+    json_int(out, m.limbs[l].child);
+    out.push_back(']');
+  }
+  out += "]}\n";
+  return out;
+}
+
+std::string encode_pose_json(const PoseFrame& p) {
+  std::string out;
+  out.reserve(1600);
+  out = "{";
+  json_key(out, "type");
+  json_string(out, "pose");
+  json_key(out, "seq");
+  json_uint(out, p.sequence);
+  json_key(out, "t_capture_ns");
+  json_int(out, p.times.capture_ns);
+  json_key(out, "t_dequeued_ns");
+  json_int(out, p.times.dequeued_ns);
+  json_key(out, "t_preprocessed_ns");
+  json_int(out, p.times.preprocessed_ns);
+  json_key(out, "t_inferred_ns");
+  json_int(out, p.times.inferred_ns);
+  json_key(out, "t_published_ns");
+  json_int(out, p.times.published_ns);
+  json_key(out, "valid");
+  out += p.valid ? "true" : "false";
+  json_key(out, "confidence");
+  json_number(out, p.confidence);
+  json_key(out, "joints");
+  json_vec3_array(out, p.joints_m);
+  json_key(out, "limb_directions");
+  json_vec3_array(out, p.limb_directions);
+  out += "}\n";
+  return out;
+}
+
+std::string encode_status_json(const PipelineStatus& s) {
+  std::string out = "{";
+  json_key(out, "type");
+  json_string(out, "status");
+  json_key(out, "time_ns");
+  json_int(out, s.time_ns);
+  json_key(out, "state");
+  json_string(out, s.state);
+  json_key(out, "source");
+  json_string(out, s.source);
+  json_key(out, "frames_in_per_s");
+  json_number(out, s.frames_in_per_s);
+  json_key(out, "frames_out_per_s");
+  json_number(out, s.frames_out_per_s);
+  json_key(out, "latency_p50_ms");
+  json_number(out, s.latency_p50_ms);
+  json_key(out, "latency_p99_ms");
+  json_number(out, s.latency_p99_ms);
+  json_key(out, "drops");
+  out.push_back('{');
+  for (const auto& [reason, count] : s.drops) {
+    json_key(out, reason);
+    json_uint(out, count);
+  }
+  out.push_back('}');
+  json_key(out, "clients");
+  json_uint(out, s.clients);
+  out += "}\n";
+  return out;
+}
+
+Result<ServerMessage> decode_hello_json(const Json& j) {
+  HelloMessage m;
+  int64_t version = 0;
+  const Json* joints = member(j, "joints");
+  const Json* limbs = member(j, "limbs");
+  if (!read_int64(j, "protocol", version) || version < 0 || version > 0xffff ||
+      !read_string(j, "server", m.server) || !read_string(j, "skeleton", m.skeleton) ||
+      !read_string(j, "units", m.units) || !read_string(j, "frame", m.frame) ||
+      !read_string(j, "clock", m.clock) || joints == nullptr || !joints->is_array() ||
+      joints->size() > kMaxJoints || limbs == nullptr || !limbs->is_array() ||
+      limbs->size() > kMaxJoints) {
+    return Result<ServerMessage>::failure("hello: missing or mistyped field");
+  }
+  m.protocol_version = static_cast<uint16_t>(version);
+  for (const Json& joint : *joints) {
+    std::string name;
+    int64_t parent = 0;
+    if (!joint.is_object() || !read_string(joint, "name", name) ||
+        !read_int64(joint, "parent", parent) || parent < 0 ||
+        parent >= static_cast<int64_t>(kMaxJoints)) {
+      return Result<ServerMessage>::failure("hello: bad joint entry");
+    }
+    m.joint_names.push_back(std::move(name));
+    m.parents.push_back(static_cast<int>(parent));
+  }
+  for (const Json& limb : *limbs) {
+    if (!limb.is_array() || limb.size() != 2 || !limb[0].is_number_integer() ||
+        !limb[1].is_number_integer()) {
+      return Result<ServerMessage>::failure("hello: bad limb entry");
+    }
+    const auto parent = limb[0].get<int64_t>();
+    const auto child = limb[1].get<int64_t>();
+    if (parent < 0 || child < 0 || parent >= static_cast<int64_t>(kMaxJoints) ||
+        child >= static_cast<int64_t>(kMaxJoints)) {
+      return Result<ServerMessage>::failure("hello: limb index out of range");
+    }
+    m.limbs.push_back(Limb{static_cast<int>(parent), static_cast<int>(child)});
+  }
+  return ServerMessage{std::move(m)};
+}
+
+Result<ServerMessage> decode_pose_json(const Json& j) {
+  PoseFrame p;
+  double confidence = 0.0;
+  const Json* valid = member(j, "valid");
+  if (!read_uint64(j, "seq", p.sequence) || !read_int64(j, "t_capture_ns", p.times.capture_ns) ||
+      !read_int64(j, "t_dequeued_ns", p.times.dequeued_ns) ||
+      !read_int64(j, "t_preprocessed_ns", p.times.preprocessed_ns) ||
+      !read_int64(j, "t_inferred_ns", p.times.inferred_ns) ||
+      !read_int64(j, "t_published_ns", p.times.published_ns) || valid == nullptr ||
+      !valid->is_boolean() || !read_double(j, "confidence", confidence) ||
+      !read_vec3_array(j, "joints", p.joints_m) ||
+      !read_vec3_array(j, "limb_directions", p.limb_directions)) {
+    return Result<ServerMessage>::failure("pose: missing or mistyped field");
+  }
+  p.valid = valid->get<bool>();
+  p.confidence = static_cast<float>(confidence);
+  return ServerMessage{p};
+}
+
+Result<ServerMessage> decode_status_json(const Json& j) {
+  PipelineStatus s;
+  uint64_t clients = 0;
+  const Json* drops = member(j, "drops");
+  if (!read_int64(j, "time_ns", s.time_ns) || !read_string(j, "state", s.state) ||
+      !read_string(j, "source", s.source) ||
+      !read_double(j, "frames_in_per_s", s.frames_in_per_s) ||
+      !read_double(j, "frames_out_per_s", s.frames_out_per_s) ||
+      !read_double(j, "latency_p50_ms", s.latency_p50_ms) ||
+      !read_double(j, "latency_p99_ms", s.latency_p99_ms) ||
+      !read_uint64(j, "clients", clients) || clients > std::numeric_limits<uint32_t>::max() ||
+      drops == nullptr || !drops->is_object() || drops->size() > kMaxDropReasons) {
+    return Result<ServerMessage>::failure("status: missing or mistyped field");
+  }
+  s.clients = static_cast<uint32_t>(clients);
+  for (const auto& [reason, count] : drops->items()) {
+    if (!count.is_number_unsigned()) return Result<ServerMessage>::failure("status: bad drop count");
+    s.drops[reason] = count.get<uint64_t>();
+  }
+  return ServerMessage{std::move(s)};
+}
+
+// nullopt for an unknown "type" (ignored by readers, for forward compatibility).
+std::optional<Result<ServerMessage>> decode_server_json_object(const Json& j) {
+  std::string type;
+  if (!j.is_object() || !read_string(j, "type", type)) {
+    return Result<ServerMessage>::failure("not a JSON object with a string \"type\"");
+  }
+  if (type == "hello") return decode_hello_json(j);
+  if (type == "pose") return decode_pose_json(j);
+  if (type == "status") return decode_status_json(j);
+  if (type == "pong") {
+    PongMessage m;
+    if (!read_uint64(j, "token", m.token) || !read_int64(j, "time_ns", m.server_time_ns)) {
+      return Result<ServerMessage>::failure("pong: missing or mistyped field");
+    }
+    return Result<ServerMessage>(ServerMessage{m});
+  }
+  if (type == "error") {
+    ErrorMessage m;
+    std::string code;
+    if (!read_string(j, "code", code) || !read_string(j, "message", m.message)) {
+      return Result<ServerMessage>::failure("error: missing or mistyped field");
+    }
+    m.code = error_code_from_name(code);
+    return Result<ServerMessage>(ServerMessage{std::move(m)});
+  }
+  return std::nullopt;
+}
+
+// ---- client messages ---------------------------------------------------------------------------
+
+template <typename T>
+Scan<T> scan_error(std::string error) {
+  Scan<T> scan;
+  scan.status = ScanStatus::kError;
+  scan.error = std::move(error);
+  return scan;
+}
+
+template <typename T>
+Scan<T> scan_message(T message, size_t consumed) {
+  Scan<T> scan;
+  scan.status = ScanStatus::kMessage;
+  scan.consumed = consumed;
+  scan.message = std::move(message);
+  return scan;
+}
+
+template <typename T>
+Scan<T> scan_ignored(size_t consumed) {
+  Scan<T> scan;
+  scan.status = ScanStatus::kIgnored;
+  scan.consumed = consumed;
+  return scan;
+}
+
+bool valid_rate(float hz) { return std::isfinite(hz) && hz >= 0.0f && hz <= kMaxRateHz; }
+
+// A JSON client message (without its newline); `consumed` is filled in by the caller.
+Scan<ClientMessage> parse_client_json(std::string_view text) {
+  const Json j = parse_json(text);
+  if (j.is_discarded()) return scan_error<ClientMessage>("not valid JSON");
+  std::string type;
+  if (!j.is_object() || !read_string(j, "type", type)) {
+    return scan_error<ClientMessage>("not a JSON object with a string \"type\"");
+  }
+  if (type == "subscribe") {
+    SubscribeMessage m;
+    if (const Json* v = member(j, "format")) {
+      if (!v->is_string()) return scan_error<ClientMessage>("subscribe: \"format\" is not a string");
+      m.format = format_from_name(v->get_ref<const std::string&>());
+      if (!m.format) return scan_error<ClientMessage>("subscribe: \"format\" must be binary or json");
+    }
+    if (const Json* v = member(j, "max_rate_hz")) {
+      if (!v->is_number()) return scan_error<ClientMessage>("subscribe: \"max_rate_hz\" is not a number");
+      const auto hz = static_cast<float>(v->get<double>());
+      if (!valid_rate(hz)) {
+        return scan_error<ClientMessage>(fmt::format("subscribe: \"max_rate_hz\" must be 0..{}", kMaxRateHz));
+      }
+      m.max_rate_hz = hz;
+    }
+    if (const Json* v = member(j, "status")) {
+      if (!v->is_boolean()) return scan_error<ClientMessage>("subscribe: \"status\" is not a boolean");
+      m.status = v->get<bool>();
+    }
+    return scan_message<ClientMessage>(m, 0);
+  }
+  if (type == "ping") {
+    PingMessage m;
+    if (const Json* v = member(j, "token")) {
+      if (!v->is_number_unsigned()) {
+        return scan_error<ClientMessage>("ping: \"token\" must be a non-negative integer");
+      }
+      m.token = v->get<uint64_t>();
+    }
+    return scan_message<ClientMessage>(m, 0);
+  }
+  return scan_ignored<ClientMessage>(0);
+}
+
+// A binary client message whose header is complete and whose payload lies in the buffer.
+Scan<ClientMessage> parse_client_payload(uint16_t type, const uint8_t* payload, size_t size) {
+  ByteReader r(payload, size);
+  switch (static_cast<MessageType>(type)) {
+    case MessageType::kSubscribe: {
+      if (size < kSubscribePayloadBytes) return scan_error<ClientMessage>("subscribe: payload truncated");
+      SubscribeMessage m;
+      const uint8_t format = r.u8();
+      const uint8_t status = r.u8();
+      r.u16();
+      const float hz = r.f32();
+      if (format == 1 || format == 2) {
+        m.format = static_cast<Format>(format);
+      } else if (format != 0) {
+        return scan_error<ClientMessage>(fmt::format("subscribe: unknown format {}", format));
+      }
+      if (status == 1 || status == 2) {
+        m.status = status == 1;
+      } else if (status != 0) {
+        return scan_error<ClientMessage>(fmt::format("subscribe: bad status flag {}", status));
+      }
+      if (hz == -1.0f) {
+        // unchanged
+      } else if (valid_rate(hz)) {
+        m.max_rate_hz = hz;
+      } else {
+        return scan_error<ClientMessage>(fmt::format("subscribe: max_rate_hz must be 0..{} or -1", kMaxRateHz));
+      }
+      return scan_message<ClientMessage>(m, 0);
+    }
+    case MessageType::kPing: {
+      if (size < kPingPayloadBytes) return scan_error<ClientMessage>("ping: payload truncated");
+      return scan_message<ClientMessage>(PingMessage{r.u64()}, 0);
+    }
+    default: return scan_ignored<ClientMessage>(0);
+  }
+}
+
+bool is_space(uint8_t c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
+
+}  // namespace
+
+const char* format_name(Format format) { return format == Format::kBinary ? "binary" : "json"; }
+
+const char* error_code_name(ErrorCode code) {
+  switch (code) {
+    case ErrorCode::kClientLimit: return "client_limit";
+    case ErrorCode::kBadMessage: return "bad_message";
+    case ErrorCode::kShuttingDown: return "shutting_down";
+    case ErrorCode::kUnknown: break;
+  }
+  return "unknown";
+}
+
+bool HelloMessage::operator==(const HelloMessage& o) const {
+  if (limbs.size() != o.limbs.size()) return false;
+  for (size_t i = 0; i < limbs.size(); ++i) {
+    if (limbs[i].parent != o.limbs[i].parent || limbs[i].child != o.limbs[i].child) return false;
+  }
+  return protocol_version == o.protocol_version && server == o.server && skeleton == o.skeleton &&
+         joint_names == o.joint_names && parents == o.parents && units == o.units &&
+         frame == o.frame && clock == o.clock;
+}
+
+HelloMessage make_hello(const Skeleton& skeleton, std::string server) {
+  HelloMessage m;
+  m.server = std::move(server);
+  m.skeleton = skeleton.name();
+  for (const Skeleton::Joint& joint : skeleton.joints()) {
+    m.joint_names.push_back(joint.name);
+    m.parents.push_back(joint.parent);
+  }
+  m.limbs = skeleton.limbs();
+  m.units = "m";
+  m.frame =
+      "joints: metres, relative to the pelvis, in the orientation of the left camera; OpenCV "
+      "camera axes (x right, y down, z forward); limb_directions: unnormalised parent-to-child "
+      "directions in the same axes, in the order of 'limbs'";
+  m.clock = "CLOCK_MONOTONIC nanoseconds of the daemon's host (capture timestamps of the left camera)";
+  return m;
+}
+
+MessageType message_type(const ServerMessage& message) {
+  switch (message.index()) {
+    case 0: return MessageType::kHello;
+    case 1: return MessageType::kPose;
+    case 2: return MessageType::kStatus;
+    case 3: return MessageType::kPong;
+    default: return MessageType::kError;
+  }
+}
+
+std::string encode_binary(const ServerMessage& message) {
+  if (const auto* m = std::get_if<HelloMessage>(&message)) return encode_hello_binary(*m);
+  if (const auto* m = std::get_if<PoseFrame>(&message)) return encode_pose_binary(*m);
+  if (const auto* m = std::get_if<PipelineStatus>(&message)) return encode_status_binary(*m);
+  if (const auto* m = std::get_if<PongMessage>(&message)) {
+    return frame(MessageType::kPong, [&](ByteWriter& w) {
+      w.u64(m->token);
+      w.i64(m->server_time_ns);
+    });
+  }
+  const auto& e = std::get<ErrorMessage>(message);
+  return frame(MessageType::kError, [&](ByteWriter& w) {
+    w.u16(static_cast<uint16_t>(e.code));
+    w.str(e.message);
+  });
+}
+
+std::string encode_json(const ServerMessage& message) {
+  if (const auto* m = std::get_if<HelloMessage>(&message)) return encode_hello_json(*m);
+  if (const auto* m = std::get_if<PoseFrame>(&message)) return encode_pose_json(*m);
+  if (const auto* m = std::get_if<PipelineStatus>(&message)) return encode_status_json(*m);
+  std::string out = "{";
+  if (const auto* m = std::get_if<PongMessage>(&message)) {
+    json_key(out, "type");
+    json_string(out, "pong");
+    json_key(out, "token");
+    json_uint(out, m->token);
+    json_key(out, "time_ns");
+    json_int(out, m->server_time_ns);
+  } else {
+    const auto& e = std::get<ErrorMessage>(message);
+    json_key(out, "type");
+    json_string(out, "error");
+    json_key(out, "code");
+    json_string(out, error_code_name(e.code));
+    json_key(out, "message");
+    json_string(out, e.message);
+  }
+  out += "}\n";
+  return out;
+}
+
+std::string encode(const ServerMessage& message, Format format) {
+  return format == Format::kBinary ? encode_binary(message) : encode_json(message);
+}
+
+std::string encode_binary(const ClientMessage& message) {
+  if (const auto* m = std::get_if<SubscribeMessage>(&message)) {
+    return frame(MessageType::kSubscribe, [&](ByteWriter& w) {
+      w.u8(m->format ? static_cast<uint8_t>(*m->format) : 0);
+      w.u8(m->status ? (*m->status ? 1 : 2) : 0);
+      w.u16(0);
+      w.f32(m->max_rate_hz ? *m->max_rate_hz : -1.0f);
+    });
+  }
+  const auto& ping = std::get<PingMessage>(message);
+  return frame(MessageType::kPing, [&](ByteWriter& w) { w.u64(ping.token); });
+}
+
+std::string encode_json(const ClientMessage& message) {
+  std::string out = "{";
+  if (const auto* m = std::get_if<SubscribeMessage>(&message)) {
+    json_key(out, "type");
+    json_string(out, "subscribe");
+    if (m->format) {
+      json_key(out, "format");
+      json_string(out, format_name(*m->format));
+    }
+    if (m->max_rate_hz) {
+      json_key(out, "max_rate_hz");
+      json_number(out, *m->max_rate_hz);
+    }
+    if (m->status) {
+      json_key(out, "status");
+      out += *m->status ? "true" : "false";
+    }
+  } else {
+    json_key(out, "type");
+    json_string(out, "ping");
+    json_key(out, "token");
+    json_uint(out, std::get<PingMessage>(message).token);
+  }
+  out += "}\n";
+  return out;
+}
+
+Result<ServerMessage> decode_server_binary(std::string_view bytes) {
+  const Scan<ServerMessage> scan = scan_server_stream(as_bytes(bytes), bytes.size());
+  switch (scan.status) {
+    case ScanStatus::kMessage:
+      if (scan.consumed != bytes.size()) {
+        return Result<ServerMessage>::failure("bytes after the end of the message");
+      }
+      return *scan.message;
+    case ScanStatus::kError: return Result<ServerMessage>::failure(scan.error);
+    case ScanStatus::kIgnored: return Result<ServerMessage>::failure("unknown message type");
+    default: return Result<ServerMessage>::failure("incomplete message");
+  }
+}
+
+Result<ServerMessage> decode_server_json(std::string_view text) {
+  const Json j = parse_json(trim(text));
+  if (j.is_discarded()) return Result<ServerMessage>::failure("not valid JSON");
+  auto decoded = decode_server_json_object(j);
+  if (!decoded) return Result<ServerMessage>::failure("unknown message type");
+  return std::move(*decoded);
+}
+
+Scan<ClientMessage> scan_client_stream(const uint8_t* data, size_t size) {
+  Scan<ClientMessage> scan;
+  if (size == 0) return scan;
+  if (is_space(data[0])) {
+    size_t n = 0;
+    while (n < size && is_space(data[n])) ++n;
+    scan.status = ScanStatus::kSkip;
+    scan.consumed = n;
+    return scan;
+  }
+  if (data[0] == '{') {
+    const size_t window = std::min(size, kMaxClientJsonBytes + 1);
+    const void* newline = std::memchr(data, '\n', window);
+    if (newline == nullptr) {
+      if (size > kMaxClientJsonBytes) {
+        return scan_error<ClientMessage>(
+            fmt::format("JSON line longer than {} bytes", kMaxClientJsonBytes));
+      }
+      return scan;  // need more
+    }
+    const auto length = static_cast<size_t>(static_cast<const uint8_t*>(newline) - data);
+    scan = parse_client_json(trim(std::string_view(reinterpret_cast<const char*>(data), length)));
+    scan.consumed = length + 1;
+    return scan;
+  }
+  if (!magic_prefix_ok(data, size)) {
+    return scan_error<ClientMessage>(
+        fmt::format("neither a binary message (magic E3DP) nor a JSON line; starts with {}",
+                    hex_prefix(data, size)));
+  }
+  if (size < kHeaderBytes) return scan;
+  const Header h = read_header(data);
+  if (h.version != kProtocolVersion) {
+    return scan_error<ClientMessage>(
+        fmt::format("protocol version {}, this server speaks {}", h.version, kProtocolVersion));
+  }
+  if (h.length > kMaxClientPayloadBytes) {
+    return scan_error<ClientMessage>(
+        fmt::format("payload of {} bytes, the limit is {}", h.length, kMaxClientPayloadBytes));
+  }
+  if (size - kHeaderBytes < h.length) return scan;
+  scan = parse_client_payload(h.type, data + kHeaderBytes, h.length);
+  scan.consumed = kHeaderBytes + h.length;
+  return scan;
+}
+
+Scan<ClientMessage> parse_client_message(std::string_view bytes) {
+  const std::string_view text = trim(bytes);
+  if (text.empty()) return scan_error<ClientMessage>("empty message");
+  if (text.front() == '{') {
+    if (text.size() > kMaxClientJsonBytes) {
+      return scan_error<ClientMessage>(
+          fmt::format("JSON message longer than {} bytes", kMaxClientJsonBytes));
+    }
+    Scan<ClientMessage> scan = parse_client_json(text);
+    scan.consumed = bytes.size();
+    return scan;
+  }
+  // A binary message is taken as it is: its payload may end in bytes that look like spaces.
+  Scan<ClientMessage> scan = scan_client_stream(as_bytes(bytes), bytes.size());
+  if (scan.status == ScanStatus::kNeedMore) return scan_error<ClientMessage>("truncated message");
+  if (scan.status == ScanStatus::kSkip) return scan_error<ClientMessage>("leading whitespace before a binary message");
+  if (scan.status == ScanStatus::kError) return scan;
+  if (scan.consumed != bytes.size()) {
+    return scan_error<ClientMessage>("bytes after the end of the message");
+  }
+  scan.consumed = bytes.size();
+  return scan;
+}
+
+Scan<ServerMessage> scan_server_stream(const uint8_t* data, size_t size) {
+  Scan<ServerMessage> scan;
+  if (size == 0) return scan;
+  if (is_space(data[0])) {
+    size_t n = 0;
+    while (n < size && is_space(data[n])) ++n;
+    scan.status = ScanStatus::kSkip;
+    scan.consumed = n;
+    return scan;
+  }
+  if (data[0] == '{') {
+    const size_t window = std::min(size, kMaxServerPayloadBytes + 1);
+    const void* newline = std::memchr(data, '\n', window);
+    if (newline == nullptr) {
+      if (size > kMaxServerPayloadBytes) return scan_error<ServerMessage>("JSON line too long");
+      return scan;
+    }
+    const auto length = static_cast<size_t>(static_cast<const uint8_t*>(newline) - data);
+    const Json j = parse_json(std::string_view(reinterpret_cast<const char*>(data), length));
+    if (j.is_discarded()) return scan_error<ServerMessage>("not valid JSON");
+    auto decoded = decode_server_json_object(j);
+    if (!decoded) return scan_ignored<ServerMessage>(length + 1);
+    if (!decoded->ok()) return scan_error<ServerMessage>(decoded->error());
+    return scan_message<ServerMessage>(std::move(decoded->value()), length + 1);
+  }
+  if (!magic_prefix_ok(data, size)) {
+    return scan_error<ServerMessage>(
+        fmt::format("neither a binary message nor a JSON line; starts with {}", hex_prefix(data, size)));
+  }
+  if (size < kHeaderBytes) return scan;
+  const Header h = read_header(data);
+  if (h.version != kProtocolVersion) {
+    return scan_error<ServerMessage>(
+        fmt::format("protocol version {}, this reader speaks {}", h.version, kProtocolVersion));
+  }
+  if (h.length > kMaxServerPayloadBytes) {
+    return scan_error<ServerMessage>(fmt::format("payload of {} bytes is over the limit", h.length));
+  }
+  if (size - kHeaderBytes < h.length) return scan;
+  auto decoded = decode_server_payload(h.type, data + kHeaderBytes, h.length);
+  if (!decoded) return scan_ignored<ServerMessage>(kHeaderBytes + h.length);
+  if (!decoded->ok()) return scan_error<ServerMessage>(decoded->error());
+  return scan_message<ServerMessage>(std::move(decoded->value()), kHeaderBytes + h.length);
+}
+
+}  // namespace ego3dpose::publish

@@ -1,0 +1,400 @@
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/sim/procedural.hpp>
+#include <ego3dpose/sim/synth.hpp>
+
+namespace ego3dpose::sim {
+namespace {
+
+namespace fs = std::filesystem;
+
+uint64_t fnv1a(const std::string& s) {
+  uint64_t h = 1469598103934665603ULL;
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ULL;
+  }
+  return h;
+}
+
+uint64_t mix(uint64_t a, uint64_t b) {
+  uint64_t x = a ^ (b + 0x9E3779B97F4A7C15ULL + (a << 6) + (a >> 2));
+  x ^= x >> 33;
+  x *= 0xff51afd7ed558ccdULL;
+  x ^= x >> 33;
+  return x;
+}
+
+std::string sanitize(const std::string& text) {
+  std::string out;
+  for (unsigned char c : text) {
+    if (std::isalnum(c)) {
+      out += static_cast<char>(std::tolower(c));
+    } else if (!out.empty() && out.back() != '_') {
+      out += '_';
+    }
+    if (out.size() >= 40) break;
+  }
+  while (!out.empty() && out.back() == '_')
+    out.pop_back();
+  return out.empty() ? "motion" : out;
+}
+
+// cmu_index.csv: "Subject","Trial #","Motion Description",... → {"001_01": description}.
+std::map<std::string, std::string> read_cmu_index(const fs::path& file) {
+  std::map<std::string, std::string> out;
+  std::ifstream in(file);
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::vector<std::string> fields;
+    std::string field;
+    bool quoted = false;
+    for (char c : line) {
+      if (c == '"') {
+        quoted = !quoted;
+      } else if (c == ',' && !quoted) {
+        fields.push_back(field);
+        field.clear();
+      } else {
+        field += c;
+      }
+    }
+    fields.push_back(field);
+    if (fields.size() < 3) continue;
+    try {
+      char key[32];
+      std::snprintf(key, sizeof key, "%03d_%02d", std::stoi(fields[0]), std::stoi(fields[1]));
+      out[key] = fields[2];
+    } catch (const std::exception&) {
+      continue;
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> needed_joints(const JointMap& map) {
+  std::vector<std::string> names;
+  for (const auto& p : map.points)
+    names.push_back(p.joint);
+  names.push_back(map.head_joint);
+  return names;
+}
+
+}  // namespace
+
+const char* split_name(Split split) {
+  switch (split) {
+    case Split::kTrain:
+      return "train";
+    case Split::kValidation:
+      return "validation";
+    case Split::kTest:
+      return "test";
+  }
+  return "train";
+}
+
+Split split_of(const std::string& identity) {
+  const uint64_t bucket = mix(fnv1a(identity), 17) % 10;
+  return bucket == 0 ? Split::kTest : bucket == 1 ? Split::kValidation : Split::kTrain;
+}
+
+void SynthConfig::load(ConfigReader& reader) {
+  reader.get("rig", rig);
+  reader.get("image_mode", image_mode);
+  reader.check(image_mode == "direct256" || image_mode == "native", "image_mode",
+               "must be direct256 or native");
+  reader.get("sensor", sensor);
+  reader.check(sensor == "1024x1024" || sensor == "1280x1024", "sensor",
+               "must be 1024x1024 or 1280x1024");
+  reader.get("baseline_m", baseline_m);
+  reader.check(baseline_m >= 0.0 && baseline_m < 1.0, "baseline_m", "must be in [0, 1) metres");
+  reader.get("fps", fps);
+  reader.check(fps > 0, "fps", "must be positive");
+  reader.get("frames_per_sequence", frames_per_sequence);
+  reader.check(frames_per_sequence > 0, "frames_per_sequence", "must be positive");
+  reader.get("frame_stride", frame_stride);
+  reader.check(frame_stride > 0, "frame_stride", "must be positive");
+  reader.get("subjects", subjects);
+  reader.check(subjects > 0, "subjects", "must be positive");
+  reader.get("motion_paths", motion_paths);
+  reader.get("mocap_fraction", mocap_fraction);
+  reader.check(mocap_fraction >= 0 && mocap_fraction <= 1, "mocap_fraction", "must be in [0, 1]");
+  reader.get("procedural", procedural);
+  reader.get("mirror", mirror);
+  reader.get("speed_min", speed_min);
+  reader.get("speed_max", speed_max);
+  reader.check(speed_min > 0 && speed_max >= speed_min, "speed_max",
+               "needs 0 < speed_min <= speed_max");
+  reader.get("noise_rad", noise_rad);
+  reader.get("augment", augment);
+  reader.get("threads", threads);
+  reader.check(threads > 0, "threads", "must be positive");
+  ConfigReader m = reader.child("mount");
+  std::vector<double> device;
+  m.get("device_in_head", device);
+  m.check(device.empty() || device.size() == 3, "device_in_head", "must have 3 numbers");
+  if (device.size() == 3) mount.device_in_head = {device[0], device[1], device[2]};
+  m.get("extra_pitch_deg", mount.extra_pitch_deg);
+  m.get("jitter_translation_m", mount.jitter_translation_m);
+  m.get("jitter_rotation_deg", mount.jitter_rotation_deg);
+  ConfigReader s = reader.child("subject");
+  s.get("min_height_m", subject_options.min_height_m);
+  s.get("max_height_m", subject_options.max_height_m);
+  s.check(subject_options.min_height_m > 0.5 &&
+              subject_options.max_height_m >= subject_options.min_height_m,
+          "max_height_m", "needs 0.5 < min_height_m <= max_height_m");
+  s.get("proportion_jitter", subject_options.proportion_jitter);
+  s.get("min_thickness", subject_options.min_thickness);
+  s.get("max_thickness", subject_options.max_thickness);
+  ConfigReader a = reader.child("augment_options");
+  a.get("noise_std_max", augment_options.noise_std_max);
+  a.get("blur_probability", augment_options.blur_probability);
+  a.get("blur_sigma_max", augment_options.blur_sigma_max);
+  a.get("exposure_range", augment_options.exposure_range);
+  a.get("color_shift", augment_options.color_shift);
+  a.get("jpeg_probability", augment_options.jpeg_probability);
+}
+
+std::string Sequence::relative_path() const {
+  char tail[32];
+  std::snprintf(tail, sizeof tail, "_%05d", index);
+  return environment.name + "/" + subject.id + "/" +
+         (clip.unrealego_category.empty() ? std::string("000") : clip.unrealego_category) + "/" +
+         clip.category + tail;
+}
+
+std::unique_ptr<CameraModel> sensor_camera(const CameraModel& rig_camera,
+                                           const std::string& sensor) {
+  if (sensor == "1280x1024") {
+    if (rig_camera.width() == 1280 && rig_camera.height() == 1024) return rig_camera.clone();
+    const double pad = 0.5 * (1280 - rig_camera.width());
+    const double pad_v = 0.5 * (1024 - rig_camera.height());
+    return rig_camera.transformed(PixelTransform{1.0, 1.0, pad, pad_v}, 1280, 1024);
+  }
+  return rig_camera.clone();
+}
+
+SynthGenerator::SynthGenerator(const SynthConfig& config, const StereoRig& rig,
+                               std::unique_ptr<CameraModel> render_left,
+                               std::unique_ptr<CameraModel> render_right, uint64_t seed)
+    : config_(config), rig_(rig), seed_(seed) {
+  if (config_.baseline_m > 0.0) {
+    const Eigen::Vector3d mid =
+        0.5 * (rig_.T_device_from_left.translation() + rig_.T_device_from_right.translation());
+    const double scale = config_.baseline_m / std::max(rig_.baseline_m(), 1e-9);
+    for (Eigen::Isometry3d* T : {&rig_.T_device_from_left, &rig_.T_device_from_right}) {
+      T->translation() = mid + scale * (T->translation() - mid);
+    }
+  }
+  rays_[0] = std::make_unique<CameraRays>(*render_left);
+  rays_[1] = std::make_unique<CameraRays>(*render_right);
+  masks_[0] = rays_[0]->mask();
+  masks_[1] = rays_[1]->mask();
+  maps_ = load_joint_maps(default_synth_config_dir());
+  load_library();
+  if (library_.empty() && !config_.procedural) {
+    throw std::invalid_argument("synth: no motion files found and procedural motion is off");
+  }
+}
+
+void SynthGenerator::load_library() {
+  auto logger = log::get("sim");
+  std::vector<fs::path> files;
+  std::map<std::string, std::string> descriptions;
+  for (const auto& entry : config_.motion_paths) {
+    if (entry.empty()) continue;
+    const fs::path p(entry);
+    if (!fs::exists(p)) {
+      logger->warn("motion path '{}' does not exist; skipped", entry);
+      continue;
+    }
+    if (fs::is_directory(p)) {
+      if (fs::exists(p / "cmu_index.csv")) {
+        for (auto& [k, v] : read_cmu_index(p / "cmu_index.csv"))
+          descriptions[k] = v;
+      }
+      std::vector<fs::path> found;
+      for (const auto& f : fs::directory_iterator(p)) {
+        const std::string name = f.path().filename().string();
+        const std::string ext = f.path().extension().string();
+        if (ext == ".bvh" || (ext == ".txt" && name.rfind("humanoid3d_", 0) == 0 &&
+                              name != "humanoid3d_character.txt")) {
+          found.push_back(f.path());
+        }
+      }
+      std::sort(found.begin(), found.end());
+      files.insert(files.end(), found.begin(), found.end());
+    } else {
+      files.push_back(p);
+    }
+  }
+  for (const auto& file : files) {
+    try {
+      SourceMotion motion =
+          file.extension() == ".bvh" ? read_bvh(file.string()) : read_deepmimic(file.string());
+      const JointMap& map = detect_joint_map(motion, maps_);
+      motion = resample(keep_joints(motion, needed_joints(map)), config_.fps);
+      LibraryClip clip;
+      clip.id = file.stem().string();
+      clip.map = &map;
+      std::string description = clip.id;
+      if (auto it = descriptions.find(clip.id); it != descriptions.end()) description = it->second;
+      std::string name = description;
+      if (name.rfind("humanoid3d_", 0) == 0) name = name.substr(11);
+      clip.category = sanitize(name);
+      clip.unrealego_category = unrealego_category_for(description);
+      clip.motion = std::move(motion);
+      library_.push_back(std::move(clip));
+    } catch (const std::exception& e) {
+      logger->warn("motion file skipped: {}", e.what());
+    }
+  }
+  logger->info("motion library: {} clips from files, procedural {}", library_.size(),
+               config_.procedural ? "on" : "off");
+}
+
+Sequence SynthGenerator::make_sequence(int index) const {
+  std::mt19937_64 rng(mix(seed_, static_cast<uint64_t>(index) + 1000003ULL));
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Sequence seq;
+  seq.index = index;
+  seq.split = split_of("sequence:" + std::to_string(seed_) + ":" + std::to_string(index));
+
+  // Subject of this split.
+  std::vector<int> pool;
+  for (int s = 0; s < config_.subjects; ++s) {
+    char id[16];
+    std::snprintf(id, sizeof id, "S%03d", s);
+    if (split_of(std::string("subject:") + id) == seq.split) pool.push_back(s);
+  }
+  if (pool.empty()) {
+    // Too few subjects for this split: make one beyond the configured count, so subjects are
+    // still never shared between splits.
+    for (int s = config_.subjects; pool.empty(); ++s) {
+      char id[16];
+      std::snprintf(id, sizeof id, "S%03d", s);
+      if (split_of(std::string("subject:") + id) == seq.split) pool.push_back(s);
+    }
+  }
+  const int subject_index = pool[static_cast<size_t>(rng() % pool.size())];
+  seq.subject = random_subject(seed_, subject_index, config_.subject_options);
+
+  const size_t out_frames =
+      static_cast<size_t>(config_.frames_per_sequence) * static_cast<size_t>(config_.frame_stride);
+  const double speed = config_.speed_min + (config_.speed_max - config_.speed_min) * u(rng);
+  RetargetOptions retarget_options;
+  retarget_options.lengths = seq.subject.lengths;
+
+  std::vector<const LibraryClip*> files;
+  for (const auto& c : library_) {
+    if (split_of("motion:" + c.id) == seq.split) files.push_back(&c);
+  }
+  const bool from_file = !files.empty() && (!config_.procedural || u(rng) < config_.mocap_fraction);
+  if (from_file) {
+    const LibraryClip& c = *files[static_cast<size_t>(rng() % files.size())];
+    const auto need = static_cast<size_t>(std::ceil(static_cast<double>(out_frames) * speed)) + 2;
+    const size_t n = c.motion.num_frames();
+    const size_t start = n > need ? static_cast<size_t>(rng() % (n - need)) : 0;
+    SourceMotion window = slice(c.motion, start, start + need);
+    if (std::abs(speed - 1.0) > 1e-9) window = resample(window, config_.fps, speed);
+    seq.clip = retarget(window, *c.map, retarget_options);
+    seq.clip.category = c.category;
+    seq.clip.unrealego_category = c.unrealego_category;
+    seq.motion_id = "motion:" + c.id;
+  } else {
+    const auto& all = all_procedural_motions();
+    const ProceduralMotion type = all[static_cast<size_t>(rng() % all.size())];
+    uint64_t variant = rng() % 100000;
+    while (split_of("motion:proc_" + std::string(procedural_motion_name(type)) + "_" +
+                    std::to_string(variant)) != seq.split) {
+      variant = (variant + 1) % 100000;
+    }
+    ProceduralOptions options;
+    options.fps = config_.fps;
+    options.duration_s = static_cast<double>(out_frames + 2) / config_.fps * speed;
+    options.lengths = seq.subject.lengths;
+    seq.clip = generate_procedural(type, variant, options);
+    if (std::abs(speed - 1.0) > 1e-9) {
+      // Speed: sample the generated clip faster or slower (joint positions interpolated, then
+      // re-chained so bone lengths stay exact).
+      MotionClip timed = seq.clip;
+      timed.frames.clear();
+      for (double t = 0; t < static_cast<double>(seq.clip.frames.size() - 1); t += speed) {
+        const auto k = static_cast<size_t>(t);
+        const double a = t - static_cast<double>(k);
+        BodyPose p;
+        for (size_t j = 0; j < kNumBodyJoints; ++j) {
+          p.p_world[j] =
+              (1 - a) * seq.clip.frames[k].p_world[j] + a * seq.clip.frames[k + 1].p_world[j];
+        }
+        p.R_world_head =
+            seq.clip.frames[k].R_world_head.slerp(a, seq.clip.frames[k + 1].R_world_head);
+        timed.frames.push_back(p);
+      }
+      seq.clip = with_lengths(timed, timed.lengths);
+    }
+    seq.motion_id =
+        "motion:proc_" + std::string(procedural_motion_name(type)) + "_" + std::to_string(variant);
+  }
+  if (config_.mirror && u(rng) < 0.5) seq.clip = mirrored(seq.clip);
+  if (config_.noise_rad > 0) seq.clip = with_noise(seq.clip, config_.noise_rad, rng);
+  const Eigen::Vector3d start = seq.clip.frames.front().p_world[kPelvis];
+  seq.clip = transformed(seq.clip, 2 * M_PI * u(rng), Eigen::Vector3d(-start.x(), -start.y(), 0));
+
+  for (int f = 0; f < config_.frames_per_sequence; ++f) {
+    seq.frame_indices.push_back(
+        std::min(static_cast<size_t>(f) * static_cast<size_t>(config_.frame_stride),
+                 seq.clip.frames.size() - 1));
+  }
+  Eigen::Vector2d lo(1e9, 1e9), hi(-1e9, -1e9);
+  for (size_t f : seq.frame_indices) {
+    for (const auto& p : seq.clip.frames[f].p_world) {
+      lo = lo.cwiseMin(p.head<2>());
+      hi = hi.cwiseMax(p.head<2>());
+    }
+  }
+  const int environment_index = static_cast<int>(rng() % 50);
+  seq.environment = random_environment(seed_, environment_index, lo, hi);
+  seq.T_head_from_device = head_from_device(config_.mount, seq.subject,
+                                            mix(seed_, static_cast<uint64_t>(subject_index)));
+  return seq;
+}
+
+RenderedFrame SynthGenerator::render_frame(const Sequence& seq, size_t frame, bool with_labels,
+                                           bool augment) const {
+  RenderedFrame out;
+  out.pose = seq.clip.frames.at(seq.frame_indices.at(frame));
+  const std::vector<Capsule> capsules = body_capsules(seq.subject, out.pose);
+  out.T_world_from_device = world_from_head(out.pose) * seq.T_head_from_device;
+  for (int eye = 0; eye < 2; ++eye) {
+    const auto e = static_cast<size_t>(eye);
+    RenderInputs in;
+    in.T_world_from_cam =
+        out.T_world_from_device * (eye == 0 ? rig_.T_device_from_left : rig_.T_device_from_right);
+    in.capsules = &capsules;
+    in.subject = &seq.subject;
+    in.environment = &seq.environment;
+    render_view(*rays_[e], in, out.images[e], with_labels ? &out.labels[e] : nullptr);
+    out.views[e] =
+        compute_ground_truth(rays_[e]->camera(), in.T_world_from_cam, out.pose, capsules);
+    if (augment && config_.augment) {
+      std::mt19937_64 rng(mix(mix(seed_, static_cast<uint64_t>(seq.index)), frame * 2 + e));
+      augment_image(out.images[e], config_.augment_options, rng, &masks_[e]);
+    }
+  }
+  return out;
+}
+
+}  // namespace ego3dpose::sim

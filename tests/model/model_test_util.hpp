@@ -1,0 +1,25 @@
+#pragma once
+// Helpers shared by the model tests.
+
+#include <ego3dpose/model/model_config.hpp>
+
+namespace ego3dpose::model::test_util {
+
+// The presets' components with tiny widths and 64×64 input (16×16 heatmaps), so CI is quick.
+inline ModelConfig tiny_config(Variant variant = Variant::kFull) {
+  ModelConfig c = ModelConfig::from_preset("lite");
+  c.preset = "lite";
+  c.variant = variant;
+  c.image_size = 64;
+  c.shared_heatmap_net = false;
+  c.heatmap.trunk_width = 8;
+  c.heatmap.lateral = {8, 8, 12, 16};
+  c.heatmap.up = {8, 8, 16};
+  c.autoencoder.conv = {8, 8, 8};
+  c.autoencoder.fc = {16, 16};
+  c.autoencoder.matcher_conv = {4, 4, 4};
+  c.autoencoder.matcher_fc = {8, 8};
+  return c;
+}
+
+}  // namespace ego3dpose::model::test_util

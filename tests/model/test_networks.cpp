@@ -1,0 +1,224 @@
+// Shapes of every module, the paper preset's parameter count (reference §5.7), its forward cost
+// (§5.8), the limb fold, and the detach that keeps the pose loss out of the Stereo Matcher.
+#include <gtest/gtest.h>
+
+#include <ego3dpose/model/model_config.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
+
+#include "model/model_test_util.hpp"
+
+namespace ego3dpose::model {
+namespace {
+
+using test_util::tiny_config;
+
+TEST(Networks, PaperPresetParameterCountMatchesReleasedModel) {
+  // Construction only: a forward pass of the paper model is far too slow for CI.
+  Ego3DPoseNet net(ModelConfig::from_preset("paper"));
+  EXPECT_EQ(count_parameters(*net), 178'363'613);  // incl. both unused ResNet fc layers
+  EXPECT_EQ(count_parameters(*net->joint_net), 36'143'562);
+  EXPECT_EQ(count_parameters(*net->pe_net), 36'156'900);
+  EXPECT_EQ(count_parameters(*net->autoencoder), 106'063'151);
+  EXPECT_EQ(count_parameters(*net->joint_net->encoder), 11'689'512);
+  EXPECT_EQ(count_parameters(*net->autoencoder->matcher->trunk->fc1), 33'560'576);
+  EXPECT_EQ(count_parameters(*net->autoencoder->reconstructor->deconv3), 88'322);
+}
+
+TEST(Networks, PaperBaselineParameterCount) {
+  ModelConfig c = ModelConfig::from_preset("paper");
+  c.variant = Variant::kBaseline;
+  Ego3DPoseNet net(c);
+  EXPECT_EQ(count_parameters(*net->autoencoder), 70'668'678);
+  EXPECT_EQ(count_parameters(*net), 106'812'240);
+}
+
+TEST(Networks, TorchvisionParameterNames) {
+  ResNet18Encoder enc(ResNet18Options{});
+  auto params = enc->named_parameters();
+  for (const char* name : {"conv1.weight", "bn1.weight", "layer1.0.conv1.weight",
+                           "layer2.0.downsample.0.weight", "layer2.0.downsample.1.bias",
+                           "layer4.1.bn2.weight", "fc.weight", "fc.bias"}) {
+    EXPECT_TRUE(params.contains(name)) << name;
+  }
+  EXPECT_TRUE(enc->named_buffers().contains("layer3.1.bn1.running_var"));
+}
+
+TEST(Networks, ForwardCostMatchesReference) {
+  ModelConfig paper = ModelConfig::from_preset("paper");
+  EXPECT_NEAR(forward_macs(paper, /*reconstruct=*/false) / 1e9, 55.37, 0.02);
+  EXPECT_NEAR(forward_macs(paper, /*reconstruct=*/true) / 1e9, 55.57, 0.02);
+  paper.variant = Variant::kBaseline;
+  EXPECT_NEAR(forward_macs(paper, /*reconstruct=*/true) / 1e9, 27.09, 0.02);  // §5.8 incl. rec.
+  EXPECT_LT(forward_macs(ModelConfig::from_preset("lite")), 1.5e9);
+}
+
+TEST(Networks, ResNetAndDecoderShapes) {
+  torch::manual_seed(0);
+  ResNet18Encoder enc(ResNet18Options{8, false});
+  torch::Tensor x = torch::randn({2, 3, 64, 64});
+  ResNetFeatures f = enc->forward(x);
+  EXPECT_EQ(f.layer1.sizes(), (std::vector<int64_t>{2, 8, 16, 16}));
+  EXPECT_EQ(f.layer2.sizes(), (std::vector<int64_t>{2, 16, 8, 8}));
+  EXPECT_EQ(f.layer3.sizes(), (std::vector<int64_t>{2, 32, 4, 4}));
+  EXPECT_EQ(f.layer4.sizes(), (std::vector<int64_t>{2, 64, 2, 2}));
+
+  HeatmapNetConfig hc;
+  hc.trunk_width = 8;
+  hc.lateral = {8, 8, 12, 16};
+  hc.up = {8, 8, 16};
+  HeatmapNet net(HeatmapNetOptions{hc, 15});
+  torch::Tensor out = net->forward(x, torch::randn({2, 3, 64, 64}));
+  EXPECT_EQ(out.sizes(), (std::vector<int64_t>{2, 30, 16, 16}));
+}
+
+TEST(Networks, PaperDecoderHasThe516Quirk) {
+  StereoDecoderOptions d;
+  d.in_channels = {128, 256, 512, 1024};
+  d.lateral = {128, 256, 516, 1024};
+  d.up = {512, 512, 1024};
+  d.out_channels = 30;
+  StereoDecoder dec(d);
+  EXPECT_EQ(dec->conv_up3->weight.size(1), 1540);
+  EXPECT_EQ(dec->conv_up2->weight.size(1), 1280);
+  EXPECT_EQ(dec->conv_up1->weight.size(1), 640);
+}
+
+TEST(Networks, EveryVariantForwardShapes) {
+  for (Variant v : {Variant::kBaseline, Variant::kBaselinePH, Variant::kBaselineSM,
+                    Variant::kFull, Variant::kHeOd, Variant::kSmOnly}) {
+    SCOPED_TRACE(to_string(v));
+    torch::manual_seed(1);
+    ModelConfig c = tiny_config(v);
+    Ego3DPoseNet net(c);
+    const VariantParts p = variant_parts(v);
+    Ego3DPoseOutput out =
+        net->forward(torch::randn({2, 3, 64, 64}), torch::randn({2, 3, 64, 64}), true);
+    EXPECT_EQ(out.stage2.pose.sizes(), (std::vector<int64_t>{2, 16, 3}));
+    EXPECT_EQ(out.joint_heatmaps.defined(), p.joint_heatmaps);
+    EXPECT_EQ(out.pe_heatmaps.defined(), p.pe_heatmaps);
+    if (p.joint_heatmaps) {
+      EXPECT_EQ(out.joint_heatmaps.sizes(), (std::vector<int64_t>{2, 30, 16, 16}));
+    }
+    if (p.pe_heatmaps) {
+      EXPECT_EQ(out.pe_heatmaps.sizes(), (std::vector<int64_t>{2, 56, 16, 16}));
+    }
+    const bool has_rot = p.stereo_matcher || p.orientation_decoder;
+    ASSERT_EQ(out.stage2.limb_rot.defined(), has_rot);
+    if (has_rot) {
+      EXPECT_EQ(out.stage2.limb_rot.sizes(), (std::vector<int64_t>{2, 42}));
+    }
+    ASSERT_EQ(out.stage2.reconstruction.defined(), p.heatmap_encoder);
+    if (p.heatmap_encoder) {
+      const int64_t in = 30 + (p.encoder_sees_pe ? 56 : 0);
+      EXPECT_EQ(out.stage2.reconstruction.sizes(), (std::vector<int64_t>{2, in, 16, 16}));
+      EXPECT_EQ(out.stage2.latent.sizes(), (std::vector<int64_t>{2, 20}));
+    }
+  }
+}
+
+TEST(Networks, SharedHeatmapNetSplitsBothHeads) {
+  ModelConfig c = tiny_config(Variant::kFull);
+  c.shared_heatmap_net = true;
+  Ego3DPoseNet net(c);
+  EXPECT_FALSE(net->joint_net);
+  EXPECT_FALSE(net->pe_net);
+  ASSERT_TRUE(net->shared_net);
+  torch::Tensor l = torch::randn({1, 3, 64, 64});
+  torch::Tensor r = torch::randn({1, 3, 64, 64});
+  net->eval();
+  torch::Tensor joint, pe;
+  net->heatmaps(l, r, joint, pe);
+  torch::Tensor raw = net->shared_net->forward(l, r);
+  ASSERT_EQ(raw.size(1), 2 * (15 + 28));
+  EXPECT_TRUE(torch::equal(joint.slice(1, 0, 15), raw.slice(1, 0, 15)));
+  EXPECT_TRUE(torch::equal(joint.slice(1, 15, 30), raw.slice(1, 43, 58)));
+  EXPECT_TRUE(torch::equal(pe.slice(1, 0, 28), raw.slice(1, 15, 43)));
+  EXPECT_TRUE(torch::equal(pe.slice(1, 28, 56), raw.slice(1, 58, 86)));
+}
+
+TEST(Networks, LimbFoldPutsEachLimbsFourMapsInOneRow) {
+  Ego3DAutoencoder ae(tiny_config(Variant::kFull));
+  // Channel value = channel index, so each folded row's content names its source channels.
+  torch::Tensor pe = torch::arange(56, torch::kFloat).view({1, 56, 1, 1}).expand({2, 56, 16, 16});
+  pe = pe + torch::tensor({0.0F, 100.0F}).view({2, 1, 1, 1});
+  torch::Tensor folded = ae->fold_limbs(torch::Tensor(), pe.contiguous());
+  ASSERT_EQ(folded.sizes(), (std::vector<int64_t>{28, 4, 16, 16}));
+  for (int64_t b = 0; b < 2; ++b) {
+    for (int64_t limb = 0; limb < 14; ++limb) {
+      for (int64_t g = 0; g < 4; ++g) {  // L cos, L sin, R cos, R sin
+        EXPECT_FLOAT_EQ(folded[b * 14 + limb][g][3][5].item<float>(),
+                        static_cast<float>(g * 14 + limb + 100 * b));
+      }
+    }
+  }
+}
+
+TEST(Networks, MatcherOnJointsReadsEachLimbsTwoJointHeatmaps) {
+  Ego3DAutoencoder ae(tiny_config(Variant::kBaselineSM));
+  torch::Tensor joint =
+      torch::arange(30, torch::kFloat).view({1, 30, 1, 1}).expand({1, 30, 16, 16}).contiguous();
+  torch::Tensor folded = ae->fold_limbs(joint, torch::Tensor());
+  ASSERT_EQ(folded.sizes(), (std::vector<int64_t>{14, 4, 16, 16}));
+  // Limb 6: upperarm_l (2) → thigh_l (8); heatmap channel = joint − 1.
+  EXPECT_FLOAT_EQ(folded[6][0][0][0].item<float>(), 1.0F);
+  EXPECT_FLOAT_EQ(folded[6][1][0][0].item<float>(), 7.0F);
+  EXPECT_FLOAT_EQ(folded[6][2][0][0].item<float>(), 16.0F);
+  EXPECT_FLOAT_EQ(folded[6][3][0][0].item<float>(), 22.0F);
+}
+
+TEST(Networks, NoGradientReachesStereoMatcherFromPoseLoss) {
+  torch::manual_seed(2);
+  Ego3DAutoencoder ae(tiny_config(Variant::kFull));
+  ae->train();
+  torch::Tensor joint = torch::rand({4, 30, 16, 16});
+  torch::Tensor pe = torch::rand({4, 56, 16, 16});
+  AutoencoderOutput out = ae->forward(joint, pe, false);
+  out.pose.pow(2).mean().backward();
+  for (const auto& p : ae->matcher->parameters()) {
+    EXPECT_TRUE(!p.grad().defined() || p.grad().abs().max().item<float>() == 0.0F);
+  }
+  float encoder_grad = 0.0F;
+  for (const auto& p : ae->encoder->parameters()) {
+    if (p.grad().defined()) encoder_grad += p.grad().abs().sum().item<float>();
+  }
+  EXPECT_GT(encoder_grad, 0.0F);
+
+  // The orientation loss does train the matcher.
+  ae->zero_grad();
+  out = ae->forward(joint, pe, false);
+  out.limb_rot.pow(2).mean().backward();
+  float matcher_grad = 0.0F;
+  for (const auto& p : ae->matcher->parameters()) {
+    if (p.grad().defined()) matcher_grad += p.grad().abs().sum().item<float>();
+  }
+  EXPECT_GT(matcher_grad, 0.0F);
+}
+
+TEST(Networks, AutoencoderInitialisation) {
+  torch::manual_seed(3);
+  ModelConfig c = ModelConfig::from_preset("lite");
+  Ego3DAutoencoder ae(c);
+  // BatchNorm2d weights ~ U(0.02, 1); BatchNorm1d keeps 1 (reference §5.6).
+  torch::Tensor w2 = ae->encoder->conv1->bn->weight;
+  EXPECT_GE(w2.min().item<float>(), 0.02F);
+  EXPECT_LE(w2.max().item<float>(), 1.0F);
+  EXPECT_LT(w2.max().item<float>() - w2.min().item<float>(), 0.999F);
+  EXPECT_GT(w2.std().item<float>(), 0.05F);
+  EXPECT_TRUE(torch::all(ae->encoder->fc1->bn->weight == 1.0F).item<bool>());
+  // Kaiming-normal fan_in, bias 0.
+  torch::Tensor fw = ae->encoder->fc1->fc->weight;
+  const double expected_std = std::sqrt(2.0 / static_cast<double>(fw.size(1)));
+  EXPECT_NEAR(fw.std().item<double>(), expected_std, 0.05 * expected_std);
+  EXPECT_EQ(ae->encoder->fc1->fc->bias.abs().max().item<float>(), 0.0F);
+}
+
+TEST(Networks, VariantNamesRoundTrip) {
+  for (const char* name : {"baseline", "b+ph", "b+sm", "full", "he+od", "sm"}) {
+    EXPECT_EQ(to_string(variant_from_string(name)), name);
+  }
+  EXPECT_THROW(variant_from_string("fancy"), std::invalid_argument);
+  EXPECT_THROW(ModelConfig::from_preset("huge"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ego3dpose::model

@@ -1,0 +1,129 @@
+// PoseEstimator: a saved network gives the same pose (in metres) through the torch-free API as
+// when run directly; batches equal single pairs; heatmaps on request; bad files are rejected.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include <ego3dpose/model/nn/checkpoint.hpp>
+#include <ego3dpose/model/pose_estimator.hpp>
+
+#include "model/model_test_util.hpp"
+
+namespace ego3dpose::model {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Fixture {
+  explicit Fixture(Variant variant, const std::string& name) {
+    dir = fs::temp_directory_path() / ("ego3dpose_pe_" + std::to_string(::getpid()) + name);
+    fs::create_directories(dir);
+    torch::manual_seed(21);
+    net = Ego3DPoseNet(test_util::tiny_config(variant));
+    net->train();
+    (void)net->forward(torch::randn({4, 3, 64, 64}), torch::randn({4, 3, 64, 64}));
+    net->eval();
+    path = (dir / "m.ckpt").string();
+    CheckpointInfo info;
+    info.stage = "stage2";
+    save_model(path, info, net);
+  }
+  ~Fixture() { fs::remove_all(dir); }
+  fs::path dir;
+  std::string path;
+  Ego3DPoseNet net{nullptr};
+};
+
+std::vector<float> random_pairs(int batch, int size, uint64_t seed) {
+  torch::manual_seed(seed);
+  torch::Tensor t = torch::randn({batch, 2, 3, size, size});
+  return std::vector<float>(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
+}
+
+TEST(PoseEstimator, MatchesDirectForwardInMetres) {
+  Fixture f(Variant::kFull, "full");
+  PoseEstimatorConfig config;
+  config.checkpoint = f.path;
+  config.threads = 1;
+  PoseEstimator estimator(config);
+  ASSERT_EQ(estimator.image_size(), 64);
+  ASSERT_EQ(estimator.floats_per_pair(), 2U * 3U * 64U * 64U);
+  EXPECT_EQ(estimator.model_config().variant, Variant::kFull);
+
+  std::vector<float> data = random_pairs(1, 64, 3);
+  PoseEstimate e = estimator.estimate(data.data(), /*with_heatmaps=*/true);
+  torch::Tensor pairs = torch::from_blob(data.data(), {1, 2, 3, 64, 64});
+  torch::NoGradGuard no_grad;
+  Ego3DPoseOutput direct = f.net->forward(pairs.select(1, 0), pairs.select(1, 1));
+  ASSERT_EQ(e.joints_m.size(), 48U);
+  for (int j = 0; j < 16; ++j) {
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(e.joints_m[static_cast<size_t>(j * 3 + k)],
+                  direct.stage2.pose[0][j][k].item<float>() * 0.01F, 1e-5F);
+    }
+  }
+  ASSERT_EQ(e.limb_directions.size(), 42U);
+  ASSERT_EQ(e.limb_norms.size(), 14U);
+  for (int l = 0; l < 14; ++l) {
+    torch::Tensor raw = direct.stage2.limb_rot[0].slice(0, l * 3, l * 3 + 3);
+    EXPECT_NEAR(e.limb_norms[static_cast<size_t>(l)], raw.norm().item<float>(), 1e-4F);
+    EXPECT_NEAR(e.limb_directions[static_cast<size_t>(l * 3)],
+                (raw[0] / raw.norm()).item<float>(), 1e-4F);
+  }
+  EXPECT_EQ(e.joint_heatmaps.size(), 30U * 16U * 16U);
+  EXPECT_EQ(e.pe_heatmaps.size(), 56U * 16U * 16U);
+  EXPECT_NEAR(e.pe_heatmaps[5], direct.pe_heatmaps.flatten()[5].item<float>(), 1e-5F);
+
+  PoseEstimate without = estimator.estimate(data.data());
+  EXPECT_TRUE(without.joint_heatmaps.empty());
+  EXPECT_TRUE(without.pe_heatmaps.empty());
+}
+
+TEST(PoseEstimator, BatchEqualsSinglePairs) {
+  Fixture f(Variant::kFull, "batch");
+  PoseEstimatorConfig config;
+  config.checkpoint = f.path;
+  config.channels_last = false;
+  PoseEstimator estimator(config);
+  std::vector<float> data = random_pairs(3, 64, 4);
+  std::vector<PoseEstimate> batch = estimator.estimate_batch(data.data(), 3);
+  ASSERT_EQ(batch.size(), 3U);
+  for (size_t b = 0; b < 3; ++b) {
+    PoseEstimate single = estimator.estimate(data.data() + b * estimator.floats_per_pair());
+    for (size_t i = 0; i < single.joints_m.size(); ++i) {
+      EXPECT_NEAR(batch[b].joints_m[i], single.joints_m[i], 1e-5F);
+    }
+  }
+  EXPECT_GT(std::abs(batch[0].joints_m[3] - batch[1].joints_m[3]), 0.0F);
+}
+
+TEST(PoseEstimator, VariantWithoutLimbPathDerivesDirectionsFromJoints) {
+  Fixture f(Variant::kBaseline, "baseline");
+  PoseEstimatorConfig config;
+  config.checkpoint = f.path;
+  PoseEstimator estimator(config);
+  std::vector<float> data = random_pairs(1, 64, 5);
+  PoseEstimate e = estimator.estimate(data.data(), true);
+  EXPECT_TRUE(e.limb_norms.empty());
+  EXPECT_TRUE(e.pe_heatmaps.empty());
+  EXPECT_EQ(e.joint_heatmaps.size(), 30U * 16U * 16U);
+  // Limb 0: neck (1) → upperarm_l (2).
+  float d[3];
+  float n = 0.0F;
+  for (int k = 0; k < 3; ++k) {
+    d[k] = e.joints_m[static_cast<size_t>(2 * 3 + k)] - e.joints_m[static_cast<size_t>(3 + k)];
+    n += d[k] * d[k];
+  }
+  n = std::sqrt(n);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(e.limb_directions[static_cast<size_t>(k)], d[k] / n, 1e-4F);
+}
+
+TEST(PoseEstimator, BadCheckpointIsRejected) {
+  PoseEstimatorConfig config;
+  config.checkpoint = "/nonexistent/model.ckpt";
+  EXPECT_THROW(PoseEstimator{config}, CheckpointError);
+}
+
+}  // namespace
+}  // namespace ego3dpose::model

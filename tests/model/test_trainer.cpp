@@ -1,0 +1,169 @@
+// The trainer: a tiny model overfits 8 generated samples (MPJPE down ≥ 90%); a run is
+// deterministic for a seed on CPU; a run interrupted between the stages resumes to the same
+// result; the config loader names bad keys; the LR schedule matches reference §7.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/model/blob_samples.hpp>
+#include <ego3dpose/model/nn/checkpoint.hpp>
+#include <ego3dpose/model/nn/losses.hpp>
+#include <ego3dpose/model/trainer.hpp>
+
+#include "model/model_test_util.hpp"
+
+namespace ego3dpose::model {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TempDir {
+  explicit TempDir(const std::string& name)
+      : path(fs::temp_directory_path() / ("ego3dpose_train_" + std::to_string(::getpid()) + name)) {
+    fs::remove_all(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+  fs::path path;
+};
+
+TrainerConfig tiny_trainer(int stage1_epochs, int stage2_epochs) {
+  TrainerConfig c;
+  c.model = test_util::tiny_config(Variant::kFull);
+  c.batch_size = 8;
+  c.seed = 3;
+  c.threads = 1;
+  c.checkpoint_every_epochs = 1000;  // fsync per 1-step epoch would dominate the test's time
+  c.stage1 = StageSchedule{stage1_epochs, 0, 0, 1e-3};
+  c.stage2 = StageSchedule{stage2_epochs, 0, 0, 1.0};
+  c.dadapt_d0 = 1e-2;  // tiny problem: start near the step size D-Adaptation would reach
+  c.log_every = 1000;
+  return c;
+}
+
+BlobSampleSource blobs(size_t count) {
+  BlobSamplesConfig b;
+  b.count = count;
+  b.image_size = 64;
+  b.seed = 7;
+  return BlobSampleSource(b);
+}
+
+TEST(Trainer, LambdaScheduleMatchesReference) {
+  StageSchedule s1{5, 5, 0, 1e-3};
+  EXPECT_DOUBLE_EQ(s1.multiplier(1), 1.0);
+  EXPECT_DOUBLE_EQ(s1.multiplier(5), 1.0);
+  EXPECT_NEAR(s1.multiplier(6), 0.8333, 1e-4);
+  EXPECT_NEAR(s1.multiplier(10), 0.1667, 1e-4);
+  StageSchedule s2{5, 10, 0, 1.0};
+  EXPECT_NEAR(s2.multiplier(6), 0.9091, 1e-4);
+  EXPECT_NEAR(s2.multiplier(15), 0.0909, 1e-4);
+  EXPECT_EQ(s2.epochs(), 15);
+}
+
+TEST(Trainer, BlobSamplesAreConsistent) {
+  BlobSampleSource source = blobs(2);
+  StereoSample a = source.load(1);
+  StereoSample b = source.load(1);
+  EXPECT_EQ(a.images[0], b.images[0]);  // deterministic per index
+  EXPECT_NE(a.images[0], source.load(0).images[0]);
+  EXPECT_EQ(a.images[0].size(), 3U * 64U * 64U);
+  EXPECT_EQ(a.targets[0].joint_heatmaps.size(), 15U * 16U * 16U);
+  EXPECT_EQ(a.targets[1].pe_maps.size(), 28U * 16U * 16U);
+  EXPECT_EQ(a.pose_local_m.size(), 48U);
+  EXPECT_EQ(a.limb_directions.size(), 42U);
+}
+
+TEST(Trainer, TinyModelOverfitsEightSamples) {
+  TempDir dir("overfit");
+  BlobSampleSource source = blobs(8);
+  TrainerConfig config = tiny_trainer(10, 150);
+  // The reference's D-Adapt SGD needs thousands of steps to move a cm-scale output from 0; to
+  // overfit within CI's time stage 2 uses the UnrealEgo repo's Adam with a larger rate. The
+  // D-Adapt path is exercised by DeterministicAndResumable.
+  config.stage2_optimizer = "adam";
+  config.stage2.lr = 1e-2;
+  Trainer trainer(config, source, nullptr, dir.path.string());
+  const double before = trainer.evaluate_mpjpe_mm(source);
+  const TrainSummary summary = trainer.run();
+  const double after = trainer.evaluate_mpjpe_mm(source);
+  EXPECT_EQ(summary.stage1_steps, 10);
+  EXPECT_EQ(summary.stage2_steps, 150);
+  EXPECT_LE(after, 0.1 * before) << "MPJPE before " << before << " mm, after " << after << " mm";
+  for (const char* f : {"model.ckpt", "last.ckpt", "stage1.ckpt", "stage2.ckpt", "config.json",
+                        "loss_log.jsonl"}) {
+    EXPECT_TRUE(fs::exists(dir.path / f)) << f;
+  }
+  // The final checkpoint loads and reproduces the trainer's evaluation.
+  CheckpointInfo info;
+  Ego3DPoseNet net = load_model((dir.path / "model.ckpt").string(), &info);
+  EXPECT_EQ(info.stage, "stage2");
+  EXPECT_FALSE(info.training_config.empty());
+}
+
+TEST(Trainer, DeterministicAndResumable) {
+  BlobSampleSource source = blobs(8);
+  TrainerConfig config = tiny_trainer(3, 3);
+  config.batch_size = 4;
+
+  TempDir a("det_a");
+  Trainer(config, source, nullptr, a.path.string()).run();
+  TempDir b("det_b");
+  Trainer(config, source, nullptr, b.path.string()).run();
+  // Interrupted after stage 1, then resumed for stage 2.
+  TempDir c("det_c");
+  TrainerConfig first = config;
+  first.stages = "stage1";
+  Trainer(first, source, nullptr, c.path.string()).run();
+  Trainer(config, source, nullptr, c.path.string()).run();
+
+  Ego3DPoseNet na = load_model((a.path / "model.ckpt").string());
+  Ego3DPoseNet nb = load_model((b.path / "model.ckpt").string());
+  Ego3DPoseNet nc = load_model((c.path / "model.ckpt").string());
+  auto pa = na->named_parameters();
+  auto pb = nb->named_parameters();
+  auto pc = nc->named_parameters();
+  for (const auto& p : pa) {
+    EXPECT_TRUE(torch::equal(p.value(), pb[p.key()])) << "run-to-run: " << p.key();
+    EXPECT_TRUE(torch::equal(p.value(), pc[p.key()])) << "resumed: " << p.key();
+  }
+  // Two stage-2 epochs of 2 steps each were logged after the resume too.
+  std::ifstream log(c.path / "loss_log.jsonl");
+  int lines = 0;
+  for (std::string line; std::getline(log, line);) ++lines;
+  EXPECT_GE(lines, 6);
+}
+
+TEST(Trainer, ConfigErrorsNameTheKey) {
+  ConfigReader ok = ConfigReader::from_string(
+      "model: {preset: lite, variant: b+sm}\n"
+      "train: {batch_size: 4, seed: 9, stage2: {niter: 2, niter_decay: 1, optimizer: adam}}\n"
+      "losses: {mpjpe: 0.2}\n",
+      "t.yaml");
+  TrainerConfig c;
+  c.load(ok);
+  EXPECT_EQ(c.model.variant, Variant::kBaselineSM);
+  EXPECT_EQ(c.model.preset, "lite");
+  EXPECT_EQ(c.batch_size, 4);
+  EXPECT_EQ(c.seed, 9U);
+  EXPECT_EQ(c.stage2.epochs(), 3);
+  EXPECT_EQ(c.stage2_optimizer, "adam");
+  ASSERT_TRUE(c.losses);
+  EXPECT_DOUBLE_EQ(c.losses->mpjpe, 0.2);
+
+  for (const char* bad : {"train: {batch_size: 0}", "train: {stage2: {optimizer: sgd}}",
+                          "model: {variant: fancy}", "train: {stages: three}"}) {
+    ConfigReader r = ConfigReader::from_string(bad, "bad.yaml");
+    TrainerConfig t;
+    try {
+      t.load(r);
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("bad.yaml"), std::string::npos) << e.what();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace ego3dpose::model

@@ -1,0 +1,243 @@
+// BVH / DeepMimic readers on hand-written files, malformed ones, resampling and the procedural
+// generator (no shared data needed).
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include <ego3dpose/sim/motion.hpp>
+#include <ego3dpose/sim/procedural.hpp>
+#include <ego3dpose/sim/retarget.hpp>
+
+namespace ego3dpose::sim {
+namespace {
+
+const char* kTwoJointBvh = R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Arm
+  {
+    OFFSET 0 10 0
+    CHANNELS 3 Xrotation Yrotation Zrotation
+    End Site
+    {
+      OFFSET 5 0 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.5
+1 2 3 0 0 0 0 0 0
+1 2 3 90 0 0 0 0 90
+)";
+
+std::string expect_error(const std::string& text, const std::string& name) {
+  try {
+    parse_bvh(text, name);
+  } catch (const MotionError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no error for " << name;
+  return "";
+}
+
+TEST(Bvh, ParsesHierarchyChannelsAndFrameTime) {
+  const SourceMotion m = parse_bvh(kTwoJointBvh, "two.bvh");
+  ASSERT_EQ(m.joints.size(), 3u);
+  EXPECT_EQ(m.joints[1].name, "Arm");
+  EXPECT_EQ(m.joints[2].name, "Arm_End");
+  EXPECT_EQ(m.joints[2].parent, 1);
+  EXPECT_DOUBLE_EQ(m.frame_time_s, 0.5);
+  ASSERT_EQ(m.num_frames(), 2u);
+  // Frame 0: root translated by (1, 2, 3); end site at (1+5, 2+10, 3).
+  auto g0 = m.global_transforms(0);
+  EXPECT_NEAR((g0[2].translation() - Eigen::Vector3d(6, 12, 3)).norm(), 0.0, 1e-9);
+  // Frame 1: root Rz(90) maps the arm offset (0,10,0) to (-10,0,0); the arm's own Rz(90) on
+  // top turns the end-site offset (5,0,0) by 180° in all, to (-5,0,0).
+  auto g1 = m.global_transforms(1);
+  EXPECT_NEAR((g1[1].translation() - Eigen::Vector3d(1 - 10, 2, 3)).norm(), 0.0, 1e-9);
+  EXPECT_NEAR((g1[2].translation() - Eigen::Vector3d(1 - 15, 2, 3)).norm(), 0.0, 1e-9);
+}
+
+TEST(Bvh, RotationOrderFollowsTheChannelList) {
+  // Zrotation then Xrotation: R = Rz(90) * Rx(90). (0,1,0) -> Rx -> (0,0,1) -> Rz -> (0,0,1);
+  // the other order would give (-1,0,0) -> ... differs.
+  const std::string zx = R"(HIERARCHY
+ROOT A
+{
+  OFFSET 0 0 0
+  CHANNELS 2 Zrotation Xrotation
+  End Site
+  {
+    OFFSET 0 1 0
+  }
+}
+MOTION
+Frames: 1
+Frame Time: 0.1
+90 90
+)";
+  std::string xz = zx;
+  xz.replace(xz.find("Zrotation Xrotation"), 19, "Xrotation Zrotation");
+  const Eigen::Vector3d a = parse_bvh(zx, "zx.bvh").global_transforms(0)[1].translation();
+  const Eigen::Vector3d b = parse_bvh(xz, "xz.bvh").global_transforms(0)[1].translation();
+  EXPECT_NEAR((a - Eigen::Vector3d(0, 0, 1)).norm(), 0.0, 1e-9);
+  EXPECT_NEAR((b - Eigen::Vector3d(-1, 0, 0)).norm(), 0.0, 1e-9);
+}
+
+TEST(Bvh, MalformedFilesNameFileAndLine) {
+  std::string missing_number = kTwoJointBvh;
+  missing_number.replace(missing_number.find("OFFSET 0 10 0"), 13, "OFFSET 0 ten 0");
+  EXPECT_NE(expect_error(missing_number, "bad1.bvh").find("bad1.bvh:8:"), std::string::npos);
+
+  std::string short_frame = kTwoJointBvh;
+  short_frame.replace(short_frame.find("1 2 3 90 0 0 0 0 90"), 19, "1 2 3 90 0 0 0 0");
+  const std::string e2 = expect_error(short_frame, "bad2.bvh");
+  EXPECT_NE(e2.find("bad2.bvh:20:"), std::string::npos) << e2;
+  EXPECT_NE(e2.find("8 values"), std::string::npos) << e2;
+
+  std::string truncated = kTwoJointBvh;
+  truncated.resize(truncated.find("1 2 3 90"));
+  EXPECT_NE(expect_error(truncated, "bad3.bvh").find("bad3.bvh"), std::string::npos);
+
+  std::string bad_channel = kTwoJointBvh;
+  bad_channel.replace(bad_channel.find("Xrotation Yrotation Zrotation"), 9, "Wrotation");
+  EXPECT_NE(expect_error(bad_channel, "bad4.bvh").find("bad4.bvh:9: unknown channel"),
+            std::string::npos);
+
+  EXPECT_NE(expect_error("HIERARCHY\nROOT A\n{\n", "bad5.bvh").find("bad5.bvh:3:"),
+            std::string::npos);
+  EXPECT_THROW(read_bvh("/nonexistent/x.bvh"), MotionError);
+}
+
+TEST(Resample, SlerpsToTheTargetRateAndSpeed) {
+  const SourceMotion m = parse_bvh(kTwoJointBvh, "two.bvh");  // 2 frames, 0.5 s apart
+  const SourceMotion r = resample(m, 4.0);                    // 0.25 s steps
+  ASSERT_EQ(r.num_frames(), 3u);
+  const Eigen::Quaterniond mid = r.rotations[1][0];
+  EXPECT_NEAR(Eigen::AngleAxisd(mid).angle(), M_PI / 4, 1e-9);
+  const SourceMotion fast = resample(m, 4.0, 2.0);  // twice as fast: 0.25 s in all
+  EXPECT_EQ(fast.num_frames(), 2u);
+}
+
+TEST(DeepMimic, ReadsFramesWithCharacterOffsets) {
+  const auto dir = std::filesystem::temp_directory_path() / "ego3dpose_test_deepmimic";
+  std::filesystem::create_directories(dir);
+  {
+    std::ofstream c(dir / "humanoid3d_character.txt");
+    c << R"({"Skeleton": {"Joints": [
+      {"ID": 0, "Name": "root", "Type": "none", "Parent": -1, "AttachX": 0, "AttachY": 0, "AttachZ": 0},
+      {"ID": 1, "Name": "knee", "Type": "revolute", "Parent": 0, "AttachX": 0, "AttachY": -0.5, "AttachZ": 0},
+      {"ID": 2, "Name": "foot", "Type": "spherical", "Parent": 1, "AttachX": 0, "AttachY": -0.4, "AttachZ": 0}]}})";
+    std::ofstream m(dir / "clip.txt");
+    m << R"({"Loop": "none", "Frames": [
+      [0.5, 0, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0],
+      [0.5, 1, 1, 0, 1, 0, 0, 0, 1.5707963267948966, 1, 0, 0, 0]]})";
+    // Frames of varying duration are resampled to the first frame's rate.
+    std::ofstream uneven(dir / "uneven.txt");
+    uneven << R"({"Frames": [
+      [0.5, 0, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0],
+      [1.0, 1, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0],
+      [0.0, 3, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0]]})";
+    std::ofstream bad(dir / "bad.txt");
+    bad << R"({"Frames": [[0.5, 0, 1, 0, 1, 0, 0, 0]]})";
+  }
+  const SourceMotion m = read_deepmimic((dir / "clip.txt").string());
+  ASSERT_EQ(m.num_frames(), 2u);
+  EXPECT_DOUBLE_EQ(m.frame_time_s, 0.5);
+  auto g1 = m.global_transforms(1);
+  // Knee at (1, 0.5, 0); its 90° turn about z swings the shin (0,-0.4,0) to (0.4, 0, 0).
+  EXPECT_NEAR((g1[2].translation() - Eigen::Vector3d(1.4, 0.5, 0)).norm(), 0.0, 1e-9);
+  const SourceMotion u = read_deepmimic((dir / "uneven.txt").string());
+  ASSERT_EQ(u.num_frames(), 4u);                     // t = 0, 0.5, 1.0, 1.5
+  EXPECT_NEAR(u.translations[2][0].x(), 2.0, 1e-9);  // halfway through the 1 s frame
+  EXPECT_NEAR(u.translations[3][0].x(), 3.0, 1e-9);
+  try {
+    read_deepmimic((dir / "bad.txt").string());
+    FAIL() << "expected an error";
+  } catch (const MotionError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.txt"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("frame 0"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
+
+double bone_length(const BodyPose& p, int j) {
+  return (p.p_world[static_cast<size_t>(j)] - p.p_world[static_cast<size_t>(body_joint_parent(j))])
+      .norm();
+}
+
+TEST(Procedural, EveryMotionHasConstantBonesAndStandsOnTheGround) {
+  for (ProceduralMotion m : all_procedural_motions()) {
+    ProceduralOptions options;
+    options.lengths = default_bone_lengths(1.6);
+    const MotionClip clip = generate_procedural(m, 7, options);
+    ASSERT_EQ(clip.frames.size(), 120u);
+    EXPECT_FALSE(clip.unrealego_category.empty());
+    for (const auto& frame : clip.frames) {
+      for (int j = 1; j < kNumBodyJoints; ++j) {
+        ASSERT_NEAR(bone_length(frame, j), options.lengths[static_cast<size_t>(j)], 1e-9)
+            << procedural_motion_name(m) << " joint " << body_joint_name(j);
+      }
+      EXPECT_NEAR(ground_margin(frame, options.ground_clearance_m), 0.0, 1e-9);
+      double feet = 1e9;
+      for (int j : {kFootL, kFootR, kBallL, kBallR}) {
+        feet = std::min(feet, frame.p_world[static_cast<size_t>(j)].z());
+      }
+      EXPECT_GE(feet, options.ground_clearance_m - 1e-9);
+      // The head stays above the pelvis in everything we generate.
+      EXPECT_GT(frame.p_world[kHead].z(), frame.p_world[kPelvis].z());
+    }
+  }
+}
+
+TEST(Procedural, WalkMovesForwardAndIsDeterministic) {
+  const MotionClip a = generate_procedural(ProceduralMotion::kWalk, 3);
+  const MotionClip b = generate_procedural(ProceduralMotion::kWalk, 3);
+  const MotionClip c = generate_procedural(ProceduralMotion::kWalk, 4);
+  EXPECT_GT((a.frames.back().p_world[kPelvis] - a.frames.front().p_world[kPelvis]).head<2>().norm(),
+            2.0);
+  EXPECT_EQ(a.frames[50].p_world[kHandL], b.frames[50].p_world[kHandL]);
+  EXPECT_NE(a.frames[50].p_world[kHandL], c.frames[50].p_world[kHandL]);
+  EXPECT_THROW(procedural_motion_from_name("moonwalk"), std::invalid_argument);
+}
+
+TEST(Augment, MirrorSwapsSidesAndNoiseKeepsBoneLengths) {
+  const MotionClip clip = generate_procedural(ProceduralMotion::kWave, 1);
+  const MotionClip m = mirrored(clip);
+  const auto& p = clip.frames[40].p_world;
+  const auto& q = m.frames[40].p_world;
+  EXPECT_NEAR(q[kHandL].y(), -p[kHandR].y(), 1e-12);
+  EXPECT_NEAR(q[kHandL].z(), p[kHandR].z(), 1e-12);
+  // The head frame stays a right-handed rotation with its left axis mirrored.
+  const Eigen::Matrix3d R = m.frames[40].R_world_head.toRotationMatrix();
+  EXPECT_NEAR(R.determinant(), 1.0, 1e-9);
+  EXPECT_NEAR(R(1, 0), -clip.frames[40].R_world_head.toRotationMatrix()(1, 0), 1e-9);
+
+  std::mt19937_64 rng(5);
+  const MotionClip noisy = with_noise(clip, 0.05, rng);
+  const BoneLengths longer = default_bone_lengths(1.95);
+  const MotionClip tall = with_lengths(noisy, longer);
+  for (size_t f = 0; f < clip.frames.size(); ++f) {
+    for (int j = 1; j < kNumBodyJoints; ++j) {
+      ASSERT_NEAR(bone_length(noisy.frames[f], j), clip.lengths[static_cast<size_t>(j)], 1e-9);
+      ASSERT_NEAR(bone_length(tall.frames[f], j), longer[static_cast<size_t>(j)], 1e-9);
+    }
+  }
+  EXPECT_GT((noisy.frames[60].p_world[kHandL] - clip.frames[60].p_world[kHandL]).norm(), 1e-3);
+}
+
+TEST(Category, KeywordsMapToUnrealEgoIds) {
+  EXPECT_EQ(unrealego_category_for("playground - forward jumps, turn around"), "001");
+  EXPECT_EQ(unrealego_category_for("walk backwards"), "021");
+  EXPECT_EQ(unrealego_category_for("Boxing"), "024");
+  EXPECT_EQ(unrealego_category_for("humanoid3d_walk"), "020");
+  EXPECT_EQ(unrealego_category_for("xyz"), "");
+}
+
+}  // namespace
+}  // namespace ego3dpose::sim
