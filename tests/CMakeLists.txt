@@ -18,3 +18,17 @@ endforeach()
 if(TARGET ego3dpose_cli_lib)
   ego3dpose_test_dir(app ego3dpose_cli_lib)
 endif()
+
+# The daemon's end-to-end tests start the real binary.
+if(TARGET app_test_daemon)
+  add_dependencies(app_test_daemon ego3dposed)
+  target_compile_definitions(app_test_daemon PRIVATE EGO3DPOSED_BIN="$<TARGET_FILE:ego3dposed>")
+endif()
+
+# systemd/ego3dpose.service, checked with systemd-analyze against the built daemon.
+if(TARGET ego3dposed)
+  add_test(NAME systemd_unit
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/test_unit.sh
+            ${PROJECT_SOURCE_DIR}/systemd/ego3dpose.service $<TARGET_FILE:ego3dposed>)
+  set_tests_properties(systemd_unit PROPERTIES SKIP_RETURN_CODE 77 LABELS systemd)
+endif()

@@ -1,5 +1,3 @@
-#include <ego3dpose/model/blob_samples.hpp>
-
 #include <array>
 #include <cmath>
 #include <random>
@@ -9,6 +7,7 @@
 
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/core/targets.hpp>
+#include <ego3dpose/model/blob_samples.hpp>
 
 namespace ego3dpose::model {
 
@@ -19,13 +18,22 @@ constexpr double kPi = 3.14159265358979323846;
 // A standing body seen from a head-mounted, downward-looking camera (reference §11's synthetic
 // skeleton, left-camera OpenCV frame, metres).
 const std::array<Eigen::Vector3d, 16>& base_pose() {
-  static const std::array<Eigen::Vector3d, 16> pose = {
-      Eigen::Vector3d(0.00, -0.08, 0.05), {0.00, 0.05, 0.10},  {-0.18, 0.12, 0.15},
-      {0.18, 0.12, 0.15},                 {-0.28, 0.35, 0.20}, {0.28, 0.35, 0.20},
-      {-0.30, 0.55, 0.35},                {0.26, 0.52, 0.12},  {-0.12, 0.60, 0.40},
-      {0.12, 0.60, 0.40},                 {-0.14, 1.00, 0.55}, {0.14, 1.00, 0.50},
-      {-0.15, 1.40, 0.70},                {0.15, 1.38, 0.65},  {-0.15, 1.45, 0.85},
-      {0.15, 1.43, 0.80}};
+  static const std::array<Eigen::Vector3d, 16> pose = {Eigen::Vector3d(0.00, -0.08, 0.05),
+                                                       {0.00, 0.05, 0.10},
+                                                       {-0.18, 0.12, 0.15},
+                                                       {0.18, 0.12, 0.15},
+                                                       {-0.28, 0.35, 0.20},
+                                                       {0.28, 0.35, 0.20},
+                                                       {-0.30, 0.55, 0.35},
+                                                       {0.26, 0.52, 0.12},
+                                                       {-0.12, 0.60, 0.40},
+                                                       {0.12, 0.60, 0.40},
+                                                       {-0.14, 1.00, 0.55},
+                                                       {0.14, 1.00, 0.50},
+                                                       {-0.15, 1.40, 0.70},
+                                                       {0.15, 1.38, 0.65},
+                                                       {-0.15, 1.45, 0.85},
+                                                       {0.15, 1.43, 0.80}};
   return pose;
 }
 
@@ -49,19 +57,26 @@ Eigen::Vector3d joint_colour(int j) {
   const double fr = k - std::floor(k);
   const double p = v * (1 - s), q = v * (1 - fr * s), t = v * (1 - (1 - fr) * s);
   switch (i) {
-    case 0: return {v, t, p};
-    case 1: return {q, v, p};
-    case 2: return {p, v, t};
-    case 3: return {p, q, v};
-    case 4: return {t, p, v};
-    default: return {v, p, q};
+    case 0:
+      return {v, t, p};
+    case 1:
+      return {q, v, p};
+    case 2:
+      return {p, v, t};
+    case 3:
+      return {p, q, v};
+    case 4:
+      return {t, p, v};
+    default:
+      return {v, p, q};
   }
 }
 
 std::vector<float> draw(const std::vector<Eigen::Vector2d>& pts2d, int size, double sigma) {
   const auto s = static_cast<size_t>(size);
   std::array<std::vector<double>, 3> rgb;
-  for (auto& plane : rgb) plane.assign(s * s, 0.0);
+  for (auto& plane : rgb)
+    plane.assign(s * s, 0.0);
   const int radius = static_cast<int>(std::ceil(3 * sigma));
   for (size_t j = 0; j < pts2d.size(); ++j) {
     const Eigen::Vector3d colour = joint_colour(static_cast<int>(j));
@@ -73,7 +88,8 @@ std::vector<float> draw(const std::vector<Eigen::Vector2d>& pts2d, int size, dou
         const double dy = y - pts2d[j].y();
         const double w = std::exp(-(dx * dx + dy * dy) / (2 * sigma * sigma));
         const size_t i = static_cast<size_t>(y) * s + static_cast<size_t>(x);
-        for (int c = 0; c < 3; ++c) rgb[c][i] = std::max(rgb[c][i], w * colour[c]);
+        for (int c = 0; c < 3; ++c)
+          rgb[c][i] = std::max(rgb[c][i], w * colour[c]);
       }
     }
   }
@@ -122,9 +138,11 @@ StereoSample BlobSampleSource::load(size_t index) const {
   options.heatmap_size = config_.image_size / 4;
   sample.targets = targets::make_stereo_targets(sk, pts2d, pts3d, options);
   std::vector<Eigen::Vector3d> local;
-  for (const auto& p : left) local.push_back(p - pelvis);
+  for (const auto& p : left)
+    local.push_back(p - pelvis);
   for (const auto& p : local) {
-    for (int k = 0; k < 3; ++k) sample.pose_local_m.push_back(static_cast<float>(p[k]));
+    for (int k = 0; k < 3; ++k)
+      sample.pose_local_m.push_back(static_cast<float>(p[k]));
   }
   sample.limb_directions = targets::limb_orientations(sk, local);
   for (int v = 0; v < 2; ++v) {

@@ -2,8 +2,6 @@
 // std::streambuf code here (system headers, but the inlining point is this file).
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 
-#include <ego3dpose/model/nn/checkpoint.hpp>
-
 #include <array>
 #include <cstring>
 #include <ctime>
@@ -15,6 +13,7 @@
 
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/model/nn/checkpoint.hpp>
 
 #ifndef EGO3DPOSE_SOURCE_REVISION
 #define EGO3DPOSE_SOURCE_REVISION "unknown"
@@ -24,7 +23,7 @@ namespace ego3dpose::model {
 
 namespace {
 
-constexpr std::array<char, 16> kMagic = {'E', 'G', 'O', '3', 'D', 'P', 'O', 'S',
+constexpr std::array<char, 16> kMagic = {'E', 'G', 'O', '3', 'D', 'P', 'O',  'S',
                                          'E', '-', 'C', 'K', 'P', 'T', '\n', '\0'};
 // Metadata larger than this is not ours (protects against a huge allocation on a foreign file).
 constexpr uint64_t kMaxMetadataBytes = 64ULL << 20;
@@ -72,13 +71,16 @@ void load_archive(torch::serialize::InputArchive& archive, const std::string& by
   try {
     archive.load_from(bytes.data(), bytes.size());
   } catch (const c10::Error& e) {
-    throw CheckpointError(what + ": not a readable libtorch archive: " + e.what_without_backtrace());
+    throw CheckpointError(what +
+                          ": not a readable libtorch archive: " + e.what_without_backtrace());
   }
 }
 
 }  // namespace
 
-std::string build_source_revision() { return EGO3DPOSE_SOURCE_REVISION; }
+std::string build_source_revision() {
+  return EGO3DPOSE_SOURCE_REVISION;
+}
 
 std::string serialize_module(const torch::nn::Module& module) {
   torch::serialize::OutputArchive archive;
@@ -109,8 +111,10 @@ void deserialize_module(torch::nn::Module& module, const std::string& bytes,
     }
     target.copy_(value.to(target.device(), target.scalar_type()));
   };
-  for (auto& p : module.named_parameters(true)) load_one(p.key(), p.value(), false);
-  for (auto& b : module.named_buffers(true)) load_one(b.key(), b.value(), true);
+  for (auto& p : module.named_parameters(true))
+    load_one(p.key(), p.value(), false);
+  for (auto& b : module.named_buffers(true))
+    load_one(b.key(), b.value(), true);
 }
 
 std::string serialize_optimizer(const torch::optim::Optimizer& optimizer) {
@@ -126,8 +130,8 @@ void deserialize_optimizer(torch::optim::Optimizer& optimizer, const std::string
   try {
     optimizer.load(archive);
   } catch (const c10::Error& e) {
-    throw CheckpointError(what + ": optimiser state does not fit this optimiser: " +
-                          e.what_without_backtrace());
+    throw CheckpointError(
+        what + ": optimiser state does not fit this optimiser: " + e.what_without_backtrace());
   }
 }
 
@@ -182,9 +186,8 @@ CheckpointFile read_checkpoint(const std::string& path) {
   }
   const auto meta_len = get_at<uint64_t>(data, kMagic.size() + sizeof(uint32_t));
   if (meta_len > kMaxMetadataBytes || fixed + meta_len > data.size()) {
-    throw CheckpointError(path + ": truncated checkpoint (metadata of " +
-                          std::to_string(meta_len) + " bytes, file has " +
-                          std::to_string(data.size()) + ")");
+    throw CheckpointError(path + ": truncated checkpoint (metadata of " + std::to_string(meta_len) +
+                          " bytes, file has " + std::to_string(data.size()) + ")");
   }
   nlohmann::json meta;
   try {
@@ -210,9 +213,8 @@ CheckpointFile read_checkpoint(const std::string& path) {
       const auto bytes = s.at("bytes").get<uint64_t>();
       if (offset + bytes > data.size()) {
         throw CheckpointError(path + ": truncated checkpoint: section '" + name + "' needs " +
-                              std::to_string(bytes) + " bytes at offset " +
-                              std::to_string(offset) + ", the file has " +
-                              std::to_string(data.size()) + " bytes");
+                              std::to_string(bytes) + " bytes at offset " + std::to_string(offset) +
+                              ", the file has " + std::to_string(data.size()) + " bytes");
       }
       std::string body = data.substr(offset, bytes);
       if (fnv1a64(body) != s.at("fnv1a64").get<uint64_t>()) {
@@ -252,8 +254,10 @@ Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info) {
 
 int load_torchvision_resnet18(ResNet18Encoder& encoder, const std::string& path) {
   if (encoder->options.width != 64) {
-    throw CheckpointError(path + ": torchvision ResNet-18 weights need trunk width 64, the model "
-                                 "has " + std::to_string(encoder->options.width));
+    throw CheckpointError(path +
+                          ": torchvision ResNet-18 weights need trunk width 64, the model "
+                          "has " +
+                          std::to_string(encoder->options.width));
   }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw CheckpointError(path + ": cannot open weight file: " + std::strerror(errno));
@@ -292,7 +296,8 @@ int load_torchvision_resnet18(ResNet18Encoder& encoder, const std::string& path)
     target.copy_(it->second.to(target.device(), target.scalar_type()));
     ++loaded;
   };
-  for (auto& p : encoder->named_parameters(true)) load_one(p.key(), p.value(), false);
+  for (auto& p : encoder->named_parameters(true))
+    load_one(p.key(), p.value(), false);
   for (auto& b : encoder->named_buffers(true)) {
     // Old torchvision files predate num_batches_tracked.
     const bool optional = b.key().find("num_batches_tracked") != std::string::npos;
@@ -304,15 +309,18 @@ int load_torchvision_resnet18(ResNet18Encoder& encoder, const std::string& path)
 void save_tensor_dict(const std::map<std::string, torch::Tensor>& tensors,
                       const std::string& path) {
   c10::Dict<std::string, torch::Tensor> dict;
-  for (const auto& [name, tensor] : tensors) dict.insert(name, tensor.detach().contiguous());
+  for (const auto& [name, tensor] : tensors)
+    dict.insert(name, tensor.detach().contiguous());
   const std::vector<char> bytes = torch::pickle_save(c10::IValue(dict));
   write_file_atomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
 void save_torchvision_format(const ResNet18Encoder& encoder, const std::string& path) {
   std::map<std::string, torch::Tensor> tensors;
-  for (const auto& p : encoder->named_parameters(true)) tensors[p.key()] = p.value();
-  for (const auto& b : encoder->named_buffers(true)) tensors[b.key()] = b.value();
+  for (const auto& p : encoder->named_parameters(true))
+    tensors[p.key()] = p.value();
+  for (const auto& b : encoder->named_buffers(true))
+    tensors[b.key()] = b.value();
   save_tensor_dict(tensors, path);
 }
 

@@ -1,5 +1,3 @@
-#include <ego3dpose/model/model_bench.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <ctime>
@@ -7,6 +5,7 @@
 
 #include <torch/torch.h>
 
+#include <ego3dpose/model/model_bench.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
 
 namespace ego3dpose::model {
@@ -42,7 +41,8 @@ ForwardTiming time_forward(const ModelConfig& config, const ForwardTimingOptions
   timing.macs_per_pair = forward_macs(config, options.reconstruct);
   if (options.stage1_only) {
     timing.parameters = 0;
-    for (auto* m : net->heatmap_modules()) timing.parameters += count_parameters(*m);
+    for (auto* m : net->heatmap_modules())
+      timing.parameters += count_parameters(*m);
     timing.macs_per_pair = stage1_macs(config);
   }
 
@@ -60,7 +60,8 @@ ForwardTiming time_forward(const ModelConfig& config, const ForwardTimingOptions
     }
     return net->forward(left, right, options.reconstruct).stage2.pose;
   };
-  for (int i = 0; i < options.warmup; ++i) (void)run();
+  for (int i = 0; i < options.warmup; ++i)
+    (void)run();
   std::vector<double> cpu;
   for (int i = 0; i < options.iterations; ++i) {
     const double c0 = cpu_ms();

@@ -1,5 +1,3 @@
-#include <ego3dpose/model/model_config.hpp>
-
 #include <cmath>
 #include <stdexcept>
 
@@ -7,6 +5,7 @@
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/model/model_config.hpp>
 
 namespace ego3dpose::model {
 
@@ -58,8 +57,8 @@ Variant variant_from_string(std::string_view name) {
     valid += valid.empty() ? "" : ", ";
     valid += v.name;
   }
-  throw std::invalid_argument("unknown model variant '" + std::string(name) +
-                              "' (valid: " + valid + ")");
+  throw std::invalid_argument("unknown model variant '" + std::string(name) + "' (valid: " + valid +
+                              ")");
 }
 
 VariantParts variant_parts(Variant variant) {
@@ -96,7 +95,9 @@ VariantParts variant_parts(Variant variant) {
   return p;
 }
 
-std::vector<std::string> ModelConfig::preset_names() { return {"paper", "lite"}; }
+std::vector<std::string> ModelConfig::preset_names() {
+  return {"paper", "lite"};
+}
 
 ModelConfig ModelConfig::from_preset(std::string_view name) {
   ModelConfig c;
@@ -177,7 +178,8 @@ void ModelConfig::load(ConfigReader& reader) {
   ConfigReader n = reader.child("normalisation");
   n.get("image_mean", normalisation.image_mean);
   n.get("image_std", normalisation.image_std);
-  for (float s : normalisation.image_std) n.check(s > 0.0F, "image_std", "must be positive");
+  for (float s : normalisation.image_std)
+    n.check(s > 0.0F, "image_std", "must be positive");
   n.get("pose_unit_m", normalisation.pose_unit_m);
   n.check(normalisation.pose_unit_m > 0.0, "pose_unit_m", "must be positive");
 }
@@ -189,12 +191,18 @@ void ModelConfig::validate() const {
     throw std::invalid_argument("model config: image_size must be a positive multiple of 32");
   }
   positive(heatmap.trunk_width, "heatmap.trunk_width");
-  for (int v : heatmap.lateral) positive(v, "heatmap.lateral");
-  for (int v : heatmap.up) positive(v, "heatmap.up");
-  for (int v : autoencoder.conv) positive(v, "autoencoder.conv");
-  for (int v : autoencoder.fc) positive(v, "autoencoder.fc");
-  for (int v : autoencoder.matcher_conv) positive(v, "autoencoder.matcher_conv");
-  for (int v : autoencoder.matcher_fc) positive(v, "autoencoder.matcher_fc");
+  for (int v : heatmap.lateral)
+    positive(v, "heatmap.lateral");
+  for (int v : heatmap.up)
+    positive(v, "heatmap.up");
+  for (int v : autoencoder.conv)
+    positive(v, "autoencoder.conv");
+  for (int v : autoencoder.fc)
+    positive(v, "autoencoder.fc");
+  for (int v : autoencoder.matcher_conv)
+    positive(v, "autoencoder.matcher_conv");
+  for (int v : autoencoder.matcher_fc)
+    positive(v, "autoencoder.matcher_fc");
   positive(autoencoder.latent, "autoencoder.latent");
   positive(autoencoder.matcher_latent, "autoencoder.matcher_latent");
   positive(autoencoder.matcher_mlp, "autoencoder.matcher_mlp");
@@ -226,16 +234,24 @@ std::string ModelConfig::to_json() const {
   return j.dump(2);
 }
 
-const Skeleton& ModelConfig::skeleton() const { return skeleton_by_name(joint_set); }
-int ModelConfig::num_joints() const { return skeleton().num_joints(); }
+const Skeleton& ModelConfig::skeleton() const {
+  return skeleton_by_name(joint_set);
+}
+int ModelConfig::num_joints() const {
+  return skeleton().num_joints();
+}
 int ModelConfig::num_heatmaps() const {
   return static_cast<int>(skeleton().heatmap_joints().size());
 }
-int ModelConfig::num_limbs() const { return skeleton().num_limbs(); }
+int ModelConfig::num_limbs() const {
+  return skeleton().num_limbs();
+}
 
 namespace {
 
-double sq(double x) { return x * x; }
+double sq(double x) {
+  return x * x;
+}
 
 // One ResNet-18 view at side `s`, base width `w`.
 double resnet_macs(double s, double w) {

@@ -1,8 +1,7 @@
-#include <ego3dpose/model/nn/networks.hpp>
-
 #include <stdexcept>
 
 #include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
 
 namespace ego3dpose::model {
 
@@ -23,8 +22,7 @@ torch::Tensor up2(const torch::Tensor& x) {
                                .align_corners(true));
 }
 
-torch::nn::Conv2d conv(int64_t in, int64_t out, int64_t k, int64_t stride, int64_t pad,
-                       bool bias) {
+torch::nn::Conv2d conv(int64_t in, int64_t out, int64_t k, int64_t stride, int64_t pad, bool bias) {
   return torch::nn::Conv2d(
       torch::nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(bias));
 }
@@ -32,7 +30,9 @@ torch::nn::Conv2d conv(int64_t in, int64_t out, int64_t k, int64_t stride, int64
 std::array<int64_t, 3> widen(const std::array<int, 3>& a) {
   return {a[0], a[1], a[2]};
 }
-std::array<int64_t, 2> widen(const std::array<int, 2>& a) { return {a[0], a[1]}; }
+std::array<int64_t, 2> widen(const std::array<int, 2>& a) {
+  return {a[0], a[1]};
+}
 
 torch::nn::Sequential make_layer(int64_t in, int64_t out, int64_t stride) {
   torch::nn::Sequential layer;
@@ -75,27 +75,32 @@ void kaiming_fan_in(torch::nn::Module& root, bool bn2d_uniform) {
 // --- blocks ------------------------------------------------------------------------------------
 
 ConvBlockImpl::ConvBlockImpl(int64_t in_channels, int64_t out_channels)
-    : conv(register_module("conv", ego3dpose::model::conv(in_channels, out_channels, 4, 2, 1,
-                                                          true))),
+    : conv(register_module("conv",
+                           ego3dpose::model::conv(in_channels, out_channels, 4, 2, 1, true))),
       bn(register_module("bn", torch::nn::BatchNorm2d(out_channels))) {}
 
-torch::Tensor ConvBlockImpl::forward(const torch::Tensor& x) { return leaky(bn(conv(x))); }
+torch::Tensor ConvBlockImpl::forward(const torch::Tensor& x) {
+  return leaky(bn(conv(x)));
+}
 
 DeconvBlockImpl::DeconvBlockImpl(int64_t in_channels, int64_t out_channels)
-    : deconv(register_module(
-          "deconv", torch::nn::ConvTranspose2d(
-                        torch::nn::ConvTranspose2dOptions(in_channels, out_channels, 4)
-                            .stride(2)
-                            .padding(1)))),
+    : deconv(register_module("deconv", torch::nn::ConvTranspose2d(torch::nn::ConvTranspose2dOptions(
+                                                                      in_channels, out_channels, 4)
+                                                                      .stride(2)
+                                                                      .padding(1)))),
       bn(register_module("bn", torch::nn::BatchNorm2d(out_channels))) {}
 
-torch::Tensor DeconvBlockImpl::forward(const torch::Tensor& x) { return leaky(bn(deconv(x))); }
+torch::Tensor DeconvBlockImpl::forward(const torch::Tensor& x) {
+  return leaky(bn(deconv(x)));
+}
 
 FcBlockImpl::FcBlockImpl(int64_t in_features, int64_t out_features)
     : fc(register_module("fc", torch::nn::Linear(in_features, out_features))),
       bn(register_module("bn", torch::nn::BatchNorm1d(out_features))) {}
 
-torch::Tensor FcBlockImpl::forward(const torch::Tensor& x) { return leaky(bn(fc(x))); }
+torch::Tensor FcBlockImpl::forward(const torch::Tensor& x) {
+  return leaky(bn(fc(x)));
+}
 
 // --- ResNet-18 ---------------------------------------------------------------------------------
 
@@ -196,20 +201,10 @@ HeatmapNetImpl::HeatmapNetImpl(const HeatmapNetOptions& opts) : options(opts) {
 }
 
 torch::Tensor HeatmapNetImpl::forward(const torch::Tensor& left, const torch::Tensor& right) {
-  if (is_training()) {
-    // Two calls, not one 2B batch: BatchNorm statistics per view, as the released code (§5.1).
-    ResNetFeatures fl = encoder->forward(left);
-    ResNetFeatures fr = encoder->forward(right);
-    return decoder->forward(fl, fr);
-  }
-  // In eval mode BatchNorm uses running statistics, so one call on both views is the same
-  // function and halves the number of (small, batch-1) kernels on CPU.
-  const int64_t b = left.size(0);
-  ResNetFeatures f =
-      encoder->forward(torch::cat({left, right}, 0).contiguous(left.suggest_memory_format()));
-  auto half = [b](const torch::Tensor& t, int64_t i) { return t.narrow(0, i * b, b); };
-  ResNetFeatures fl{half(f.layer1, 0), half(f.layer2, 0), half(f.layer3, 0), half(f.layer4, 0)};
-  ResNetFeatures fr{half(f.layer1, 1), half(f.layer2, 1), half(f.layer3, 1), half(f.layer4, 1)};
+  // Two calls, not one 2B batch: BatchNorm statistics per view, as the released code (§5.1).
+  // (In eval mode one 2B call would be the same function, but on CPU it measured 2× slower.)
+  ResNetFeatures fl = encoder->forward(left);
+  ResNetFeatures fr = encoder->forward(right);
   return decoder->forward(fl, fr);
 }
 
@@ -241,7 +236,9 @@ MlpImpl::MlpImpl(int64_t in_features, std::vector<int64_t> hidden, int64_t out_f
   out = register_module("out", torch::nn::Linear(in, out_features));
 }
 
-torch::Tensor MlpImpl::forward(torch::Tensor x) { return out(blocks->forward(x)); }
+torch::Tensor MlpImpl::forward(torch::Tensor x) {
+  return out(blocks->forward(x));
+}
 
 HeatmapReconstructorImpl::HeatmapReconstructorImpl(const HeatmapReconstructorOptions& opts)
     : options(opts) {
@@ -349,8 +346,8 @@ Ego3DAutoencoderImpl::Ego3DAutoencoderImpl(const ModelConfig& config)
     limb_joint_channels = torch::tensor(idx, torch::kLong);
   }
   pose_decoder = register_module(
-      "pose_decoder", Mlp(pose_in, std::vector<int64_t>{a.pose_hidden, a.pose_hidden},
-                          3 * num_joints));
+      "pose_decoder",
+      Mlp(pose_in, std::vector<int64_t>{a.pose_hidden, a.pose_hidden}, 3 * num_joints));
   init_autoencoder(*this);
 }
 
@@ -375,8 +372,8 @@ torch::Tensor Ego3DAutoencoderImpl::fold_limbs(const torch::Tensor& joint,
       .reshape({batch * num_limbs, 4, h, h});
 }
 
-AutoencoderOutput Ego3DAutoencoderImpl::forward(const torch::Tensor& joint,
-                                                const torch::Tensor& pe, bool reconstruct) {
+AutoencoderOutput Ego3DAutoencoderImpl::forward(const torch::Tensor& joint, const torch::Tensor& pe,
+                                                bool reconstruct) {
   AutoencoderOutput out;
   const int64_t batch = joint.defined() ? joint.size(0) : pe.size(0);
   std::vector<torch::Tensor> decoder_in;
@@ -405,7 +402,8 @@ Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
   const int64_t pe = 2 * config.num_limbs();
   if (config.shared_heatmap_net) {
     const int64_t k = (parts.joint_heatmaps ? nh : 0) + (parts.pe_heatmaps ? pe : 0);
-    shared_net = register_module("heatmap_shared", HeatmapNet(HeatmapNetOptions{config.heatmap, k}));
+    shared_net =
+        register_module("heatmap_shared", HeatmapNet(HeatmapNetOptions{config.heatmap, k}));
   } else {
     if (parts.joint_heatmaps) {
       joint_net = register_module("heatmap_j", HeatmapNet(HeatmapNetOptions{config.heatmap, nh}));
@@ -451,8 +449,12 @@ std::vector<torch::nn::Module*> Ego3DPoseNetImpl::heatmap_modules() {
   return m;
 }
 
-void init_heatmap_decoder(torch::nn::Module& decoder) { kaiming_fan_in(decoder, false); }
-void init_autoencoder(torch::nn::Module& autoencoder) { kaiming_fan_in(autoencoder, true); }
+void init_heatmap_decoder(torch::nn::Module& decoder) {
+  kaiming_fan_in(decoder, false);
+}
+void init_autoencoder(torch::nn::Module& autoencoder) {
+  kaiming_fan_in(autoencoder, true);
+}
 
 void to_channels_last(torch::nn::Module& module) {
   torch::NoGradGuard no_grad;
@@ -464,11 +466,14 @@ void to_channels_last(torch::nn::Module& module) {
   }
 }
 
-void set_inference_float_mode() { at::globalContext().setFlushDenormal(true); }
+void set_inference_float_mode() {
+  at::globalContext().setFlushDenormal(true);
+}
 
 int64_t count_parameters(const torch::nn::Module& module) {
   int64_t n = 0;
-  for (const auto& p : module.parameters(/*recurse=*/true)) n += p.numel();
+  for (const auto& p : module.parameters(/*recurse=*/true))
+    n += p.numel();
   return n;
 }
 

@@ -1,5 +1,3 @@
-#include <ego3dpose/model/pose_estimator.hpp>
-
 #include <cmath>
 #include <stdexcept>
 
@@ -10,6 +8,7 @@
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
+#include <ego3dpose/model/pose_estimator.hpp>
 
 namespace ego3dpose::model {
 
@@ -48,9 +47,8 @@ struct PoseEstimator::Impl {
     Ego3DPoseOutput out = net->forward(left, right, /*reconstruct=*/false);
 
     const double unit = info.model.normalisation.pose_unit_m;
-    torch::Tensor pose = (out.stage2.pose.to(torch::kCPU).to(torch::kDouble) * unit)
-                             .to(torch::kFloat)
-                             .contiguous();
+    torch::Tensor pose =
+        (out.stage2.pose.to(torch::kCPU).to(torch::kDouble) * unit).to(torch::kFloat).contiguous();
     torch::Tensor rot;
     if (out.stage2.limb_rot.defined()) rot = out.stage2.limb_rot.to(torch::kCPU).contiguous();
     torch::Tensor joint_maps, pe_maps;
@@ -78,7 +76,8 @@ struct PoseEstimator::Impl {
           v[2] = r[2];
         } else {
           const Limb& limb = limbs[static_cast<size_t>(l)];
-          for (int k = 0; k < 3; ++k) v[k] = p[limb.child * 3 + k] - p[limb.parent * 3 + k];
+          for (int k = 0; k < 3; ++k)
+            v[k] = p[limb.child * 3 + k] - p[limb.parent * 3 + k];
         }
         const float n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
         if (rot.defined()) e.limb_norms[static_cast<size_t>(l)] = n;
@@ -110,23 +109,28 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
   if (config.channels_last) to_channels_last(*impl_->net);
   impl_->limbs = impl_->info.model.skeleton().limbs();
   std::vector<float> zeros(floats_per_pair(), 0.0F);
-  for (int i = 0; i < config.warmup_runs; ++i) (void)impl_->run(zeros.data(), 1, false);
-  log::get("model")->info("loaded '{}' (preset {}, variant {}, stage {}, revision {}) on {} with {} "
-                          "threads",
-                          config.checkpoint, impl_->info.model.preset,
-                          to_string(impl_->info.model.variant), impl_->info.stage,
-                          impl_->info.source_revision, config.device, config.threads);
+  for (int i = 0; i < config.warmup_runs; ++i)
+    (void)impl_->run(zeros.data(), 1, false);
+  log::get("model")->info(
+      "loaded '{}' (preset {}, variant {}, stage {}, revision {}) on {} with {} "
+      "threads",
+      config.checkpoint, impl_->info.model.preset, to_string(impl_->info.model.variant),
+      impl_->info.stage, impl_->info.source_revision, config.device, config.threads);
 }
 
 PoseEstimator::~PoseEstimator() = default;
 PoseEstimator::PoseEstimator(PoseEstimator&&) noexcept = default;
 PoseEstimator& PoseEstimator::operator=(PoseEstimator&&) noexcept = default;
 
-const ModelConfig& PoseEstimator::model_config() const { return impl_->info.model; }
+const ModelConfig& PoseEstimator::model_config() const {
+  return impl_->info.model;
+}
 const Normalisation& PoseEstimator::normalisation() const {
   return impl_->info.model.normalisation;
 }
-int PoseEstimator::image_size() const { return impl_->info.model.image_size; }
+int PoseEstimator::image_size() const {
+  return impl_->info.model.image_size;
+}
 size_t PoseEstimator::floats_per_pair() const {
   const auto s = static_cast<size_t>(image_size());
   return 2 * 3 * s * s;

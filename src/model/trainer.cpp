@@ -2,8 +2,6 @@
 // container code here (system headers, but the inlining point is this file).
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 
-#include <ego3dpose/model/trainer.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -26,6 +24,7 @@
 #include <ego3dpose/model/nn/dadapt_sgd.hpp>
 #include <ego3dpose/model/nn/losses.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
+#include <ego3dpose/model/trainer.hpp>
 
 namespace ego3dpose::model {
 
@@ -50,8 +49,8 @@ void load_schedule(ConfigReader& r, StageSchedule& s) {
 }
 
 nlohmann::json schedule_json(const StageSchedule& s) {
-  return {{"niter", s.niter}, {"niter_decay", s.niter_decay}, {"max_steps", s.max_steps},
-          {"lr", s.lr}};
+  return {
+      {"niter", s.niter}, {"niter_decay", s.niter_decay}, {"max_steps", s.max_steps}, {"lr", s.lr}};
 }
 
 std::string format_duration(double seconds) {
@@ -60,12 +59,12 @@ std::string format_duration(double seconds) {
 }
 
 struct Batch {
-  torch::Tensor left, right;   // (B, 3, S, S)
-  torch::Tensor joint_gt;      // (B, 2·NH, H, W)
-  torch::Tensor pe_gt;         // (B, 4·L, H, W)
-  torch::Tensor pixel_lengths; // (B, 2, L)
-  torch::Tensor pose_cm;       // (B, J, 3) in network units
-  torch::Tensor limb_rot;      // (B, L, 3)
+  torch::Tensor left, right;    // (B, 3, S, S)
+  torch::Tensor joint_gt;       // (B, 2·NH, H, W)
+  torch::Tensor pe_gt;          // (B, 4·L, H, W)
+  torch::Tensor pixel_lengths;  // (B, 2, L)
+  torch::Tensor pose_cm;        // (B, J, 3) in network units
+  torch::Tensor limb_rot;       // (B, L, 3)
 };
 
 void check_size(const std::vector<float>& v, size_t expected, const StereoSample& s,
@@ -230,7 +229,8 @@ struct Trainer::Impl {
   std::vector<torch::Tensor> heatmap_parameters() {
     std::vector<torch::Tensor> params;
     for (auto* m : net->heatmap_modules()) {
-      for (auto& p : m->parameters()) params.push_back(p);
+      for (auto& p : m->parameters())
+        params.push_back(p);
     }
     return params;
   }
@@ -290,7 +290,8 @@ struct Trainer::Impl {
     net->train();
     // Without the quirk the frozen networks run in eval mode (running statistics, no updates).
     if (!config.stage2_heatmap_bn_train_mode) {
-      for (auto* m : net->heatmap_modules()) m->eval();
+      for (auto* m : net->heatmap_modules())
+        m->eval();
     }
   }
 
@@ -313,7 +314,8 @@ struct Trainer::Impl {
     j["lr"] = lr;
     j["samples_per_s"] = rate;
     j["total"] = terms.total.item<double>();
-    for (const auto& t : terms.terms) j[t.name] = t.value.item<double>();
+    for (const auto& t : terms.terms)
+      j[t.name] = t.value.item<double>();
     loss_log << j.dump() << "\n";
     loss_log.flush();
   }
@@ -328,17 +330,18 @@ struct Trainer::Impl {
     info.training_config = config.to_json();
     std::map<std::string, std::string> sections{{"model", serialize_module(*net)}};
     if (opt != nullptr) sections["optimizer"] = serialize_optimizer(*opt);
-    nlohmann::json progress = {{"stage", stage}, {"epoch", epoch}, {"step", step},
-                               {"complete", complete}};
+    nlohmann::json progress = {
+        {"stage", stage}, {"epoch", epoch}, {"step", step}, {"complete", complete}};
     if (std::isfinite(best_mpjpe_mm)) progress["best_mpjpe_mm"] = best_mpjpe_mm;
     sections["trainer"] = progress.dump();
     write_checkpoint(path, info, sections);
   }
 
   // Runs epochs start_epoch+1..epochs of one stage. Returns the steps done in the stage.
-  int64_t run_stage(const std::string& stage, const StageSchedule& schedule,
-                    torch::optim::Optimizer& opt, int start_epoch, int64_t start_step,
-                    const std::function<LossTerms(const Batch&, torch::optim::Optimizer&)>& step_fn) {
+  int64_t run_stage(
+      const std::string& stage, const StageSchedule& schedule, torch::optim::Optimizer& opt,
+      int start_epoch, int64_t start_step,
+      const std::function<LossTerms(const Batch&, torch::optim::Optimizer&)>& step_fn) {
     const size_t n = train.size();
     const auto batch_size = static_cast<size_t>(config.batch_size);
     if (n < batch_size) {
@@ -353,7 +356,8 @@ struct Trainer::Impl {
     int64_t steps_this_run = 0;
     for (int epoch = start_epoch + 1; epoch <= schedule.epochs() && step < total; ++epoch) {
       const double lr = schedule.lr * schedule.multiplier(epoch);
-      for (auto& group : opt.param_groups()) group.options().set_lr(lr);
+      for (auto& group : opt.param_groups())
+        group.options().set_lr(lr);
       // The order depends only on (seed, stage, epoch), so a resumed run sees the same batches.
       std::vector<size_t> order(n);
       std::iota(order.begin(), order.end(), size_t{0});
@@ -369,18 +373,18 @@ struct Trainer::Impl {
         ++steps_this_run;
         last_loss = terms.total.item<double>();
         if (!std::isfinite(last_loss)) {
-          throw std::runtime_error(fmt::format("{} epoch {} step {}: loss is {}", stage, epoch,
-                                               step, last_loss));
+          throw std::runtime_error(
+              fmt::format("{} epoch {} step {}: loss is {}", stage, epoch, step, last_loss));
         }
         if (step % config.log_every == 0 || step == total || s + 1 == steps_per_epoch) {
           const double elapsed =
               std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
           const double steps_per_s = static_cast<double>(steps_this_run) / std::max(elapsed, 1e-9);
           const double rate = steps_per_s * static_cast<double>(batch_size);
-          std::string line = fmt::format("{} epoch {}/{} step {}/{} {:.1f} samples/s ETA {} lr {:.3g} loss {:.5g}",
-                                         stage, epoch, schedule.epochs(), step, total, rate,
-                                         format_duration(static_cast<double>(total - step) / steps_per_s), lr,
-                                         last_loss);
+          std::string line = fmt::format(
+              "{} epoch {}/{} step {}/{} {:.1f} samples/s ETA {} lr {:.3g} loss {:.5g}", stage,
+              epoch, schedule.epochs(), step, total, rate,
+              format_duration(static_cast<double>(total - step) / steps_per_s), lr, last_loss);
           for (const auto& t : terms.terms) {
             line += fmt::format(" {} {:.4g}", t.name, t.value.item<double>());
           }
@@ -412,7 +416,8 @@ struct Trainer::Impl {
     const auto bs = static_cast<size_t>(config.batch_size);
     for (size_t first = 0; first < n; first += bs) {
       std::vector<size_t> idx;
-      for (size_t i = first; i < std::min(n, first + bs); ++i) idx.push_back(i);
+      for (size_t i = first; i < std::min(n, first + bs); ++i)
+        idx.push_back(i);
       const Batch b = make_batch(source, idx);
       Ego3DPoseOutput out = net->forward(b.left, b.right, false);
       // Per-sample MPJPE in network units, then mm.
@@ -473,12 +478,14 @@ struct Trainer::Impl {
                 resumed_epoch, resumed_step, resumed_complete ? " (complete)" : "");
     }
     loss_log.open(out_dir / "loss_log.jsonl", std::ios::app);
-    if (!loss_log) throw std::runtime_error((out_dir / "loss_log.jsonl").string() + ": cannot open");
+    if (!loss_log)
+      throw std::runtime_error((out_dir / "loss_log.jsonl").string() + ": cannot open");
 
     TrainSummary summary;
     const bool do1 = config.stages != "stage2";
     const bool do2 = config.stages != "stage1";
-    const bool stage1_done = resumed_stage == "stage2" || (resumed_stage == "stage1" && resumed_complete);
+    const bool stage1_done =
+        resumed_stage == "stage2" || (resumed_stage == "stage1" && resumed_complete);
     if (do1 && !stage1_done) {
       torch::optim::Adam adam(heatmap_parameters(), torch::optim::AdamOptions(config.stage1.lr)
                                                         .betas({0.9, 0.999})
@@ -489,14 +496,14 @@ struct Trainer::Impl {
         deserialize_optimizer(adam, optimizer_state, last.string());
       }
       summary.stage1_steps = run_stage(
-          "stage1", config.stage1, adam, resuming ? resumed_epoch : 0,
-          resuming ? resumed_step : 0,
+          "stage1", config.stage1, adam, resuming ? resumed_epoch : 0, resuming ? resumed_step : 0,
           [this](const Batch& b, torch::optim::Optimizer& o) { return stage1_step(b, o); });
       save_progress((out_dir / "stage1.ckpt").string(), "stage1", config.stage1.epochs(),
                     summary.stage1_steps, true, nullptr);
     }
     if (do2) {
-      for (auto& p : heatmap_parameters()) p.set_requires_grad(false);
+      for (auto& p : heatmap_parameters())
+        p.set_requires_grad(false);
       std::unique_ptr<torch::optim::Optimizer> opt;
       if (config.stage2_optimizer == "adam") {
         opt = std::make_unique<torch::optim::Adam>(net->autoencoder->parameters(),
@@ -542,7 +549,9 @@ Trainer::Trainer(TrainerConfig config, const SampleSource& train, const SampleSo
 
 Trainer::~Trainer() = default;
 
-TrainSummary Trainer::run() { return impl_->run(); }
+TrainSummary Trainer::run() {
+  return impl_->run();
+}
 
 double Trainer::evaluate_mpjpe_mm(const SampleSource& source) {
   if (!impl_->net) impl_->build_network();

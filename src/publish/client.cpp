@@ -1,5 +1,3 @@
-#include <ego3dpose/publish/client.hpp>
-
 #include <optional>
 #include <stdexcept>
 #include <vector>
@@ -9,6 +7,8 @@
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/write.hpp>
 #include <fmt/format.h>
+
+#include <ego3dpose/publish/client.hpp>
 
 namespace ego3dpose::publish {
 
@@ -50,7 +50,8 @@ struct PoseClient::Impl {
         Scan<ServerMessage> scan = scan_server_stream(pending.data(), pending.size());
         if (scan.status == ScanStatus::kError) return Result<ServerMessage>::failure(scan.error);
         if (scan.status != ScanStatus::kNeedMore) {
-          pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(scan.consumed));
+          pending.erase(pending.begin(),
+                        pending.begin() + static_cast<std::ptrdiff_t>(scan.consumed));
           if (scan.status == ScanStatus::kMessage) {
             format = first == '{' ? Format::kJson : Format::kBinary;
             return std::move(*scan.message);
@@ -73,7 +74,8 @@ struct PoseClient::Impl {
       if (!ec) return Result<ServerMessage>::failure("timeout");
       if (*ec == asio::error::eof) return Result<ServerMessage>::failure("closed");
       if (*ec) return Result<ServerMessage>::failure(ec->message());
-      pending.insert(pending.end(), chunk.begin(), chunk.begin() + static_cast<std::ptrdiff_t>(received));
+      pending.insert(pending.end(), chunk.begin(),
+                     chunk.begin() + static_cast<std::ptrdiff_t>(received));
     }
   }
 
@@ -100,7 +102,8 @@ std::unique_ptr<PoseClient> PoseClient::connect(const std::string& host, uint16_
   error_code ec;
   tcp::resolver resolver(impl->io);
   const auto endpoints = resolver.resolve(host, std::to_string(port), ec);
-  if (ec) throw std::runtime_error(fmt::format("cannot resolve {}: {}", impl->address, ec.message()));
+  if (ec)
+    throw std::runtime_error(fmt::format("cannot resolve {}: {}", impl->address, ec.message()));
   const auto connected = impl->run(
       [&](std::optional<error_code>& out) {
         asio::async_connect(impl->socket, endpoints,
@@ -109,7 +112,8 @@ std::unique_ptr<PoseClient> PoseClient::connect(const std::string& host, uint16_
       timeout);
   if (!connected) throw std::runtime_error(fmt::format("connecting to {}: timeout", impl->address));
   if (*connected) {
-    throw std::runtime_error(fmt::format("connecting to {}: {}", impl->address, connected->message()));
+    throw std::runtime_error(
+        fmt::format("connecting to {}: {}", impl->address, connected->message()));
   }
   impl->socket.set_option(tcp::no_delay(true), ec);
   Result<ServerMessage> first = impl->read(timeout);
@@ -126,8 +130,12 @@ std::unique_ptr<PoseClient> PoseClient::connect(const std::string& host, uint16_
   return std::unique_ptr<PoseClient>(new PoseClient(std::move(impl)));
 }
 
-const HelloMessage& PoseClient::hello() const { return impl_->hello; }
-Format PoseClient::format() const { return impl_->format; }
+const HelloMessage& PoseClient::hello() const {
+  return impl_->hello;
+}
+Format PoseClient::format() const {
+  return impl_->format;
+}
 
 Result<ServerMessage> PoseClient::read(std::chrono::milliseconds timeout) {
   return impl_->read(timeout);

@@ -1,8 +1,6 @@
 // PoseServer: the listeners, the hand-off from the inference thread, the per-client queue policy
 // (Session) and the TCP transport. The WebSocket transport is in websocket_session.cpp.
 
-#include <ego3dpose/publish/pose_server.hpp>
-
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -14,6 +12,7 @@
 #include <fmt/format.h>
 
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/publish/pose_server.hpp>
 
 #include "session.hpp"
 
@@ -33,7 +32,8 @@ std::string endpoint_text(const tcp::socket& socket) {
   error_code ec;
   const tcp::endpoint remote = socket.remote_endpoint(ec);
   if (ec) return "unknown peer";
-  if (remote.address().is_v6()) return fmt::format("[{}]:{}", remote.address().to_string(), remote.port());
+  if (remote.address().is_v6())
+    return fmt::format("[{}]:{}", remote.address().to_string(), remote.port());
   return fmt::format("{}:{}", remote.address().to_string(), remote.port());
 }
 
@@ -54,23 +54,22 @@ class TcpSession final : public Session {
 
  private:
   void read() {
-    socket_.async_read_some(
-        asio::buffer(buffer_), [self = shared_this()](const error_code& ec, size_t n) {
-          if (self->finished()) return;
-          if (ec) {
-            self->on_read_error(ec);
-            return;
-          }
-          self->on_stream_bytes(self->buffer_.data(), n);
-          if (!self->finished()) self->read();
-        });
+    socket_.async_read_some(asio::buffer(buffer_),
+                            [self = shared_this()](const error_code& ec, size_t n) {
+                              if (self->finished()) return;
+                              if (ec) {
+                                self->on_read_error(ec);
+                                return;
+                              }
+                              self->on_stream_bytes(self->buffer_.data(), n);
+                              if (!self->finished()) self->read();
+                            });
   }
 
   void write_message(std::string_view bytes, bool /*binary*/) override {
-    asio::async_write(socket_, asio::buffer(bytes.data(), bytes.size()),
-                      [self = shared_this()](const error_code& ec, size_t n) {
-                        self->on_write_done(ec, n);
-                      });
+    asio::async_write(
+        socket_, asio::buffer(bytes.data(), bytes.size()),
+        [self = shared_this()](const error_code& ec, size_t n) { self->on_write_done(ec, n); });
   }
 
   void close_transport(CloseKind kind) override {
@@ -114,9 +113,12 @@ int64_t monotonic_now_ns() {
 
 const char* transport_name(Transport transport) {
   switch (transport) {
-    case Transport::kTcp: return "tcp";
-    case Transport::kJsonLines: return "json-lines";
-    case Transport::kWebSocket: return "websocket";
+    case Transport::kTcp:
+      return "tcp";
+    case Transport::kJsonLines:
+      return "json-lines";
+    case Transport::kWebSocket:
+      return "websocket";
   }
   return "?";
 }
@@ -134,11 +136,11 @@ OutgoingPtr make_outgoing(const ServerMessage& message, bool binary, bool json) 
 
 std::shared_ptr<Session> make_tcp_session(ServerCore& core, tcp::socket socket, std::string peer,
                                           Transport transport, bool counted) {
-  return std::make_shared<TcpSession>(core, std::move(socket), std::move(peer), transport,
-                                      counted);
+  return std::make_shared<TcpSession>(core, std::move(socket), std::move(peer), transport, counted);
 }
 
-// ---- Session: the per-client queue policy ----------------------------------------------------------
+// ---- Session: the per-client queue policy
+// ----------------------------------------------------------
 
 Session::Session(ServerCore& core, std::string peer, Transport transport, Format format,
                  bool counted)
@@ -172,8 +174,8 @@ void Session::begin() {
   state_ = State::kClosing;
   const std::string why =
       fmt::format("client limit of {} reached; try again later", core_.config().max_clients);
-  queue_.push_back({make_outgoing(ErrorMessage{ErrorCode::kClientLimit, why}, true, true),
-                    MessageType::kError});
+  queue_.push_back(
+      {make_outgoing(ErrorMessage{ErrorCode::kClientLimit, why}, true, true), MessageType::kError});
   close_after_queue(CloseKind::kRefused);
 }
 
@@ -203,9 +205,8 @@ void Session::deliver(const OutgoingPtr& message) {
   }
   last_pose_ns_ = message->time_ns;
   if (queued_poses_ >= static_cast<size_t>(core_.config().queue_depth)) {
-    const auto oldest = std::find_if(queue_.begin(), queue_.end(), [](const Queued& q) {
-      return q.type == MessageType::kPose;
-    });
+    const auto oldest = std::find_if(queue_.begin(), queue_.end(),
+                                     [](const Queued& q) { return q.type == MessageType::kPose; });
     if (oldest != queue_.end()) {
       queue_.erase(oldest);
       --queued_poses_;
@@ -220,10 +221,10 @@ void Session::deliver(const OutgoingPtr& message) {
 void Session::write_next() {
   while (!writing_ && state_ != State::kClosed && state_ != State::kStarting) {
     if (queue_.empty()) {
-      if (close_when_empty_) {
-        const CloseKind kind = *close_when_empty_;
-        close_when_empty_.reset();
-        close_transport(kind);
+      if (close_when_empty_ && !transport_closing_) {
+        // Once only: a second WebSocket async_close would wait forever behind the first.
+        transport_closing_ = true;
+        close_transport(*close_when_empty_);
       }
       return;
     }
@@ -360,8 +361,8 @@ void Session::reject(const std::string& why) {
   leave_open();
   state_ = State::kClosing;
   drop_queued_poses();
-  queue_.push_back({make_outgoing(ErrorMessage{ErrorCode::kBadMessage, why}, true, true),
-                    MessageType::kError});
+  queue_.push_back(
+      {make_outgoing(ErrorMessage{ErrorCode::kBadMessage, why}, true, true), MessageType::kError});
   close_after_queue(CloseKind::kBadMessage);
 }
 
@@ -371,13 +372,12 @@ void Session::drain_and_close() {
     finish("server stopping");
     return;
   }
-  if (state_ == State::kOpen) {
-    leave_open();
-    state_ = State::kClosing;
-    queue_.push_back({make_outgoing(ErrorMessage{ErrorCode::kShuttingDown, "server stopping"},
-                                    true, true),
-                      MessageType::kError});
-  }
+  if (state_ == State::kClosing) return;  // already closing (refused, bad input): let it finish
+  leave_open();
+  state_ = State::kClosing;
+  queue_.push_back(
+      {make_outgoing(ErrorMessage{ErrorCode::kShuttingDown, "server stopping"}, true, true),
+       MessageType::kError});
   close_after_queue(CloseKind::kShutdown);
 }
 
@@ -411,7 +411,8 @@ void Session::finish(const std::string& reason) {
   core_.session_closed(this);
 }
 
-// ---- ServerCore ----------------------------------------------------------------------------------
+// ---- ServerCore
+// ----------------------------------------------------------------------------------
 
 ServerCore::ServerCore(PublishConfig config, HelloMessage hello)
     : config_(std::move(config)),
@@ -423,21 +424,23 @@ ServerCore::ServerCore(PublishConfig config, HelloMessage hello)
   draining_poses_.reserve(handoff_capacity_);
 }
 
-ServerCore::~ServerCore() { stop(); }
+ServerCore::~ServerCore() {
+  stop();
+}
 
 void ServerCore::listen(Transport transport, int requested_port) {
   error_code ec;
   const asio::ip::address address = asio::ip::make_address(config_.bind_address, ec);
   if (ec) {
-    throw std::runtime_error(fmt::format("publish: bad bind_address '{}': {}",
-                                         config_.bind_address, ec.message()));
+    throw std::runtime_error(
+        fmt::format("publish: bad bind_address '{}': {}", config_.bind_address, ec.message()));
   }
   auto listener = std::make_unique<Listener>(io_, transport);
   const tcp::endpoint endpoint(address, static_cast<uint16_t>(requested_port));
   const auto fail = [&](const char* step) {
     throw std::runtime_error(fmt::format("publish: cannot listen for {} clients on {}:{} ({}): {}",
-                                         transport_name(transport), config_.bind_address, requested_port,
-                                         step, ec.message()));
+                                         transport_name(transport), config_.bind_address,
+                                         requested_port, step, ec.message()));
   };
   listener->acceptor.open(endpoint.protocol(), ec);
   if (ec) fail("socket");
@@ -458,7 +461,8 @@ void ServerCore::start() {
   if (config_.tcp_enabled) listen(Transport::kTcp, config_.tcp_port);
   if (config_.json_enabled) listen(Transport::kJsonLines, config_.json_port);
   if (config_.websocket_enabled) listen(Transport::kWebSocket, config_.websocket_port);
-  for (auto& listener : listeners_) accept_next(*listener);
+  for (auto& listener : listeners_)
+    accept_next(*listener);
   {
     std::lock_guard<std::mutex> lock(handoff_mutex_);
     accepting_handoff_ = true;
@@ -613,16 +617,19 @@ void ServerCore::drain_handoff() {
   // Both encodings are made whenever anyone listens (a few microseconds per pose), so a client
   // that switches format never finds a queued pose without its new encoding.
   bool anyone = false;
-  for (const auto& [raw, session] : sessions_) anyone = anyone || session->open();
+  for (const auto& [raw, session] : sessions_)
+    anyone = anyone || session->open();
   if (!stopping_ && anyone) {
     for (const auto& pose : draining_poses_) {
       const OutgoingPtr message = make_outgoing(*pose, true, true);
-      for (const auto& [raw, session] : sessions_) session->deliver(message);
+      for (const auto& [raw, session] : sessions_)
+        session->deliver(message);
     }
     if (status) {
       status->clients = clients_.load();
       const OutgoingPtr message = make_outgoing(*status, true, true);
-      for (const auto& [raw, session] : sessions_) session->deliver(message);
+      for (const auto& [raw, session] : sessions_)
+        session->deliver(message);
     }
   }
   draining_poses_.clear();
@@ -643,15 +650,19 @@ void ServerCore::begin_stop() {
   }
   // Copy: a session may finish (and leave the map) inside drain_and_close().
   std::vector<std::shared_ptr<Session>> sessions;
-  for (const auto& [raw, session] : sessions_) sessions.push_back(session);
-  for (const auto& session : sessions) session->drain_and_close();
+  for (const auto& [raw, session] : sessions_)
+    sessions.push_back(session);
+  for (const auto& session : sessions)
+    session->drain_and_close();
   if (sessions_.empty()) return;
   drain_timer_.expires_after(std::chrono::milliseconds(config_.drain_timeout_ms));
   drain_timer_.async_wait([this](const error_code& ec) {
     if (ec) return;
     std::vector<std::shared_ptr<Session>> left;
-    for (const auto& [raw, session] : sessions_) left.push_back(session);
-    for (const auto& session : left) session->finish("cut off: did not drain in time");
+    for (const auto& [raw, session] : sessions_)
+      left.push_back(session);
+    for (const auto& session : left)
+      session->finish("cut off: did not drain in time");
   });
 }
 
@@ -693,22 +704,44 @@ ServerStats ServerCore::stats() {
 
 PoseServer::PoseServer(PublishConfig config, HelloMessage hello)
     : core_(std::make_unique<ServerCore>(std::move(config), std::move(hello))) {}
-PoseServer::~PoseServer() { stop(); }
-void PoseServer::start() { core_->start(); }
-void PoseServer::stop() { core_->stop(); }
-void PoseServer::publish(std::shared_ptr<const PoseFrame> pose) { core_->publish(std::move(pose)); }
-void PoseServer::publish_status(const PipelineStatus& status) { core_->publish_status(status); }
-uint16_t PoseServer::tcp_port() const { return core_->port(Transport::kTcp); }
-uint16_t PoseServer::json_port() const { return core_->port(Transport::kJsonLines); }
-uint16_t PoseServer::websocket_port() const { return core_->port(Transport::kWebSocket); }
-uint32_t PoseServer::client_count() const { return core_->client_count(); }
+PoseServer::~PoseServer() {
+  stop();
+}
+void PoseServer::start() {
+  core_->start();
+}
+void PoseServer::stop() {
+  core_->stop();
+}
+void PoseServer::publish(std::shared_ptr<const PoseFrame> pose) {
+  core_->publish(std::move(pose));
+}
+void PoseServer::publish_status(const PipelineStatus& status) {
+  core_->publish_status(status);
+}
+uint16_t PoseServer::tcp_port() const {
+  return core_->port(Transport::kTcp);
+}
+uint16_t PoseServer::json_port() const {
+  return core_->port(Transport::kJsonLines);
+}
+uint16_t PoseServer::websocket_port() const {
+  return core_->port(Transport::kWebSocket);
+}
+uint32_t PoseServer::client_count() const {
+  return core_->client_count();
+}
 bool PoseServer::wait_for_clients(uint32_t count, std::chrono::milliseconds timeout) const {
   return core_->wait_for_clients(count, timeout);
 }
 bool PoseServer::wait_for_clients_at_most(uint32_t count, std::chrono::milliseconds timeout) const {
   return core_->wait_for_clients_at_most(count, timeout);
 }
-ServerStats PoseServer::stats() const { return core_->stats(); }
-const PublishConfig& PoseServer::config() const { return core_->config(); }
+ServerStats PoseServer::stats() const {
+  return core_->stats();
+}
+const PublishConfig& PoseServer::config() const {
+  return core_->config();
+}
 
 }  // namespace ego3dpose::publish

@@ -1,9 +1,8 @@
-#include <ego3dpose/publish/publish_config.hpp>
-
 #include <boost/asio/ip/address.hpp>
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/publish/publish_config.hpp>
 
 namespace ego3dpose::publish {
 namespace {
@@ -18,9 +17,9 @@ void PublishConfig::load(ConfigReader& reader) {
   reader.get("bind_address", bind_address);
   boost::system::error_code ec;
   boost::asio::ip::make_address(bind_address, ec);
-  reader.check(!ec, "bind_address",
-               "must be an IPv4 or IPv6 address such as 127.0.0.1 or 0.0.0.0, got '" +
-                   bind_address + "'");
+  reader.check(
+      !ec, "bind_address",
+      "must be an IPv4 or IPv6 address such as 127.0.0.1 or 0.0.0.0, got '" + bind_address + "'");
   reader.get("tcp_enabled", tcp_enabled);
   reader.get("tcp_port", tcp_port);
   check_port(reader, "tcp_port", tcp_port);
@@ -41,16 +40,17 @@ void PublishConfig::load(ConfigReader& reader) {
   reader.check(handshake_timeout_ms >= 100 && handshake_timeout_ms <= 600000,
                "handshake_timeout_ms", "must be 100..600000 ms");
   reader.get("send_buffer_bytes", send_buffer_bytes);
-  reader.check(send_buffer_bytes == 0 || (send_buffer_bytes >= 4096 && send_buffer_bytes <= (64 << 20)),
-               "send_buffer_bytes", "must be 0 (system default) or 4096..67108864 bytes");
+  reader.check(
+      send_buffer_bytes == 0 || (send_buffer_bytes >= 4096 && send_buffer_bytes <= (64 << 20)),
+      "send_buffer_bytes", "must be 0 (system default) or 4096..67108864 bytes");
   // Two enabled servers on one fixed port would fail at start with a less helpful message.
   const auto clash = [&](bool a, int pa, bool b, int pb) { return a && b && pa != 0 && pa == pb; };
   reader.check(!clash(tcp_enabled, tcp_port, json_enabled, json_port), "json_port",
                "must differ from tcp_port");
-  reader.check(!clash(tcp_enabled, tcp_port, websocket_enabled, websocket_port),
-               "websocket_port", "must differ from tcp_port");
-  reader.check(!clash(json_enabled, json_port, websocket_enabled, websocket_port),
-               "websocket_port", "must differ from json_port");
+  reader.check(!clash(tcp_enabled, tcp_port, websocket_enabled, websocket_port), "websocket_port",
+               "must differ from tcp_port");
+  reader.check(!clash(json_enabled, json_port, websocket_enabled, websocket_port), "websocket_port",
+               "must differ from json_port");
 }
 
 YAML::Node PublishConfig::to_yaml() const {

@@ -8,10 +8,10 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <map>
 #include <string>
 #include <string_view>
 #include <thread>
@@ -35,9 +35,11 @@ using error_code = boost::system::error_code;
 struct Outgoing {
   MessageType type = MessageType::kPose;
   std::string binary;
-  std::string json;      // ends in '\n'
-  int64_t time_ns = 0;   // poses: capture time (for max_rate_hz)
-  const std::string& bytes(Format format) const { return format == Format::kBinary ? binary : json; }
+  std::string json;     // ends in '\n'
+  int64_t time_ns = 0;  // poses: capture time (for max_rate_hz)
+  const std::string& bytes(Format format) const {
+    return format == Format::kBinary ? binary : json;
+  }
 };
 using OutgoingPtr = std::shared_ptr<const Outgoing>;
 
@@ -85,7 +87,7 @@ class Session : public std::enable_shared_from_this<Session> {
   void begin();  // transport ready: queue the hello, or the refusal for an uncounted session
   void on_write_done(const error_code& ec, size_t bytes);
   void on_stream_bytes(const uint8_t* data, size_t size);  // TCP: framing + parse
-  void on_message(std::string_view bytes);                // WebSocket: one whole message
+  void on_message(std::string_view bytes);                 // WebSocket: one whole message
   void on_read_error(const error_code& ec);
   bool discarding_input() const { return state_ != State::kOpen; }
   bool finished() const { return state_ == State::kClosed; }
@@ -111,10 +113,11 @@ class Session : public std::enable_shared_from_this<Session> {
   std::string peer_;
   Transport transport_;
   Format format_;
-  bool holds_slot_;   // counted against max_clients
+  bool holds_slot_;         // counted against max_clients
   bool announced_ = false;  // counted in client_count()
   State state_ = State::kStarting;
   std::optional<CloseKind> close_when_empty_;
+  bool transport_closing_ = false;  // close_transport() was called
   bool writing_ = false;
   bool status_enabled_ = true;
   float max_rate_hz_ = 0.0f;
@@ -140,10 +143,10 @@ class ServerCore {
 
   void start();
   void stop();
-  void publish(std::shared_ptr<const PoseFrame> pose);  // any thread
-  void publish_status(const PipelineStatus& status);    // any thread
-  ServerStats stats();                                  // any thread
-  uint32_t client_count() const { return clients_.load(); }          // any thread
+  void publish(std::shared_ptr<const PoseFrame> pose);                             // any thread
+  void publish_status(const PipelineStatus& status);                               // any thread
+  ServerStats stats();                                                             // any thread
+  uint32_t client_count() const { return clients_.load(); }                        // any thread
   bool wait_for_clients(uint32_t count, std::chrono::milliseconds timeout) const;  // any thread
   bool wait_for_clients_at_most(uint32_t count, std::chrono::milliseconds timeout) const;
 
@@ -154,7 +157,7 @@ class ServerCore {
   const std::shared_ptr<spdlog::logger>& log() const { return log_; }
   void session_closed(Session* session);
   void count_bad_client() { ++bad_clients_; }
-  void client_announced();        // a counted session queued its hello
+  void client_announced();           // a counted session queued its hello
   void client_left(bool announced);  // a counted session stopped receiving poses
 
   uint16_t port(Transport transport) const { return ports_[static_cast<size_t>(transport)]; }

@@ -77,10 +77,9 @@ class WebSocketSession final : public Session {
   void write_message(std::string_view bytes, bool binary) override {
     if (!binary && !bytes.empty() && bytes.back() == '\n') bytes.remove_suffix(1);
     ws_.binary(binary);
-    ws_.async_write(asio::buffer(bytes.data(), bytes.size()),
-                    [self = shared_this()](const error_code& ec, size_t n) {
-                      self->on_write_done(ec, n);
-                    });
+    ws_.async_write(
+        asio::buffer(bytes.data(), bytes.size()),
+        [self = shared_this()](const error_code& ec, size_t n) { self->on_write_done(ec, n); });
   }
 
   void close_transport(CloseKind kind) override {

@@ -2,8 +2,6 @@
 // (fmt) so floats come out in their shortest round-tripping form; it is read with nlohmann::json
 // with exceptions off, and every field is type-checked before use.
 
-#include <ego3dpose/publish/wire.hpp>
-
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -11,6 +9,8 @@
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+
+#include <ego3dpose/publish/wire.hpp>
 
 namespace ego3dpose::publish {
 namespace {
@@ -55,7 +55,8 @@ class ByteWriter {
 
  private:
   void put(uint64_t v, int bytes) {
-    for (int i = 0; i < bytes; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
+    for (int i = 0; i < bytes; ++i)
+      out_.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
   }
   std::string& out_;
 };
@@ -102,7 +103,8 @@ class ByteReader {
       return 0;
     }
     uint64_t v = 0;
-    for (size_t i = 0; i < bytes; ++i) v |= static_cast<uint64_t>(data_[pos_ + i]) << (8 * i);
+    for (size_t i = 0; i < bytes; ++i)
+      v |= static_cast<uint64_t>(data_[pos_ + i]) << (8 * i);
     pos_ += bytes;
     return v;
   }
@@ -112,7 +114,9 @@ class ByteReader {
   bool ok_ = true;
 };
 
-const uint8_t* as_bytes(std::string_view s) { return reinterpret_cast<const uint8_t*>(s.data()); }
+const uint8_t* as_bytes(std::string_view s) {
+  return reinterpret_cast<const uint8_t*>(s.data());
+}
 
 // Header + payload; the payload is written by `body` after a placeholder length.
 template <typename Body>
@@ -125,7 +129,8 @@ std::string frame(MessageType type, Body&& body) {
   w.u32(0);
   body(w);
   const auto length = static_cast<uint32_t>(out.size() - kHeaderBytes);
-  for (int i = 0; i < 4; ++i) out[8 + static_cast<size_t>(i)] = static_cast<char>((length >> (8 * i)) & 0xffu);
+  for (int i = 0; i < 4; ++i)
+    out[8 + static_cast<size_t>(i)] = static_cast<char>((length >> (8 * i)) & 0xffu);
   return out;
 }
 
@@ -158,7 +163,8 @@ bool magic_prefix_ok(const uint8_t* data, size_t size) {
 
 std::string hex_prefix(const uint8_t* data, size_t size) {
   std::string s;
-  for (size_t i = 0; i < size && i < 8; ++i) s += fmt::format("{:02x}", data[i]);
+  for (size_t i = 0; i < size && i < 8; ++i)
+    s += fmt::format("{:02x}", data[i]);
   return s;
 }
 
@@ -169,11 +175,21 @@ void json_string(std::string& out, std::string_view s) {
   for (const char c : s) {
     const auto u = static_cast<unsigned char>(c);
     switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
       default:
         if (u < 0x20) {
           fmt::format_to(std::back_inserter(out), "\\u{:04x}", u);
@@ -195,8 +211,12 @@ void json_number(std::string& out, F v) {
   }
 }
 
-void json_int(std::string& out, int64_t v) { fmt::format_to(std::back_inserter(out), "{}", v); }
-void json_uint(std::string& out, uint64_t v) { fmt::format_to(std::back_inserter(out), "{}", v); }
+void json_int(std::string& out, int64_t v) {
+  fmt::format_to(std::back_inserter(out), "{}", v);
+}
+void json_uint(std::string& out, uint64_t v) {
+  fmt::format_to(std::back_inserter(out), "{}", v);
+}
 
 void json_key(std::string& out, std::string_view key) {
   if (out.back() != '{') out.push_back(',');
@@ -296,8 +316,10 @@ Json parse_json(std::string_view text) {
 
 std::string_view trim(std::string_view s) {
   const auto is_space = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; };
-  while (!s.empty() && is_space(s.front())) s.remove_prefix(1);
-  while (!s.empty() && is_space(s.back())) s.remove_suffix(1);
+  while (!s.empty() && is_space(s.front()))
+    s.remove_prefix(1);
+  while (!s.empty() && is_space(s.back()))
+    s.remove_suffix(1);
   return s;
 }
 
@@ -308,8 +330,8 @@ std::optional<Format> format_from_name(std::string_view name) {
 }
 
 ErrorCode error_code_from_name(std::string_view name) {
-  for (const ErrorCode code : {ErrorCode::kClientLimit, ErrorCode::kBadMessage,
-                               ErrorCode::kShuttingDown}) {
+  for (const ErrorCode code :
+       {ErrorCode::kClientLimit, ErrorCode::kBadMessage, ErrorCode::kShuttingDown}) {
     if (name == error_code_name(code)) return code;
   }
   return ErrorCode::kUnknown;
@@ -352,8 +374,10 @@ std::string encode_pose_binary(const PoseFrame& p) {
     w.u8(static_cast<uint8_t>(unrealego::kNumJoints));
     w.u8(static_cast<uint8_t>(unrealego::kNumLimbs));
     w.u8(0);
-    for (const float v : p.joints_m) w.f32(v);
-    for (const float v : p.limb_directions) w.f32(v);
+    for (const float v : p.joints_m)
+      w.f32(v);
+    for (const float v : p.limb_directions)
+      w.f32(v);
   });
 }
 
@@ -429,8 +453,10 @@ Result<ServerMessage> decode_pose_payload(ByteReader& r) {
         fmt::format("pose: {} joints and {} limbs, this reader knows {} and {}", joints, limbs,
                     unrealego::kNumJoints, unrealego::kNumLimbs));
   }
-  for (float& v : p.joints_m) v = r.f32();
-  for (float& v : p.limb_directions) v = r.f32();
+  for (float& v : p.joints_m)
+    v = r.f32();
+  for (float& v : p.limb_directions)
+    v = r.f32();
   return ServerMessage{p};
 }
 
@@ -446,7 +472,8 @@ Result<ServerMessage> decode_status_payload(ByteReader& r) {
   r.u16();
   s.state = r.str();
   s.source = r.str();
-  if (drops > kMaxDropReasons) return Result<ServerMessage>::failure("status: too many drop reasons");
+  if (drops > kMaxDropReasons)
+    return Result<ServerMessage>::failure("status: too many drop reasons");
   for (size_t i = 0; i < drops && r.ok(); ++i) {
     std::string reason = r.str();
     const uint64_t count = r.u64();
@@ -461,11 +488,15 @@ std::optional<Result<ServerMessage>> decode_server_payload(uint16_t type, const 
                                                            size_t size) {
   ByteReader r(payload, size);
   switch (static_cast<MessageType>(type)) {
-    case MessageType::kHello: return decode_hello_payload(r);
-    case MessageType::kPose: return decode_pose_payload(r);
-    case MessageType::kStatus: return decode_status_payload(r);
+    case MessageType::kHello:
+      return decode_hello_payload(r);
+    case MessageType::kPose:
+      return decode_pose_payload(r);
+    case MessageType::kStatus:
+      return decode_status_payload(r);
     case MessageType::kPong: {
-      if (size < kPongPayloadBytes) return Result<ServerMessage>::failure("pong: payload truncated");
+      if (size < kPongPayloadBytes)
+        return Result<ServerMessage>::failure("pong: payload truncated");
       PongMessage m;
       m.token = r.u64();
       m.server_time_ns = r.i64();
@@ -474,13 +505,15 @@ std::optional<Result<ServerMessage>> decode_server_payload(uint16_t type, const 
     case MessageType::kError: {
       ErrorMessage m;
       const uint16_t code = r.u16();
-      m.code = code <= static_cast<uint16_t>(ErrorCode::kShuttingDown) ? static_cast<ErrorCode>(code)
-                                                                        : ErrorCode::kUnknown;
+      m.code = code <= static_cast<uint16_t>(ErrorCode::kShuttingDown)
+                   ? static_cast<ErrorCode>(code)
+                   : ErrorCode::kUnknown;
       m.message = r.str();
       if (!r.ok()) return Result<ServerMessage>::failure("error: payload truncated");
       return Result<ServerMessage>(ServerMessage{std::move(m)});
     }
-    default: return std::nullopt;
+    default:
+      return std::nullopt;
   }
 }
 
@@ -658,14 +691,15 @@ Result<ServerMessage> decode_status_json(const Json& j) {
       !read_double(j, "frames_in_per_s", s.frames_in_per_s) ||
       !read_double(j, "frames_out_per_s", s.frames_out_per_s) ||
       !read_double(j, "latency_p50_ms", s.latency_p50_ms) ||
-      !read_double(j, "latency_p99_ms", s.latency_p99_ms) ||
-      !read_uint64(j, "clients", clients) || clients > std::numeric_limits<uint32_t>::max() ||
-      drops == nullptr || !drops->is_object() || drops->size() > kMaxDropReasons) {
+      !read_double(j, "latency_p99_ms", s.latency_p99_ms) || !read_uint64(j, "clients", clients) ||
+      clients > std::numeric_limits<uint32_t>::max() || drops == nullptr || !drops->is_object() ||
+      drops->size() > kMaxDropReasons) {
     return Result<ServerMessage>::failure("status: missing or mistyped field");
   }
   s.clients = static_cast<uint32_t>(clients);
   for (const auto& [reason, count] : drops->items()) {
-    if (!count.is_number_unsigned()) return Result<ServerMessage>::failure("status: bad drop count");
+    if (!count.is_number_unsigned())
+      return Result<ServerMessage>::failure("status: bad drop count");
     s.drops[reason] = count.get<uint64_t>();
   }
   return ServerMessage{std::move(s)};
@@ -726,7 +760,9 @@ Scan<T> scan_ignored(size_t consumed) {
   return scan;
 }
 
-bool valid_rate(float hz) { return std::isfinite(hz) && hz >= 0.0f && hz <= kMaxRateHz; }
+bool valid_rate(float hz) {
+  return std::isfinite(hz) && hz >= 0.0f && hz <= kMaxRateHz;
+}
 
 // A JSON client message (without its newline); `consumed` is filled in by the caller.
 Scan<ClientMessage> parse_client_json(std::string_view text) {
@@ -739,20 +775,25 @@ Scan<ClientMessage> parse_client_json(std::string_view text) {
   if (type == "subscribe") {
     SubscribeMessage m;
     if (const Json* v = member(j, "format")) {
-      if (!v->is_string()) return scan_error<ClientMessage>("subscribe: \"format\" is not a string");
+      if (!v->is_string())
+        return scan_error<ClientMessage>("subscribe: \"format\" is not a string");
       m.format = format_from_name(v->get_ref<const std::string&>());
-      if (!m.format) return scan_error<ClientMessage>("subscribe: \"format\" must be binary or json");
+      if (!m.format)
+        return scan_error<ClientMessage>("subscribe: \"format\" must be binary or json");
     }
     if (const Json* v = member(j, "max_rate_hz")) {
-      if (!v->is_number()) return scan_error<ClientMessage>("subscribe: \"max_rate_hz\" is not a number");
+      if (!v->is_number())
+        return scan_error<ClientMessage>("subscribe: \"max_rate_hz\" is not a number");
       const auto hz = static_cast<float>(v->get<double>());
       if (!valid_rate(hz)) {
-        return scan_error<ClientMessage>(fmt::format("subscribe: \"max_rate_hz\" must be 0..{}", kMaxRateHz));
+        return scan_error<ClientMessage>(
+            fmt::format("subscribe: \"max_rate_hz\" must be 0..{}", kMaxRateHz));
       }
       m.max_rate_hz = hz;
     }
     if (const Json* v = member(j, "status")) {
-      if (!v->is_boolean()) return scan_error<ClientMessage>("subscribe: \"status\" is not a boolean");
+      if (!v->is_boolean())
+        return scan_error<ClientMessage>("subscribe: \"status\" is not a boolean");
       m.status = v->get<bool>();
     }
     return scan_message<ClientMessage>(m, 0);
@@ -775,7 +816,8 @@ Scan<ClientMessage> parse_client_payload(uint16_t type, const uint8_t* payload, 
   ByteReader r(payload, size);
   switch (static_cast<MessageType>(type)) {
     case MessageType::kSubscribe: {
-      if (size < kSubscribePayloadBytes) return scan_error<ClientMessage>("subscribe: payload truncated");
+      if (size < kSubscribePayloadBytes)
+        return scan_error<ClientMessage>("subscribe: payload truncated");
       SubscribeMessage m;
       const uint8_t format = r.u8();
       const uint8_t status = r.u8();
@@ -796,7 +838,8 @@ Scan<ClientMessage> parse_client_payload(uint16_t type, const uint8_t* payload, 
       } else if (valid_rate(hz)) {
         m.max_rate_hz = hz;
       } else {
-        return scan_error<ClientMessage>(fmt::format("subscribe: max_rate_hz must be 0..{} or -1", kMaxRateHz));
+        return scan_error<ClientMessage>(
+            fmt::format("subscribe: max_rate_hz must be 0..{} or -1", kMaxRateHz));
       }
       return scan_message<ClientMessage>(m, 0);
     }
@@ -804,22 +847,31 @@ Scan<ClientMessage> parse_client_payload(uint16_t type, const uint8_t* payload, 
       if (size < kPingPayloadBytes) return scan_error<ClientMessage>("ping: payload truncated");
       return scan_message<ClientMessage>(PingMessage{r.u64()}, 0);
     }
-    default: return scan_ignored<ClientMessage>(0);
+    default:
+      return scan_ignored<ClientMessage>(0);
   }
 }
 
-bool is_space(uint8_t c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
+bool is_space(uint8_t c) {
+  return c == ' ' || c == '\t' || c == '\r' || c == '\n';
+}
 
 }  // namespace
 
-const char* format_name(Format format) { return format == Format::kBinary ? "binary" : "json"; }
+const char* format_name(Format format) {
+  return format == Format::kBinary ? "binary" : "json";
+}
 
 const char* error_code_name(ErrorCode code) {
   switch (code) {
-    case ErrorCode::kClientLimit: return "client_limit";
-    case ErrorCode::kBadMessage: return "bad_message";
-    case ErrorCode::kShuttingDown: return "shutting_down";
-    case ErrorCode::kUnknown: break;
+    case ErrorCode::kClientLimit:
+      return "client_limit";
+    case ErrorCode::kBadMessage:
+      return "bad_message";
+    case ErrorCode::kShuttingDown:
+      return "shutting_down";
+    case ErrorCode::kUnknown:
+      break;
   }
   return "unknown";
 }
@@ -848,17 +900,23 @@ HelloMessage make_hello(const Skeleton& skeleton, std::string server) {
       "joints: metres, relative to the pelvis, in the orientation of the left camera; OpenCV "
       "camera axes (x right, y down, z forward); limb_directions: unnormalised parent-to-child "
       "directions in the same axes, in the order of 'limbs'";
-  m.clock = "CLOCK_MONOTONIC nanoseconds of the daemon's host (capture timestamps of the left camera)";
+  m.clock =
+      "CLOCK_MONOTONIC nanoseconds of the daemon's host (capture timestamps of the left camera)";
   return m;
 }
 
 MessageType message_type(const ServerMessage& message) {
   switch (message.index()) {
-    case 0: return MessageType::kHello;
-    case 1: return MessageType::kPose;
-    case 2: return MessageType::kStatus;
-    case 3: return MessageType::kPong;
-    default: return MessageType::kError;
+    case 0:
+      return MessageType::kHello;
+    case 1:
+      return MessageType::kPose;
+    case 2:
+      return MessageType::kStatus;
+    case 3:
+      return MessageType::kPong;
+    default:
+      return MessageType::kError;
   }
 }
 
@@ -956,9 +1014,12 @@ Result<ServerMessage> decode_server_binary(std::string_view bytes) {
         return Result<ServerMessage>::failure("bytes after the end of the message");
       }
       return *scan.message;
-    case ScanStatus::kError: return Result<ServerMessage>::failure(scan.error);
-    case ScanStatus::kIgnored: return Result<ServerMessage>::failure("unknown message type");
-    default: return Result<ServerMessage>::failure("incomplete message");
+    case ScanStatus::kError:
+      return Result<ServerMessage>::failure(scan.error);
+    case ScanStatus::kIgnored:
+      return Result<ServerMessage>::failure("unknown message type");
+    default:
+      return Result<ServerMessage>::failure("incomplete message");
   }
 }
 
@@ -975,7 +1036,8 @@ Scan<ClientMessage> scan_client_stream(const uint8_t* data, size_t size) {
   if (size == 0) return scan;
   if (is_space(data[0])) {
     size_t n = 0;
-    while (n < size && is_space(data[n])) ++n;
+    while (n < size && is_space(data[n]))
+      ++n;
     scan.status = ScanStatus::kSkip;
     scan.consumed = n;
     return scan;
@@ -1031,7 +1093,8 @@ Scan<ClientMessage> parse_client_message(std::string_view bytes) {
   // A binary message is taken as it is: its payload may end in bytes that look like spaces.
   Scan<ClientMessage> scan = scan_client_stream(as_bytes(bytes), bytes.size());
   if (scan.status == ScanStatus::kNeedMore) return scan_error<ClientMessage>("truncated message");
-  if (scan.status == ScanStatus::kSkip) return scan_error<ClientMessage>("leading whitespace before a binary message");
+  if (scan.status == ScanStatus::kSkip)
+    return scan_error<ClientMessage>("leading whitespace before a binary message");
   if (scan.status == ScanStatus::kError) return scan;
   if (scan.consumed != bytes.size()) {
     return scan_error<ClientMessage>("bytes after the end of the message");
@@ -1045,7 +1108,8 @@ Scan<ServerMessage> scan_server_stream(const uint8_t* data, size_t size) {
   if (size == 0) return scan;
   if (is_space(data[0])) {
     size_t n = 0;
-    while (n < size && is_space(data[n])) ++n;
+    while (n < size && is_space(data[n]))
+      ++n;
     scan.status = ScanStatus::kSkip;
     scan.consumed = n;
     return scan;
@@ -1066,8 +1130,8 @@ Scan<ServerMessage> scan_server_stream(const uint8_t* data, size_t size) {
     return scan_message<ServerMessage>(std::move(decoded->value()), length + 1);
   }
   if (!magic_prefix_ok(data, size)) {
-    return scan_error<ServerMessage>(
-        fmt::format("neither a binary message nor a JSON line; starts with {}", hex_prefix(data, size)));
+    return scan_error<ServerMessage>(fmt::format(
+        "neither a binary message nor a JSON line; starts with {}", hex_prefix(data, size)));
   }
   if (size < kHeaderBytes) return scan;
   const Header h = read_header(data);
@@ -1076,7 +1140,8 @@ Scan<ServerMessage> scan_server_stream(const uint8_t* data, size_t size) {
         fmt::format("protocol version {}, this reader speaks {}", h.version, kProtocolVersion));
   }
   if (h.length > kMaxServerPayloadBytes) {
-    return scan_error<ServerMessage>(fmt::format("payload of {} bytes is over the limit", h.length));
+    return scan_error<ServerMessage>(
+        fmt::format("payload of {} bytes is over the limit", h.length));
   }
   if (size - kHeaderBytes < h.length) return scan;
   auto decoded = decode_server_payload(h.type, data + kHeaderBytes, h.length);

@@ -1,9 +1,9 @@
 // Checkpoint files: save → load gives identical outputs and metadata; truncated, foreign,
 // newer-version and corrupted files give a clear CheckpointError; torchvision weight files load.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
+
+#include <gtest/gtest.h>
 
 #include <ego3dpose/model/nn/checkpoint.hpp>
 
@@ -181,8 +181,8 @@ TEST_F(CheckpointTest, TorchvisionResNet18WeightsLoadByName) {
   torch::manual_seed(12);
   ResNet18Encoder target(ResNet18Options{});
   const int loaded = load_torchvision_resnet18(target, path("resnet18.pt"));
-  EXPECT_EQ(loaded, static_cast<int>(source->named_parameters().size() +
-                                     source->named_buffers().size()));
+  EXPECT_EQ(loaded,
+            static_cast<int>(source->named_parameters().size() + source->named_buffers().size()));
   for (const auto& p : source->named_parameters()) {
     EXPECT_TRUE(torch::equal(p.value(), target->named_parameters()[p.key()])) << p.key();
   }

@@ -35,9 +35,9 @@ TEST(Networks, PaperBaselineParameterCount) {
 TEST(Networks, TorchvisionParameterNames) {
   ResNet18Encoder enc(ResNet18Options{});
   auto params = enc->named_parameters();
-  for (const char* name : {"conv1.weight", "bn1.weight", "layer1.0.conv1.weight",
-                           "layer2.0.downsample.0.weight", "layer2.0.downsample.1.bias",
-                           "layer4.1.bn2.weight", "fc.weight", "fc.bias"}) {
+  for (const char* name :
+       {"conv1.weight", "bn1.weight", "layer1.0.conv1.weight", "layer2.0.downsample.0.weight",
+        "layer2.0.downsample.1.bias", "layer4.1.bn2.weight", "fc.weight", "fc.bias"}) {
     EXPECT_TRUE(params.contains(name)) << name;
   }
   EXPECT_TRUE(enc->named_buffers().contains("layer3.1.bn1.running_var"));
@@ -71,6 +71,41 @@ TEST(Networks, ResNetAndDecoderShapes) {
   EXPECT_EQ(out.sizes(), (std::vector<int64_t>{2, 30, 16, 16}));
 }
 
+TEST(Networks, BlockShapes) {
+  torch::manual_seed(4);
+  EXPECT_EQ(ConvBlock(4, 6)->forward(torch::randn({3, 4, 16, 16})).sizes(),
+            (std::vector<int64_t>{3, 6, 8, 8}));
+  EXPECT_EQ(DeconvBlock(6, 5)->forward(torch::randn({3, 6, 8, 8})).sizes(),
+            (std::vector<int64_t>{3, 5, 16, 16}));
+  EXPECT_EQ(FcBlock(7, 9)->forward(torch::randn({3, 7})).sizes(), (std::vector<int64_t>{3, 9}));
+  EXPECT_EQ(Mlp(7, std::vector<int64_t>{5, 5}, 3)->forward(torch::randn({3, 7})).sizes(),
+            (std::vector<int64_t>{3, 3}));
+  HeatmapEncoderOptions e;
+  e.in_channels = 10;
+  e.heatmap_size = 16;
+  e.conv = {4, 6, 8};
+  e.fc = {12, 10};
+  e.out_features = 20;
+  HeatmapEncoder enc(e);
+  EXPECT_EQ(enc->fc1->fc->weight.size(1), 8 * 2 * 2);
+  EXPECT_EQ(enc->forward(torch::randn({3, 10, 16, 16})).sizes(), (std::vector<int64_t>{3, 20}));
+  HeatmapReconstructorOptions r;
+  r.latent = 20;
+  r.heatmap_size = 16;
+  r.conv = {4, 6, 8};
+  r.fc = {12, 10};
+  r.out_channels = 10;
+  EXPECT_EQ(HeatmapReconstructor(r)->forward(torch::randn({3, 20})).sizes(),
+            (std::vector<int64_t>{3, 10, 16, 16}));
+  StereoMatcherOptions m;
+  m.heatmap_size = 16;
+  m.rows_per_sample = 14;
+  m.conv = {4, 4, 4};
+  m.fc = {8, 8};
+  EXPECT_EQ(StereoMatcher(m)->forward(torch::randn({2 * 14, 4, 16, 16})).sizes(),
+            (std::vector<int64_t>{2, 42}));
+}
+
 TEST(Networks, PaperDecoderHasThe516Quirk) {
   StereoDecoderOptions d;
   d.in_channels = {128, 256, 512, 1024};
@@ -84,8 +119,8 @@ TEST(Networks, PaperDecoderHasThe516Quirk) {
 }
 
 TEST(Networks, EveryVariantForwardShapes) {
-  for (Variant v : {Variant::kBaseline, Variant::kBaselinePH, Variant::kBaselineSM,
-                    Variant::kFull, Variant::kHeOd, Variant::kSmOnly}) {
+  for (Variant v : {Variant::kBaseline, Variant::kBaselinePH, Variant::kBaselineSM, Variant::kFull,
+                    Variant::kHeOd, Variant::kSmOnly}) {
     SCOPED_TRACE(to_string(v));
     torch::manual_seed(1);
     ModelConfig c = tiny_config(v);

@@ -1,9 +1,9 @@
 // PoseEstimator: a saved network gives the same pose (in metres) through the torch-free API as
 // when run directly; batches equal single pairs; heatmaps on request; bad files are rejected.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <filesystem>
+
+#include <gtest/gtest.h>
 
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
@@ -68,8 +68,8 @@ TEST(PoseEstimator, MatchesDirectForwardInMetres) {
   for (int l = 0; l < 14; ++l) {
     torch::Tensor raw = direct.stage2.limb_rot[0].slice(0, l * 3, l * 3 + 3);
     EXPECT_NEAR(e.limb_norms[static_cast<size_t>(l)], raw.norm().item<float>(), 1e-4F);
-    EXPECT_NEAR(e.limb_directions[static_cast<size_t>(l * 3)],
-                (raw[0] / raw.norm()).item<float>(), 1e-4F);
+    EXPECT_NEAR(e.limb_directions[static_cast<size_t>(l * 3)], (raw[0] / raw.norm()).item<float>(),
+                1e-4F);
   }
   EXPECT_EQ(e.joint_heatmaps.size(), 30U * 16U * 16U);
   EXPECT_EQ(e.pe_heatmaps.size(), 56U * 16U * 16U);
@@ -116,7 +116,8 @@ TEST(PoseEstimator, VariantWithoutLimbPathDerivesDirectionsFromJoints) {
     n += d[k] * d[k];
   }
   n = std::sqrt(n);
-  for (int k = 0; k < 3; ++k) EXPECT_NEAR(e.limb_directions[static_cast<size_t>(k)], d[k] / n, 1e-4F);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR(e.limb_directions[static_cast<size_t>(k)], d[k] / n, 1e-4F);
 }
 
 TEST(PoseEstimator, BadCheckpointIsRejected) {

@@ -1,10 +1,10 @@
 // The trainer: a tiny model overfits 8 generated samples (MPJPE down ≥ 90%); a run is
 // deterministic for a seed on CPU; a run interrupted between the stages resumes to the same
 // result; the config loader names bad keys; the LR schedule matches reference §7.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
+
+#include <gtest/gtest.h>
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/model/blob_samples.hpp>
@@ -91,8 +91,8 @@ TEST(Trainer, TinyModelOverfitsEightSamples) {
   EXPECT_EQ(summary.stage1_steps, 10);
   EXPECT_EQ(summary.stage2_steps, 150);
   EXPECT_LE(after, 0.1 * before) << "MPJPE before " << before << " mm, after " << after << " mm";
-  for (const char* f : {"model.ckpt", "last.ckpt", "stage1.ckpt", "stage2.ckpt", "config.json",
-                        "loss_log.jsonl"}) {
+  for (const char* f :
+       {"model.ckpt", "last.ckpt", "stage1.ckpt", "stage2.ckpt", "config.json", "loss_log.jsonl"}) {
     EXPECT_TRUE(fs::exists(dir.path / f)) << f;
   }
   // The final checkpoint loads and reproduces the trainer's evaluation.
@@ -131,7 +131,8 @@ TEST(Trainer, DeterministicAndResumable) {
   // Two stage-2 epochs of 2 steps each were logged after the resume too.
   std::ifstream log(c.path / "loss_log.jsonl");
   int lines = 0;
-  for (std::string line; std::getline(log, line);) ++lines;
+  for (std::string line; std::getline(log, line);)
+    ++lines;
   EXPECT_GE(lines, 6);
 }
 

@@ -1,41 +1,16 @@
 #include <ego3dpose/pipeline/systemd_notify.hpp>
 
-#include <sys/socket.h>
-#include <sys/un.h>
-#include <unistd.h>
-
 #include <cstdlib>
-#include <cstring>
 
 #include <gtest/gtest.h>
 
+#include "support/fake_systemd.hpp"
 #include "support/temp_dir.hpp"
 
 namespace ego3dpose::pipeline {
 namespace {
 
-// Plays systemd: a datagram socket at NOTIFY_SOCKET that records what the service sends.
-class FakeSystemd {
- public:
-  explicit FakeSystemd(const std::string& path) {
-    fd_ = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-    sockaddr_un addr{};
-    addr.sun_family = AF_UNIX;
-    std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
-    EXPECT_EQ(::bind(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
-    timeval tv{2, 0};
-    ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
-  }
-  ~FakeSystemd() { ::close(fd_); }
-  std::string receive() {
-    char buf[512];
-    const ssize_t n = ::recv(fd_, buf, sizeof(buf), 0);
-    return n > 0 ? std::string(buf, static_cast<size_t>(n)) : std::string();
-  }
-
- private:
-  int fd_ = -1;
-};
+using test::FakeSystemd;
 
 TEST(SystemdNotifier, SendsTheProtocolDatagrams) {
   test::TempDir dir;

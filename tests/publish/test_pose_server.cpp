@@ -1,11 +1,11 @@
 // PoseServer over real loopback sockets (ephemeral ports), read with PoseClient.
 
-#include <ego3dpose/publish/pose_server.hpp>
-
 #include <chrono>
 #include <memory>
 #include <stdexcept>
 #include <thread>
+
+#include <ego3dpose/publish/pose_server.hpp>
 
 // GCC 12 reports -Wnull-dereference inside Asio's scheduler after inlining (a false positive).
 #pragma GCC diagnostic push
@@ -35,12 +35,15 @@ PublishConfig test_config() {
   return config;
 }
 
-HelloMessage test_hello() { return make_hello(unrealego_skeleton(), "ego3dpose test"); }
+HelloMessage test_hello() {
+  return make_hello(unrealego_skeleton(), "ego3dpose test");
+}
 
 std::shared_ptr<const PoseFrame> make_pose(uint64_t seq, int64_t capture_ns = 0) {
   auto p = std::make_shared<PoseFrame>();
   p->sequence = seq;
-  p->times.capture_ns = capture_ns != 0 ? capture_ns : 5'000'000'000 + static_cast<int64_t>(seq) * 1'000'000;
+  p->times.capture_ns =
+      capture_ns != 0 ? capture_ns : 5'000'000'000 + static_cast<int64_t>(seq) * 1'000'000;
   p->times.published_ns = p->times.capture_ns + 20'000'000;
   for (size_t i = 0; i < p->joints_m.size(); ++i) {
     p->joints_m[i] = static_cast<float>(seq) + static_cast<float>(i) * 0.01f;
@@ -156,7 +159,8 @@ TEST(PoseServer, PingIsAnsweredAndSubscribeSwitchesFormatAndLimitsRate) {
   for (;;) {
     auto message = client->read(kTimeout);
     ASSERT_TRUE(message.ok()) << message.error();
-    ASSERT_TRUE(std::holds_alternative<PoseFrame>(message.value())) << "no status after status=false";
+    ASSERT_TRUE(std::holds_alternative<PoseFrame>(message.value()))
+        << "no status after status=false";
     EXPECT_EQ(client->format(), Format::kJson);
     got.push_back(std::get<PoseFrame>(message.value()).sequence);
     if (got.back() == 1000) break;
@@ -244,7 +248,8 @@ TEST(PoseServer, GarbageFromAClientDropsThatClientOnly) {
   auto too_long = PoseClient::connect("127.0.0.1", server.json_port(), kTimeout);
   ASSERT_TRUE(http->send_raw("GET / HTTP/1.1\r\nHost: x\r\n\r\n", kTimeout));
   ASSERT_TRUE(bad_json->send_raw("{\"type\":\"subscribe\",\"format\":\"xml\"}\n", kTimeout));
-  ASSERT_TRUE(too_long->send_raw("{\"type\":\"ping\",\"pad\":\"" + std::string(2000, 'x'), kTimeout));
+  ASSERT_TRUE(
+      too_long->send_raw("{\"type\":\"ping\",\"pad\":\"" + std::string(2000, 'x'), kTimeout));
 
   for (PoseClient* client : {http.get(), bad_json.get(), too_long.get()}) {
     auto message = client->read(kTimeout);
@@ -278,7 +283,8 @@ TEST(PoseServer, StopWithConnectedClientsReturnsPromptlyAndSaysGoodbye) {
   const ServerStats before = server->stats();
   ASSERT_EQ(before.per_client.size(), 2u);
   ASSERT_GT(before.per_client[0].poses_dropped + before.per_client[1].poses_dropped, 0u);
-  for (uint64_t i = 0; i < 5; ++i) server->publish(make_pose(1000 + i));  // queued for the reader
+  for (uint64_t i = 0; i < 5; ++i)
+    server->publish(make_pose(1000 + i));  // queued for the reader
   const auto t0 = std::chrono::steady_clock::now();
   server->stop();
   const auto took = std::chrono::steady_clock::now() - t0;
@@ -319,7 +325,8 @@ TEST(PoseServer, StartFailsWithAClearMessageWhenThePortIsTaken) {
     FAIL() << "two servers bound one port";
   } catch (const std::runtime_error& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("127.0.0.1:" + std::to_string(first.tcp_port())), std::string::npos) << what;
+    EXPECT_NE(what.find("127.0.0.1:" + std::to_string(first.tcp_port())), std::string::npos)
+        << what;
     EXPECT_NE(what.find("in use"), std::string::npos) << what;
   }
 }
@@ -333,7 +340,8 @@ TEST(PoseServer, DisabledServersAreNotStartedAndPublishingWithoutClientsIsCheap)
   EXPECT_NE(server.tcp_port(), 0);
   EXPECT_EQ(server.json_port(), 0);
   EXPECT_EQ(server.websocket_port(), 0);
-  for (uint64_t i = 0; i < 1000; ++i) server.publish(make_pose(i));
+  for (uint64_t i = 0; i < 1000; ++i)
+    server.publish(make_pose(i));
   server.publish(nullptr);  // ignored
   EXPECT_EQ(server.stats().poses_published, 1000u);
 }

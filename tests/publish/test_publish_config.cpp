@@ -1,11 +1,10 @@
-#include <ego3dpose/publish/publish_config.hpp>
-
 #include <functional>
 
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/publish/publish_config.hpp>
 
 namespace ego3dpose::publish {
 namespace {
@@ -68,7 +67,8 @@ TEST(PublishConfig, BadValuesNameTheKey) {
   EXPECT_NE(error_of("queue_depth: 0").find("queue_depth"), std::string::npos);
   EXPECT_NE(error_of("send_buffer_bytes: 100").find("send_buffer_bytes"), std::string::npos);
   EXPECT_NE(error_of("json_port: 7450").find("must differ from tcp_port"), std::string::npos);
-  EXPECT_EQ(error_of("json_port: 7450\ntcp_enabled: false"), "") << "a disabled server frees its port";
+  EXPECT_EQ(error_of("json_port: 7450\ntcp_enabled: false"), "")
+      << "a disabled server frees its port";
 }
 
 }  // namespace

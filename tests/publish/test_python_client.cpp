@@ -1,7 +1,5 @@
 // clients/python/ego3dpose_client.py against a real PoseServer: it must decode both encodings.
 
-#include <ego3dpose/publish/pose_server.hpp>
-
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -10,20 +8,27 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <ego3dpose/publish/pose_server.hpp>
+
 namespace ego3dpose::publish {
 namespace {
 
 using namespace std::chrono_literals;
 
-std::string client_script() { return std::string(EGO3DPOSE_SOURCE_DIR) + "/clients/python/ego3dpose_client.py"; }
+std::string client_script() {
+  return std::string(EGO3DPOSE_SOURCE_DIR) + "/clients/python/ego3dpose_client.py";
+}
 
-bool have_python() { return std::system("python3 -c 'import sys' > /dev/null 2>&1") == 0; }
+bool have_python() {
+  return std::system("python3 -c 'import sys' > /dev/null 2>&1") == 0;
+}
 
 std::shared_ptr<const PoseFrame> make_pose(uint64_t seq) {
   auto p = std::make_shared<PoseFrame>();
   p->sequence = seq;
   p->times.capture_ns = 1'000'000 + static_cast<int64_t>(seq);
-  for (size_t i = 0; i < p->joints_m.size(); ++i) p->joints_m[i] = 0.5f * static_cast<float>(i) - static_cast<float>(seq);
+  for (size_t i = 0; i < p->joints_m.size(); ++i)
+    p->joints_m[i] = 0.5f * static_cast<float>(i) - static_cast<float>(seq);
   p->limb_directions.fill(0.25f);
   p->valid = true;
   p->confidence = 0.75f;
@@ -50,12 +55,14 @@ std::vector<nlohmann::json> run_client(PoseServer& server, const std::string& ar
     }
     if (!got) break;  // the client exited early; the caller's checks say how
   }
-  while (fgets(buffer, sizeof buffer, pipe.get()) != nullptr) lines.push_back(nlohmann::json::parse(buffer));
+  while (fgets(buffer, sizeof buffer, pipe.get()) != nullptr)
+    lines.push_back(nlohmann::json::parse(buffer));
   server.wait_for_clients_at_most(0, 10s);
   return lines;
 }
 
-void expect_hello_and_three_poses(const std::vector<nlohmann::json>& lines, const std::string& encoding) {
+void expect_hello_and_three_poses(const std::vector<nlohmann::json>& lines,
+                                  const std::string& encoding) {
   ASSERT_EQ(lines.size(), 4u);
   EXPECT_EQ(lines[0]["type"], "hello");
   EXPECT_EQ(lines[0]["joints"][1]["name"], "neck_01");
@@ -83,11 +90,14 @@ TEST(PythonClient, DecodesBinaryAndJsonLinesAndSwitchesFormat) {
   config.websocket_enabled = false;
   PoseServer server(config, make_hello(unrealego_skeleton(), "test"));
   server.start();
-  expect_hello_and_three_poses(run_client(server, "--port " + std::to_string(server.tcp_port()), 3), "binary");
-  expect_hello_and_three_poses(run_client(server, "--port " + std::to_string(server.json_port()), 3), "json");
+  expect_hello_and_three_poses(run_client(server, "--port " + std::to_string(server.tcp_port()), 3),
+                               "binary");
+  expect_hello_and_three_poses(
+      run_client(server, "--port " + std::to_string(server.json_port()), 3), "json");
   // Asking for JSON on the binary port: a binary hello, then (once the subscribe is read) a JSON
   // hello and JSON poses; poses published before the switch may still come in binary.
-  const auto lines = run_client(server, "--format json --port " + std::to_string(server.tcp_port()), 20);
+  const auto lines =
+      run_client(server, "--format json --port " + std::to_string(server.tcp_port()), 20);
   ASSERT_GE(lines.size(), 22u);
   EXPECT_EQ(lines[0]["type"], "hello");
   EXPECT_EQ(lines[0]["_encoding"], "binary");

@@ -1,17 +1,21 @@
 // The WebSocket server, read with Beast's client side over loopback.
 
-#include <ego3dpose/publish/pose_server.hpp>
-
 #include <chrono>
 #include <future>
 #include <optional>
 #include <string>
+
+#include <sys/socket.h>
+#include <sys/time.h>
+
+#include <ego3dpose/publish/pose_server.hpp>
 
 // GCC 12 reports -Wnull-dereference inside Asio's scheduler after inlining (a false positive).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/websocket.hpp>
 #pragma GCC diagnostic pop
@@ -39,7 +43,9 @@ PublishConfig test_config() {
   return config;
 }
 
-HelloMessage test_hello() { return make_hello(unrealego_skeleton(), "ego3dpose test"); }
+HelloMessage test_hello() {
+  return make_hello(unrealego_skeleton(), "ego3dpose test");
+}
 
 std::shared_ptr<const PoseFrame> make_pose(uint64_t seq) {
   auto p = std::make_shared<PoseFrame>();
@@ -130,7 +136,8 @@ TEST(WebSocketServer, ClientGetsHelloThenEveryPoseInOrderAsJsonText) {
   EXPECT_TRUE(std::get<HelloMessage>(hello) == test_hello());
 
   constexpr uint64_t kPoses = 200;
-  for (uint64_t i = 0; i < kPoses; ++i) server.publish(make_pose(i));
+  for (uint64_t i = 0; i < kPoses; ++i)
+    server.publish(make_pose(i));
   for (uint64_t i = 0; i < kPoses; ++i) {
     ASSERT_FALSE(client.read(text)) << "pose " << i;
     const ServerMessage message = decode_json_or_fail(text);
@@ -196,6 +203,25 @@ TEST(WebSocketServer, GarbageDropsThatClientWithAReasonAndAPolicyClose) {
   const auto pose = other->read_pose(kTimeout);
   ASSERT_TRUE(pose.ok()) << pose.error();
   EXPECT_EQ(pose.value().sequence, 3u);
+}
+
+TEST(WebSocketServer, ANonWebSocketConnectionIsDroppedAtTheHandshake) {
+  PoseServer server(test_config(), test_hello());
+  server.start();
+  asio::io_context io;
+  tcp::socket raw(io);
+  raw.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), server.websocket_port()));
+  asio::write(raw, asio::buffer(std::string("\x16\x03\x01 not http at all\r\n\r\n")));
+  // Read until the server hangs up (whatever it answers first); a deadline guards the test.
+  const timeval limit{5, 0};
+  ASSERT_EQ(setsockopt(raw.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &limit, sizeof limit), 0);
+  beast::error_code ec;
+  char buffer[1024];
+  while (!ec)
+    raw.read_some(asio::buffer(buffer), ec);
+  EXPECT_TRUE(ec == asio::error::eof || ec == asio::error::connection_reset) << ec.message();
+  EXPECT_EQ(server.stats().bad_clients, 1u);
+  EXPECT_EQ(server.client_count(), 0u);
 }
 
 TEST(WebSocketServer, ClientOverTheLimitIsToldAndClosedWithTryAgainLater) {

@@ -1,5 +1,3 @@
-#include <ego3dpose/publish/wire.hpp>
-
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -7,6 +5,8 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+
+#include <ego3dpose/publish/wire.hpp>
 
 namespace ego3dpose::publish {
 namespace {
@@ -78,11 +78,14 @@ bool same_server_message(const ServerMessage& a, const ServerMessage& b) {
   return std::get<ErrorMessage>(a) == std::get<ErrorMessage>(b);
 }
 
-const uint8_t* bytes_of(const std::string& s) { return reinterpret_cast<const uint8_t*>(s.data()); }
+const uint8_t* bytes_of(const std::string& s) {
+  return reinterpret_cast<const uint8_t*>(s.data());
+}
 
 uint32_t read_u32(const std::string& s, size_t at) {
   uint32_t v = 0;
-  for (size_t i = 0; i < 4; ++i) v |= static_cast<uint32_t>(static_cast<uint8_t>(s[at + i])) << (8 * i);
+  for (size_t i = 0; i < 4; ++i)
+    v |= static_cast<uint32_t>(static_cast<uint8_t>(s[at + i])) << (8 * i);
   return v;
 }
 
@@ -113,7 +116,8 @@ TEST(Wire, PosesWithManyValuesRoundTripExactlyThroughJson) {
   std::uniform_real_distribution<float> metres(-2.5f, 2.5f);
   for (uint64_t seq = 0; seq < 200; ++seq) {
     PoseFrame p = sample_pose(seq);
-    for (float& v : p.joints_m) v = metres(rng) * (seq % 2 == 0 ? 1.0f : 1e-4f);
+    for (float& v : p.joints_m)
+      v = metres(rng) * (seq % 2 == 0 ? 1.0f : 1e-4f);
     const auto decoded = decode_server_json(encode_json(p));
     ASSERT_TRUE(decoded.ok()) << decoded.error();
     ASSERT_TRUE(same_pose(p, std::get<PoseFrame>(decoded.value()))) << seq;
@@ -142,9 +146,9 @@ TEST(Wire, BinaryHeaderAndPoseLayoutAreAsDocumented) {
 
 TEST(Wire, JsonFieldNamesAreAsDocumented) {
   const auto pose = nlohmann::json::parse(encode_json(sample_pose(5)));
-  for (const char* key : {"type", "seq", "t_capture_ns", "t_dequeued_ns", "t_preprocessed_ns",
-                          "t_inferred_ns", "t_published_ns", "valid", "confidence", "joints",
-                          "limb_directions"}) {
+  for (const char* key :
+       {"type", "seq", "t_capture_ns", "t_dequeued_ns", "t_preprocessed_ns", "t_inferred_ns",
+        "t_published_ns", "valid", "confidence", "joints", "limb_directions"}) {
     EXPECT_TRUE(pose.contains(key)) << key;
   }
   EXPECT_EQ(pose["type"], "pose");
@@ -227,7 +231,9 @@ TEST(Wire, ClientStreamIsFramedIncrementallyAtEveryByteBoundary) {
   }
 }
 
-Scan<ClientMessage> scan_text(const std::string& s) { return scan_client_stream(bytes_of(s), s.size()); }
+Scan<ClientMessage> scan_text(const std::string& s) {
+  return scan_client_stream(bytes_of(s), s.size());
+}
 
 TEST(Wire, GarbageIsRejectedWithAReasonAsSoonAsItIsRecognisable) {
   // Not our magic: rejected from the first byte, without waiting for a header.
@@ -296,9 +302,15 @@ TEST(Wire, RandomAndMutatedInputNeverCrashesOrOverreads) {
     const int edits = 1 + static_cast<int>(rng() % 4);
     for (int e = 0; e < edits && !input.empty(); ++e) {
       switch (rng() % 3) {
-        case 0: input[rng() % input.size()] = static_cast<char>(rng()); break;
-        case 1: input.resize(rng() % input.size()); break;
-        default: input.insert(rng() % (input.size() + 1), 1, static_cast<char>(rng())); break;
+        case 0:
+          input[rng() % input.size()] = static_cast<char>(rng());
+          break;
+        case 1:
+          input.resize(rng() % input.size());
+          break;
+        default:
+          input.insert(rng() % (input.size() + 1), 1, static_cast<char>(rng()));
+          break;
       }
     }
     // Copy into an exactly sized heap buffer so ASan sees any overread.
@@ -319,7 +331,9 @@ TEST(Wire, TruncatedServerMessagesAreErrorsNotCrashes) {
     const std::string bytes = encode_binary(message);
     for (size_t n = 0; n < bytes.size(); ++n) {
       std::vector<uint8_t> exact(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(n));
-      EXPECT_FALSE(decode_server_binary(std::string_view(reinterpret_cast<const char*>(exact.data()), n)).ok());
+      EXPECT_FALSE(
+          decode_server_binary(std::string_view(reinterpret_cast<const char*>(exact.data()), n))
+              .ok());
       EXPECT_EQ(scan_server_stream(exact.data(), n).status, ScanStatus::kNeedMore) << n;
     }
   }

@@ -32,20 +32,20 @@ Variant variant_from_string(std::string_view name);
 
 // Which parts a variant builds.
 struct VariantParts {
-  bool joint_heatmaps = false;      // Net_J (15 joint heatmaps per view)
-  bool pe_heatmaps = false;         // Net_P (2·14 PE maps per view)
-  bool heatmap_encoder = false;     // full-body path → latent z (and the reconstructor)
-  bool encoder_sees_pe = false;     // the heatmap encoder's input includes the PE maps
-  bool stereo_matcher = false;      // per-limb path, shared weights, limbs folded into the batch
-  bool matcher_on_joints = false;   // the matcher reads [L parent, L child, R parent, R child]
-  bool orientation_decoder = false; // one network for all limb orientations (HE+OD)
+  bool joint_heatmaps = false;       // Net_J (15 joint heatmaps per view)
+  bool pe_heatmaps = false;          // Net_P (2·14 PE maps per view)
+  bool heatmap_encoder = false;      // full-body path → latent z (and the reconstructor)
+  bool encoder_sees_pe = false;      // the heatmap encoder's input includes the PE maps
+  bool stereo_matcher = false;       // per-limb path, shared weights, limbs folded into the batch
+  bool matcher_on_joints = false;    // the matcher reads [L parent, L child, R parent, R child]
+  bool orientation_decoder = false;  // one network for all limb orientations (HE+OD)
 };
 VariantParts variant_parts(Variant variant);
 
 // One stereo heatmap network (ResNet-18 encoder shared by both views + stereo U-Net decoder).
 struct HeatmapNetConfig {
-  int trunk_width = 64;         // ResNet-18 base width; 64 = torchvision's ResNet-18
-  bool keep_unused_fc = true;   // keep torchvision's unused fc (for weight files and §5.7)
+  int trunk_width = 64;        // ResNet-18 base width; 64 = torchvision's ResNet-18
+  bool keep_unused_fc = true;  // keep torchvision's unused fc (for weight files and §5.7)
   // 1×1 lateral widths on the stereo-concatenated layer1..layer4 (paper: 128, 256, 516, 1024).
   std::array<int, 4> lateral = {128, 256, 516, 1024};
   // Widths of conv_up1, conv_up2, conv_up3 (paper: 512, 512, 1024).
@@ -54,14 +54,14 @@ struct HeatmapNetConfig {
 
 // Stage-2 network (reference §5.3, §5.4).
 struct AutoencoderConfig {
-  std::array<int, 3> conv = {64, 128, 256};     // heatmap encoder convBlocks (k4 s2)
-  std::array<int, 2> fc = {2048, 512};          // heatmap encoder fcBlocks before the latent
-  int latent = 20;                              // z
+  std::array<int, 3> conv = {64, 128, 256};  // heatmap encoder convBlocks (k4 s2)
+  std::array<int, 2> fc = {2048, 512};       // heatmap encoder fcBlocks before the latent
+  int latent = 20;                           // z
   std::array<int, 3> matcher_conv = {64, 128, 256};
   std::array<int, 2> matcher_fc = {2048, 512};
   int matcher_latent = 10;
   int matcher_mlp = 32;
-  int pose_hidden = 32;                         // pose decoder fcBlocks
+  int pose_hidden = 32;  // pose decoder fcBlocks
 };
 
 // Input normalisation and output units; stored in checkpoints so inference cannot disagree
@@ -78,7 +78,7 @@ struct ModelConfig {
   std::string preset = "paper";
   Variant variant = Variant::kFull;
   std::string joint_set = "unrealego";
-  int image_size = 256;          // square input per view; heatmaps are image_size / 4
+  int image_size = 256;  // square input per view; heatmaps are image_size / 4
   // One heatmap network with both heads' channels instead of separate Net_J and Net_P (lite).
   bool shared_heatmap_net = false;
   HeatmapNetConfig heatmap;

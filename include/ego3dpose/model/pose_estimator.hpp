@@ -18,11 +18,11 @@ class ConfigReader;
 namespace ego3dpose::model {
 
 struct PoseEstimatorConfig {
-  std::string checkpoint;     // path of an ego3dpose checkpoint (required)
-  int threads = 2;            // libtorch intra-op threads
-  int warmup_runs = 2;        // forward passes at load, so the first real frame is not slow
-  std::string device = "cpu"; // "cpu" or "cuda" / "cuda:N" with a CUDA libtorch
-  bool channels_last = true;  // NHWC memory (oneDNN's fast path on CPU); same results
+  std::string checkpoint;      // path of an ego3dpose checkpoint (required)
+  int threads = 2;             // libtorch intra-op threads
+  int warmup_runs = 2;         // forward passes at load, so the first real frame is not slow
+  std::string device = "cpu";  // "cpu" or "cuda" / "cuda:N" with a CUDA libtorch
+  bool channels_last = true;   // NHWC memory (oneDNN's fast path on CPU); same results
 
   // Keys: checkpoint (required), threads, warmup_runs, device, channels_last.
   void load(ConfigReader& reader);

@@ -45,7 +45,7 @@ struct TrainerConfig {
   std::string stages = "both";  // "stage1", "stage2" or "both"
   int batch_size = 16;
   uint64_t seed = 0;
-  std::string device = "cpu";   // "cpu", "cuda", "cuda:N"
+  std::string device = "cpu";  // "cpu", "cuda", "cuda:N"
   int threads = 2;
   StageSchedule stage1{5, 5, 0, 1e-3};
   StageSchedule stage2{5, 10, 0, 1.0};
@@ -57,11 +57,11 @@ struct TrainerConfig {
   // BatchNorm uses batch statistics and keeps updating running stats). Default: off (eval mode,
   // the clean choice); true replicates the quirk.
   bool stage2_heatmap_bn_train_mode = false;
-  int log_every = 10;            // steps between progress lines and log records
-  bool resume = true;            // continue from <out>/last.ckpt when it exists
+  int log_every = 10;               // steps between progress lines and log records
+  bool resume = true;               // continue from <out>/last.ckpt when it exists
   int checkpoint_every_epochs = 1;  // last.ckpt after every N-th epoch (and the last one)
-  std::string init_checkpoint;   // optional: start from these weights (e.g. a stage-1 run)
-  std::string resnet_weights;    // optional: converted torchvision ResNet-18 file (checkpoint.hpp)
+  std::string init_checkpoint;      // optional: start from these weights (e.g. a stage-1 run)
+  std::string resnet_weights;  // optional: converted torchvision ResNet-18 file (checkpoint.hpp)
   std::shared_ptr<LossWeights> losses;  // null: the released scripts' weights
 
   // Sections: model, train (the keys above), losses (LossWeights). Errors name the key.

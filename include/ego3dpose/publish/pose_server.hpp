@@ -4,10 +4,11 @@
 // every socket; each message is serialised once per encoding and shared by all clients; each
 // client has one write in flight and a bounded queue where the newest pose wins.
 //
-// Thread contract: publish(), publish_status(), stats(), client_count() and wait_for_clients()
-// wait_for_clients_at_most() are thread-safe and may be called from any thread; publish() and publish_status() never block
-// on the network (they hand the value to the io thread through a short mutex-guarded queue).
-// start() and stop() are called once each by the owner, not concurrently with each other.
+// Thread contract: publish(), publish_status(), stats(), client_count(), wait_for_clients() and
+// wait_for_clients_at_most() are thread-safe and may be called from any thread; publish() and
+// publish_status() never block on the network (they hand the value to the io thread through a
+// short mutex-guarded list). start() and stop() are called once each by the owner, not
+// concurrently with each other. The io thread is the implicit strand of every session.
 
 #include <chrono>
 #include <cstdint>
@@ -35,12 +36,12 @@ struct ClientStats {
 };
 
 struct ServerStats {
-  uint32_t clients = 0;            // connected and counted against max_clients
+  uint32_t clients = 0;  // connected and counted against max_clients
   uint64_t accepted = 0;
-  uint64_t refused = 0;            // over max_clients
-  uint64_t bad_clients = 0;        // dropped for sending garbage
-  uint64_t poses_published = 0;    // handed to publish()
-  uint64_t handoff_drops = 0;      // dropped before the io thread saw them (it fell behind)
+  uint64_t refused = 0;          // over max_clients
+  uint64_t bad_clients = 0;      // dropped for sending garbage
+  uint64_t poses_published = 0;  // handed to publish()
+  uint64_t handoff_drops = 0;    // dropped before the io thread saw them (it fell behind)
   std::vector<ClientStats> per_client;
 };
 

@@ -16,15 +16,15 @@ namespace ego3dpose::publish {
 struct PublishConfig {
   // Loopback by default: poses of a person's body are not for the whole network unless asked.
   std::string bind_address = "127.0.0.1";
-  bool tcp_enabled = true;        // binary protocol
-  int tcp_port = 7450;            // 0 = any free port (tests)
-  bool json_enabled = true;       // JSON lines, for `nc`
+  bool tcp_enabled = true;   // binary protocol
+  int tcp_port = 7450;       // 0 = any free port (tests)
+  bool json_enabled = true;  // JSON lines, for `nc`
   int json_port = 7451;
   bool websocket_enabled = true;  // JSON text frames, for browsers
   int websocket_port = 7452;
-  int max_clients = 16;           // over all three servers; more are refused with a message
-  int queue_depth = 8;            // poses queued per client before the oldest is dropped
-  int drain_timeout_ms = 500;     // stop(): time clients get to receive what is queued
+  int max_clients = 16;             // over all three servers; more are refused with a message
+  int queue_depth = 8;              // poses queued per client before the oldest is dropped
+  int drain_timeout_ms = 500;       // stop(): time clients get to receive what is queued
   int handshake_timeout_ms = 5000;  // WebSocket upgrade
   // SO_SNDBUF of client sockets (0 = the system default, which grows to megabytes): kept small
   // so a slow client's backlog sits in our newest-wins queue, not as seconds of stale poses in

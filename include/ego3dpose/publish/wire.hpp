@@ -101,9 +101,9 @@ MessageType message_type(const ServerMessage& message);
 
 // Options a client may change at any time; an absent field keeps its current value.
 struct SubscribeMessage {
-  std::optional<Format> format;       // encoding of the messages the server sends from now on
-  std::optional<float> max_rate_hz;   // 0 = every pose; > 0 = at most this many poses per second
-  std::optional<bool> status;         // receive status messages (default on)
+  std::optional<Format> format;      // encoding of the messages the server sends from now on
+  std::optional<float> max_rate_hz;  // 0 = every pose; > 0 = at most this many poses per second
+  std::optional<bool> status;        // receive status messages (default on)
   bool operator==(const SubscribeMessage& other) const {
     return format == other.format && max_rate_hz == other.max_rate_hz && status == other.status;
   }

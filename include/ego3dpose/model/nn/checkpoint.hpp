@@ -87,7 +87,6 @@ int load_torchvision_resnet18(ResNet18Encoder& encoder, const std::string& path)
 // Writes an encoder's weights in that format (for tests and for exporting).
 void save_torchvision_format(const ResNet18Encoder& encoder, const std::string& path);
 // Writes any name → tensor dict in that format (torch.load reads it as a dict), atomically.
-void save_tensor_dict(const std::map<std::string, torch::Tensor>& tensors,
-                      const std::string& path);
+void save_tensor_dict(const std::map<std::string, torch::Tensor>& tensors, const std::string& path);
 
 }  // namespace ego3dpose::model

@@ -61,8 +61,8 @@ struct ResNetFeatures {
 };
 
 struct ResNet18Options {
-  int64_t width = 64;      // 64 = torchvision's ResNet-18
-  bool with_fc = true;     // torchvision's fc (1000 classes), kept but never run
+  int64_t width = 64;   // 64 = torchvision's ResNet-18
+  bool with_fc = true;  // torchvision's fc (1000 classes), kept but never run
 };
 
 // Parameter names equal torchvision's (conv1, bn1, layer1.0.conv1, …, fc), so converted
@@ -193,8 +193,7 @@ struct AutoencoderOutput {
 // R sin]; pass an undefined tensor for a stack the variant does not use.
 struct Ego3DAutoencoderImpl : torch::nn::Module {
   explicit Ego3DAutoencoderImpl(const ModelConfig& config);
-  AutoencoderOutput forward(const torch::Tensor& joint, const torch::Tensor& pe,
-                            bool reconstruct);
+  AutoencoderOutput forward(const torch::Tensor& joint, const torch::Tensor& pe, bool reconstruct);
   // The heatmap encoder's input (and the reconstructor's target layout).
   torch::Tensor encoder_input(const torch::Tensor& joint, const torch::Tensor& pe) const;
   // The matcher's input: (B·L, 4, H, W).

@@ -1,0 +1,258 @@
+// End to end on loopback: the real ego3dposed process replays a recorded sequence with a real
+// (small, untrained) checkpoint, and clients over binary TCP and WebSocket receive every pose in
+// order, equal to running the PoseEstimator directly on the same frames.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <torch/torch.h>
+
+#include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/data/euroc.hpp>
+#include <ego3dpose/model/nn/checkpoint.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
+#include <ego3dpose/model/pose_estimator.hpp>
+#include <ego3dpose/preproc/preprocess.hpp>
+#include <ego3dpose/publish/client.hpp>
+
+#include "support/fake_systemd.hpp"
+#include "support/temp_dir.hpp"
+#include "support/ws_client.hpp"
+
+namespace ego3dpose {
+namespace {
+
+using namespace std::chrono_literals;
+
+constexpr int kImageSize = 64;
+constexpr int kFrames = 6;
+
+// A free loopback port (bound, read, released; the daemon binds it a moment later).
+uint16_t free_port() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
+  socklen_t len = sizeof(addr);
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  ::close(fd);
+  return ntohs(addr.sin_port);
+}
+
+StereoRig small_rig() {
+  KannalaBrandtCamera::Params p;
+  p.width = p.height = kImageSize;
+  p.fx = p.fy = 19.3;
+  p.cx = p.cy = 31.5;
+  p.image_circle_radius = 32;
+  StereoRig rig;
+  rig.name = "e2e";
+  rig.left = std::make_unique<KannalaBrandtCamera>(p);
+  rig.right = std::make_unique<KannalaBrandtCamera>(p);
+  rig.T_device_from_left.translation() = Eigen::Vector3d(-0.05, 0, 0);
+  rig.T_device_from_right.translation() = Eigen::Vector3d(0.05, 0, 0);
+  return rig;
+}
+
+model::ModelConfig tiny_model() {
+  model::ModelConfig c = model::ModelConfig::from_preset("lite");
+  c.image_size = kImageSize;
+  c.shared_heatmap_net = false;
+  c.heatmap.trunk_width = 8;
+  c.heatmap.lateral = {8, 8, 12, 16};
+  c.heatmap.up = {8, 8, 16};
+  c.autoencoder.conv = {8, 8, 8};
+  c.autoencoder.fc = {16, 16};
+  c.autoencoder.matcher_conv = {4, 4, 4};
+  c.autoencoder.matcher_fc = {8, 8};
+  return c;
+}
+
+struct Fixture {
+  test::TempDir dir;
+  std::string sequence;
+  std::string checkpoint;
+  std::string config;
+  uint16_t tcp_port = 0, json_port = 0, ws_port = 0;
+  std::vector<std::array<cv::Mat, 2>> frames;
+
+  Fixture() {
+    sequence = dir.file("sequence");
+    const StereoRig rig = small_rig();
+    data::EurocWriter writer(sequence, rig);
+    std::mt19937 rng(7);
+    for (int i = 0; i < kFrames; ++i) {
+      std::array<cv::Mat, 2> pair;
+      for (auto& image : pair) {
+        image = cv::Mat(kImageSize, kImageSize, CV_8UC3);
+        cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));
+      }
+      writer.write_frame(1'000'000'000LL + i * 33'333'333LL, pair[0], pair[1]);
+      frames.push_back(pair);
+    }
+    writer.finish();
+
+    torch::manual_seed(3);
+    model::Ego3DPoseNet net(tiny_model());
+    model::CheckpointInfo info;
+    info.model = tiny_model();
+    info.stage = "untrained";
+    checkpoint = dir.file("tiny.ckpt");
+    model::save_model(checkpoint, info, net);
+
+    tcp_port = free_port();
+    json_port = free_port();
+    ws_port = free_port();
+    config = dir.write("ego3dpose.yaml",
+                       "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
+                           "/config/rigs/glasses-kb-1024.yaml\n"
+                           "preproc: {output_size: 64}\n"
+                           "capture:\n  source: replay_euroc\n  replay: {path: " + sequence +
+                           ", rate: 10, loop: true}\n"
+                           "model: {checkpoint: " + checkpoint + ", threads: 1, warmup_runs: 1}\n"
+                           "publish: {tcp_port: " + std::to_string(tcp_port) +
+                           ", json_port: " + std::to_string(json_port) +
+                           ", websocket_port: " + std::to_string(ws_port) + ", queue_depth: 64}\n"
+                           "pipeline: {status_period_ms: 200}\n");
+  }
+};
+
+// The daemon as a child process, told where "systemd" listens.
+class Daemon {
+ public:
+  Daemon(const std::vector<std::string>& args, const std::string& notify_socket) {
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      ::setenv("NOTIFY_SOCKET", notify_socket.c_str(), 1);
+      std::vector<char*> argv;
+      std::string bin = EGO3DPOSED_BIN;
+      argv.push_back(bin.data());
+      std::vector<std::string> copy = args;
+      for (auto& a : copy) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(bin.c_str(), argv.data());
+      ::_exit(127);
+    }
+  }
+  ~Daemon() {
+    if (pid_ > 0 && !exited_) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  // SIGTERM, then the exit code (or -1 if it did not exit within the timeout).
+  int terminate(std::chrono::seconds timeout) {
+    ::kill(pid_, SIGTERM);
+    return wait(timeout);
+  }
+  int wait(std::chrono::seconds timeout) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < deadline) {
+      int status = 0;
+      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+        exited_ = true;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      }
+      ::usleep(10'000);
+    }
+    return -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  bool exited_ = false;
+};
+
+TEST(Daemon, ReplaysASequenceToTcpAndWebSocketClientsInOrder) {
+  Fixture f;
+  test::FakeSystemd systemd(f.dir.file("notify.sock"));
+  Daemon daemon({"--config", f.config}, systemd.path());
+  ASSERT_TRUE(systemd.wait_for("READY=1", 60s)) << "the daemon never became ready";
+
+  auto tcp = publish::PoseClient::connect("127.0.0.1", f.tcp_port, 5s);
+  test::WsClient ws(f.ws_port);
+  std::string text;
+  ASSERT_FALSE(ws.read(text));  // hello
+  ASSERT_TRUE(std::holds_alternative<publish::HelloMessage>(publish::decode_server_json(text).value()));
+
+  constexpr int kPoses = 12;  // two loops of the sequence
+  std::vector<PoseFrame> from_tcp, from_ws;
+  while (from_tcp.size() < kPoses) {
+    auto pose = tcp->read_pose(5s);
+    ASSERT_TRUE(pose.ok()) << pose.error();
+    from_tcp.push_back(pose.value());
+  }
+  while (from_ws.size() < kPoses) {
+    ASSERT_FALSE(ws.read(text));
+    auto message = publish::decode_server_json(text);
+    ASSERT_TRUE(message.ok()) << message.error();
+    if (auto* pose = std::get_if<PoseFrame>(&message.value())) from_ws.push_back(*pose);
+  }
+
+  // Every pose, in order: consecutive sequence numbers on both transports.
+  for (size_t i = 1; i < kPoses; ++i) {
+    EXPECT_EQ(from_tcp[i].sequence, from_tcp[i - 1].sequence + 1);
+    EXPECT_EQ(from_ws[i].sequence, from_ws[i - 1].sequence + 1);
+  }
+
+  // The right content: the estimator run here on the same frames gives the same joints.
+  model::PoseEstimatorConfig ec;
+  ec.checkpoint = f.checkpoint;
+  ec.threads = 1;
+  model::PoseEstimator estimator(ec);
+  const data::EurocSequence recorded = data::read_euroc(f.sequence);
+  preproc::PreprocConfig pc;
+  pc.output_size = kImageSize;
+  preproc::StereoPreprocessor pre(recorded.rig, pc);
+  std::vector<float> input(pre.output_floats());
+  auto check = [&](const PoseFrame& pose, double tolerance) {
+    const auto& pair = f.frames[pose.sequence % kFrames];
+    ASSERT_EQ(pre.run(pair[0], pair[1], preproc::ChannelOrder::kBgr, input.data()),
+              preproc::Status::kOk);
+    const model::PoseEstimate expected = estimator.estimate(input.data());
+    for (size_t k = 0; k < expected.joints_m.size(); ++k) {
+      EXPECT_NEAR(pose.joints_m[k], expected.joints_m[k], tolerance) << "seq " << pose.sequence;
+    }
+    EXPECT_TRUE(pose.valid);
+  };
+  for (const auto& pose : from_tcp) check(pose, 1e-6);  // binary: float32 as computed
+  for (const auto& pose : from_ws) check(pose, 1e-5);   // JSON: decimal text
+
+  EXPECT_EQ(daemon.terminate(15s), 0) << "SIGTERM must stop the daemon cleanly";
+}
+
+TEST(Daemon, BadConfigExitsWithAMessageNamingTheKey) {
+  test::TempDir dir;
+  const auto config = dir.write("bad.yaml", "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
+                                                "/config/rigs/glasses-kb-1024.yaml\n"
+                                                "model: {checkpoint: any.ckpt}\n"
+                                                "publish:\n  tcp_port: many\n");
+  const std::string out = dir.file("stderr.txt");
+  const std::string command = std::string(EGO3DPOSED_BIN) + " --config " + config + " 2> " + out;
+  const int status = std::system(command.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  const std::string text = read_file(out);
+  EXPECT_NE(text.find("publish.tcp_port must be an integer, got 'many'"), std::string::npos) << text;
+}
+
+TEST(Daemon, MissingModelFailsStartupWithTheFileName) {
+  Fixture f;
+  test::FakeSystemd systemd(f.dir.file("notify.sock"));
+  Daemon daemon({"--config", f.config, "--model", f.dir.file("nope.ckpt")}, systemd.path());
+  EXPECT_EQ(daemon.wait(30s), 1);
+  EXPECT_FALSE(systemd.wait_for("READY=1", 100ms));
+}
+
+}  // namespace
+}  // namespace ego3dpose
