@@ -18,7 +18,13 @@ packages=(
   # libraries (DESIGN.md "Dependencies")
   libtorch-dev libopencv-dev libeigen3-dev libspdlog-dev libfmt-dev libboost-dev
   libgtest-dev libgmock-dev libbenchmark-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
-  libsystemd-dev libturbojpeg0-dev libv4l-dev
+  libturbojpeg0-dev
+  # (no libsystemd: the sd_notify protocol is one datagram, implemented in src/pipeline; no
+  # libv4l: capture talks to the kernel's V4L2 ioctls directly, through linux/videodev2.h)
+  # systemd-analyze checks the unit file in the tests; python3 runs the example client's test
+  systemd python3
+  # real CMU motion-capture takes (BVH) for synthetic data on machines without ../shared/data
+  assimp-testmodels
   # Debian's libtorch links the reference BLAS by default (~6.5 GFLOP/s for a 4096^2 sgemm on
   # a 2-core machine); OpenBLAS through the BLAS alternatives gives 150-250 GFLOP/s, and every
   # Linear layer goes through BLAS.
