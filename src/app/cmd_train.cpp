@@ -1,9 +1,10 @@
 // `ego3dpose train --config FILE --out DIR`: two-stage training (docs/model.md).
 //
 // The config has the trainer's sections (model, train, losses; see model/trainer.hpp) and a
-// `data` section naming the training set. Dataset readers (synthetic renders, UnrealEgo, EgoCap)
-// live in src/data; until one is wired in here, the only source is `kind: blobs`, the
-// procedural smoke-test set of model/blob_samples.hpp.
+// `data` section naming the training set:
+//   kind: dataset   a dataset in the UnrealEgo layout (our synthetic renders or real UnrealEgo):
+//                   root (folder), optional rig (camera models of the stored images)
+//   kind: blobs     the procedural smoke-test set of model/blob_samples.hpp
 #include <iostream>
 #include <memory>
 #include <string>
@@ -13,6 +14,7 @@
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/data/loader.hpp>
 #include <ego3dpose/model/blob_samples.hpp>
 #include <ego3dpose/model/trainer.hpp>
 
@@ -31,8 +33,18 @@ std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string&
                                           int image_size) {
   std::string kind = "blobs";
   data.get("kind", kind);
+  if (kind == "dataset") {
+    std::string root;
+    data.require("root", root);
+    data::SourceOptions options;
+    options.preproc.output_size = image_size;
+    data.get("rig", options.rig_path);
+    auto source = data::DatasetSource::open(root, split, options);
+    if (source->size() == 0) return nullptr;
+    return source;
+  }
   if (kind != "blobs") {
-    data.fail("kind", "unknown data source '" + kind + "' (this build knows: blobs)");
+    data.fail("kind", "unknown data source '" + kind + "' (use dataset or blobs)");
   }
   ConfigReader part = data.child(split);
   model::BlobSamplesConfig b;
@@ -58,7 +70,7 @@ void run_train(const TrainArgs& args) {
   std::unique_ptr<SampleSource> train = make_source(data, "train", config.model.image_size);
   std::unique_ptr<SampleSource> validation =
       make_source(data, "validation", config.model.image_size);
-  if (!train) root.fail("data.train.count", "the training set is empty");
+  if (!train) root.fail("data", "names an empty training set");
   root.warn_unknown_keys();
   std::cout << "config:\n" << config.to_json() << "\n";
   model::Trainer trainer(config, *train, validation.get(), args.out);

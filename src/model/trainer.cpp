@@ -165,6 +165,7 @@ struct Trainer::Impl {
   std::ofstream loss_log;
   std::shared_ptr<spdlog::logger> log = log::get("model");
   double best_mpjpe_mm = std::numeric_limits<double>::infinity();
+  double best_heatmap_mse = std::numeric_limits<double>::infinity();
   double last_loss = 0.0;
 
   Impl(TrainerConfig c, const SampleSource& t, const SampleSource* v, std::string o)
@@ -393,6 +394,16 @@ struct Trainer::Impl {
         }
       }
       const bool complete = epoch == schedule.epochs() || step >= total;
+      if (stage == "stage1" && validation != nullptr && validation->size() > 0) {
+        // The released selection key: per-sample mean of MSE_L + MSE_R (normalised for Net_P).
+        const double mse = evaluate_heatmaps(*validation);
+        log->info("{} epoch {}: validation mse_heatmap {:.6g}", stage, epoch, mse);
+        if (mse < best_heatmap_mse) {
+          best_heatmap_mse = mse;
+          save_progress((out_dir / "best_stage1.ckpt").string(), stage, epoch, step, complete,
+                        nullptr);
+        }
+      }
       if (stage == "stage2" && validation != nullptr && validation->size() > 0) {
         const double mpjpe = evaluate(*validation);
         log->info("{} epoch {}: validation MPJPE {:.2f} mm", stage, epoch, mpjpe);
@@ -406,6 +417,31 @@ struct Trainer::Impl {
       }
     }
     return step;
+  }
+
+  double evaluate_heatmaps(const SampleSource& source) {
+    net->eval();
+    torch::NoGradGuard no_grad;
+    LossWeights unit;  // weights 1: the plain MSE sums
+    double sum = 0.0;
+    const size_t n = source.size();
+    const auto bs = static_cast<size_t>(config.batch_size);
+    for (size_t first = 0; first < n; first += bs) {
+      std::vector<size_t> idx;
+      for (size_t i = first; i < std::min(n, first + bs); ++i)
+        idx.push_back(i);
+      const Batch b = make_batch(source, idx);
+      torch::Tensor joint, pe;
+      net->heatmaps(b.left, b.right, joint, pe);
+      double batch_loss = 0.0;
+      if (joint.defined())
+        batch_loss += joint_heatmap_loss(joint, b.joint_gt, unit).total.item<double>();
+      if (pe.defined()) {
+        batch_loss += pe_heatmap_loss(pe, b.pe_gt, b.pixel_lengths, unit).total.item<double>();
+      }
+      sum += batch_loss * static_cast<double>(idx.size());
+    }
+    return n == 0 ? 0.0 : sum / static_cast<double>(n);
   }
 
   double evaluate(const SampleSource& source) {
@@ -502,6 +538,11 @@ struct Trainer::Impl {
                     summary.stage1_steps, true, nullptr);
     }
     if (do2) {
+      if (!do1 && config.init_checkpoint.empty() && resumed_stage.empty()) {
+        log->warn(
+            "stage 2 without stage 1 and without train.init_checkpoint: the frozen heatmap "
+            "networks keep their random initialisation");
+      }
       for (auto& p : heatmap_parameters())
         p.set_requires_grad(false);
       std::unique_ptr<torch::optim::Optimizer> opt;

@@ -98,9 +98,10 @@ Subject random_subject(uint64_t seed, int index, const SubjectOptions& options) 
 }
 
 const std::vector<int>& capsule_joints() {
-  static const std::vector<int> joints = {kHead,      kHead,      kNeck,  kNeck,  kSpine, kPelvis,
-                                          kLowerarmL, kLowerarmR, kHandL, kHandR, kHandL, kHandR,
-                                          kCalfL,     kCalfR,     kFootL, kFootR, kBallL, kBallR};
+  static const std::vector<int> joints = {
+      kHead,  kHead,  kNeck,  kNeck,  kSpine, kPelvis, kLowerarmL, kLowerarmR,
+      kHandL, kHandR, kHandL, kHandR, kCalfL, kCalfR,  kFootL,     kFootR,
+      kBallL, kBallR, kCalfL, kCalfR, kFootL, kFootR,  kLowerarmL, kLowerarmR};
   return joints;
 }
 
@@ -111,9 +112,9 @@ std::vector<Capsule> body_capsules(const Subject& subject, const BodyPose& pose)
   const Eigen::Matrix3d R_head = pose.R_world_head.toRotationMatrix();
   const Eigen::Vector3d fwd = R_head.col(0), up = R_head.col(2);
   const Material sleeve = subject.long_sleeves ? Material::kShirt : Material::kSkin;
-  const Material shin = subject.shorts ? Material::kSkin : Material::kTrousers;
+  const Material shin_material = subject.shorts ? Material::kSkin : Material::kTrousers;
   std::vector<Capsule> c;
-  c.reserve(18);
+  c.reserve(24);
   // Head (skull), neck.
   c.push_back({p[kHead] + k * (0.04 * up + 0.02 * fwd), p[kHead] + k * (0.10 * up + 0.005 * fwd),
                0.095 * k, Material::kSkin});
@@ -144,13 +145,27 @@ std::vector<Capsule> body_capsules(const Subject& subject, const BodyPose& pose)
   }
   for (int side = 0; side < 2; ++side) {
     const auto ca = static_cast<size_t>(side == 0 ? kCalfL : kCalfR);
-    c.push_back({p[ca], p[ca + 2], 0.055 * t, shin});
+    c.push_back({p[ca], p[ca + 2], 0.05 * t, shin_material});
   }
   for (int side = 0; side < 2; ++side) {
     const auto fo = static_cast<size_t>(side == 0 ? kFootL : kFootR);
     const auto ba = fo + 2;
     const Eigen::Vector3d d = unit_or(p[ba] - p[fo], fwd);
     c.push_back({p[fo] - 0.02 * k * d, p[ba] + 0.04 * k * d, 0.045 * k, Material::kShoes});
+  }
+  // Muscle bulk overlapping the proximal part of the long bones, so limbs taper.
+  for (int side = 0; side < 2; ++side) {
+    const auto th = static_cast<size_t>(side == 0 ? kThighL : kThighR);
+    c.push_back({p[th], p[th] + 0.45 * (p[th + 2] - p[th]), 0.088 * t, Material::kTrousers});
+  }
+  for (int side = 0; side < 2; ++side) {
+    const auto ca = static_cast<size_t>(side == 0 ? kCalfL : kCalfR);
+    const Eigen::Vector3d shin = p[ca + 2] - p[ca];
+    c.push_back({p[ca] + 0.15 * shin, p[ca] + 0.5 * shin, 0.062 * t, shin_material});
+  }
+  for (int side = 0; side < 2; ++side) {
+    const auto ua = static_cast<size_t>(side == 0 ? kUpperarmL : kUpperarmR);
+    c.push_back({p[ua], p[ua] + 0.45 * (p[ua + 2] - p[ua]), 0.057 * t, Material::kShirt});
   }
   return c;
 }

@@ -108,7 +108,10 @@ TEST(Trainer, DeterministicAndResumable) {
   config.batch_size = 4;
 
   TempDir a("det_a");
-  Trainer(config, source, nullptr, a.path.string()).run();
+  BlobSampleSource validation = blobs(4);
+  Trainer(config, source, &validation, a.path.string()).run();
+  EXPECT_TRUE(fs::exists(a.path / "best_stage1.ckpt"));
+  EXPECT_TRUE(fs::exists(a.path / "best.ckpt"));
   TempDir b("det_b");
   Trainer(config, source, nullptr, b.path.string()).run();
   // Interrupted after stage 1, then resumed for stage 2.

@@ -23,6 +23,8 @@
 
 #include <ego3dpose/publish/client.hpp>
 
+#include "support/ws_client.hpp"
+
 namespace ego3dpose::publish {
 namespace {
 
@@ -62,60 +64,7 @@ std::shared_ptr<const PoseFrame> make_pose(uint64_t seq) {
   return p;
 }
 
-// A blocking WebSocket client whose every operation has a deadline (tcp_stream's timeout).
-class WsClient {
- public:
-  explicit WsClient(uint16_t port) {
-    beast::get_lowest_layer(ws_).expires_after(kTimeout);
-    std::optional<beast::error_code> result;
-    beast::get_lowest_layer(ws_).async_connect(
-        tcp::endpoint(asio::ip::make_address("127.0.0.1"), port),
-        [&](const beast::error_code& ec) { result = ec; });
-    wait(result);
-    if (*result) throw std::runtime_error("connect: " + result->message());
-    result.reset();
-    beast::get_lowest_layer(ws_).expires_after(kTimeout);
-    ws_.async_handshake("127.0.0.1:" + std::to_string(port), "/",
-                        [&](const beast::error_code& ec) { result = ec; });
-    wait(result);
-    if (*result) throw std::runtime_error("handshake: " + result->message());
-  }
-
-  // One message, or the error that ended the connection.
-  beast::error_code read(std::string& out) {
-    buffer_.consume(buffer_.size());
-    beast::get_lowest_layer(ws_).expires_after(kTimeout);
-    std::optional<beast::error_code> result;
-    ws_.async_read(buffer_, [&](const beast::error_code& ec, size_t) { result = ec; });
-    wait(result);
-    out = beast::buffers_to_string(buffer_.data());
-    return *result;
-  }
-
-  beast::error_code write_text(const std::string& text) {
-    beast::get_lowest_layer(ws_).expires_after(kTimeout);
-    std::optional<beast::error_code> result;
-    ws_.text(true);
-    ws_.async_write(asio::buffer(text), [&](const beast::error_code& ec, size_t) { result = ec; });
-    wait(result);
-    return *result;
-  }
-
-  bool got_binary() const { return ws_.got_binary(); }
-  websocket::close_reason reason() const { return ws_.reason(); }
-
- private:
-  void wait(const std::optional<beast::error_code>& result) {
-    // run_one() returns at once on an io_context that ran out of work before; restart it.
-    while (!result) {
-      if (io_.run_one() == 0) io_.restart();
-    }
-  }
-
-  asio::io_context io_;
-  websocket::stream<beast::tcp_stream> ws_{io_};
-  beast::flat_buffer buffer_;
-};
+using test::WsClient;
 
 ServerMessage decode_json_or_fail(const std::string& text) {
   const auto decoded = decode_server_json(text);
