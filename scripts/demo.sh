@@ -1,11 +1,29 @@
 #!/usr/bin/env bash
-# The main job, on a freshly set-up machine (scripts/setup.sh first).
-# Until the daemon exists this is the most useful thing the project does end to end: validate
-# the shipped config and rig, and show what the network will see of each camera.
+# The main job on a set-up machine (scripts/setup.sh first): the daemon on the bundled default —
+# the shipped model, replaying the held-out demo sequence that setup renders — serving on
+# localhost, and the example client printing the poses it receives.
+#
+#   scripts/demo.sh            serve, print 60 poses, stop
+#   DEMO_POSES=0 scripts/demo.sh   keep printing until Ctrl-C
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-bin=${BUILD_DIR:-$repo/build}/bin/ego3dpose
+build=${BUILD_DIR:-$repo/build}
+poses=${DEMO_POSES:-60}
 cd "$repo"
-"$bin" --version
-"$bin" config check --config config/ego3dpose.yaml
-"$bin" rig show --rig config/rigs/glasses-kb-1024.yaml
+
+[ -x "$build/bin/ego3dposed" ] || { echo "demo: run scripts/setup.sh first (no $build/bin/ego3dposed)"; exit 1; }
+[ -d demo/sequence/mav0 ] || { echo "demo: no demo/sequence; run scripts/setup.sh"; exit 1; }
+
+"$build/bin/ego3dposed" --config config/ego3dpose.yaml &
+daemon=$!
+trap 'kill -TERM $daemon 2>/dev/null; wait $daemon 2>/dev/null || true' EXIT
+
+# The client waits for the daemon to come up (model load and warm-up take a few seconds).
+for _ in $(seq 1 100); do
+  if python3 - <<'PY' 2>/dev/null; then break; fi
+import socket; socket.create_connection(("127.0.0.1", 7450), timeout=0.2).close()
+PY
+  kill -0 $daemon 2>/dev/null || { echo "demo: the daemon exited; see its log above"; exit 1; }
+  sleep 0.2
+done
+python3 clients/python/ego3dpose_client.py --host 127.0.0.1 --port 7450 --count "$poses"

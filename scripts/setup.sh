@@ -58,3 +58,10 @@ fi
 cmake -S "$repo" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${CMAKE_ARGS:-}
 cmake --build "$build_dir" -j "$jobs"
 echo "setup: built in $build_dir"
+
+# The demo's replay sequence (scripts/demo.sh, config/ego3dpose.yaml): one rendered take, made
+# here rather than committed (24 MB of PNGs). Deterministic for the seed.
+if [ -z "${SKIP_DEMO:-}" ] && [ -x "$build_dir/bin/ego3dpose" ] && [ ! -f "$repo/demo/sequence/mav0/cam1/data.csv" ]; then
+  echo "setup: rendering the demo sequence into demo/sequence"
+  "$build_dir/bin/ego3dpose" synth --sequence --out "$repo/demo/sequence" --frames 300 --seed 2026
+fi
