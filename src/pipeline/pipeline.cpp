@@ -212,7 +212,10 @@ void Pipeline::maybe_report(int64_t now_ns, bool force) {
   PipelineStatus s;
   s.time_ns = now_ns;
   s.source = source_.describe();
-  s.state = end_of_stream_.load() ? "finished" : no_signal_.load() ? "no_signal" : "running";
+  s.state = stop_requested_.load()  ? "stopping"
+            : end_of_stream_.load() ? "finished"
+            : no_signal_.load()     ? "no_signal"
+                                    : "running";
   s.frames_in_per_s = rate_in_.rate_per_s(now_ns);
   s.frames_out_per_s = rate_out_.rate_per_s(now_ns);
   s.latency_p50_ms = latency_.percentile_ms(50);
@@ -235,7 +238,7 @@ void Pipeline::maybe_report(int64_t now_ns, bool force) {
   if (first && !force) return;  // the first report only starts the rate intervals
   const std::string line =
       fmt::format("{}: {:.1f} fps in, {:.1f} fps out, latency p50 {:.1f} ms p99 {:.1f} ms, "
-                  "dropped {} stale {} unpaired {} corrupt",
+                  "drops: stale {}, unpaired {}, corrupt {}",
                   s.state, s.frames_in_per_s, s.frames_out_per_s, s.latency_p50_ms,
                   s.latency_p99_ms, s.drops["stale"], s.drops["unpaired"], s.drops["corrupt"]);
   log::get("pipeline")->info("{}", line);
