@@ -13,6 +13,8 @@ void add_preprocess_command(CLI::App& app);
 void add_config_command(CLI::App& app);
 void add_train_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
+// Adds `bench pipeline` to the `bench` command: call after add_bench_command.
+void add_bench_pipeline_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_probe_command(CLI::App& app);
 

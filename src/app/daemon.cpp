@@ -3,7 +3,6 @@
 #include <pthread.h>
 #include <signal.h>
 
-#include <cmath>
 #include <exception>
 #include <iostream>
 
@@ -19,47 +18,11 @@
 #include <ego3dpose/publish/pose_server.hpp>
 
 #include "app_config.hpp"
+#include "serving.hpp"
 #include "sources.hpp"
 
 namespace ego3dpose::app {
 namespace {
-
-// The network behind the pipeline's interface.
-class EstimatorModel final : public pipeline::PoseModel {
- public:
-  explicit EstimatorModel(model::PoseEstimator& estimator) : estimator_(estimator) {}
-  void estimate(const float* input, PoseFrame& out) override {
-    const model::PoseEstimate e = estimator_.estimate(input);
-    std::copy_n(e.joints_m.begin(), std::min(e.joints_m.size(), out.joints_m.size()),
-                out.joints_m.begin());
-    std::copy_n(e.limb_directions.begin(),
-                std::min(e.limb_directions.size(), out.limb_directions.size()),
-                out.limb_directions.begin());
-    out.valid = true;
-    // The limb path is trained to output unit vectors; how far their norms stray from 1 is the
-    // only confidence-like signal the network has (reference §10.4).
-    float confidence = 1.0f;
-    if (!e.limb_norms.empty()) {
-      float sum = 0.0f;
-      for (float n : e.limb_norms) sum += std::exp(-std::abs(n - 1.0f) * 4.0f);
-      confidence = sum / static_cast<float>(e.limb_norms.size());
-    }
-    out.confidence = confidence;
-  }
-
- private:
-  model::PoseEstimator& estimator_;
-};
-
-class ServerSink final : public pipeline::PoseSink {
- public:
-  explicit ServerSink(publish::PoseServer& server) : server_(server) {}
-  void publish(const std::shared_ptr<const PoseFrame>& pose) override { server_.publish(pose); }
-  void publish_status(const PipelineStatus& status) override { server_.publish_status(status); }
-
- private:
-  publish::PoseServer& server_;
-};
 
 ConfigReader::Overrides overrides_of(const DaemonOptions& o) {
   ConfigReader::Overrides out;
