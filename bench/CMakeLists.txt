@@ -3,6 +3,7 @@ function(ego3dpose_bench name)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE ${ARGN} benchmark::benchmark benchmark::benchmark_main)
   target_compile_options(${name} PRIVATE ${EGO3DPOSE_WARNINGS})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)  # tests/support
 endfunction()
 
 ego3dpose_bench(bench_preproc ego3dpose::preproc)

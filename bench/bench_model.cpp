@@ -2,10 +2,9 @@
 // training step (stage-1 + stage-2 losses at once, Adam). The counter "ms_per_pair" is
 // milliseconds of wall time per stereo pair (Google Benchmark prints it with an "s" suffix).
 //   build/bench/bench_model --benchmark_filter=Lite
-#include <benchmark/benchmark.h>
-
 #include <chrono>
 
+#include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
 #include <ego3dpose/core/skeleton.hpp>
@@ -37,12 +36,16 @@ void forward(benchmark::State& state, const char* preset) {
     benchmark::DoNotOptimize(out.stage2.pose.data_ptr<float>());
   }
   state.counters["ms_per_pair"] = benchmark::Counter(
-      static_cast<double>(batch) * 1e-3, benchmark::Counter::kIsIterationInvariantRate |
-                                             benchmark::Counter::kInvert);
+      static_cast<double>(batch) * 1e-3,
+      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 
-void BM_PaperForward(benchmark::State& state) { forward(state, "paper"); }
-void BM_LiteForward(benchmark::State& state) { forward(state, "lite"); }
+void BM_PaperForward(benchmark::State& state) {
+  forward(state, "paper");
+}
+void BM_LiteForward(benchmark::State& state) {
+  forward(state, "lite");
+}
 
 // One stage-1 step of the lite preset (its shared heatmap network, joint + PE losses, Adam) and
 // one stage-2 step (autoencoder on the frozen heatmaps, all §6 terms).
@@ -61,8 +64,8 @@ void BM_LiteTrainStep(benchmark::State& state) {
   torch::Tensor gt_pe = torch::rand({batch, 56, h, h});
   torch::Tensor lengths = torch::rand({batch, 2, 14}) * 10 + 1;
   torch::Tensor pose = torch::randn({batch, 16, 3}) * 30;
-  torch::Tensor rot = torch::nn::functional::normalize(torch::randn({batch, 14, 3}),
-                                                       torch::nn::functional::NormalizeFuncOptions().dim(2));
+  torch::Tensor rot = torch::nn::functional::normalize(
+      torch::randn({batch, 14, 3}), torch::nn::functional::NormalizeFuncOptions().dim(2));
   const ego3dpose::model::LossWeights weights;
   const auto parents = config.skeleton().parents();
   for (auto _ : state) {
@@ -80,14 +83,14 @@ void BM_LiteTrainStep(benchmark::State& state) {
     in.pixel_lengths = lengths;
     in.limb_rot_pred = out.stage2.limb_rot;
     in.limb_rot_gt = rot;
-    auto s2 = ego3dpose::model::stage2_loss(in, parents, ego3dpose::model::Stage2Terms::full(),
-                                            weights);
+    auto s2 =
+        ego3dpose::model::stage2_loss(in, parents, ego3dpose::model::Stage2Terms::full(), weights);
     (j.total + p.total + s2.total).backward();
     adam.step();
   }
   state.counters["ms_per_pair"] = benchmark::Counter(
-      static_cast<double>(batch) * 1e-3, benchmark::Counter::kIsIterationInvariantRate |
-                                             benchmark::Counter::kInvert);
+      static_cast<double>(batch) * 1e-3,
+      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 
 }  // namespace

@@ -10,43 +10,11 @@
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/pipeline/pipeline.hpp>
 
+#include "support/frame_sources.hpp"
+
 namespace {
 
 using namespace ego3dpose;
-
-class PooledSource final : public capture::FrameSource {
- public:
-  PooledSource(int size, uint64_t frames) : pool_(8, size, size, CV_8UC3), frames_(frames) {}
-  capture::StartResult start() override { return {}; }
-  capture::NextResult next(std::chrono::nanoseconds) override {
-    capture::NextResult r;
-    if (sequence_ >= frames_) {
-      r.status = capture::FrameStatus::kEndOfStream;
-      return r;
-    }
-    capture::PoolLease left = pool_.acquire(), right = pool_.acquire();
-    if (!left || !right) {
-      r.status = capture::FrameStatus::kTimeout;  // consumer holds them; try again
-      return r;
-    }
-    r.status = capture::FrameStatus::kOk;
-    r.frame.left = left.image();
-    r.frame.right = right.image();
-    r.frame.timestamp_ns = pipeline::monotonic_now_ns();
-    r.frame.sequence = sequence_++;
-    r.frame.leases[0] = std::move(left);
-    r.frame.leases[1] = std::move(right);
-    return r;
-  }
-  void stop() override {}
-  capture::DropCounters counters() const override { return {}; }
-  std::string describe() const override { return "pooled"; }
-
- private:
-  capture::FramePool pool_;
-  uint64_t frames_;
-  uint64_t sequence_ = 0;
-};
 
 class NoModel final : public pipeline::PoseModel {
  public:
@@ -64,23 +32,12 @@ class CountingSink final : public pipeline::PoseSink {
   void publish_status(const PipelineStatus&) override {}
 };
 
-StereoRig rig_of(int size) {
-  KannalaBrandtCamera::Params p;
-  p.width = p.height = size;
-  p.fx = p.fy = size * 0.3;
-  p.cx = p.cy = size / 2.0 - 0.5;
-  StereoRig rig;
-  rig.left = std::make_unique<KannalaBrandtCamera>(p);
-  rig.right = std::make_unique<KannalaBrandtCamera>(p);
-  return rig;
-}
-
 // Stepped: every stage in one thread, per frame.
 void BM_PipelineSteppedPerFrame1024(benchmark::State& state) {
   cv::setNumThreads(1);
-  const StereoRig rig = rig_of(1024);
+  const StereoRig rig = test::square_rig(1024);
   preproc::StereoPreprocessor pre(rig, preproc::PreprocConfig{});
-  PooledSource source(1024, UINT64_MAX);
+  test::PooledSource source(1024);
   NoModel model;
   CountingSink sink;
   pipeline::PipelineConfig config;

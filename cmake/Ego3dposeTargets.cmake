@@ -18,11 +18,6 @@ endif()
 # One library per src/<module>; its public headers live in include/ego3dpose/<module>/.
 function(ego3dpose_module name)
   cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
-  if(NOT ARG_SOURCES)
-    # A module folder that has only just been started: leave it out rather than fail.
-    message(STATUS "ego3dpose: module '${name}' has no sources yet; not built")
-    return()
-  endif()
   add_library(ego3dpose_${name} STATIC ${ARG_SOURCES})
   add_library(ego3dpose::${name} ALIAS ego3dpose_${name})
   target_include_directories(ego3dpose_${name}

@@ -6,6 +6,9 @@
 #   BUILD_DIR=dir   build folder (default build-fuzz in the repository)
 #   JOBS=n          build parallelism (default: all cores)
 #   SKIP_BUILD=1    use the targets already built in BUILD_DIR
+#   KEEP_GOING=1    run each target its full time even after a failure (libFuzzer's -fork=1
+#                   with -ignore_crashes/-ignore_timeouts/-ignore_ooms: one child process, so
+#                   still one core), collecting every distinct failing input
 #
 # New interesting inputs go to $BUILD_DIR/fuzz/work/<target>/ (kept between runs, not committed);
 # failing inputs to $BUILD_DIR/fuzz/artifacts/<target>-{crash,leak,timeout,oom}-<sha1>; logs to
@@ -69,13 +72,23 @@ for name in "${targets[@]}"; do
   rm -f "$artifacts/$name-"*
   log="$logs/$name.log"
   rc=0
-  "$binary" -max_total_time="$seconds" -max_len="${max_len[$name]}" -timeout=10 \
+  mode=()
+  if [ -n "${KEEP_GOING:-}" ]; then
+    mode=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
+  fi
+  "$binary" "${mode[@]}" -max_total_time="$seconds" -max_len="${max_len[$name]}" -timeout=10 \
     -rss_limit_mb=2048 -malloc_limit_mb=2048 -detect_leaks=1 -print_final_stats=1 \
     -artifact_prefix="$artifacts/$name-" "$work" "$repo/fuzz/corpus/$name" >"$log" 2>&1 || rc=$?
   stat() { sed -n "s/^stat::$1: *//p" "$log" | tail -1; }
   execs=$(stat number_of_executed_units)
   rate=$(stat average_exec_per_sec)
   peak=$(stat peak_rss_mb)
+  if [ -z "$execs" ]; then
+    # Fork mode prints no stat:: lines; its last status line is "#<execs>: ... exec/s: <n> ...".
+    last=$(grep -E '^#[0-9]+: .*exec/s' "$log" | tail -1 || true)
+    execs=$(sed -n 's/^#\([0-9]*\):.*/\1/p' <<<"$last")
+    rate=$(sed -n 's/.*exec\/s: \([0-9]*\).*/\1/p' <<<"$last")
+  fi
   corpus=$(find "$work" -type f | wc -l)
   found=$(find "$artifacts" -maxdepth 1 -name "$name-*" -type f ! -name "$name-slow-unit-*" | wc -l)
   result=ok

@@ -107,6 +107,13 @@ void TrainerConfig::load(ConfigReader& reader) {
   t.get("resnet_weights", resnet_weights);
   ConfigReader s1 = t.child("stage1");
   load_schedule(s1, stage1);
+  s1.get("auto_restart", auto_restart);
+  s1.get("restart_horizon", restart_horizon);
+  s1.check(restart_horizon >= 0, "restart_horizon", "must not be negative");
+  s1.get("restart_patience", restart_patience);
+  s1.check(restart_patience >= 1, "restart_patience", "must be at least 1");
+  s1.get("max_restarts", max_restarts);
+  s1.check(max_restarts >= 0, "max_restarts", "must not be negative");
   ConfigReader s2 = t.child("stage2");
   load_schedule(s2, stage2);
   s2.get("optimizer", stage2_optimizer);
@@ -138,6 +145,10 @@ std::string TrainerConfig::to_json() const {
                 {"resnet_weights", resnet_weights},
                 {"stage1", schedule_json(stage1)},
                 {"stage2", schedule_json(stage2)}};
+  j["train"]["stage1"]["auto_restart"] = auto_restart;
+  j["train"]["stage1"]["restart_horizon"] = restart_horizon;
+  j["train"]["stage1"]["restart_patience"] = restart_patience;
+  j["train"]["stage1"]["max_restarts"] = max_restarts;
   j["train"]["stage2"]["optimizer"] = stage2_optimizer;
   j["train"]["stage2"]["growth_rate"] = dadapt_growth_rate;
   j["train"]["stage2"]["d0"] = dadapt_d0;
@@ -151,6 +162,12 @@ std::string TrainerConfig::to_json() const {
                  {"rot_heatmap", w.rot_heatmap}};
   return j.dump(2);
 }
+
+// Thrown out of a stage-1 run when the auto-restart heuristic fires.
+struct StageRestart {
+  int64_t step = 0;
+  std::string term;
+};
 
 struct Trainer::Impl {
   TrainerConfig config;
@@ -166,6 +183,7 @@ struct Trainer::Impl {
   std::shared_ptr<spdlog::logger> log = log::get("model");
   double best_mpjpe_mm = std::numeric_limits<double>::infinity();
   double best_heatmap_mse = std::numeric_limits<double>::infinity();
+  bool watch_for_restart = false;  // set by run() for stage-1 attempts that may restart
   double last_loss = 0.0;
 
   Impl(TrainerConfig c, const SampleSource& t, const SampleSource* v, std::string o)
@@ -355,6 +373,7 @@ struct Trainer::Impl {
     int64_t step = start_step;
     const auto t0 = std::chrono::steady_clock::now();
     int64_t steps_this_run = 0;
+    std::map<std::string, std::pair<double, int64_t>> best_terms;  // auto-restart: best, step
     for (int epoch = start_epoch + 1; epoch <= schedule.epochs() && step < total; ++epoch) {
       const double lr = schedule.lr * schedule.multiplier(epoch);
       for (auto& group : opt.param_groups())
@@ -373,6 +392,20 @@ struct Trainer::Impl {
         ++step;
         ++steps_this_run;
         last_loss = terms.total.item<double>();
+        if (watch_for_restart && step <= config.restart_horizon) {
+          for (const auto& t : terms.terms) {
+            const bool heatmap_term =
+                t.name.rfind("heatmap_", 0) == 0 || t.name.rfind("limb_heatmap_", 0) == 0;
+            if (!heatmap_term || t.name.find("_rec") != std::string::npos) continue;
+            const double v = t.value.item<double>();
+            auto it = best_terms.find(t.name);
+            if (it == best_terms.end() || v < it->second.first) {
+              best_terms[t.name] = {v, step};
+            } else if (step - it->second.second > config.restart_patience) {
+              throw StageRestart{step, t.name};
+            }
+          }
+        }
         if (!std::isfinite(last_loss)) {
           throw std::runtime_error(
               fmt::format("{} epoch {} step {}: loss is {}", stage, epoch, step, last_loss));
@@ -523,17 +556,45 @@ struct Trainer::Impl {
     const bool stage1_done =
         resumed_stage == "stage2" || (resumed_stage == "stage1" && resumed_complete);
     if (do1 && !stage1_done) {
-      torch::optim::Adam adam(heatmap_parameters(), torch::optim::AdamOptions(config.stage1.lr)
-                                                        .betas({0.9, 0.999})
-                                                        .eps(1e-8)
-                                                        .weight_decay(0.0));
-      const bool resuming = resumed_stage == "stage1";
-      if (resuming && !optimizer_state.empty()) {
-        deserialize_optimizer(adam, optimizer_state, last.string());
+      bool resuming = resumed_stage == "stage1";
+      // The weights a restart goes back to (the trunk's initial or ImageNet weights).
+      std::vector<std::string> initial;
+      for (auto* m : net->heatmap_modules())
+        initial.push_back(serialize_module(*m));
+      for (int attempt = 0;; ++attempt) {
+        torch::optim::Adam adam(heatmap_parameters(), torch::optim::AdamOptions(config.stage1.lr)
+                                                          .betas({0.9, 0.999})
+                                                          .eps(1e-8)
+                                                          .weight_decay(0.0));
+        if (resuming && !optimizer_state.empty()) {
+          deserialize_optimizer(adam, optimizer_state, last.string());
+        }
+        watch_for_restart = config.auto_restart && attempt < config.max_restarts &&
+                            (!resuming || resumed_step < config.restart_horizon);
+        try {
+          summary.stage1_steps = run_stage(
+              "stage1", config.stage1, adam, resuming ? resumed_epoch : 0,
+              resuming ? resumed_step : 0,
+              [this](const Batch& b, torch::optim::Optimizer& o) { return stage1_step(b, o); });
+          break;
+        } catch (const StageRestart& r) {
+          ++summary.stage1_restarts;
+          log->warn(
+              "stage1: '{}' has not improved for {} steps at step {}: restarting stage 1 "
+              "with a new decoder initialisation (restart {} of at most {})",
+              r.term, config.restart_patience, r.step, summary.stage1_restarts,
+              config.max_restarts);
+          auto modules = net->heatmap_modules();
+          for (size_t i = 0; i < modules.size(); ++i) {
+            deserialize_module(*modules[i], initial[i], "initial weights");
+            if (auto* hm = dynamic_cast<HeatmapNetImpl*>(modules[i])) {
+              init_heatmap_decoder(*hm->decoder);
+            }
+          }
+          resuming = false;
+        }
       }
-      summary.stage1_steps = run_stage(
-          "stage1", config.stage1, adam, resuming ? resumed_epoch : 0, resuming ? resumed_step : 0,
-          [this](const Batch& b, torch::optim::Optimizer& o) { return stage1_step(b, o); });
+      watch_for_restart = false;
       save_progress((out_dir / "stage1.ckpt").string(), "stage1", config.stage1.epochs(),
                     summary.stage1_steps, true, nullptr);
     }
@@ -558,6 +619,7 @@ struct Trainer::Impl {
       const bool resuming = resumed_stage == "stage2";
       if (resuming && resumed_complete) {
         log->info("stage 2 already complete in '{}'", last.string());
+        summary.stage2_steps = resumed_step;
       } else {
         if (resuming && !optimizer_state.empty()) {
           deserialize_optimizer(*opt, optimizer_state, last.string());

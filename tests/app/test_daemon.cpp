@@ -24,6 +24,7 @@
 #include <ego3dpose/preproc/preprocess.hpp>
 #include <ego3dpose/publish/client.hpp>
 
+#include "model/model_test_util.hpp"
 #include "support/fake_systemd.hpp"
 #include "support/temp_dir.hpp"
 #include "support/ws_client.hpp"
@@ -64,19 +65,8 @@ StereoRig small_rig() {
   return rig;
 }
 
-model::ModelConfig tiny_model() {
-  model::ModelConfig c = model::ModelConfig::from_preset("lite");
-  c.image_size = kImageSize;
-  c.shared_heatmap_net = false;
-  c.heatmap.trunk_width = 8;
-  c.heatmap.lateral = {8, 8, 12, 16};
-  c.heatmap.up = {8, 8, 16};
-  c.autoencoder.conv = {8, 8, 8};
-  c.autoencoder.fc = {16, 16};
-  c.autoencoder.matcher_conv = {4, 4, 4};
-  c.autoencoder.matcher_fc = {8, 8};
-  return c;
-}
+// The presets' components at tiny widths, 64×64 input: quick to load and run.
+model::ModelConfig tiny_model() { return model::test_util::tiny_config(); }
 
 struct Fixture {
   test::TempDir dir;

@@ -139,6 +139,28 @@ TEST(Trainer, DeterministicAndResumable) {
   EXPECT_GE(lines, 6);
 }
 
+TEST(Trainer, Stage1RestartsWhenHeatmapLossStalls) {
+  TempDir dir("restart");
+  BlobSampleSource source = blobs(8);
+  TrainerConfig config = tiny_trainer(12, 1);
+  config.stages = "stage1";
+  config.stage1.lr = 1e-30;  // the loss cannot improve: every attempt stalls
+  config.restart_horizon = 8;
+  config.restart_patience = 2;
+  config.max_restarts = 2;
+  const TrainSummary stalled = Trainer(config, source, nullptr, dir.path.string()).run();
+  EXPECT_EQ(stalled.stage1_restarts, 2);
+  EXPECT_EQ(stalled.stage1_steps, 12);  // after the last allowed restart it trains to the end
+
+  TempDir ok_dir("no_restart");
+  TrainerConfig learning = tiny_trainer(12, 1);
+  learning.stages = "stage1";
+  learning.restart_horizon = 8;
+  learning.restart_patience = 4;
+  const TrainSummary fine = Trainer(learning, source, nullptr, ok_dir.path.string()).run();
+  EXPECT_EQ(fine.stage1_restarts, 0);
+}
+
 TEST(Trainer, ConfigErrorsNameTheKey) {
   ConfigReader ok = ConfigReader::from_string(
       "model: {preset: lite, variant: b+sm}\n"

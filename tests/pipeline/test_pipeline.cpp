@@ -10,6 +10,8 @@
 
 #include <ego3dpose/core/rig.hpp>
 
+#include "support/frame_sources.hpp"
+
 namespace ego3dpose::pipeline {
 namespace {
 
@@ -87,16 +89,7 @@ class RecordingSink final : public PoseSink {
   std::condition_variable cv_;
 };
 
-StereoRig small_rig() {
-  KannalaBrandtCamera::Params p;
-  p.width = p.height = 64;
-  p.fx = p.fy = 20;
-  p.cx = p.cy = 31.5;
-  StereoRig rig;
-  rig.left = std::make_unique<KannalaBrandtCamera>(p);
-  rig.right = std::make_unique<KannalaBrandtCamera>(p);
-  return rig;
-}
+StereoRig small_rig() { return test::square_rig(64); }
 
 preproc::PreprocConfig small_preproc() {
   preproc::PreprocConfig c;

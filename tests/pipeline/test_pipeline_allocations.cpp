@@ -1,7 +1,6 @@
 // The pipeline's steady state allocates nothing per frame: frames come from a pool, the input
 // tensor and PoseFrames are reused, the hand-off is a preallocated triple buffer.
 // Checked by counting every operator new in this process while frames flow.
-#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -10,6 +9,8 @@
 
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/pipeline/pipeline.hpp>
+
+#include "support/frame_sources.hpp"
 
 // The replacement operators below pair malloc with free; GCC cannot see that across inlining.
 #pragma GCC diagnostic ignored "-Wmismatched-new-delete"
@@ -32,42 +33,6 @@ namespace {
 
 using namespace std::chrono_literals;
 
-// A live-like source: fills pool buffers in place, as the V4L2 source does.
-class PooledSource final : public capture::FrameSource {
- public:
-  PooledSource() : pool_(6, 64, 64, CV_8UC3) {}
-  capture::StartResult start() override { return {}; }
-  capture::NextResult next(std::chrono::nanoseconds) override {
-    capture::NextResult r;
-    capture::PoolLease left = pool_.acquire(), right = pool_.acquire();
-    if (!left || !right) {
-      r.status = capture::FrameStatus::kError;
-      return r;
-    }
-    // Filled by hand: cv::Mat::setTo allocates a scratch buffer per call.
-    fill(left.image(), static_cast<uint8_t>(sequence_ % 200));
-    fill(right.image(), 50);
-    r.status = capture::FrameStatus::kOk;
-    r.frame.left = left.image();
-    r.frame.right = right.image();
-    r.frame.timestamp_ns = monotonic_now_ns();
-    r.frame.sequence = sequence_++;
-    r.frame.leases[0] = std::move(left);
-    r.frame.leases[1] = std::move(right);
-    return r;
-  }
-  void stop() override {}
-  capture::DropCounters counters() const override { return {}; }
-  std::string describe() const override { return "pooled"; }
-
- private:
-  static void fill(cv::Mat& image, uint8_t value) {
-    std::fill(image.data, image.data + image.total() * image.elemSize(), value);
-  }
-  capture::FramePool pool_;
-  uint64_t sequence_ = 0;
-};
-
 class SumModel final : public PoseModel {
  public:
   void estimate(const float* input, PoseFrame& out) override {
@@ -84,17 +49,11 @@ class LatestSink final : public PoseSink {
 };
 
 TEST(PipelineAllocations, SteadyStateAllocatesNothingPerFrame) {
-  KannalaBrandtCamera::Params p;
-  p.width = p.height = 64;
-  p.fx = p.fy = 20;
-  p.cx = p.cy = 31.5;
-  StereoRig rig;
-  rig.left = std::make_unique<KannalaBrandtCamera>(p);
-  rig.right = std::make_unique<KannalaBrandtCamera>(p);
+  const StereoRig rig = test::square_rig(64);
   preproc::PreprocConfig pc;
   pc.output_size = 32;
   preproc::StereoPreprocessor pre(rig, pc);
-  PooledSource source;
+  test::PooledSource source(64);
   SumModel model;
   LatestSink sink;
   PipelineConfig config;

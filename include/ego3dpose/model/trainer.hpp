@@ -7,8 +7,9 @@
 // multiplier 1 − max(0, e − niter)/(niter_decay + 1) for epoch e = 1..niter+niter_decay.
 //
 // Output folder: last.ckpt (weights + optimiser + progress, after every epoch: resume point),
-// stage1.ckpt, stage2.ckpt and model.ckpt (the final network for PoseEstimator), best.ckpt (the
-// lowest validation MPJPE of stage 2 when a validation source is given), loss_log.jsonl (one
+// stage1.ckpt, stage2.ckpt and model.ckpt (the final network for PoseEstimator); with a
+// validation source also best_stage1.ckpt (lowest validation heatmap MSE, the released stage-1
+// key) and best.ckpt (lowest validation MPJPE of stage 2); loss_log.jsonl (one
 // JSON object per logged step), config.json (the full config). All files written atomically
 // except the append-only log.
 //
@@ -50,6 +51,14 @@ struct TrainerConfig {
   StageSchedule stage1{5, 5, 0, 1e-3};
   StageSchedule stage2{5, 10, 0, 1.0};
   // Stage 2 optimiser: "dadapt_sgd" (Ego3DPose) or "adam" (lr stage2.lr; the UnrealEgo repo).
+  // Stage-1 auto-restart (reference §7): during the first `restart_horizon` steps, if any
+  // heatmap loss term has not improved on its best for more than `restart_patience` steps, the
+  // stage starts again from the initial weights with a new random decoder initialisation (the
+  // "predict all zeros" collapse). After `max_restarts` restarts training just continues.
+  bool auto_restart = true;
+  int restart_horizon = 2000;
+  int restart_patience = 300;
+  int max_restarts = 5;
   std::string stage2_optimizer = "dadapt_sgd";
   double dadapt_growth_rate = 1.02;
   double dadapt_d0 = 1e-6;
@@ -71,6 +80,7 @@ struct TrainerConfig {
 
 struct TrainSummary {
   int64_t stage1_steps = 0;
+  int stage1_restarts = 0;
   int64_t stage2_steps = 0;
   double final_loss = 0.0;
   std::string model_path;  // <out>/model.ckpt

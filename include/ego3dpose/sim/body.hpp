@@ -59,7 +59,7 @@ struct SubjectOptions {
 Subject random_subject(uint64_t seed, int index, const SubjectOptions& options = {});
 
 // The capsules of a pose, world frame. Indexing is stable (the same capsule per body part), so
-// capsule_contains tests and labels can refer to it.
+// labels (capsule indices) mean the same part in every frame.
 std::vector<Capsule> body_capsules(const Subject& subject, const BodyPose& pose);
 // Body joint each capsule belongs to (its distal joint), parallel to body_capsules.
 const std::vector<int>& capsule_joints();

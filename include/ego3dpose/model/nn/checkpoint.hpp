@@ -8,7 +8,8 @@
 //   u32       format version
 //   u64       metadata length N, then N bytes of JSON metadata; metadata["sections"] lists
 //             {name, bytes, fnv1a64} of each section in file order
-//   sections  concatenated; each is a libtorch archive (torch::serialize::OutputArchive zip)
+//   sections  concatenated bytes: "model" and "optimizer" are libtorch archives
+//             (torch::serialize::OutputArchive zip); the trainer's "trainer" section is JSON
 // A file with another magic, a newer version, a truncated body or a bad checksum is rejected with
 // a CheckpointError that names the file and says which.
 //

@@ -1,0 +1,84 @@
+# ego3dpose configuration: tuning for the daemon (ego3dposed) and the CLI (ego3dpose).
+# Calibration lives in the rig file. Every key is optional except model.checkpoint; the value
+# shown is the default unless a comment says otherwise. `ego3dpose config check` validates this
+# file and prints the effective values; ego3dposed logs them at start-up.
+# Relative paths are resolved against this file's folder, or its parent ("config/..." works from
+# the repository root).
+
+logging:
+  # trace, debug, info, warn, error, critical or off. SPDLOG_LEVEL (e.g. "info,capture=debug")
+  # overrides this at run time. Reloaded on SIGHUP.
+  level: info
+  # Per-module levels: core, config, preproc, model, sim, data, capture, publish, pipeline, daemon.
+  modules: {}
+
+# The stereo rig's calibration (config/rigs/*.yaml). Replays of EuRoC sequences and the synthetic
+# source bring their own cameras and ignore it.
+rig: config/rigs/glasses-kb-1024.yaml
+
+# Preprocessing, shared by training and serving (EgoCap crop, resize, ImageNet normalisation).
+preproc:
+  output_size: 256        # pixels, square; must equal the model's input size
+  interpolation: area     # area (anti-aliased box filter) or linear (no anti-aliasing)
+  mean: [0.485, 0.456, 0.406]   # RGB, ImageNet; must match the model's normalisation
+  std: [0.229, 0.224, 0.225]
+  flip_left: false        # mirror an eye horizontally (a camera mounted mirrored)
+  flip_right: false
+
+capture:
+  # v4l2_pair (two cameras), v4l2_sbs (one side-by-side stereo camera), replay_folder (a folder
+  # of stereo image pairs), replay_euroc (a EuRoC/TUM-VI sequence), synthetic (rendered live).
+  # Default: v4l2_sbs. This bundled config replays the held-out demo sequence instead.
+  source: replay_euroc
+  # v4l2_pair: [left, right]; v4l2_sbs: [device]. Prefer stable /dev/v4l/by-id/... paths.
+  devices: [/dev/video0]
+  pixel_format: mjpeg     # mjpeg or yuyv
+  width: 2560             # of one device's frame (side-by-side: both eyes)
+  height: 960
+  fps: 30
+  buffer_count: 4         # driver (MMAP) buffers per device
+  swap_lr: false          # v4l2_sbs: the left half of the frame is the right eye
+  pair_tolerance: 0.5     # v4l2_pair: largest |Δt| of a pair, in frame periods
+  frames_in_flight: 2     # pairs the pipeline may hold at once (sizes the frame pool)
+  no_signal_after_ms: 1000  # no pair for this long reports "no signal" to clients
+  retry_initial_ms: 100   # back-off of reopening a vanished camera ...
+  retry_max_ms: 1000      # ... doubling up to this (serving resumes within ~1 s of a replug)
+  timestamp_resync_frames: 30  # consecutive bad timestamps accepted as a new timeline
+  replay:
+    path: demo/sequence   # replay_folder / replay_euroc: the recording (scripts/setup.sh renders it)
+    rate: 30              # frames per second; 0 = as fast as possible
+    loop: true            # start again at the end (false: the daemon exits at the end)
+
+# The live synthetic source (capture.source: synthetic).
+synthetic:
+  synth_config: ""        # a synth config (config/synth/*.yaml); "" = built-in defaults
+  seed: 1
+  rate_hz: 15             # 0 = as fast as the renderer goes
+
+model:
+  checkpoint: models/ego3dpose-lite.ckpt   # required
+  threads: 2              # libtorch intra-op threads
+  warmup_runs: 2          # forward passes at load; READY=1 is sent after them
+  device: cpu             # cpu, or cuda / cuda:N with a CUDA build of libtorch
+  channels_last: true     # NHWC memory layout (faster on CPU, same results)
+
+# Pose streaming (docs/protocol.md).
+publish:
+  bind_address: 127.0.0.1   # loopback only; 0.0.0.0 to serve the network
+  tcp_enabled: true         # binary protocol
+  tcp_port: 7450
+  json_enabled: true        # JSON lines (watch with: nc 127.0.0.1 7451)
+  json_port: 7451
+  websocket_enabled: true   # JSON text frames, for browsers
+  websocket_port: 7452
+  max_clients: 16           # over all servers; more are refused with a message
+  queue_depth: 8            # poses queued per client before the oldest is dropped
+  drain_timeout_ms: 500     # on stop: time clients get to receive what is queued
+  handshake_timeout_ms: 5000  # WebSocket upgrade
+  send_buffer_bytes: 32768  # per-client socket buffer (small: stale poses wait in our queue)
+
+pipeline:
+  frame_timeout_ms: 100     # how long a stage waits before checking for stop and status
+  status_period_ms: 1000    # status to clients, STATUS= to systemd, a log line
+  latency_window: 1024      # samples behind the p50/p99 latency figures
+  pose_pool: 8              # PoseFrames in circulation

@@ -1,0 +1,1 @@
+logging: {level: warn, modules: {capture: debug}}

@@ -1,0 +1,32 @@
+// Fuzz target: OpenCV FileStorage YAML from cv::fisheye::calibrate, read by
+// load_opencv_fisheye_yaml.
+//
+// Input: the file's contents. Expected outcome for bad input: CalibrationError (or ConfigError).
+// A camera that loads must be usable: it projects and unprojects without UB.
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include <ego3dpose/core/calibration_io.hpp>
+#include <ego3dpose/core/config_reader.hpp>
+
+#include "fuzz_support.hpp"
+
+extern "C" int LLVMFuzzerInitialize(int* /*argc*/, char*** /*argv*/) {
+  ego3dpose::fuzz::quiet_logging();
+  return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  namespace fz = ego3dpose::fuzz;
+  const std::string path = fz::write_scratch(
+      "calibration.yaml", std::string_view(reinterpret_cast<const char*>(data), size));
+  try {
+    const auto camera = ego3dpose::load_opencv_fisheye_yaml(path);
+    fz::exercise_camera(*camera);
+  } catch (const ego3dpose::CalibrationError&) {
+  } catch (const ego3dpose::ConfigError&) {
+  }
+  return 0;
+}
