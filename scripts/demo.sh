@@ -14,6 +14,8 @@ cd "$repo"
 [ -x "$build/bin/ego3dposed" ] || { echo "demo: run scripts/setup.sh first (no $build/bin/ego3dposed)"; exit 1; }
 [ -d demo/sequence/mav0 ] || { echo "demo: no demo/sequence; run scripts/setup.sh"; exit 1; }
 
+# As the systemd unit does: OpenMP threads sleep at barriers rather than spin (docs/performance.md).
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 "$build/bin/ego3dposed" --config config/ego3dpose.yaml &
 daemon=$!
 trap 'kill -TERM $daemon 2>/dev/null; wait $daemon 2>/dev/null || true' EXIT
