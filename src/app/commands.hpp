@@ -16,6 +16,7 @@ void add_bench_command(CLI::App& app);
 // Adds `bench pipeline` to the `bench` command: call after add_bench_command.
 void add_bench_pipeline_command(CLI::App& app);
 void add_record_command(CLI::App& app);
+void add_eval_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_probe_command(CLI::App& app);
 

@@ -1,0 +1,136 @@
+// `ego3dpose eval --model FILE --data DIR [--split test] [--json OUT]`: MPJPE and PA-MPJPE of a
+// checkpoint on a dataset split, overall, per motion category and per joint (the layout of the
+// paper's Table 1), in millimetres.
+#include <iostream>
+#include <map>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/metrics.hpp>
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/data/loader.hpp>
+#include <ego3dpose/model/pose_estimator.hpp>
+
+#include "commands.hpp"
+
+namespace ego3dpose::app {
+namespace {
+
+struct EvalArgs {
+  std::string model;
+  std::string data;
+  std::string split = "test";
+  std::string json;
+  int threads = 2;
+  int batch = 8;
+};
+
+nlohmann::json summary_json(const metrics::ErrorSummary& s, const Skeleton& skeleton,
+                            const std::vector<int>& joints) {
+  nlohmann::json j;
+  j["frames"] = s.frames;
+  j["mpjpe_mm"] = s.mpjpe_mm;
+  j["pa_mpjpe_mm"] = s.pa_mpjpe_mm;
+  for (size_t k = 0; k < joints.size(); ++k) {
+    j["per_joint_mm"][skeleton.joint(joints[k]).name] = s.per_joint_mm[k];
+    j["per_joint_pa_mm"][skeleton.joint(joints[k]).name] = s.per_joint_pa_mm[k];
+  }
+  return j;
+}
+
+void run(const EvalArgs& args) {
+  model::PoseEstimatorConfig ec;
+  ec.checkpoint = args.model;
+  ec.threads = args.threads;
+  model::PoseEstimator estimator(ec);
+  data::SourceOptions options;
+  options.preproc.output_size = estimator.image_size();
+  const auto source = data::DatasetSource::open(args.data, args.split, options);
+  if (source->size() == 0) throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
+
+  const Skeleton& skeleton = unrealego_skeleton();
+  const std::vector<int> joints = skeleton.evaluated_joints();
+  metrics::MetricAccumulator accumulator(joints);
+  data::LoaderOptions lo;
+  lo.batch_size = static_cast<size_t>(args.batch);
+  lo.shuffle = false;
+  data::BatchLoader loader(*source, lo);
+  loader.start_epoch(0);
+  std::vector<StereoSample> batch;
+  std::vector<float> input;
+  const size_t per_pair = estimator.floats_per_pair();
+  size_t done = 0;
+  while (loader.next(batch)) {
+    input.resize(batch.size() * per_pair);
+    for (size_t b = 0; b < batch.size(); ++b) {
+      const size_t view = per_pair / 2;
+      std::copy(batch[b].images[0].begin(), batch[b].images[0].end(), input.begin() + static_cast<std::ptrdiff_t>(b * per_pair));
+      std::copy(batch[b].images[1].begin(), batch[b].images[1].end(),
+                input.begin() + static_cast<std::ptrdiff_t>(b * per_pair + view));
+    }
+    const auto estimates = estimator.estimate_batch(input.data(), static_cast<int>(batch.size()));
+    for (size_t b = 0; b < batch.size(); ++b) {
+      metrics::Pose pred(skeleton.num_joints(), 3), gt(skeleton.num_joints(), 3);
+      for (int j = 0; j < skeleton.num_joints(); ++j) {
+        for (int c = 0; c < 3; ++c) {
+          const size_t i = static_cast<size_t>(j * 3 + c);
+          pred(j, c) = estimates[b].joints_m[i];
+          gt(j, c) = batch[b].pose_local_m[i];
+        }
+      }
+      accumulator.add(batch[b].category, pred, gt);
+    }
+    done += batch.size();
+    std::cerr << fmt::format("\r{} / {} frames", done, source->size()) << std::flush;
+  }
+  std::cerr << "\n";
+  if (loader.skipped()) std::cerr << loader.skipped() << " frames could not be read and were skipped\n";
+
+  const auto overall = accumulator.overall();
+  std::cout << fmt::format("{} on {} ({} split, {} frames)\n", args.model, args.data, args.split,
+                           overall.frames);
+  std::cout << fmt::format("{:<34} {:>7} {:>10} {:>12}\n", "category", "frames", "MPJPE mm",
+                           "PA-MPJPE mm");
+  std::cout << fmt::format("{:<34} {:>7} {:>10.1f} {:>12.1f}\n", "all", overall.frames,
+                           overall.mpjpe_mm, overall.pa_mpjpe_mm);
+  const auto categories = accumulator.per_category();
+  for (const auto& [name, s] : categories) {
+    std::cout << fmt::format("{:<34} {:>7} {:>10.1f} {:>12.1f}\n", name, s.frames, s.mpjpe_mm,
+                             s.pa_mpjpe_mm);
+  }
+  std::cout << fmt::format("\n{:<14} {:>10} {:>12}\n", "joint", "MPJPE mm", "PA-MPJPE mm");
+  for (size_t k = 0; k < joints.size(); ++k) {
+    std::cout << fmt::format("{:<14} {:>10.1f} {:>12.1f}\n", skeleton.joint(joints[k]).name,
+                             overall.per_joint_mm[k], overall.per_joint_pa_mm[k]);
+  }
+  if (!args.json.empty()) {
+    nlohmann::json out;
+    out["model"] = args.model;
+    out["data"] = args.data;
+    out["split"] = args.split;
+    out["overall"] = summary_json(overall, skeleton, joints);
+    for (const auto& [name, s] : categories) out["categories"][name] = summary_json(s, skeleton, joints);
+    write_file_atomically(args.json, out.dump(2) + "\n");
+  }
+}
+
+}  // namespace
+
+void add_eval_command(CLI::App& app) {
+  auto args = std::make_shared<EvalArgs>();
+  auto* cmd = app.add_subcommand("eval", "MPJPE / PA-MPJPE of a model on a dataset split");
+  cmd->add_option("--model", args->model, "Checkpoint")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--data", args->data, "Dataset root (UnrealEgo layout)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("--split", args->split, "train, validation or test")->capture_default_str();
+  cmd->add_option("--json", args->json, "Also write the results as JSON");
+  cmd->add_option("--threads", args->threads, "Network threads")->capture_default_str();
+  cmd->add_option("--batch", args->batch, "Pairs per forward pass")->capture_default_str();
+  cmd->callback([args] { run(*args); });
+}
+
+}  // namespace ego3dpose::app
