@@ -12,13 +12,6 @@ set(EGO3DPOSE_FUZZ_SMOKE_SECONDS 30 CACHE STRING "Seconds each fuzz target runs 
 set(EGO3DPOSE_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-omit-frame-pointer
     -fno-sanitize-recover=all)
 
-# clang warns where gcc does not: src/sim/renderer.cpp:471 (float best_t assigned to a double,
-# -Wdouble-promotion). Keep that one a warning in this clang-only build until it is fixed there.
-if(EXISTS ${PROJECT_SOURCE_DIR}/src/sim/renderer.cpp)
-  set_source_files_properties(${PROJECT_SOURCE_DIR}/src/sim/renderer.cpp
-    DIRECTORY ${PROJECT_SOURCE_DIR}/src/sim PROPERTIES COMPILE_OPTIONS -Wno-error=double-promotion)
-endif()
-
 # Helpers shared by the targets and the seed generator.
 add_library(ego3dpose_fuzz_support STATIC fuzz_support.cpp)
 target_include_directories(ego3dpose_fuzz_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -84,10 +84,10 @@ for name in "${targets[@]}"; do
   rate=$(stat average_exec_per_sec)
   peak=$(stat peak_rss_mb)
   if [ -z "$execs" ]; then
-    # Fork mode prints no stat:: lines; its last status line is "#<execs>: ... exec/s: <n> ...".
+    # Fork mode prints no stat:: lines; its last status line is "#<execs>: ... exec/s <n> ...".
     last=$(grep -E '^#[0-9]+: .*exec/s' "$log" | tail -1 || true)
     execs=$(sed -n 's/^#\([0-9]*\):.*/\1/p' <<<"$last")
-    rate=$(sed -n 's/.*exec\/s: \([0-9]*\).*/\1/p' <<<"$last")
+    rate=$(sed -n 's/.*exec\/s:\{0,1\} \([0-9]*\).*/\1/p' <<<"$last")
   fi
   corpus=$(find "$work" -type f | wc -l)
   found=$(find "$artifacts" -maxdepth 1 -name "$name-*" -type f ! -name "$name-slow-unit-*" | wc -l)

@@ -67,7 +67,7 @@ std::unique_ptr<OcamCamera> load_unrealego_calibration(const std::string& path,
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(read_text(path));
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse errors and numbers out of range
     throw CalibrationError(path + ": not valid JSON (" + e.what() + ")");
   }
   if (!doc.is_object()) throw CalibrationError(path + ": the top level must be a JSON object");
@@ -143,8 +143,8 @@ std::unique_ptr<OcamCamera> load_ocamcalib_txt(const std::string& path) {
   auto where = [&](size_t i) { return path + ":" + std::to_string(line_numbers[i]) + ": "; };
   auto polynomial = [&](size_t i) {
     const auto& row = rows[i];
-    if (row.empty() || row[0] < 1 || row[0] != std::floor(row[0]) ||
-        static_cast<size_t>(row[0]) != row.size() - 1) {
+    // Compared as doubles: a huge count must not be cast to an integer.
+    if (row.empty() || row[0] < 1 || row[0] != static_cast<double>(row.size() - 1)) {
       throw CalibrationError(where(i) + kFields[i] +
                              ": the first number must be the count of the coefficients after it");
     }

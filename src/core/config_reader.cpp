@@ -20,6 +20,20 @@ std::string yaml_type_name(const YAML::Node& node) {
   return "nothing";
 }
 
+namespace {
+
+// Keys must be plain strings; a list or mapping used as a key is a config error, not a crash.
+std::string key_text(const YAML::Node& key, const std::string& source) {
+  if (!key.IsScalar()) {
+    const YAML::Mark mark = key.Mark();
+    throw ConfigError(source + (mark.is_null() ? "" : ":" + std::to_string(mark.line + 1)) +
+                      ": a key must be a plain string, got " + yaml_type_name(key));
+  }
+  return key.Scalar();
+}
+
+}  // namespace
+
 ConfigReader::ConfigReader(YAML::Node node, std::string path, std::shared_ptr<State> state)
     : node_(std::move(node)), path_(std::move(path)), state_(std::move(state)) {}
 
@@ -106,7 +120,7 @@ bool ConfigReader::has(const std::string& key) const {
 std::vector<std::string> ConfigReader::keys() const {
   std::vector<std::string> out;
   if (!node_.IsMap()) return out;
-  for (const auto& kv : node_) out.push_back(kv.first.as<std::string>());
+  for (const auto& kv : node_) out.push_back(key_text(kv.first, state_->source));
   return out;
 }
 
@@ -139,8 +153,8 @@ void ConfigReader::collect_unknown(const YAML::Node& node, const std::string& pa
                                    std::vector<std::string>& out) const {
   if (!node.IsMap()) return;
   for (const auto& kv : node) {
-    const std::string key = path.empty() ? kv.first.as<std::string>()
-                                         : path + "." + kv.first.as<std::string>();
+    const std::string name = key_text(kv.first, state_->source);
+    const std::string key = path.empty() ? name : path + "." + name;
     out.push_back(key);
     collect_unknown(kv.second, key, out);
   }
@@ -259,10 +273,11 @@ void ConfigReader::convert<StringMap>(const std::string& key, const YAML::Node& 
   for (const auto& kv : value) {
     std::string v;
     if (!scalar_as(kv.second, v)) {
-      fail(key, "entry '" + kv.first.as<std::string>() + "' must be a string");
+      fail(key, "entry '" + key_text(kv.first, state_->source) + "' must be a string");
     }
-    result[kv.first.as<std::string>()] = v;
-    state_->used.insert(full_key(key) + "." + kv.first.as<std::string>());
+    const std::string name = key_text(kv.first, state_->source);
+    result[name] = v;
+    state_->used.insert(full_key(key) + "." + name);
   }
   out = std::move(result);
 }

@@ -146,7 +146,12 @@ Eigen::Isometry3d load_pose(ConfigReader& pose) {
     for (int r = 0; r < 3; ++r) {
       pose.check(m[r].IsSequence() && m[r].size() == 3, "rotation_matrix",
                  "must be 3 rows of 3 numbers");
-      for (int c = 0; c < 3; ++c) R(r, c) = m[r][c].as<double>();
+      for (int c = 0; c < 3; ++c) {
+        double value = 0.0;
+        pose.check(m[r][c].IsScalar() && YAML::convert<double>::decode(m[r][c], value),
+                   "rotation_matrix", "must be 3 rows of 3 numbers");
+        R(r, c) = value;
+      }
     }
     pose.check((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-4 &&
                    R.determinant() > 0,

@@ -161,7 +161,13 @@ FrameRecord parse_frame_json(const std::string& text, const std::string& source)
       f.image_width = j["image_size"].at(0).get<int>();
       f.image_height = j["image_size"].at(1).get<int>();
     }
-    f.timestamp_ns = j.value("timestamp_ns", int64_t{0});
+    if (j.contains("timestamp_ns")) {
+      // An integer only: converting a huge float to int64 is undefined behaviour.
+      if (!j["timestamp_ns"].is_number_integer()) {
+        throw json::type_error::create(302, "timestamp_ns must be an integer", &j);
+      }
+      f.timestamp_ns = j["timestamp_ns"].get<int64_t>();
+    }
     f.category = j.value("category", std::string());
     f.unrealego_category = j.value("unrealego_category", std::string());
     f.subject = j.value("subject", std::string());

@@ -249,6 +249,12 @@ SourceMotion parse_bvh(const std::string& text, const std::string& source_name) 
   tokens.expect("Frames:");
   const double frames = tokens.number("Frames");
   if (frames < 0 || frames != std::floor(frames)) tokens.fail("Frames must be a whole number");
+  // Every frame needs a line of its own: a count beyond the file's size is a lie, and must not
+  // reach a cast or a reserve().
+  if (frames > static_cast<double>(text.size())) {
+    tokens.fail("Frames says " + std::to_string(frames) + " but the file is only " +
+                std::to_string(text.size()) + " bytes long");
+  }
   tokens.expect("Frame");
   tokens.expect("Time:");
   motion.frame_time_s = tokens.number("Frame Time");

@@ -468,7 +468,7 @@ int intersect_capsules(const std::vector<Capsule>& capsules_in_cam, const Eigen:
       best = static_cast<int>(i);
     }
   }
-  t = best_t;
+  t = static_cast<double>(best_t);
   return best;
 }
 

@@ -55,6 +55,11 @@ TEST(UnrealEgoCalibration, MalformedFilesNameFileAndField) {
   msg = calibration_error([&] { load_unrealego_calibration(not_json); });
   EXPECT_NE(msg.find(not_json + ": not valid JSON"), std::string::npos) << msg;
 
+  // Found by fuzz_calib_unrealego: a number too large for a double escaped as out_of_range.
+  const auto overflow = dir.write("d.json", R"({"size": [1e999, 1]})");
+  msg = calibration_error([&] { load_unrealego_calibration(overflow); });
+  EXPECT_NE(msg.find(overflow + ": not valid JSON"), std::string::npos) << msg;
+
   msg = calibration_error([&] { load_unrealego_calibration(dir.file("missing.json")); });
   EXPECT_NE(msg.find("cannot open"), std::string::npos) << msg;
 }
@@ -108,6 +113,11 @@ TEST(OcamCalibText, MalformedFilesNameLineAndField) {
   EXPECT_NE(msg.find("cam2world polynomial: the first number must be the count"),
             std::string::npos)
       << msg;
+
+  // Found by fuzz_calib_ocam: a huge count was cast to an integer (undefined behaviour).
+  const auto huge = dir.write("d.txt", "8e19 1\n1 1\n1 1\n1 0 0\n10 10\n");
+  msg = calibration_error([&] { load_ocamcalib_txt(huge); });
+  EXPECT_NE(msg.find("the first number must be the count"), std::string::npos) << msg;
 
   const auto truncated = dir.write("c.txt", "#a\n\n2 1 2\n\n#b\n\n2 3 4\n");
   msg = calibration_error([&] { load_ocamcalib_txt(truncated); });

@@ -180,3 +180,20 @@ TEST(ConfigReader, BadOverridesAreNamed) {
 
 }  // namespace
 }  // namespace ego3dpose
+
+namespace ego3dpose {
+namespace {
+
+// Found by fuzz_config: a YAML key that is a list made unknown_keys() throw a yaml-cpp exception.
+TEST(ConfigReader, NonScalarKeysAreConfigErrors) {
+  auto r = ConfigReader::from_string("? [a]\n: 1\n", "k.yaml");
+  try {
+    r.unknown_keys();
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("a key must be a plain string"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace ego3dpose

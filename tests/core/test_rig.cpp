@@ -88,6 +88,13 @@ TEST(Rig, BadRigFilesGetMessagesNamingTheKey) {
   EXPECT_NE(bad_rotation.find("left.T_device_from_cam.rotation_matrix must be a rotation"),
             std::string::npos)
       << bad_rotation;
+  // Found by fuzz_rig: a non-number in the matrix escaped as a yaml-cpp exception.
+  const auto not_a_number = rig_error(
+      "left:\n  camera: {model: kannala_brandt, width: 10, height: 10, fx: 1, fy: 1, cx: 5, cy: 5}\n"
+      "  T_device_from_cam: {rotation_matrix: [[x, 0, 0], [0, 1, 0], [0, 0, 1]]}\n"
+      "right:\n  camera: {model: kannala_brandt, width: 10, height: 10, fx: 1, fy: 1, cx: 5, cy: 5}\n");
+  EXPECT_NE(not_a_number.find("rotation_matrix must be 3 rows of 3 numbers"), std::string::npos)
+      << not_a_number;
   const auto missing_file = rig_error(
       "left:\n  camera: {file: nope.json, format: unrealego_json}\nright:\n  camera: {file: nope.json, format: unrealego_json}\n");
   EXPECT_NE(missing_file.find("nope.json: cannot open"), std::string::npos) << missing_file;
