@@ -57,6 +57,8 @@ if [ -z "${SKIP_APT:-}" ]; then
   done
 fi
 
+# ccache keyed on paths relative to the checkout, so a fresh clone (CI) reuses earlier builds.
+export CCACHE_BASEDIR="$repo" CCACHE_NOHASHDIR=true
 cmake -S "$repo" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${CMAKE_ARGS:-}
 cmake --build "$build_dir" -j "$jobs"
 echo "setup: built in $build_dir"
