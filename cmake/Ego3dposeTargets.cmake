@@ -8,6 +8,11 @@ if(EGO3DPOSE_WERROR)
 endif()
 
 if(EGO3DPOSE_SANITIZE)
+  # GCC 12's ASan instrumentation makes -Wmaybe-uninitialized fire inside Boost.Beast's HTTP
+  # parser (boost::optional storage); a false positive in third-party headers, so not an error.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    list(APPEND EGO3DPOSE_WARNINGS -Wno-maybe-uninitialized)
+  endif()
   set(EGO3DPOSE_SANITIZER_FLAGS -fsanitize=address,undefined -fno-omit-frame-pointer
       -fno-sanitize-recover=all)
   add_compile_options(${EGO3DPOSE_SANITIZER_FLAGS})
