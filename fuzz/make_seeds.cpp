@@ -230,15 +230,16 @@ void euroc_seeds(const fs::path& source) {
        fuzz::join_parts({"#timestamp [ns],filename\r\n100,100.png\r\n200, 200.png\r\n", parts[1]}));
 }
 
+  // Seeds are hand-written, not mocap data; ".bvh.txt" keeps them apart from the third-party .bvh takes.
 void motion_seeds() {
-  seed("bvh", "two_joints.bvh",
+  seed("bvh", "two_joints.bvh.txt",
        "HIERARCHY\nROOT Hips\n{\n  OFFSET 0.0 0.0 0.0\n"
        "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
        "  JOINT Spine\n  {\n    OFFSET 0.0 10.0 0.0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
        "    End Site\n    {\n      OFFSET 0.0 5.0 0.0\n    }\n  }\n}\n"
        "MOTION\nFrames: 3\nFrame Time: 0.0333333\n"
        "0 90 0 0 0 0 0 0 0\n1 90 0 10 0 0 5 0 0\n2 90 0 20 0 0 10 -5 0\n");
-  seed("bvh", "position_channels.bvh",
+  seed("bvh", "position_channels.bvh.txt",
        "HIERARCHY\nROOT root\n{\n OFFSET 1 2 3\n CHANNELS 3 Xrotation Yrotation Zrotation\n"
        " JOINT arm\n {\n  OFFSET 0 1 0\n  CHANNELS 6 Xposition Yposition Zposition Xrotation "
        "Yrotation Zrotation\n  End Site\n  {\n   OFFSET 0 1 0\n  }\n }\n}\nMOTION\nFrames: 1\n"
