@@ -856,6 +856,18 @@ bool is_space(uint8_t c) {
   return c == ' ' || c == '\t' || c == '\r' || c == '\n';
 }
 
+// Whitespace between messages (JSON lines' newlines, a keep-alive from `nc`) is skipped.
+template <typename T>
+Scan<T> scan_whitespace(const uint8_t* data, size_t size) {
+  Scan<T> scan;
+  size_t n = 0;
+  while (n < size && is_space(data[n]))
+    ++n;
+  scan.status = ScanStatus::kSkip;
+  scan.consumed = n;
+  return scan;
+}
+
 }  // namespace
 
 const char* format_name(Format format) {
@@ -1034,14 +1046,7 @@ Result<ServerMessage> decode_server_json(std::string_view text) {
 Scan<ClientMessage> scan_client_stream(const uint8_t* data, size_t size) {
   Scan<ClientMessage> scan;
   if (size == 0) return scan;
-  if (is_space(data[0])) {
-    size_t n = 0;
-    while (n < size && is_space(data[n]))
-      ++n;
-    scan.status = ScanStatus::kSkip;
-    scan.consumed = n;
-    return scan;
-  }
+  if (is_space(data[0])) return scan_whitespace<ClientMessage>(data, size);
   if (data[0] == '{') {
     const size_t window = std::min(size, kMaxClientJsonBytes + 1);
     const void* newline = std::memchr(data, '\n', window);
@@ -1106,14 +1111,7 @@ Scan<ClientMessage> parse_client_message(std::string_view bytes) {
 Scan<ServerMessage> scan_server_stream(const uint8_t* data, size_t size) {
   Scan<ServerMessage> scan;
   if (size == 0) return scan;
-  if (is_space(data[0])) {
-    size_t n = 0;
-    while (n < size && is_space(data[n]))
-      ++n;
-    scan.status = ScanStatus::kSkip;
-    scan.consumed = n;
-    return scan;
-  }
+  if (is_space(data[0])) return scan_whitespace<ServerMessage>(data, size);
   if (data[0] == '{') {
     const size_t window = std::min(size, kMaxServerPayloadBytes + 1);
     const void* newline = std::memchr(data, '\n', window);
