@@ -18,14 +18,8 @@ extern "C" int LLVMFuzzerInitialize(int* /*argc*/, char*** /*argv*/) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  namespace fz = ego3dpose::fuzz;
-  const std::string path = fz::write_scratch(
-      "calibration.json", std::string_view(reinterpret_cast<const char*>(data), size));
-  try {
-    const auto camera = ego3dpose::load_unrealego_calibration(path);
-    fz::exercise_camera(*camera);
-  } catch (const ego3dpose::CalibrationError&) {
-  } catch (const ego3dpose::ConfigError&) {
-  }
+  ego3dpose::fuzz::fuzz_camera_file(data, size, "calibration.json", [](const std::string& path) {
+    return ego3dpose::load_unrealego_calibration(path);
+  });
   return 0;
 }

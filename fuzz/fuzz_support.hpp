@@ -10,6 +10,9 @@
 #include <string_view>
 #include <vector>
 
+#include <ego3dpose/core/calibration_io.hpp>
+#include <ego3dpose/core/config_reader.hpp>
+
 namespace ego3dpose {
 class CameraModel;
 }
@@ -36,6 +39,21 @@ void quiet_logging();
 // Uses a camera a parser returned the way the pipeline does (project, unproject, describe),
 // so a model that validation let through with unusable parameters shows up as UB or a crash.
 void exercise_camera(const CameraModel& camera);
+
+// The body of a calibration-reader target: the input becomes the file `name`, `load(path)`
+// reads it, and a camera that loads is exercised. CalibrationError and ConfigError are the
+// expected outcomes for bad input; anything else escapes to libFuzzer as a bug.
+template <typename Loader>
+void fuzz_camera_file(const uint8_t* data, size_t size, const std::string& name, Loader load) {
+  const std::string path =
+      write_scratch(name, std::string_view(reinterpret_cast<const char*>(data), size));
+  try {
+    const auto camera = load(path);
+    exercise_camera(*camera);
+  } catch (const CalibrationError&) {
+  } catch (const ConfigError&) {
+  }
+}
 
 // Joins files with kPartSeparator (the seed generator's inverse of split_parts).
 std::string join_parts(const std::vector<std::string>& parts);

@@ -198,8 +198,8 @@ TEST_F(Fixture, UnplugGivesEnodevAndReplugAFreshDevice) {
 }
 
 TEST_F(Fixture, UnknownRequestsAreEnotty) {
-  int dummy = 0;
-  EXPECT_EQ(call(VIDIOC_G_CTRL, &dummy), ENOTTY);
-  EXPECT_EQ(emu.ioctl(12345, VIDIOC_QUERYCAP, &dummy), -1);
+  int unused_arg = 0;
+  EXPECT_EQ(call(VIDIOC_G_CTRL, &unused_arg), ENOTTY);
+  EXPECT_EQ(emu.ioctl(12345, VIDIOC_QUERYCAP, &unused_arg), -1);
   EXPECT_EQ(errno, EBADF);
 }
