@@ -33,7 +33,7 @@ void run(const RecordArgs& args) {
   ConfigReader::Overrides overrides;
   if (args.source) overrides.emplace_back("capture.source", *args.source);
   const AppConfig config = load_app_config(args.config, overrides);
-  SourceSetup setup = make_source(config);
+  SourceSetup setup = make_source(config, capture::real_syscalls());
   data::EurocWriter writer(args.out, setup.rig);
   const auto started = setup.source->start();
   if (!started.ok) throw std::runtime_error(setup.source->describe() + ": " + started.message);

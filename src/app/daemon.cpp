@@ -1,12 +1,11 @@
 #include "daemon.hpp"
 
-#include <pthread.h>
-#include <signal.h>
-
 #include <exception>
 #include <iostream>
 
 #include <fmt/format.h>
+#include <pthread.h>
+#include <signal.h>
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
@@ -98,9 +97,11 @@ int run_daemon(const DaemonOptions& options) {
 
   pipeline::SystemdNotifier notifier;
   try {
-    SourceSetup setup = make_source(config);
+    SourceSetup setup = make_source(
+        config, options.system_calls ? *options.system_calls : capture::real_syscalls());
     logger->info("source: {}", setup.source->describe());
-    logger->info("cameras: left {}; right {}", setup.rig.left->describe(), setup.rig.right->describe());
+    logger->info("cameras: left {}; right {}", setup.rig.left->describe(),
+                 setup.rig.right->describe());
 
     model::PoseEstimator estimator(config.model);
     if (estimator.image_size() != config.preproc.output_size) {
@@ -112,9 +113,9 @@ int run_daemon(const DaemonOptions& options) {
     logger->info("model {} loaded and warmed up", config.model.checkpoint);
     preproc::StereoPreprocessor preprocessor(setup.rig, config.preproc);
 
-    publish::PoseServer server(config.publish,
-                               publish::make_hello(unrealego_skeleton(),
-                                                   std::string("ego3dpose ") + EGO3DPOSE_VERSION));
+    publish::PoseServer server(
+        config.publish,
+        publish::make_hello(unrealego_skeleton(), std::string("ego3dpose ") + EGO3DPOSE_VERSION));
     server.start();
     logger->info("serving on {}: binary tcp {}, json lines {}, websocket {}",
                  config.publish.bind_address, server.tcp_port(), server.json_port(),

@@ -1,7 +1,6 @@
 #include "sources.hpp"
 
 #include <ego3dpose/capture/replay.hpp>
-#include <ego3dpose/capture/syscalls.hpp>
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/pipeline/euroc_replay.hpp>
@@ -10,7 +9,7 @@
 
 namespace ego3dpose::app {
 
-SourceSetup make_source(const AppConfig& config) {
+SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys) {
   SourceSetup setup;
   const StereoRig rig = load_rig(config.rig);
   switch (config.capture.source) {
@@ -40,7 +39,7 @@ SourceSetup make_source(const AppConfig& config) {
     }
     default:
       setup.rig = rig;
-      setup.source = capture::make_frame_source(config.capture, capture::real_syscalls());
+      setup.source = capture::make_frame_source(config.capture, sys);
       return setup;
   }
 }

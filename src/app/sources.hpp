@@ -4,6 +4,7 @@
 #include <memory>
 
 #include <ego3dpose/capture/frame_source.hpp>
+#include <ego3dpose/capture/syscalls.hpp>
 #include <ego3dpose/core/rig.hpp>
 
 #include "app_config.hpp"
@@ -18,6 +19,7 @@ struct SourceSetup {
 };
 
 // Throws ConfigError / std::runtime_error naming the file or device when it cannot be built.
-SourceSetup make_source(const AppConfig& config);
+// V4L2 sources make their system calls through `sys` (the kernel's; tests pass an emulation).
+SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys);
 
 }  // namespace ego3dpose::app

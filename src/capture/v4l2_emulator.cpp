@@ -8,6 +8,7 @@
 #include <linux/videodev2.h>
 #include <opencv2/core.hpp>
 #include <sys/mman.h>
+#include <time.h>
 
 #include <ego3dpose/capture/mjpeg.hpp>
 #include <ego3dpose/capture/v4l2_emulator.hpp>
@@ -254,6 +255,14 @@ struct V4l2Emulator::Device {
   uint64_t frames_lost = 0;
 };
 
+namespace {
+int64_t real_monotonic_ns() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+}  // namespace
+
 struct V4l2Emulator::Node {
   EmulatedCameraSpec spec;
   std::shared_ptr<Device> current;  // null while unplugged
@@ -262,10 +271,13 @@ struct V4l2Emulator::Node {
 };
 
 V4l2Emulator::V4l2Emulator(int64_t start_ns) : now_ns_(start_ns) {}
+V4l2Emulator::V4l2Emulator(EmulatorClock clock)
+    : real_clock_(clock == EmulatorClock::kReal), now_ns_(real_clock_ ? real_monotonic_ns() : 0) {}
 V4l2Emulator::~V4l2Emulator() = default;
 
 void V4l2Emulator::add_camera(const std::string& path, EmulatedCameraSpec spec) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   auto n = std::make_unique<Node>();
   n->spec = spec;
   n->current = std::make_shared<Device>(spec);
@@ -290,16 +302,19 @@ V4l2Emulator::File* V4l2Emulator::file(int fd) {
 
 int64_t V4l2Emulator::now_ns() const {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   return now_ns_;
 }
 
 void V4l2Emulator::advance(int64_t ns) {
   std::lock_guard<std::mutex> lock(mutex_);
+  if (real_clock_) throw std::logic_error("V4l2Emulator: the real clock cannot be advanced");
   now_ns_ += std::max<int64_t>(0, ns);
 }
 
 int64_t V4l2Emulator::monotonic_ns() {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   return now_ns_;
 }
 
@@ -307,6 +322,7 @@ int64_t V4l2Emulator::monotonic_ns() {
 
 void V4l2Emulator::unplug(const std::string& path) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   Node& n = node(path);
   if (!n.current) return;
   n.current->advance(now_ns_);
@@ -314,16 +330,20 @@ void V4l2Emulator::unplug(const std::string& path) {
   n.produced_before += n.current->frames_produced;
   n.lost_before += n.current->frames_lost;
   n.current.reset();
+  wake_.notify_all();  // a waiting poll() sees POLLHUP now, as with a real unplug
 }
 
 void V4l2Emulator::replug(const std::string& path) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   Node& n = node(path);
   if (!n.current) n.current = std::make_shared<Device>(n.spec);
+  wake_.notify_all();
 }
 
 #define EGO3DPOSE_WITH_DEVICE(path)         \
   std::lock_guard<std::mutex> lock(mutex_); \
+  sync_clock_locked();                      \
   Node& n = node(path);                     \
   if (!n.current) return;                   \
   Device& d = *n.current;                   \
@@ -356,6 +376,7 @@ void V4l2Emulator::wrong_size_frames(const std::string& path, int frames) {
 }
 void V4l2Emulator::set_huffman_tables(const std::string& path, bool present) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   Node& n = node(path);
   n.spec.huffman_tables = present;
   if (n.current) n.current->spec.huffman_tables = present;
@@ -364,6 +385,7 @@ void V4l2Emulator::set_huffman_tables(const std::string& path, bool present) {
 
 V4l2Emulator::Stats V4l2Emulator::stats(const std::string& path) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   Node& n = node(path);
   if (n.current) n.current->advance(now_ns_);
   Stats s;
@@ -380,11 +402,13 @@ V4l2Emulator::Stats V4l2Emulator::stats(const std::string& path) {
 
 int V4l2Emulator::open_files() const {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   return static_cast<int>(files_.size());
 }
 
 std::vector<std::string> V4l2Emulator::list_video_devices() {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   std::vector<std::string> paths;
   for (const auto& [path, n] : nodes_) {
     if (n->current) paths.push_back(path);
@@ -396,6 +420,7 @@ std::vector<std::string> V4l2Emulator::list_video_devices() {
 
 int V4l2Emulator::open(const char* path, int flags) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   auto it = nodes_.find(path);
   // udev removes the node of an unplugged camera.
   if (it == nodes_.end() || !it->second->current) return fail(ENOENT);
@@ -406,6 +431,7 @@ int V4l2Emulator::open(const char* path, int flags) {
 
 int V4l2Emulator::close(int fd) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   File* f = file(fd);
   if (!f) return fail(EBADF);
   Device& d = *f->device;
@@ -423,6 +449,7 @@ void* V4l2Emulator::mmap(void* addr, size_t length, int prot, int flags, int fd,
   (void)addr;
   (void)prot;
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   File* f = file(fd);
   if (!f) {
     errno = EBADF;
@@ -452,6 +479,7 @@ void* V4l2Emulator::mmap(void* addr, size_t length, int prot, int flags, int fd,
 
 int V4l2Emulator::munmap(void* addr, size_t length) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   auto it = mappings_.find(addr);
   if (it == mappings_.end() || it->second.length != length) return fail(EINVAL);
   Device& d = *it->second.device;
@@ -461,8 +489,13 @@ int V4l2Emulator::munmap(void* addr, size_t length) {
   return 0;
 }
 
+void V4l2Emulator::sync_clock_locked() const {
+  if (real_clock_) now_ns_ = std::max(now_ns_, real_monotonic_ns());
+}
+
 int V4l2Emulator::poll(struct pollfd* fds, nfds_t nfds, int timeout_ms) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  std::unique_lock<std::mutex> lock(mutex_);
+  sync_clock_locked();
   const int64_t deadline =
       timeout_ms < 0 ? kNever : now_ns_ + static_cast<int64_t>(timeout_ms) * 1'000'000;
   for (;;) {
@@ -489,6 +522,14 @@ int V4l2Emulator::poll(struct pollfd* fds, nfds_t nfds, int timeout_ms) {
       if (fds[i].revents) ++ready;
     }
     if (ready > 0) return ready;
+    if (real_clock_) {
+      if (now_ns_ >= deadline) return 0;
+      // Bounded, so a wait never outlives a missed notification by long.
+      const int64_t wake = std::min({next_event, deadline, now_ns_ + 100'000'000});
+      wake_.wait_for(lock, std::chrono::nanoseconds(wake - now_ns_));
+      sync_clock_locked();
+      continue;
+    }
     if (next_event == kNever && deadline == kNever) {
       // A real poll would block for ever here; an emulation cannot, so it says "interrupted".
       return fail(EINTR);
@@ -503,6 +544,7 @@ int V4l2Emulator::poll(struct pollfd* fds, nfds_t nfds, int timeout_ms) {
 
 int V4l2Emulator::ioctl(int fd, unsigned long request, void* arg) {
   std::lock_guard<std::mutex> lock(mutex_);
+  sync_clock_locked();
   File* f = file(fd);
   if (!f) return fail(EBADF);
   if (!f->device->present) return fail(ENODEV);
@@ -670,6 +712,8 @@ int V4l2Emulator::ioctl_locked(int fd, File& f, unsigned long request, void* arg
         }
         if (d.done.empty()) {
           if (f.nonblocking) return fail(EAGAIN);
+          // The real clock does not emulate a DQBUF that blocks (the capture code never asks).
+          if (real_clock_) return fail(EAGAIN);
           const int64_t t = d.next_ready(now_ns_);
           if (t == kNever) return fail(EAGAIN);  // a real DQBUF would block for ever
           now_ns_ = t;

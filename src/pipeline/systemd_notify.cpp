@@ -1,13 +1,12 @@
-#include <ego3dpose/pipeline/systemd_notify.hpp>
+#include <cstdlib>
+#include <cstring>
 
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <unistd.h>
 
-#include <cstdlib>
-#include <cstring>
-
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/pipeline/systemd_notify.hpp>
 
 namespace ego3dpose::pipeline {
 
@@ -41,7 +40,9 @@ bool SystemdNotifier::send(const std::string& message) {
   std::memcpy(addr.sun_path, address_.data(), address_.size());
   if (addr.sun_path[0] == '@') addr.sun_path[0] = '\0';  // abstract namespace
   const auto len = static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + address_.size());
-  const ssize_t sent = ::sendto(fd_, message.data(), message.size(), MSG_NOSIGNAL,
+  // Never blocks: a service manager that is slow to read (its queue full) costs a status line,
+  // not a stalled processing loop (the watchdog would then kill a healthy daemon).
+  const ssize_t sent = ::sendto(fd_, message.data(), message.size(), MSG_NOSIGNAL | MSG_DONTWAIT,
                                 reinterpret_cast<const sockaddr*>(&addr), len);
   return sent == static_cast<ssize_t>(message.size());
 }
@@ -50,7 +51,9 @@ bool SystemdNotifier::ready(const std::string& status_text) {
   return send(status_text.empty() ? "READY=1" : "READY=1\nSTATUS=" + status_text);
 }
 
-bool SystemdNotifier::status(const std::string& text) { return send("STATUS=" + text); }
+bool SystemdNotifier::status(const std::string& text) {
+  return send("STATUS=" + text);
+}
 
 bool SystemdNotifier::watchdog(int64_t now_ns) {
   if (watchdog_interval_ns_ == 0 || now_ns - last_watchdog_ns_ < watchdog_interval_ns_) {
@@ -64,6 +67,8 @@ bool SystemdNotifier::reloading(int64_t monotonic_now_ns) {
   return send("RELOADING=1\nMONOTONIC_USEC=" + std::to_string(monotonic_now_ns / 1000));
 }
 
-bool SystemdNotifier::stopping() { return send("STOPPING=1"); }
+bool SystemdNotifier::stopping() {
+  return send("STOPPING=1");
+}
 
 }  // namespace ego3dpose::pipeline

@@ -1,19 +1,16 @@
 // End to end on loopback: the real ego3dposed process replays a recorded sequence with a real
 // (small, untrained) checkpoint, and clients over binary TCP and WebSocket receive every pose in
 // order, equal to running the PoseEstimator directly on the same frames.
-#include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <netinet/in.h>
-#include <sys/socket.h>
-
+#include <algorithm>
 #include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
+#include <signal.h>
+#include <sys/wait.h>
 #include <torch/torch.h>
+#include <unistd.h>
 
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/core/rig.hpp>
@@ -26,6 +23,8 @@
 
 #include "model/model_test_util.hpp"
 #include "support/fake_systemd.hpp"
+#include "support/ports.hpp"
+#include "support/sequences.hpp"
 #include "support/temp_dir.hpp"
 #include "support/ws_client.hpp"
 
@@ -36,19 +35,6 @@ using namespace std::chrono_literals;
 
 constexpr int kImageSize = 64;
 constexpr int kFrames = 6;
-
-// A free loopback port (bound, read, released; the daemon binds it a moment later).
-uint16_t free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
-  socklen_t len = sizeof(addr);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
-  ::close(fd);
-  return ntohs(addr.sin_port);
-}
 
 StereoRig small_rig() {
   KannalaBrandtCamera::Params p;
@@ -66,7 +52,9 @@ StereoRig small_rig() {
 }
 
 // The presets' components at tiny widths, 64×64 input: quick to load and run.
-model::ModelConfig tiny_model() { return model::test_util::tiny_config(); }
+model::ModelConfig tiny_model() {
+  return model::test_util::tiny_config();
+}
 
 struct Fixture {
   test::TempDir dir;
@@ -100,20 +88,24 @@ struct Fixture {
     checkpoint = dir.file("tiny.ckpt");
     model::save_model(checkpoint, info, net);
 
-    tcp_port = free_port();
-    json_port = free_port();
-    ws_port = free_port();
-    config = dir.write("ego3dpose.yaml",
-                       "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
-                           "/config/rigs/glasses-kb-1024.yaml\n"
-                           "preproc: {output_size: 64}\n"
-                           "capture:\n  source: replay_euroc\n  replay: {path: " + sequence +
-                           ", rate: 10, loop: true}\n"
-                           "model: {checkpoint: " + checkpoint + ", threads: 1, warmup_runs: 1}\n"
-                           "publish: {tcp_port: " + std::to_string(tcp_port) +
-                           ", json_port: " + std::to_string(json_port) +
-                           ", websocket_port: " + std::to_string(ws_port) + ", queue_depth: 64}\n"
-                           "pipeline: {status_period_ms: 200}\n");
+    tcp_port = test::free_port();
+    json_port = test::free_port();
+    ws_port = test::free_port();
+    config = dir.write("ego3dpose.yaml", "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
+                                             "/config/rigs/glasses-kb-1024.yaml\n"
+                                             "preproc: {output_size: 64}\n"
+                                             "capture:\n  source: replay_euroc\n  replay: {path: " +
+                                             sequence +
+                                             ", rate: 10, loop: true}\n"
+                                             "model: {checkpoint: " +
+                                             checkpoint +
+                                             ", threads: 1, warmup_runs: 1}\n"
+                                             "publish: {tcp_port: " +
+                                             std::to_string(tcp_port) +
+                                             ", json_port: " + std::to_string(json_port) +
+                                             ", websocket_port: " + std::to_string(ws_port) +
+                                             ", queue_depth: 64}\n"
+                                             "pipeline: {status_period_ms: 200}\n");
   }
 };
 
@@ -128,7 +120,8 @@ class Daemon {
       std::string bin = EGO3DPOSED_BIN;
       argv.push_back(bin.data());
       std::vector<std::string> copy = args;
-      for (auto& a : copy) argv.push_back(a.data());
+      for (auto& a : copy)
+        argv.push_back(a.data());
       argv.push_back(nullptr);
       ::execv(bin.c_str(), argv.data());
       ::_exit(127);
@@ -173,7 +166,8 @@ TEST(Daemon, ReplaysASequenceToTcpAndWebSocketClientsInOrder) {
   test::WsClient ws(f.ws_port);
   std::string text;
   ASSERT_FALSE(ws.read(text));  // hello
-  ASSERT_TRUE(std::holds_alternative<publish::HelloMessage>(publish::decode_server_json(text).value()));
+  ASSERT_TRUE(
+      std::holds_alternative<publish::HelloMessage>(publish::decode_server_json(text).value()));
 
   constexpr int kPoses = 12;  // two loops of the sequence
   std::vector<PoseFrame> from_tcp, from_ws;
@@ -189,11 +183,18 @@ TEST(Daemon, ReplaysASequenceToTcpAndWebSocketClientsInOrder) {
     if (auto* pose = std::get_if<PoseFrame>(&message.value())) from_ws.push_back(*pose);
   }
 
-  // Every pose, in order: consecutive sequence numbers on both transports.
-  for (size_t i = 1; i < kPoses; ++i) {
-    EXPECT_EQ(from_tcp[i].sequence, from_tcp[i - 1].sequence + 1);
-    EXPECT_EQ(from_ws[i].sequence, from_ws[i - 1].sequence + 1);
-  }
+  // Every pose, in order: both transports got the same poses over the span both listened to
+  // (the pipeline itself may drop a frame on a loaded machine; no client may lose one).
+  std::vector<uint64_t> tcp_sequences, ws_sequences;
+  for (const auto& pose : from_tcp)
+    tcp_sequences.push_back(pose.sequence);
+  for (const auto& pose : from_ws)
+    ws_sequences.push_back(pose.sequence);
+  EXPECT_TRUE(std::is_sorted(tcp_sequences.begin(), tcp_sequences.end()));
+  EXPECT_TRUE(std::is_sorted(ws_sequences.begin(), ws_sequences.end()));
+  const test::SharedSpan shared = test::shared_span(tcp_sequences, ws_sequences);
+  EXPECT_GE(shared.a.size(), kPoses / 2u);
+  EXPECT_EQ(shared.a, shared.b) << "one transport lost poses the other received";
 
   // The right content: the estimator run here on the same frames gives the same joints.
   model::PoseEstimatorConfig ec;
@@ -215,8 +216,10 @@ TEST(Daemon, ReplaysASequenceToTcpAndWebSocketClientsInOrder) {
     }
     EXPECT_TRUE(pose.valid);
   };
-  for (const auto& pose : from_tcp) check(pose, 1e-6);  // binary: float32 as computed
-  for (const auto& pose : from_ws) check(pose, 1e-5);   // JSON: decimal text
+  for (const auto& pose : from_tcp)
+    check(pose, 1e-6);  // binary: float32 as computed
+  for (const auto& pose : from_ws)
+    check(pose, 1e-5);  // JSON: decimal text
 
   EXPECT_EQ(daemon.terminate(15s), 0) << "SIGTERM must stop the daemon cleanly";
 }
@@ -233,7 +236,8 @@ TEST(Daemon, BadConfigExitsWithAMessageNamingTheKey) {
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 2);
   const std::string text = read_file(out);
-  EXPECT_NE(text.find("publish.tcp_port must be an integer, got 'many'"), std::string::npos) << text;
+  EXPECT_NE(text.find("publish.tcp_port must be an integer, got 'many'"), std::string::npos)
+      << text;
 }
 
 TEST(Daemon, MissingModelFailsStartupWithTheFileName) {

@@ -1,8 +1,11 @@
-#include <ego3dpose/pipeline/systemd_notify.hpp>
-
+#include <chrono>
 #include <cstdlib>
+#include <future>
+#include <string>
 
 #include <gtest/gtest.h>
+
+#include <ego3dpose/pipeline/systemd_notify.hpp>
 
 #include "support/fake_systemd.hpp"
 #include "support/temp_dir.hpp"
@@ -39,6 +42,27 @@ TEST(SystemdNotifier, SendsTheProtocolDatagrams) {
   EXPECT_EQ(systemd.receive(), "RELOADING=1\nMONOTONIC_USEC=5000000");
   EXPECT_TRUE(notifier.stopping());
   EXPECT_EQ(systemd.receive(), "STOPPING=1");
+}
+
+// Regression: a full notify queue (a service manager slow to read) blocked sendto() and with it
+// the processing loop that sends STATUS= and WATCHDOG=1.
+TEST(SystemdNotifier, NeverBlocksOnAServiceManagerThatDoesNotRead) {
+  test::TempDir dir;
+  const std::string path = dir.file("notify.sock");
+  FakeSystemd systemd(path);  // never reads in this test
+  ::setenv("NOTIFY_SOCKET", path.c_str(), 1);
+  SystemdNotifier notifier;
+  ::unsetenv("NOTIFY_SOCKET");
+  auto sending = std::async(std::launch::async, [&] {
+    int refused = 0;
+    for (int i = 0; i < 5000; ++i)
+      refused += notifier.status(std::string(200, 's')) ? 0 : 1;
+    return refused;
+  });
+  ASSERT_EQ(sending.wait_for(std::chrono::seconds(10)), std::future_status::ready)
+      << "status() blocked on the full queue";
+  EXPECT_GT(sending.get(), 0) << "the queue should have filled (the test would prove nothing)";
+  EXPECT_EQ(systemd.receive(), "STATUS=" + std::string(200, 's'));
 }
 
 TEST(SystemdNotifier, IsANoOpOutsideSystemd) {

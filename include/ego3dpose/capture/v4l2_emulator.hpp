@@ -15,10 +15,13 @@
 // STREAMON + phase + k·period (+ jitter) and completes after a delivery delay; it fills the
 // oldest queued buffer, or is lost in the "driver" when none is queued (the sequence number
 // still advances, as with uvcvideo). poll() and blocking waits move the clock forward to the
-// next event instead of sleeping, so tests are fast and deterministic.
+// next event instead of sleeping, so tests are fast and deterministic. With EmulatorClock::kReal
+// the clock is CLOCK_MONOTONIC and poll() really waits (a fault wakes it): for tests of the whole
+// daemon, whose pipeline and server threads run in real time.
 //
 // Thread contract: thread-safe (one mutex); the fault hooks may be called between capture calls.
 
+#include <condition_variable>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -61,15 +64,18 @@ enum class Corruption {
   kDriverError  // the driver flags the buffer V4L2_BUF_FLAG_ERROR (a USB payload error)
 };
 
+enum class EmulatorClock { kVirtual, kReal };
+
 class V4l2Emulator : public Syscalls {
  public:
   explicit V4l2Emulator(int64_t start_ns = 1'000'000'000);
+  explicit V4l2Emulator(EmulatorClock clock);
   ~V4l2Emulator() override;
 
   // Adds (plugs in) a camera at `path` (e.g. "/dev/video0").
   void add_camera(const std::string& path, EmulatedCameraSpec spec);
 
-  // --- the virtual clock
+  // --- the clock (advance() throws std::logic_error on the real one)
   int64_t now_ns() const;
   void advance(int64_t ns);
 
@@ -127,9 +133,13 @@ class V4l2Emulator : public Syscalls {
   const Node& node(const std::string& path) const;
   File* file(int fd);
   int ioctl_locked(int fd, File& f, unsigned long request, void* arg);
+  // On the real clock, brings now_ns_ up to CLOCK_MONOTONIC; no-op on the virtual one.
+  void sync_clock_locked() const;
 
   mutable std::mutex mutex_;
-  int64_t now_ns_;
+  std::condition_variable wake_;  // real clock: poll() waits on it; faults notify
+  bool real_clock_ = false;
+  mutable int64_t now_ns_;
   int next_fd_ = 100;
   std::map<std::string, std::unique_ptr<Node>> nodes_;
   std::map<int, File> files_;
