@@ -67,6 +67,8 @@ void LossWeights::load(ConfigReader& reader) {
   read("rot", rot);
   read("heatmap", heatmap);
   read("rot_heatmap", rot_heatmap);
+  read("heatmap_foreground", heatmap_foreground);
+  reader.check(heatmap_foreground >= 0, "heatmap_foreground", "must not be negative");
 }
 
 bool LossTerms::has(const std::string& name) const {
@@ -127,15 +129,22 @@ torch::Tensor tile_pixel_lengths(const torch::Tensor& pixel_lengths, int64_t cha
   return pixel_lengths.repeat({1, groups}).view({pixel_lengths.size(0), channels, 1, 1});
 }
 
+torch::Tensor heatmap_mse(const torch::Tensor& pred, const torch::Tensor& target,
+                          double foreground_weight) {
+  if (foreground_weight == 0.0) return F::mse_loss(pred, target);
+  const torch::Tensor foreground = (target.detach().abs() > 1e-6).to(pred.scalar_type());
+  return ((1.0 + foreground_weight * foreground) * (pred - target).square()).mean();
+}
+
 torch::Tensor length_normalised_mse(const torch::Tensor& pred, const torch::Tensor& target,
-                                    const torch::Tensor& pixel_lengths) {
+                                    const torch::Tensor& pixel_lengths, double foreground_weight) {
   require_same_shape(pred, target, "length-normalised MSE");
   require(pred.dim() == 4, "length-normalised MSE needs (B, C, H, W), got " + shape_of(pred));
   require(pixel_lengths.dim() == 2 && pixel_lengths.size(0) == pred.size(0),
           "pixel lengths " + shape_of(pixel_lengths) + " do not match maps " + shape_of(pred));
   // GT lengths carry no gradient; √ℓ ≥ 1 since ℓ = ‖Δ2D‖ + 1.
   const torch::Tensor root = tile_pixel_lengths(pixel_lengths.detach(), pred.size(1)).sqrt();
-  return F::mse_loss(pred / root, target / root);
+  return heatmap_mse(pred / root, target / root, foreground_weight);
 }
 
 LossTerms joint_heatmap_loss(const torch::Tensor& pred, const torch::Tensor& gt,
@@ -144,8 +153,9 @@ LossTerms joint_heatmap_loss(const torch::Tensor& pred, const torch::Tensor& gt,
   const auto p = split_views(pred, "predicted joint heatmaps");
   const auto g = split_views(gt, "joint heatmaps");
   LossTerms out;
-  add(out, "heatmap_left", weights.heatmap * F::mse_loss(p[0], g[0]));
-  add(out, "heatmap_right", weights.heatmap * F::mse_loss(p[1], g[1]));
+  const double fw = weights.heatmap_foreground;
+  add(out, "heatmap_left", weights.heatmap * heatmap_mse(p[0], g[0], fw));
+  add(out, "heatmap_right", weights.heatmap * heatmap_mse(p[1], g[1], fw));
   return out;
 }
 
@@ -156,8 +166,11 @@ LossTerms pe_heatmap_loss(const torch::Tensor& pred, const torch::Tensor& gt,
   const auto g = split_views(gt, "PE heatmaps");
   const auto len = split_lengths(pixel_lengths);
   LossTerms out;
-  add(out, "limb_heatmap_left", weights.rot_heatmap * length_normalised_mse(p[0], g[0], len[0]));
-  add(out, "limb_heatmap_right", weights.rot_heatmap * length_normalised_mse(p[1], g[1], len[1]));
+  const double fw = weights.heatmap_foreground;
+  add(out, "limb_heatmap_left",
+      weights.rot_heatmap * length_normalised_mse(p[0], g[0], len[0], fw));
+  add(out, "limb_heatmap_right",
+      weights.rot_heatmap * length_normalised_mse(p[1], g[1], len[1], fw));
   return out;
 }
 

@@ -159,7 +159,8 @@ std::string TrainerConfig::to_json() const {
                  {"rot_heatmap_rec", w.rot_heatmap_rec},
                  {"rot", w.rot},
                  {"heatmap", w.heatmap},
-                 {"rot_heatmap", w.rot_heatmap}};
+                 {"rot_heatmap", w.rot_heatmap},
+                 {"heatmap_foreground", w.heatmap_foreground}};
   return j.dump(2);
 }
 

@@ -131,6 +131,22 @@ TEST(Losses, OneOverPixelLengthWeighting) {
   EXPECT_NEAR(value(t.total), 3.0 * 2.625, 1e-6);
 }
 
+TEST(Losses, ForegroundWeightCountsTargetPixelsMoreAndZeroIsTheReferenceMse) {
+  // One of four pixels carries the target: all-zero prediction errs there only.
+  const torch::Tensor target = torch::tensor({0.f, 0.f, 1.f, 0.f}).reshape({1, 1, 2, 2});
+  const torch::Tensor zero = torch::zeros_like(target);
+  EXPECT_NEAR(value(heatmap_mse(zero, target)), 0.25, 1e-7);
+  EXPECT_NEAR(value(heatmap_mse(zero, target, 9.0)), 2.5, 1e-6);
+  // Background errors keep weight 1.
+  const torch::Tensor background_error =
+      target + torch::tensor({1.f, 0.f, 0.f, 0.f}).reshape({1, 1, 2, 2});
+  EXPECT_NEAR(value(heatmap_mse(background_error, target, 9.0)), 0.25, 1e-7);
+  // Negative PE values are foreground too.
+  EXPECT_NEAR(value(heatmap_mse(zero, -target, 9.0)), 2.5, 1e-6);
+  LossWeights weights;
+  EXPECT_EQ(weights.heatmap_foreground, 0.0) << "the default must be the reference's loss";
+}
+
 TEST(Losses, JointHeatmapLossIsMsePerViewSummed) {
   const torch::Tensor gt = torch::rand({kB, 2 * kK, kS, kS});
   torch::Tensor pred = gt.clone();

@@ -35,6 +35,10 @@ struct LossWeights {
   double rot = 1.0;                // limb orientation (the paper's L_Trans)
   double heatmap = 1.0;            // stage-1 L_JH, per view
   double rot_heatmap = 1.0;        // stage-1 L_PH, per view
+  // Not in the reference (0 = its plain MSE). w > 0 weights the pixels where a stage-1 target
+  // is non-zero by 1 + w: from scratch, without ImageNet weights, plain MSE settles on all-zero
+  // maps, since a joint's blob covers ~1% of the map (docs/results.md).
+  double heatmap_foreground = 0.0;
 
   // Reads the keys of the same names (all optional); each must be a finite number.
   void load(ConfigReader& reader);
@@ -74,10 +78,16 @@ torch::Tensor bone_cosine_sum(const torch::Tensor& pred, const torch::Tensor& gt
 // (B, C, 1, 1) to broadcast over a map stack.
 torch::Tensor tile_pixel_lengths(const torch::Tensor& pixel_lengths, int64_t channels);
 
+// MSE over all elements; with foreground_weight w > 0, elements where the target is non-zero
+// count 1 + w times (LossWeights::heatmap_foreground).
+torch::Tensor heatmap_mse(const torch::Tensor& pred, const torch::Tensor& target,
+                          double foreground_weight = 0.0);
+
 // MSE(pred/√ℓ, target/√ℓ) over all elements: each limb's squared error weighted by 1/ℓ.
 // pred, target (B, g·L, H, W); pixel_lengths (B, L).
 torch::Tensor length_normalised_mse(const torch::Tensor& pred, const torch::Tensor& target,
-                                    const torch::Tensor& pixel_lengths);
+                                    const torch::Tensor& pixel_lengths,
+                                    double foreground_weight = 0.0);
 
 // --- stage 1 -----------------------------------------------------------------------------------
 

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Trains variants of the lite preset on the fixed synthetic benchmark and evaluates each on its
+# test split (docs/results.md). Variants run one after the other.
+#   scripts/train_benchmark.sh full baseline       # the pair of Table 3's ends
+#   DATA=/path/bench-27k RUNS=runs/benchmark scripts/train_benchmark.sh b+ph b+sm
+# Renders the benchmark first if DATA does not hold it (config/synth/benchmark.yaml, seed 2027).
+# Each variant's config is config/train/benchmark/<variant>.yaml; its data.root must match DATA.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+bin=${BIN:-$repo/build/bin/ego3dpose}
+data=${DATA:-/work/datasets/bench-27k}
+runs=${RUNS:-$repo/runs/benchmark}
+[ $# -gt 0 ] || { echo "usage: $0 VARIANT..." >&2; exit 2; }
+
+if [ ! -f "$data/test.txt" ]; then
+  "$bin" synth --config "$repo/config/synth/benchmark.yaml" --out "$data" --frames 27000 --seed 2027
+fi
+
+for variant in "$@"; do
+  config="$repo/config/train/benchmark/$variant.yaml"
+  [ -f "$config" ] || { echo "no config for variant '$variant': $config" >&2; exit 2; }
+  out="$runs/$variant"
+  mkdir -p "$out"
+  echo "$variant: training in $out (log: $out/train.log)"
+  start=$(date +%s)
+  "$bin" train --config "$config" --out "$out" > "$out/train.log" 2>&1
+  echo "$(( $(date +%s) - start ))" > "$out/train_seconds"
+  "$bin" eval --model "$out/model.ckpt" --data "$data" --split test \
+    --json "$out/test.json" > "$out/eval.log" 2>&1
+  tail -n 3 "$out/eval.log"
+done
