@@ -25,6 +25,8 @@ packages=(
   systemd python3
   # real CMU motion-capture takes (BVH) for synthetic data on machines without ../shared/data
   assimp-testmodels
+  # liblo's oscdump: a real OSC receiver for the VMC output's test
+  liblo-tools
   # libFuzzer for the fuzz targets (scripts/fuzz.sh, -DEGO3DPOSE_FUZZ=ON with clang)
   clang libclang-rt-14-dev
   # Debian's libtorch links the reference BLAS by default (~6.5 GFLOP/s for a 4096^2 sgemm on

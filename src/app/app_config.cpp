@@ -40,7 +40,9 @@ YAML::Node AppConfig::to_yaml() const {
   m["device"] = model.device;
   m["channels_last"] = model.channels_last;
   node["model"] = m;
+  node["smoothing"] = smoothing.to_yaml();
   node["publish"] = publish.to_yaml();
+  node["vmc"] = vmc.to_yaml();
   node["pipeline"] = pipeline.to_yaml();
   return node;
 }
@@ -76,8 +78,12 @@ AppConfig load_app_config(const std::string& path,
   ConfigReader model = root.child("model");
   config.model.load(model);
   config.model.checkpoint = resolve_config_path(path, config.model.checkpoint);
+  ConfigReader smoothing = root.child("smoothing");
+  config.smoothing.load(smoothing);
   ConfigReader publish = root.child("publish");
   config.publish.load(publish);
+  ConfigReader vmc = root.child("vmc");
+  config.vmc.load(vmc);
   ConfigReader pipeline = root.child("pipeline");
   config.pipeline.load(pipeline);
   root.warn_unknown_keys();

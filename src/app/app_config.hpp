@@ -11,10 +11,12 @@
 
 #include <ego3dpose/capture/capture_config.hpp>
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/core/one_euro.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 #include <ego3dpose/pipeline/pipeline.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
 #include <ego3dpose/publish/publish_config.hpp>
+#include <ego3dpose/publish/vmc.hpp>
 
 namespace ego3dpose::app {
 
@@ -36,7 +38,9 @@ struct AppConfig {
   capture::CaptureConfig capture;
   SyntheticSourceConfig synthetic;
   model::PoseEstimatorConfig model;
+  SmoothingConfig smoothing;
   publish::PublishConfig publish;
+  publish::VmcConfig vmc;
   pipeline::PipelineConfig pipeline;
 
   YAML::Node to_yaml() const;

@@ -2,6 +2,8 @@
 
 #include <exception>
 #include <iostream>
+#include <optional>
+#include <vector>
 
 #include <fmt/format.h>
 #include <pthread.h>
@@ -121,9 +123,16 @@ int run_daemon(const DaemonOptions& options) {
                  config.publish.bind_address, server.tcp_port(), server.json_port(),
                  server.websocket_port());
 
-    EstimatorModel model(estimator);
+    EstimatorModel model(estimator, config.smoothing);
     ServerSink sink(server);
-    pipeline::Pipeline pipeline(*setup.source, preprocessor, model, {&sink}, config.pipeline,
+    std::vector<pipeline::PoseSink*> sinks{&sink};
+    std::optional<VmcSink> vmc;
+    if (config.vmc.enabled) {
+      vmc.emplace(config.vmc, setup.rig);
+      sinks.push_back(&*vmc);
+      logger->info("VMC to {}:{}", config.vmc.host, config.vmc.port);
+    }
+    pipeline::Pipeline pipeline(*setup.source, preprocessor, model, sinks, config.pipeline,
                                 &notifier);
     const auto started = pipeline.start();
     if (!started.ok) {

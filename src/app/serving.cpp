@@ -19,10 +19,12 @@ void EstimatorModel::estimate(const float* input, PoseFrame& out) {
   float confidence = 1.0f;
   if (!e.limb_norms.empty()) {
     float sum = 0.0f;
-    for (float n : e.limb_norms) sum += std::exp(-std::abs(n - 1.0f) * 4.0f);
+    for (float n : e.limb_norms)
+      sum += std::exp(-std::abs(n - 1.0f) * 4.0f);
     confidence = sum / static_cast<float>(e.limb_norms.size());
   }
   out.confidence = confidence;
+  if (smoother_) smoother_->apply(out);
 }
 
 }  // namespace ego3dpose::app

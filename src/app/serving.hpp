@@ -2,20 +2,30 @@
 // The adapters that connect the pipeline to the network and to the pose server; shared by the
 // daemon and `ego3dpose bench pipeline`.
 
+#include <optional>
+
+#include <ego3dpose/core/one_euro.hpp>
+#include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 #include <ego3dpose/pipeline/pipeline.hpp>
 #include <ego3dpose/publish/pose_server.hpp>
+#include <ego3dpose/publish/vmc.hpp>
 
 namespace ego3dpose::app {
 
-// The network behind the pipeline's interface.
+// The network behind the pipeline's interface, with the temporal smoothing when enabled (every
+// publisher then sends smoothed joints).
 class EstimatorModel final : public pipeline::PoseModel {
  public:
-  explicit EstimatorModel(model::PoseEstimator& estimator) : estimator_(estimator) {}
+  explicit EstimatorModel(model::PoseEstimator& estimator, const SmoothingConfig& smoothing = {})
+      : estimator_(estimator) {
+    if (smoothing.enabled) smoother_.emplace(smoothing);
+  }
   void estimate(const float* input, PoseFrame& out) override;
 
  private:
   model::PoseEstimator& estimator_;
+  std::optional<PoseSmoother> smoother_;
 };
 
 class ServerSink final : public pipeline::PoseSink {
@@ -26,6 +36,19 @@ class ServerSink final : public pipeline::PoseSink {
 
  private:
   publish::PoseServer& server_;
+};
+
+// VMC (OSC over UDP) to avatar software.
+class VmcSink final : public pipeline::PoseSink {
+ public:
+  // The avatar's axes come from the left camera's mounting in `rig` (the head upright).
+  VmcSink(const publish::VmcConfig& config, const StereoRig& rig)
+      : sender_(config, publish::avatar_from_camera(rig.T_device_from_left.rotation())) {}
+  void publish(const std::shared_ptr<const PoseFrame>& pose) override { sender_.send(*pose); }
+  void publish_status(const PipelineStatus&) override {}
+
+ private:
+  publish::VmcSender sender_;
 };
 
 }  // namespace ego3dpose::app
