@@ -15,6 +15,8 @@ void add_train_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 // Adds `bench pipeline` to the `bench` command: call after add_bench_command.
 void add_bench_pipeline_command(CLI::App& app);
+// Adds `bench smoothing` to the `bench` command: call after add_bench_command.
+void add_bench_smoothing_command(CLI::App& app);
 void add_record_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_synth_command(CLI::App& app);

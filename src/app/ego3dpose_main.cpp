@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   ego3dpose::app::add_train_command(app);
   ego3dpose::app::add_bench_command(app);
   ego3dpose::app::add_bench_pipeline_command(app);
+  ego3dpose::app::add_bench_smoothing_command(app);
   ego3dpose::app::add_synth_command(app);
   ego3dpose::app::add_probe_command(app);
   ego3dpose::app::add_record_command(app);
