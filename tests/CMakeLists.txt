@@ -32,3 +32,12 @@ if(TARGET ego3dposed)
             ${PROJECT_SOURCE_DIR}/systemd/ego3dpose.service $<TARGET_FILE:ego3dposed>)
   set_tests_properties(systemd_unit PROPERTIES SKIP_RETURN_CODE 77 LABELS systemd)
 endif()
+
+# The shipped model against its model card, on a small held-out sample rendered here.
+if(TARGET ego3dpose)
+  add_test(NAME shipped_model
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/models/test_shipped_model.sh $<TARGET_FILE:ego3dpose>
+            ${PROJECT_SOURCE_DIR}/models/ego3dpose-lite.ckpt
+            ${PROJECT_SOURCE_DIR}/models/ego3dpose-lite.card.json)
+  set_tests_properties(shipped_model PROPERTIES LABELS model)
+endif()
