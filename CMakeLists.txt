@@ -23,6 +23,10 @@ option(EGO3DPOSE_WERROR "Treat warnings in our own code as errors" ON)
 option(EGO3DPOSE_BUILD_TESTS "Build the tests" ON)
 option(EGO3DPOSE_BUILD_BENCH "Build the benchmarks" ON)
 option(EGO3DPOSE_FUZZ "Build the libFuzzer targets of fuzz/ (clang); implies EGO3DPOSE_SANITIZE" OFF)
+option(EGO3DPOSE_TSAN "The sanitizer build with ThreadSanitizer instead of ASan+UBSan" OFF)
+if(EGO3DPOSE_TSAN)
+  set(EGO3DPOSE_SANITIZE ON)
+endif()
 
 # Fuzzing builds the same non-libtorch modules as the sanitizer build, with coverage
 # instrumentation added to every library so libFuzzer can steer by it (fuzz/CMakeLists.txt).

@@ -13,8 +13,17 @@ if(EGO3DPOSE_SANITIZE)
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     list(APPEND EGO3DPOSE_WARNINGS -Wno-maybe-uninitialized)
   endif()
-  set(EGO3DPOSE_SANITIZER_FLAGS -fsanitize=address,undefined -fno-omit-frame-pointer
-      -fno-sanitize-recover=all)
+  if(EGO3DPOSE_TSAN)
+    # GCC warns that TSan does not model std::atomic_thread_fence, which Boost.Asio and
+    # boost::lockfree use in their headers; their fences are not our races to report.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      list(APPEND EGO3DPOSE_WARNINGS -Wno-tsan)
+    endif()
+    set(EGO3DPOSE_SANITIZER_FLAGS -fsanitize=thread -fno-omit-frame-pointer)
+  else()
+    set(EGO3DPOSE_SANITIZER_FLAGS -fsanitize=address,undefined -fno-omit-frame-pointer
+        -fno-sanitize-recover=all)
+  endif()
   add_compile_options(${EGO3DPOSE_SANITIZER_FLAGS})
   add_link_options(${EGO3DPOSE_SANITIZER_FLAGS})
 endif()

@@ -74,7 +74,14 @@ TEST(NewestWinsSlot, ConcurrentProducerNeverBlocksAndOrderIsPreserved) {
   auto consumer = std::async(std::launch::async, [&] {
     uint64_t last = 0, received = 0;
     bool in_order = true;
-    while (auto v = slot.take(5s)) {
+    for (;;) {
+      // A timeout is not the end (a loaded or instrumented machine may stall the producer);
+      // only close() is.
+      auto v = slot.take(5s);
+      if (!v) {
+        if (slot.closed()) break;
+        continue;
+      }
       in_order = in_order && *v > last;
       last = *v;
       ++received;
