@@ -1,7 +1,8 @@
 # The CLI's subcommands live in a library so tests can drive them without a process.
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/app_config.cpp ${CMAKE_CURRENT_SOURCE_DIR}/daemon.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/sources.cpp ${CMAKE_CURRENT_SOURCE_DIR}/serving.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/sources.cpp ${CMAKE_CURRENT_SOURCE_DIR}/serving.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/chart.cpp)
 add_library(ego3dpose_cli_lib STATIC ${cli_sources})
 target_include_directories(ego3dpose_cli_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ego3dpose_cli_lib PUBLIC ego3dpose::core ego3dpose::preproc CLI11::CLI11)

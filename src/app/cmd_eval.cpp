@@ -14,6 +14,7 @@
 #include <ego3dpose/data/loader.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 
+#include "chart.hpp"
 #include "commands.hpp"
 
 namespace ego3dpose::app {
@@ -24,6 +25,7 @@ struct EvalArgs {
   std::string data;
   std::string split = "test";
   std::string json;
+  std::string cdf;  // PNG of the per-joint error CDF
   int threads = 2;
   int batch = 8;
 };
@@ -41,6 +43,47 @@ nlohmann::json summary_json(const metrics::ErrorSummary& s, const Skeleton& skel
   return j;
 }
 
+// The share of joints under each error threshold (0..500 mm): all joints, and per joint group.
+void write_cdf(const std::string& path, const std::vector<double>& errors, const Skeleton& skeleton,
+               const std::vector<int>& joints) {
+  const struct {
+    const char* label;
+    std::vector<std::string> prefixes;
+  } groups[] = {{"all joints", {""}},
+                {"head, neck, shoulders", {"head", "neck", "upperarm"}},
+                {"elbows, hands", {"lowerarm", "hand"}},
+                {"hips, knees", {"thigh", "calf"}},
+                {"ankles, toes", {"foot", "ball"}}};
+  std::vector<Series> series;
+  for (const auto& g : groups) {
+    std::vector<double> selected;
+    for (size_t i = 0; i < errors.size(); ++i) {
+      const std::string& name = skeleton.joint(joints[i % joints.size()]).name;
+      for (const std::string& p : g.prefixes)
+        if (name.rfind(p, 0) == 0) {
+          selected.push_back(errors[i]);
+          break;
+        }
+    }
+    std::sort(selected.begin(), selected.end());
+    Series s{g.label, {}, {}, series.empty() ? 3 : 2};
+    for (double t = 0; t <= 500.0; t += 5.0) {
+      const auto below = std::upper_bound(selected.begin(), selected.end(), t) - selected.begin();
+      s.x.push_back(t);
+      s.y.push_back(selected.empty() ? 0.0
+                                     : 100.0 * static_cast<double>(below) /
+                                           static_cast<double>(selected.size()));
+    }
+    series.push_back(std::move(s));
+  }
+  ChartOptions options;
+  options.title = "Per-joint error CDF";
+  options.x_label = "error threshold (mm)";
+  options.y_label = "% of joints within";
+  write_line_chart(path, series, options);
+  std::cerr << "error CDF: " << path << "\n";
+}
+
 void run(const EvalArgs& args) {
   model::PoseEstimatorConfig ec;
   ec.checkpoint = args.model;
@@ -49,7 +92,8 @@ void run(const EvalArgs& args) {
   data::SourceOptions options;
   options.preproc.output_size = estimator.image_size();
   const auto source = data::DatasetSource::open(args.data, args.split, options);
-  if (source->size() == 0) throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
+  if (source->size() == 0)
+    throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
 
   const Skeleton& skeleton = unrealego_skeleton();
   const std::vector<int> joints = skeleton.evaluated_joints();
@@ -67,7 +111,8 @@ void run(const EvalArgs& args) {
     input.resize(batch.size() * per_pair);
     for (size_t b = 0; b < batch.size(); ++b) {
       const size_t view = per_pair / 2;
-      std::copy(batch[b].images[0].begin(), batch[b].images[0].end(), input.begin() + static_cast<std::ptrdiff_t>(b * per_pair));
+      std::copy(batch[b].images[0].begin(), batch[b].images[0].end(),
+                input.begin() + static_cast<std::ptrdiff_t>(b * per_pair));
       std::copy(batch[b].images[1].begin(), batch[b].images[1].end(),
                 input.begin() + static_cast<std::ptrdiff_t>(b * per_pair + view));
     }
@@ -87,7 +132,8 @@ void run(const EvalArgs& args) {
     std::cerr << fmt::format("\r{} / {} frames", done, source->size()) << std::flush;
   }
   std::cerr << "\n";
-  if (loader.skipped()) std::cerr << loader.skipped() << " frames could not be read and were skipped\n";
+  if (loader.skipped())
+    std::cerr << loader.skipped() << " frames could not be read and were skipped\n";
 
   const auto overall = accumulator.overall();
   std::cout << fmt::format("{} on {} ({} split, {} frames)\n", args.model, args.data, args.split,
@@ -112,9 +158,11 @@ void run(const EvalArgs& args) {
     out["data"] = args.data;
     out["split"] = args.split;
     out["overall"] = summary_json(overall, skeleton, joints);
-    for (const auto& [name, s] : categories) out["categories"][name] = summary_json(s, skeleton, joints);
+    for (const auto& [name, s] : categories)
+      out["categories"][name] = summary_json(s, skeleton, joints);
     write_file_atomically(args.json, out.dump(2) + "\n");
   }
+  if (!args.cdf.empty()) write_cdf(args.cdf, accumulator.all_joint_errors_mm(), skeleton, joints);
 }
 
 }  // namespace
@@ -128,6 +176,7 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::ExistingDirectory);
   cmd->add_option("--split", args->split, "train, validation or test")->capture_default_str();
   cmd->add_option("--json", args->json, "Also write the results as JSON");
+  cmd->add_option("--cdf", args->cdf, "Also draw the per-joint error CDF as a PNG");
   cmd->add_option("--threads", args->threads, "Network threads")->capture_default_str();
   cmd->add_option("--batch", args->batch, "Pairs per forward pass")->capture_default_str();
   cmd->callback([args] { run(*args); });
