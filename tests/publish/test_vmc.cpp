@@ -8,7 +8,6 @@
 #include <thread>
 
 #include <gtest/gtest.h>
-#include <netinet/in.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -17,6 +16,7 @@
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/publish/vmc.hpp>
 
+#include "support/ports.hpp"
 #include "support/temp_dir.hpp"
 
 namespace ego3dpose::publish {
@@ -81,18 +81,6 @@ TEST(Vmc, ConfigErrorsNameTheKey) {
   }
 }
 
-uint16_t free_udp_port() {
-  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
-  socklen_t len = sizeof(addr);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
-  ::close(fd);
-  return ntohs(addr.sin_port);
-}
-
 // oscdump as a child process writing one line per message to `out`.
 class OscDump {
  public:
@@ -144,7 +132,7 @@ PoseFrame arms_out_pose() {
 TEST(Vmc, ARealOscReceiverGetsEveryBoneOfEveryFrame) {
   test::TempDir dir;
   const std::string out = dir.file("oscdump.txt");
-  const uint16_t port = free_udp_port();
+  const uint16_t port = test::free_port(SOCK_DGRAM);
   OscDump receiver(port, out);
 
   VmcConfig config;

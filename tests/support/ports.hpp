@@ -10,8 +10,9 @@
 namespace ego3dpose::test {
 
 // A free loopback port (bound, read, released; the server under test binds it a moment later).
-inline uint16_t free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+// `type`: SOCK_STREAM (TCP) or SOCK_DGRAM (UDP).
+inline uint16_t free_port(int type = SOCK_STREAM) {
+  const int fd = ::socket(AF_INET, type, 0);
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
   addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
