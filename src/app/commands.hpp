@@ -20,6 +20,7 @@ void add_bench_smoothing_command(CLI::App& app);
 void add_record_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_plot_command(CLI::App& app);
+void add_soak_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_probe_command(CLI::App& app);
 

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   ego3dpose::app::add_record_command(app);
   ego3dpose::app::add_eval_command(app);
   ego3dpose::app::add_plot_command(app);
+  ego3dpose::app::add_soak_command(app);
 
   try {
     app.parse(argc, argv);
