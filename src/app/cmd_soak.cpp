@@ -14,16 +14,15 @@
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
-#include <netinet/in.h>
 #include <nlohmann/json.hpp>
 #include <pthread.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <unistd.h>
 
 #include <ego3dpose/capture/v4l2_emulator.hpp>
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/publish/client.hpp>
+#include <ego3dpose/publish/ports.hpp>
 
 #include "commands.hpp"
 #include "daemon.hpp"
@@ -40,18 +39,6 @@ struct SoakArgs {
   std::string model = "models/ego3dpose-lite.ckpt";
   std::string report;
 };
-
-uint16_t free_loopback_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
-  socklen_t len = sizeof(addr);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
-  ::close(fd);
-  return ntohs(addr.sin_port);
-}
 
 size_t rss_kib() {
   std::ifstream status("/proc/self/status");
@@ -78,7 +65,7 @@ void run(const SoakArgs& args) {
                         "name: emulated-320\nleft:\n" + camera +
                             "  T_device_from_cam: {translation: [-0.05, 0, 0]}\nright:\n" + camera +
                             "  T_device_from_cam: {translation: [0.05, 0, 0]}\n");
-  const uint16_t port = free_loopback_port();
+  const uint16_t port = publish::free_loopback_port();
   DaemonOptions options;
   options.config = (dir / "soak.yaml").string();
   write_file_atomically(

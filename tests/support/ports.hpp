@@ -3,24 +3,15 @@
 
 #include <cstdint>
 
-#include <netinet/in.h>
 #include <sys/socket.h>
-#include <unistd.h>
+
+#include <ego3dpose/publish/ports.hpp>
 
 namespace ego3dpose::test {
 
-// A free loopback port (bound, read, released; the server under test binds it a moment later).
 // `type`: SOCK_STREAM (TCP) or SOCK_DGRAM (UDP).
 inline uint16_t free_port(int type = SOCK_STREAM) {
-  const int fd = ::socket(AF_INET, type, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
-  socklen_t len = sizeof(addr);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
-  ::close(fd);
-  return ntohs(addr.sin_port);
+  return publish::free_loopback_port(type);
 }
 
 }  // namespace ego3dpose::test
