@@ -41,3 +41,11 @@ if(TARGET ego3dpose)
             ${PROJECT_SOURCE_DIR}/models/ego3dpose-lite.card.json)
   set_tests_properties(shipped_model PROPERTIES LABELS model)
 endif()
+
+# A short soak: the daemon under every kind of injected fault (ego3dpose soak, docs/reliability.md).
+if(TARGET ego3dpose)
+  add_test(NAME soak_smoke
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/app/test_soak_smoke.sh $<TARGET_FILE:ego3dpose>
+            ${PROJECT_SOURCE_DIR}/models/ego3dpose-lite.ckpt)
+  set_tests_properties(soak_smoke PROPERTIES LABELS app)
+endif()
