@@ -12,6 +12,7 @@
 #include <ego3dpose/sim/motion.hpp>
 
 #include "fuzz_support.hpp"
+#include "motion_checks.hpp"
 
 namespace {
 
@@ -35,13 +36,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } catch (const MotionError&) {
     return 0;
   }
-  if (motion.rotations.size() != motion.translations.size()) std::abort();
-  for (size_t f = 0; f < motion.num_frames(); ++f) {
-    if (motion.rotations[f].size() != motion.joints.size() ||
-        motion.translations[f].size() != motion.joints.size()) {
-      std::abort();
-    }
-  }
+  ego3dpose::fuzz::check_motion_shape(motion);
   for (size_t j = 0; j < motion.joints.size(); ++j) {
     const int parent = motion.joints[j].parent;
     if (parent >= static_cast<int>(j) || (parent < 0 && j != 0)) std::abort();  // parents first

@@ -11,6 +11,7 @@
 #include <ego3dpose/sim/motion.hpp>
 
 #include "fuzz_support.hpp"
+#include "motion_checks.hpp"
 
 extern "C" int LLVMFuzzerInitialize(int* /*argc*/, char*** /*argv*/) {
   ego3dpose::fuzz::quiet_logging();
@@ -29,13 +30,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } catch (const MotionError&) {
     return 0;
   }
-  if (motion.rotations.size() != motion.translations.size()) std::abort();
-  for (size_t f = 0; f < motion.num_frames(); ++f) {
-    if (motion.rotations[f].size() != motion.joints.size() ||
-        motion.translations[f].size() != motion.joints.size()) {
-      std::abort();
-    }
-  }
+  fz::check_motion_shape(motion);
   const size_t frames = std::min<size_t>(motion.num_frames(), 3);
   for (size_t f = 0; f < frames; ++f)
     (void)motion.global_transforms(f);
