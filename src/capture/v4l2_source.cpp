@@ -104,6 +104,7 @@ IoStatus V4l2Source::open_all() {
     eye.have_last = false;
     eye.have_sequence = false;
     eye.bad_timestamps_in_row = 0;
+    eye.clock_correction_ns = 0;  // a reopened device starts on the system's monotonic clock
     const int64_t period = device.format().frame_period_ns;
     if (period > 0 && std::llabs(period - config_.frame_period_ns()) > period / 20) {
       logger_->warn("'{}' runs at {:.2f} fps, not the configured {} fps", device.path(),
@@ -267,23 +268,53 @@ void V4l2Source::drain(int eye_index, int64_t now_ns) {
   }
 }
 
-bool V4l2Source::accept_timestamp(Eye& eye, int64_t timestamp_ns, int64_t now_ns) {
-  if (eye.have_last && timestamp_ns <= eye.last_timestamp_ns) {
-    if (++eye.bad_timestamps_in_row < config_.timestamp_resync_frames) {
-      std::string suffix;
-      if (may_log(LogKind::kTimestamp, now_ns, suffix)) {
-        logger_->warn("timestamp {} ns is not after the previous {} ns; frame dropped{}",
-                      timestamp_ns, eye.last_timestamp_ns, suffix);
+int64_t V4l2Source::clock_jump_ns() const {
+  // Far above any driver-to-us latency, so only a real jump of the driver's clock exceeds it.
+  constexpr int64_t kMinJumpNs = 100'000'000;
+  int64_t period = eyes_[0].device->format().frame_period_ns;
+  if (period <= 0) period = config_.frame_period_ns();
+  return std::max(kMinJumpNs, 3 * period);
+}
+
+std::optional<int64_t> V4l2Source::accept_timestamp(Eye& eye, int64_t raw_timestamp_ns,
+                                                    int64_t now_ns) {
+  int64_t timestamp = raw_timestamp_ns + eye.clock_correction_ns;
+  if (eye.have_last) {
+    const int64_t lag_change = (now_ns - timestamp) - eye.typical_lag_ns;
+    const bool went_back = timestamp <= eye.last_timestamp_ns;
+    const bool jumped = std::llabs(lag_change) > clock_jump_ns();
+    if (went_back || jumped) {
+      // A frame the driver queued while we were busy arrives late once; a clock that jumped
+      // stays off, so only a run of such frames moves the timeline.
+      if (++eye.bad_timestamps_in_row < config_.timestamp_resync_frames) {
+        std::string suffix;
+        if (may_log(LogKind::kTimestamp, now_ns, suffix)) {
+          if (went_back) {
+            logger_->warn("'{}': timestamp {} ns is not after the previous {} ns; frame dropped{}",
+                          eye.device->path(), timestamp, eye.last_timestamp_ns, suffix);
+          } else {
+            logger_->warn("'{}': timestamp is {} ms off the arrival time; frame dropped{}",
+                          eye.device->path(), lag_change / 1'000'000, suffix);
+          }
+        }
+        return std::nullopt;
       }
-      return false;
+      // Re-anchor: the new timeline continues the old one at the usual latency.
+      eye.clock_correction_ns += lag_change;
+      timestamp += lag_change;
+      logger_->warn("'{}': timestamps off for {} frames in a row; moved the new timeline by {} ms "
+                    "onto the old one",
+                    eye.device->path(), eye.bad_timestamps_in_row, -lag_change / 1'000'000);
+      if (timestamp <= eye.last_timestamp_ns) timestamp = eye.last_timestamp_ns + 1;
     }
-    logger_->warn("timestamps went back for {} frames in a row; following the new timeline",
-                  eye.bad_timestamps_in_row);
+    eye.typical_lag_ns += ((now_ns - timestamp) - eye.typical_lag_ns) / 8;
+  } else {
+    eye.typical_lag_ns = now_ns - timestamp;
   }
   eye.bad_timestamps_in_row = 0;
   eye.have_last = true;
-  eye.last_timestamp_ns = timestamp_ns;
-  return true;
+  eye.last_timestamp_ns = timestamp;
+  return timestamp;
 }
 
 bool V4l2Source::convert(const DriverBufferLease& buffer, cv::Mat& out, int64_t now_ns) {
@@ -340,11 +371,13 @@ void V4l2Source::handle_buffer(int eye_index, DriverBufferLease& buffer, int64_t
   // Only a MONOTONIC driver clock can be compared across devices; otherwise use arrival time.
   const bool monotonic =
       (buffer.flags() & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
-  const int64_t timestamp = monotonic ? buffer.timestamp_ns() : now_ns;
-  if (!accept_timestamp(eye, timestamp, now_ns)) {
+  const std::optional<int64_t> accepted =
+      accept_timestamp(eye, monotonic ? buffer.timestamp_ns() : now_ns, now_ns);
+  if (!accepted) {
     count(Counter::kBadTimestamp);
     return;
   }
+  const int64_t timestamp = *accepted;
   PoolLease lease = pool_->acquire();
   if (!lease) {
     count(Counter::kPoolExhausted);

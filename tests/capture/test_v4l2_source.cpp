@@ -334,13 +334,53 @@ TEST(V4l2Source, TimestampsGoingBackOrStallingAreDroppedAndCounted) {
   emu.stall_timestamps("/dev/video0", 3);
   ASSERT_EQ(count_ok(source, 2), 2);
   EXPECT_EQ(source.counters().bad_timestamp, 3u);
-  // Back by 10 frame periods: those 10 frames repeat old times and are dropped; then the
-  // timeline passes the last good timestamp again.
+  // Back by 10 frame periods and staying there: the frames are dropped until
+  // timestamp_resync_frames of them in a row prove a new timeline, which is then moved onto the
+  // old one, so delivered timestamps keep rising at the frame rate.
+  const int64_t before = take(source, 1).at(0).timestamp_ns;
   emu.jump_timestamps("/dev/video0", -10 * kPeriod);
-  std::vector<StereoFrame> frames = take(source, 2);
-  ASSERT_FALSE(frames.empty());
-  EXPECT_GE(source.counters().bad_timestamp, 3u + 9u);
-  EXPECT_LE(source.counters().bad_timestamp, 3u + 11u);
+  const uint64_t bad_before = source.counters().bad_timestamp;
+  std::vector<int64_t> after;
+  for (int i = 0; i < 100 && after.size() < 5; ++i) {
+    NextResult r = source.next(200ms);
+    if (r.status == FrameStatus::kOk) after.push_back(r.frame.timestamp_ns);
+  }
+  ASSERT_EQ(after.size(), 5u);
+  const CaptureConfig defaults;
+  EXPECT_EQ(source.counters().bad_timestamp - bad_before,
+            static_cast<uint64_t>(defaults.timestamp_resync_frames - 1));
+  EXPECT_GT(after[0], before);
+  // The gap is the dropped frames' time, not 10 periods less.
+  EXPECT_NEAR(static_cast<double>(after[0] - before),
+              static_cast<double>(defaults.timestamp_resync_frames * kPeriod), kPeriod / 2.0);
+  for (size_t i = 1; i < after.size(); ++i)
+    EXPECT_NEAR(static_cast<double>(after[i] - after[i - 1]), kPeriod, 1e6);
+}
+
+// The soak run's finding: one eye's clock jumps and stays off, which used to leave every frame
+// unpaired for good. Back or forward, pairing resumes once the jump is seen to persist.
+TEST(V4l2Source, PairingResumesAfterOneEyesClockJumps) {
+  for (const int64_t jump : {int64_t{-1'000'000'000}, int64_t{1'000'000'000}}) {
+    V4l2Emulator emu;
+    emu.add_camera("/dev/video0", mono(60));
+    emu.add_camera("/dev/video2", mono(180));
+    V4l2Source source(pair_config(), emu);
+    ASSERT_TRUE(source.start().ok);
+    ASSERT_EQ(count_ok(source, 5), 5);
+    emu.jump_timestamps("/dev/video2", jump);
+    // 30 frames (1 s) prove the jump; allow another second for the pairing to settle.
+    int ok = 0;
+    for (int i = 0; i < 60; ++i) {
+      if (source.next(200ms).status == FrameStatus::kOk) ++ok;
+    }
+    const CaptureConfig defaults;
+    EXPECT_GE(ok, 60 - defaults.timestamp_resync_frames - 3) << "jump " << jump;
+    const std::vector<StereoFrame> frames = take(source, 10);
+    ASSERT_EQ(frames.size(), 1u) << "jump " << jump;
+    const StereoFrame& f = frames.back();
+    EXPECT_LE(std::llabs(f.eye_timestamp_ns[0] - f.eye_timestamp_ns[1]), kPeriod / 2);
+    EXPECT_EQ(count_ok(source, 30), 30) << "jump " << jump;
+  }
 }
 
 TEST(V4l2Source, AnUnpluggedCameraReportsNoSignalAndResumesAfterReplug) {

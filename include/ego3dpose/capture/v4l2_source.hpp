@@ -11,6 +11,7 @@
 #include <atomic>
 #include <chrono>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -68,6 +69,11 @@ class V4l2Source : public FrameSource {
     int64_t last_timestamp_ns = 0;
     uint32_t last_sequence = 0;
     int bad_timestamps_in_row = 0;
+    // Added to the driver's timestamps: moves a timeline that jumped back onto the old one, so
+    // the eyes of a pair stay comparable (an offset between them would stop all pairing).
+    int64_t clock_correction_ns = 0;
+    // Smoothed arrival time minus corrected timestamp: the driver-to-us latency, a few ms.
+    int64_t typical_lag_ns = 0;
   };
   enum class Counter {
     kDelivered,
@@ -90,7 +96,9 @@ class V4l2Source : public FrameSource {
   void drain(int eye_index, int64_t now_ns);
   void handle_buffer(int eye_index, DriverBufferLease& buffer, int64_t now_ns);
   bool convert(const DriverBufferLease& buffer, cv::Mat& out, int64_t now_ns);
-  bool accept_timestamp(Eye& eye, int64_t timestamp_ns, int64_t now_ns);
+  // The frame's timestamp on this eye's continuous timeline, or nullopt to drop the frame.
+  std::optional<int64_t> accept_timestamp(Eye& eye, int64_t raw_timestamp_ns, int64_t now_ns);
+  int64_t clock_jump_ns() const;
   void try_pair();
   void offer(StereoFrame&& frame);
   void drop_pending_front(Eye& eye);
