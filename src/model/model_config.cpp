@@ -159,6 +159,7 @@ void ModelConfig::load(ConfigReader& reader) {
   h.get("keep_unused_fc", heatmap.keep_unused_fc);
   get_int_array(h, "lateral", heatmap.lateral);
   get_int_array(h, "up", heatmap.up);
+  h.get("decoder_batchnorm", heatmap.decoder_batchnorm);
 
   ConfigReader a = reader.child("autoencoder");
   get_int_array(a, "conv", autoencoder.conv);
@@ -219,7 +220,8 @@ std::string ModelConfig::to_json() const {
   j["heatmap"] = {{"trunk_width", heatmap.trunk_width},
                   {"keep_unused_fc", heatmap.keep_unused_fc},
                   {"lateral", heatmap.lateral},
-                  {"up", heatmap.up}};
+                  {"up", heatmap.up},
+                  {"decoder_batchnorm", heatmap.decoder_batchnorm}};
   j["autoencoder"] = {{"conv", autoencoder.conv},
                       {"fc", autoencoder.fc},
                       {"latent", autoencoder.latent},

@@ -170,20 +170,28 @@ StereoDecoderImpl::StereoDecoderImpl(const StereoDecoderOptions& opts) : options
   conv_up2 = register_module("conv_up2", conv(up[2] + lat[1], up[1], 3, 1, 1, true));
   conv_up1 = register_module("conv_up1", conv(up[1] + lat[0], up[0], 3, 1, 1, true));
   conv_last = register_module("conv_last", conv(up[0], options.out_channels, 1, 1, 0, true));
+  if (options.batchnorm) {
+    bn_up3 = register_module("bn_up3", torch::nn::BatchNorm2d(up[2]));
+    bn_up2 = register_module("bn_up2", torch::nn::BatchNorm2d(up[1]));
+    bn_up1 = register_module("bn_up1", torch::nn::BatchNorm2d(up[0]));
+  }
 }
 
 torch::Tensor StereoDecoderImpl::forward(const ResNetFeatures& left, const ResNetFeatures& right) {
   // Concatenation order is always [upsampled decoder feature, skip] (reference §5.2).
+  const auto norm = [](torch::nn::BatchNorm2d& bn, const torch::Tensor& t) {
+    return bn ? bn->forward(t) : t;
+  };
   torch::Tensor x = torch::relu(layer4_1x1(torch::cat({left.layer4, right.layer4}, 1)));
   x = up2(x);
   torch::Tensor skip = torch::relu(layer3_1x1(torch::cat({left.layer3, right.layer3}, 1)));
-  x = torch::relu(conv_up3(torch::cat({x, skip}, 1)));
+  x = torch::relu(norm(bn_up3, conv_up3(torch::cat({x, skip}, 1))));
   x = up2(x);
   skip = torch::relu(layer2_1x1(torch::cat({left.layer2, right.layer2}, 1)));
-  x = torch::relu(conv_up2(torch::cat({x, skip}, 1)));
+  x = torch::relu(norm(bn_up2, conv_up2(torch::cat({x, skip}, 1))));
   x = up2(x);
   skip = torch::relu(layer1_1x1(torch::cat({left.layer1, right.layer1}, 1)));
-  x = torch::relu(conv_up1(torch::cat({x, skip}, 1)));
+  x = torch::relu(norm(bn_up1, conv_up1(torch::cat({x, skip}, 1))));
   return conv_last(x);
 }
 
@@ -196,6 +204,7 @@ HeatmapNetImpl::HeatmapNetImpl(const HeatmapNetOptions& opts) : options(opts) {
   d.lateral = {c.lateral[0], c.lateral[1], c.lateral[2], c.lateral[3]};
   d.up = {c.up[0], c.up[1], c.up[2]};
   d.out_channels = 2 * options.channels_per_view;
+  d.batchnorm = c.decoder_batchnorm;
   decoder = register_module("decoder", StereoDecoder(d));
   init_heatmap_decoder(*decoder);
 }
@@ -451,6 +460,13 @@ std::vector<torch::nn::Module*> Ego3DPoseNetImpl::heatmap_modules() {
 
 void init_heatmap_decoder(torch::nn::Module& decoder) {
   kaiming_fan_in(decoder, false);
+  // With BatchNorm the last layer's input has unit variance, and Kaiming-initialised maps would
+  // start at an MSE of ~1 against targets of ~1e-3; SimpleBaselines' small output init instead.
+  if (auto* d = decoder.as<StereoDecoderImpl>(); d != nullptr && d->options.batchnorm) {
+    torch::NoGradGuard no_grad;
+    torch::nn::init::normal_(d->conv_last->weight, 0.0, 1e-3);
+    d->conv_last->bias.zero_();
+  }
 }
 void init_autoencoder(torch::nn::Module& autoencoder) {
   kaiming_fan_in(autoencoder, true);

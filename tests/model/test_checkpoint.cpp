@@ -24,6 +24,7 @@ class CheckpointTest : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  void save_load_round_trip(bool decoder_batchnorm);
   fs::path dir_;
 };
 
@@ -50,8 +51,16 @@ Ego3DPoseNet trained_a_little(const ModelConfig& config) {
 }
 
 TEST_F(CheckpointTest, SaveLoadGivesIdenticalOutputsAndMetadata) {
+  for (const bool decoder_batchnorm : {false, true}) {
+    SCOPED_TRACE(decoder_batchnorm ? "decoder_batchnorm" : "reference decoder");
+    save_load_round_trip(decoder_batchnorm);
+  }
+}
+
+void CheckpointTest::save_load_round_trip(bool decoder_batchnorm) {
   ModelConfig config = test_util::tiny_config(Variant::kFull);
   config.normalisation.pose_unit_m = 0.01;
+  config.heatmap.decoder_batchnorm = decoder_batchnorm;
   Ego3DPoseNet net = trained_a_little(config);
   CheckpointInfo info;
   info.stage = "stage2";

@@ -161,6 +161,43 @@ TEST(Trainer, Stage1RestartsWhenHeatmapLossStalls) {
   EXPECT_EQ(fine.stage1_restarts, 0);
 }
 
+// The last logged value of `term` in a run's loss log.
+double last_logged(const fs::path& run, const std::string& term) {
+  std::ifstream log(run / "loss_log.jsonl");
+  std::string line, last;
+  while (std::getline(log, line))
+    last = line;
+  const size_t at = last.find("\"" + term + "\":");
+  if (at == std::string::npos) throw std::runtime_error("no '" + term + "' in: " + last);
+  return std::stod(last.substr(at + term.size() + 3));
+}
+
+// From scratch, stage 1 must do better than the all-zero maps it first settles on: that plateau
+// is where the benchmark's lite model stayed for a whole epoch before decoder_batchnorm.
+TEST(Trainer, Stage1WithDecoderBatchNormBeatsAllZeroMaps) {
+  BlobSampleSource source = blobs(16);
+  // The loss of predicting zeros: the mean squared target of the left view's joint maps.
+  double zero_level = 0.0;
+  for (size_t i = 0; i < source.size(); ++i) {
+    const std::vector<float> maps = source.load(i).targets[0].joint_heatmaps;
+    double sum = 0.0;
+    for (float v : maps)
+      sum += static_cast<double>(v) * static_cast<double>(v);
+    zero_level += sum / static_cast<double>(maps.size());
+  }
+  zero_level /= static_cast<double>(source.size());
+
+  TempDir dir("decoder_bn");
+  TrainerConfig config = tiny_trainer(40, 1);
+  config.stages = "stage1";
+  config.auto_restart = false;
+  config.log_every = 5;
+  config.model.heatmap.decoder_batchnorm = true;
+  Trainer(config, source, nullptr, dir.path.string()).run();
+  const double learned = last_logged(dir.path, "heatmap_left");
+  EXPECT_LT(learned, 0.5 * zero_level) << "all-zero maps cost " << zero_level;
+}
+
 TEST(Trainer, ConfigErrorsNameTheKey) {
   ConfigReader ok = ConfigReader::from_string(
       "model: {preset: lite, variant: b+sm}\n"

@@ -50,6 +50,10 @@ struct HeatmapNetConfig {
   std::array<int, 4> lateral = {128, 256, 516, 1024};
   // Widths of conv_up1, conv_up2, conv_up3 (paper: 512, 512, 1024).
   std::array<int, 3> up = {512, 512, 1024};
+  // Not in the reference: BatchNorm after conv_up3/2/1. From scratch (no ImageNet weights) the
+  // plain decoder's ReLUs die within a few hundred Adam steps — conv_up1's pre-activations end
+  // at a mean of −8 with < 0.01 % above zero — and every map becomes constant (docs/results.md).
+  bool decoder_batchnorm = false;
 };
 
 // Stage-2 network (reference §5.3, §5.4).

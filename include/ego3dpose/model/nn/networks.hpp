@@ -85,6 +85,7 @@ struct StereoDecoderOptions {
   std::array<int64_t, 4> lateral{};      // 1×1 lateral widths
   std::array<int64_t, 3> up{};           // conv_up1, conv_up2, conv_up3 widths
   int64_t out_channels = 0;              // 2·K: left view's K channels, then the right's
+  bool batchnorm = false;                // BatchNorm after conv_up3/2/1 (HeatmapNetConfig)
 };
 
 struct StereoDecoderImpl : torch::nn::Module {
@@ -95,6 +96,7 @@ struct StereoDecoderImpl : torch::nn::Module {
       layer4_1x1{nullptr};
   torch::nn::Conv2d conv_up3{nullptr}, conv_up2{nullptr}, conv_up1{nullptr};
   torch::nn::Conv2d conv_last{nullptr};
+  torch::nn::BatchNorm2d bn_up3{nullptr}, bn_up2{nullptr}, bn_up1{nullptr};  // options.batchnorm
 };
 TORCH_MODULE(StereoDecoder);
 
