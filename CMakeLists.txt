@@ -43,14 +43,10 @@ include(cmake/Dependencies.cmake)
 
 enable_testing()
 
-# Modules in dependency order (DESIGN.md "Modules"). Those that link libtorch are left out of
-# the sanitizer build: Debian's libtorch is not built with ASan.
-set(EGO3DPOSE_MODULES core preproc sim data capture publish pipeline)
-set(EGO3DPOSE_TORCH_MODULES model)
+# Modules in dependency order (DESIGN.md "Modules"). In the sanitizer build src/model builds
+# only its torch-free part (model_format): Debian's libtorch is not built with ASan.
+set(EGO3DPOSE_MODULES core preproc sim data capture publish pipeline model)
 set(built_modules ${EGO3DPOSE_MODULES})
-if(NOT EGO3DPOSE_SANITIZE)
-  list(APPEND built_modules ${EGO3DPOSE_TORCH_MODULES})
-endif()
 foreach(module IN LISTS built_modules)
   add_subdirectory(src/${module})
 endforeach()

@@ -59,12 +59,13 @@ ego3dpose_fuzzer(euroc 8192 ego3dpose::data)
 ego3dpose_fuzzer(frame_json 16384 ego3dpose::data)
 ego3dpose_fuzzer(bvh 16384 ego3dpose::sim)
 ego3dpose_fuzzer(deepmimic 16384 ego3dpose::sim)
+ego3dpose_fuzzer(checkpoint 16384 ego3dpose::model_format)
 
 # Writes the generated seeds (wire messages, JPEG frames, frame JSON) into fuzz/corpus/; run by
 # hand when a format changes: fuzz/bin/fuzz_make_seeds <source>/fuzz/corpus
 add_executable(fuzz_make_seeds make_seeds.cpp)
 target_link_libraries(fuzz_make_seeds PRIVATE ego3dpose_fuzz_support ego3dpose::capture
-                      ego3dpose::publish ego3dpose::data)
+                      ego3dpose::publish ego3dpose::data ego3dpose::model_format)
 target_compile_options(fuzz_make_seeds PRIVATE ${EGO3DPOSE_WARNINGS})
 set_target_properties(fuzz_make_seeds PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz/bin)
 

@@ -21,6 +21,7 @@
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/euroc.hpp>
 #include <ego3dpose/data/unrealego_format.hpp>
+#include <ego3dpose/model/checkpoint_format.hpp>
 #include <ego3dpose/publish/wire.hpp>
 
 #include "fuzz_support.hpp"
@@ -263,6 +264,24 @@ void motion_seeds() {
                          character}));
 }
 
+// Checkpoint containers with small stand-in sections (the libtorch archives are not parsed here).
+void checkpoint_seeds() {
+  model::CheckpointInfo info;
+  info.model = model::ModelConfig::from_preset("lite");
+  info.stage = "stage2";
+  info.epoch = 2;
+  info.step = 2740;
+  info.source_revision = "0123456789ab";
+  info.created_utc = "2026-12-12T12:00:00Z";
+  seed("checkpoint", "lite_two_sections.ckpt",
+       model::encode_checkpoint(info, {{"model", "PK\x03\x04 weights"}, {"trainer", "{}"}}));
+  info.model = model::ModelConfig::from_preset("paper");
+  info.model.heatmap.decoder_batchnorm = true;
+  info.stage = "untrained";
+  info.training_config = R"({"batch_size": 16})";
+  seed("checkpoint", "paper_no_sections.ckpt", model::encode_checkpoint(info, {}));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -281,5 +300,6 @@ int main(int argc, char** argv) {
   frame_json_seeds();
   euroc_seeds(source);
   motion_seeds();
+  checkpoint_seeds();
   return 0;
 }

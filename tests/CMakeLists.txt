@@ -10,11 +10,16 @@ endfunction()
 
 # Core's tests compare against OpenCV (cv::fisheye, FileStorage), which core itself does not use.
 ego3dpose_test_dir(core ego3dpose::core ego3dpose::opencv)
-foreach(module IN LISTS EGO3DPOSE_MODULES EGO3DPOSE_TORCH_MODULES)
+foreach(module IN LISTS EGO3DPOSE_MODULES)
   if(NOT module STREQUAL "core" AND TARGET ego3dpose_${module})
     ego3dpose_test_dir(${module} ego3dpose::${module})
   endif()
 endforeach()
+# Sanitizer builds have only model's torch-free part: its tests alone.
+if(NOT TARGET ego3dpose_model)
+  ego3dpose_test(model_test_checkpoint_format SOURCES model/test_checkpoint_format.cpp
+    DEPS ego3dpose::model_format LABELS model)
+endif()
 if(TARGET ego3dpose_cli_lib)
   ego3dpose_test_dir(app ego3dpose_cli_lib)
 endif()

@@ -124,6 +124,7 @@ void run(const SoakArgs& args) {
   const double warmup_s = std::min(30.0, 0.1 * args.duration_s);
   size_t rss_warm = 0, rss_peak = 0;
   int faults = 0;
+  uint64_t poses_at_last_fault = 0;  // what came after it shows the daemon recovered from all
   double next_fault = args.fault_every_s;
   while (elapsed() < args.duration_s) {
     std::this_thread::sleep_for(std::chrono::milliseconds(250));
@@ -135,6 +136,10 @@ void run(const SoakArgs& args) {
     // No fault in the last interval: the report's rates are those of a recovered daemon.
     if (elapsed() < next_fault || next_fault > args.duration_s - args.fault_every_s) continue;
     next_fault += args.fault_every_s;
+    {
+      std::lock_guard<std::mutex> lock(tally.mutex);
+      poses_at_last_fault = tally.poses;
+    }
     switch (faults++ % 5) {
       case 0:
         kernel.unplug("/dev/video2");
@@ -170,6 +175,7 @@ void run(const SoakArgs& args) {
     report["duration_s"] = args.duration_s;
     report["faults_injected"] = faults;
     report["poses_received"] = tally.poses;
+    report["poses_after_last_fault"] = tally.poses - poses_at_last_fault;
     report["no_signal_statuses"] = tally.no_signal_statuses;
     report["client_reconnects"] = tally.reconnects;
     report["frames_in_per_s"] = tally.last_status.frames_in_per_s;

@@ -1,8 +1,12 @@
 # src/model uses libtorch and core only (no OpenCV), so it also builds against a CUDA libtorch.
-file(GLOB model_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-ego3dpose_module(model
-  SOURCES ${model_sources}
-  PUBLIC_DEPS ego3dpose::core ego3dpose::torch
+# Two libraries: model_format (the torch-free model config and checkpoint container, built in
+# every build, the sanitizer and fuzz builds included) and model (the networks, training,
+# inference; left out of those builds, since Debian's libtorch is not built with ASan).
+set(model_format_sources ${CMAKE_CURRENT_SOURCE_DIR}/model_config.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp)
+ego3dpose_module(model_format
+  SOURCES ${model_format_sources}
+  PUBLIC_DEPS ego3dpose::core
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 
 # The git revision recorded in checkpoints (taken at configure time; re-run cmake to refresh).
@@ -11,5 +15,15 @@ execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty -
 if(NOT ego3dpose_revision)
   set(ego3dpose_revision "unknown")
 endif()
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/checkpoint.cpp PROPERTIES
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp PROPERTIES
   COMPILE_DEFINITIONS EGO3DPOSE_SOURCE_REVISION="${ego3dpose_revision}")
+
+if(EGO3DPOSE_SANITIZE)
+  return()
+endif()
+file(GLOB model_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+list(REMOVE_ITEM model_sources ${model_format_sources})
+ego3dpose_module(model
+  SOURCES ${model_sources}
+  PUBLIC_DEPS ego3dpose::model_format ego3dpose::core ego3dpose::torch
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)

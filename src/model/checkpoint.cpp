@@ -1,64 +1,19 @@
-// GCC 12 reports -Wnull-dereference false positives inside inlined nlohmann::json, c10::Dict and
+// GCC 12 reports -Wnull-dereference false positives inside inlined c10::Dict and
 // std::streambuf code here (system headers, but the inlining point is this file).
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 
-#include <array>
 #include <cstring>
-#include <ctime>
 #include <fstream>
 #include <iterator>
 #include <sstream>
 
-#include <nlohmann/json.hpp>
-
 #include <ego3dpose/core/atomic_file.hpp>
-#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 
-#ifndef EGO3DPOSE_SOURCE_REVISION
-#define EGO3DPOSE_SOURCE_REVISION "unknown"
-#endif
 
 namespace ego3dpose::model {
 
 namespace {
-
-constexpr std::array<char, 16> kMagic = {'E', 'G', 'O', '3', 'D', 'P', 'O',  'S',
-                                         'E', '-', 'C', 'K', 'P', 'T', '\n', '\0'};
-// Metadata larger than this is not ours (protects against a huge allocation on a foreign file).
-constexpr uint64_t kMaxMetadataBytes = 64ULL << 20;
-
-uint64_t fnv1a64(const std::string& data) {
-  uint64_t h = 1469598103934665603ULL;
-  for (unsigned char c : data) {
-    h ^= c;
-    h *= 1099511628211ULL;
-  }
-  return h;
-}
-
-template <typename T>
-void put(std::string& out, T value) {
-  char buf[sizeof(T)];
-  std::memcpy(buf, &value, sizeof(T));  // x86-64 and aarch64 are little-endian
-  out.append(buf, sizeof(T));
-}
-
-template <typename T>
-T get_at(const std::string& data, size_t offset) {
-  T value;
-  std::memcpy(&value, data.data() + offset, sizeof(T));
-  return value;
-}
-
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 std::string archive_bytes(torch::serialize::OutputArchive& archive) {
   std::ostringstream stream(std::ios::binary);
@@ -77,10 +32,6 @@ void load_archive(torch::serialize::InputArchive& archive, const std::string& by
 }
 
 }  // namespace
-
-std::string build_source_revision() {
-  return EGO3DPOSE_SOURCE_REVISION;
-}
 
 std::string serialize_module(const torch::nn::Module& module) {
   torch::serialize::OutputArchive archive;
@@ -133,107 +84,6 @@ void deserialize_optimizer(torch::optim::Optimizer& optimizer, const std::string
     throw CheckpointError(
         what + ": optimiser state does not fit this optimiser: " + e.what_without_backtrace());
   }
-}
-
-void write_checkpoint(const std::string& path, const CheckpointInfo& info,
-                      const std::map<std::string, std::string>& sections) {
-  nlohmann::json meta;
-  meta["format"] = "ego3dpose-checkpoint";
-  meta["model"] = nlohmann::json::parse(info.model.to_json());
-  meta["preset"] = info.model.preset;
-  meta["variant"] = to_string(info.model.variant);
-  meta["joint_set"] = info.model.joint_set;
-  meta["stage"] = info.stage;
-  meta["epoch"] = info.epoch;
-  meta["step"] = info.step;
-  meta["source_revision"] =
-      info.source_revision.empty() ? build_source_revision() : info.source_revision;
-  meta["created_utc"] = info.created_utc.empty() ? utc_now() : info.created_utc;
-  meta["training_config"] = info.training_config;
-  nlohmann::json list = nlohmann::json::array();
-  for (const auto& [name, bytes] : sections) {
-    list.push_back({{"name", name}, {"bytes", bytes.size()}, {"fnv1a64", fnv1a64(bytes)}});
-  }
-  meta["sections"] = list;
-  const std::string meta_text = meta.dump(2);
-
-  std::string header(kMagic.data(), kMagic.size());
-  put<uint32_t>(header, kCheckpointVersion);
-  put<uint64_t>(header, meta_text.size());
-  header += meta_text;
-  write_file_atomically(path, [&](std::ostream& out) {
-    out.write(header.data(), static_cast<std::streamsize>(header.size()));
-    for (const auto& kv : sections) {
-      out.write(kv.second.data(), static_cast<std::streamsize>(kv.second.size()));
-    }
-  });
-}
-
-CheckpointFile read_checkpoint(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw CheckpointError(path + ": cannot open checkpoint: " + std::strerror(errno));
-  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const size_t fixed = kMagic.size() + sizeof(uint32_t) + sizeof(uint64_t);
-  if (data.size() < kMagic.size() || std::memcmp(data.data(), kMagic.data(), kMagic.size()) != 0) {
-    throw CheckpointError(path + ": not an ego3dpose checkpoint (no EGO3DPOSE-CKPT header)");
-  }
-  if (data.size() < fixed) throw CheckpointError(path + ": truncated checkpoint header");
-  const auto version = get_at<uint32_t>(data, kMagic.size());
-  if (version != kCheckpointVersion) {
-    throw CheckpointError(path + ": checkpoint format version " + std::to_string(version) +
-                          " is not supported (this build reads version " +
-                          std::to_string(kCheckpointVersion) + ")");
-  }
-  const auto meta_len = get_at<uint64_t>(data, kMagic.size() + sizeof(uint32_t));
-  if (meta_len > kMaxMetadataBytes || fixed + meta_len > data.size()) {
-    throw CheckpointError(path + ": truncated checkpoint (metadata of " + std::to_string(meta_len) +
-                          " bytes, file has " + std::to_string(data.size()) + ")");
-  }
-  nlohmann::json meta;
-  try {
-    meta = nlohmann::json::parse(data.substr(fixed, meta_len));
-  } catch (const nlohmann::json::exception& e) {
-    throw CheckpointError(path + ": corrupt checkpoint metadata: " + e.what());
-  }
-  CheckpointFile file;
-  try {
-    CheckpointInfo& info = file.info;
-    ConfigReader reader =
-        ConfigReader::from_string(meta.at("model").dump(), path + " (model config)");
-    info.model.load(reader);
-    info.stage = meta.at("stage").get<std::string>();
-    info.epoch = meta.at("epoch").get<int64_t>();
-    info.step = meta.at("step").get<int64_t>();
-    info.source_revision = meta.at("source_revision").get<std::string>();
-    info.created_utc = meta.at("created_utc").get<std::string>();
-    info.training_config = meta.value("training_config", std::string());
-    size_t offset = fixed + meta_len;
-    for (const auto& s : meta.at("sections")) {
-      const auto name = s.at("name").get<std::string>();
-      const auto bytes = s.at("bytes").get<uint64_t>();
-      if (offset + bytes > data.size()) {
-        throw CheckpointError(path + ": truncated checkpoint: section '" + name + "' needs " +
-                              std::to_string(bytes) + " bytes at offset " + std::to_string(offset) +
-                              ", the file has " + std::to_string(data.size()) + " bytes");
-      }
-      std::string body = data.substr(offset, bytes);
-      if (fnv1a64(body) != s.at("fnv1a64").get<uint64_t>()) {
-        throw CheckpointError(path + ": checkpoint section '" + name +
-                              "' is corrupt (checksum mismatch)");
-      }
-      file.sections[name] = std::move(body);
-      offset += bytes;
-    }
-    if (offset != data.size()) {
-      throw CheckpointError(path + ": checkpoint has " + std::to_string(data.size() - offset) +
-                            " unexpected trailing bytes");
-    }
-  } catch (const nlohmann::json::exception& e) {
-    throw CheckpointError(path + ": checkpoint metadata lacks a field: " + e.what());
-  } catch (const ConfigError& e) {
-    throw CheckpointError(path + ": bad model config in checkpoint: " + e.what());
-  }
-  return file;
 }
 
 void save_model(const std::string& path, const CheckpointInfo& info, Ego3DPoseNet& net) {

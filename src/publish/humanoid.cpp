@@ -95,8 +95,9 @@ HumanoidPose solve_humanoid(const PoseFrame& pose, const Eigen::Matrix3d& avatar
   // Pelvis-relative joints in avatar axes; the pelvis is the origin.
   const auto p = [&](int joint) -> Vector3d {
     const auto i = static_cast<size_t>(joint) * 3;
-    return avatar_from_camera *
-           Vector3d(pose.joints_m[i], pose.joints_m[i + 1], pose.joints_m[i + 2]);
+    return avatar_from_camera * Vector3d(static_cast<double>(pose.joints_m[i]),
+                                         static_cast<double>(pose.joints_m[i + 1]),
+                                         static_cast<double>(pose.joints_m[i + 2]));
   };
   const Vector3d pelvis = Vector3d::Zero();
 

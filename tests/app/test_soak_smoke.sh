@@ -10,11 +10,14 @@ trap 'rm -f "$report"' EXIT
 python3 - "$report" <<'PY'
 import json, sys
 r = json.load(open(sys.argv[1]))
-print(f"soak smoke: {r['faults_injected']} faults, {r['poses_received']} poses, "
+print(f"soak smoke: {r['faults_injected']} faults, {r['poses_received']} poses "
+      f"({r['poses_after_last_fault']} after the last fault), "
       f"{r['client_reconnects']} reconnects, {r['no_signal_statuses']} no-signal statuses")
 assert r["faults_injected"] >= 5, "every kind of fault must have been injected once"
 assert r["client_reconnects"] == 0, "the client had to reconnect"
 assert r["poses_received"] > 50, "too few poses reached the client"
+# Every fault kind came before the last one (a clock jump among them): serving must resume.
+assert r["poses_after_last_fault"] > 10, "no poses after the last fault: not recovered"
 assert r["no_signal_statuses"] > 0, "the unplug was not reported as no_signal"
 assert r["daemon_exit_code"] == 0
 PY

@@ -77,6 +77,20 @@ publish:
   handshake_timeout_ms: 5000  # WebSocket upgrade
   send_buffer_bytes: 32768  # per-client socket buffer (small: stale poses wait in our queue)
 
+smoothing:                # One Euro filter per joint, timed by capture timestamps (docs/clients.md)
+  enabled: true
+  min_cutoff_hz: 1.5      # cutoff at rest: lower = less jitter, more lag on slow moves
+  beta: 0.5               # cutoff rise per m/s of joint speed: higher = less lag on fast moves
+  d_cutoff_hz: 1.0        # smoothing of the speed estimate
+  reset_after_s: 0.5      # a longer gap (no signal) restarts the filter
+
+vmc:                      # VMC protocol (OSC over UDP) for VSeeFace, Warudo, VNyan (docs/clients.md)
+  enabled: true
+  host: 127.0.0.1         # the receiver (VMC "Performer" mode: we send, the avatar app listens)
+  port: 39539             # the VMC default port
+  bundle: true            # OSC bundles (each under 1400 bytes); false: one datagram per message
+  root_yaw_flip: false    # turn the avatar 180 degrees (a mirrored view)
+
 pipeline:
   frame_timeout_ms: 100     # how long a stage waits before checking for stop and status
   status_period_ms: 1000    # status to clients, STATUS= to systemd, a log line

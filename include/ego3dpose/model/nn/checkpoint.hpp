@@ -3,15 +3,7 @@
 // (model config, preset, variant, joint set, normalisation, source revision, training progress),
 // plus optional extra sections (optimiser state for resume). Written atomically.
 //
-// File layout (little-endian), version 1:
-//   16 bytes  magic "EGO3DPOSE-CKPT\n\0"
-//   u32       format version
-//   u64       metadata length N, then N bytes of JSON metadata; metadata["sections"] lists
-//             {name, bytes, fnv1a64} of each section in file order
-//   sections  concatenated bytes: "model" and "optimizer" are libtorch archives
-//             (torch::serialize::OutputArchive zip); the trainer's "trainer" section is JSON
-// A file with another magic, a newer version, a truncated body or a bad checksum is rejected with
-// a CheckpointError that names the file and says which.
+// The container (header, metadata, sections, CheckpointError) is checkpoint_format.hpp's.
 //
 // Also: a loader for converted torchvision ResNet-18 weights (see load_torchvision_resnet18).
 //
@@ -25,30 +17,11 @@
 
 #include <torch/torch.h>
 
+#include <ego3dpose/model/checkpoint_format.hpp>
 #include <ego3dpose/model/model_config.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
 
 namespace ego3dpose::model {
-
-class CheckpointError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-inline constexpr uint32_t kCheckpointVersion = 1;
-
-struct CheckpointInfo {
-  ModelConfig model;
-  std::string stage;            // "stage1", "stage2", "untrained", …
-  int64_t epoch = 0;            // completed epochs of `stage`
-  int64_t step = 0;             // optimiser steps of `stage`
-  std::string source_revision;  // git revision of the code that wrote the file
-  std::string created_utc;      // ISO 8601
-  std::string training_config;  // the trainer's full config as JSON (may be empty)
-};
-
-// The source revision this library was built from ("unknown" outside a git checkout).
-std::string build_source_revision();
 
 // Module parameters and buffers, by their dotted names, into archive bytes and back.
 std::string serialize_module(const torch::nn::Module& module);
@@ -59,17 +32,6 @@ void deserialize_module(torch::nn::Module& module, const std::string& bytes,
 std::string serialize_optimizer(const torch::optim::Optimizer& optimizer);
 void deserialize_optimizer(torch::optim::Optimizer& optimizer, const std::string& bytes,
                            const std::string& what);
-
-// Writes atomically (temp file + rename). Section "model" must be present for load_model.
-void write_checkpoint(const std::string& path, const CheckpointInfo& info,
-                      const std::map<std::string, std::string>& sections);
-
-struct CheckpointFile {
-  CheckpointInfo info;
-  std::map<std::string, std::string> sections;
-};
-// Throws CheckpointError (bad magic, unsupported version, truncated, checksum, bad metadata).
-CheckpointFile read_checkpoint(const std::string& path);
 
 // Convenience: the network alone.
 void save_model(const std::string& path, const CheckpointInfo& info, Ego3DPoseNet& net);
