@@ -302,9 +302,9 @@ std::optional<int64_t> V4l2Source::accept_timestamp(Eye& eye, int64_t raw_timest
       // Re-anchor: the new timeline continues the old one at the usual latency.
       eye.clock_correction_ns += lag_change;
       timestamp += lag_change;
-      logger_->warn("'{}': timestamps off for {} frames in a row; moved the new timeline by {} ms "
+      logger_->warn("'{}': timestamps off for {} frames in a row; moved the new timeline by {:+} ms "
                     "onto the old one",
-                    eye.device->path(), eye.bad_timestamps_in_row, -lag_change / 1'000'000);
+                    eye.device->path(), eye.bad_timestamps_in_row, lag_change / 1'000'000);
       if (timestamp <= eye.last_timestamp_ns) timestamp = eye.last_timestamp_ns + 1;
     }
     eye.typical_lag_ns += ((now_ns - timestamp) - eye.typical_lag_ns) / 8;
