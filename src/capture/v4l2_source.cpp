@@ -105,6 +105,7 @@ IoStatus V4l2Source::open_all() {
     eye.have_sequence = false;
     eye.bad_timestamps_in_row = 0;
     eye.clock_correction_ns = 0;  // a reopened device starts on the system's monotonic clock
+    eye.sequence_advances = false;
     const int64_t period = device.format().frame_period_ns;
     if (period > 0 && std::llabs(period - config_.frame_period_ns()) > period / 20) {
       logger_->warn("'{}' runs at {:.2f} fps, not the configured {} fps", device.path(),
@@ -269,7 +270,8 @@ void V4l2Source::drain(int eye_index, int64_t now_ns) {
 }
 
 int64_t V4l2Source::clock_jump_ns() const {
-  // Far above any driver-to-us latency, so only a real jump of the driver's clock exceeds it.
+  // Far above a driver's timestamp jitter and the drift of a frame rate that auto-exposure
+  // lowers between two frames, so only a real jump of the device's clock exceeds it.
   constexpr int64_t kMinJumpNs = 100'000'000;
   int64_t period = eyes_[0].device->format().frame_period_ns;
   if (period <= 0) period = config_.frame_period_ns();
@@ -277,43 +279,56 @@ int64_t V4l2Source::clock_jump_ns() const {
 }
 
 std::optional<int64_t> V4l2Source::accept_timestamp(Eye& eye, int64_t raw_timestamp_ns,
+                                                    uint32_t sequence, bool driver_clock,
                                                     int64_t now_ns) {
   int64_t timestamp = raw_timestamp_ns + eye.clock_correction_ns;
-  if (eye.have_last) {
-    const int64_t lag_change = (now_ns - timestamp) - eye.typical_lag_ns;
+  if (!eye.have_last) {
+    eye.frame_interval_ns = eyes_[0].device->format().frame_period_ns;
+    if (eye.frame_interval_ns <= 0) eye.frame_interval_ns = config_.frame_period_ns();
+  } else {
+    // Frames since the last accepted one, by the driver's counter (1 when it is not kept).
+    uint32_t frames = sequence - eye.last_accepted_sequence;  // wraps like the counter
+    if (frames != 0) eye.sequence_advances = true;
+    if (frames == 0 || frames > 10'000) frames = 1;
+    // Where the device's own timeline puts this frame. Only a frame well before that is a clock
+    // jump: one after it is a gap (the camera sent nothing for a while, which moves the
+    // sequence by one), and when we got the frame does not count at all, since a capture
+    // thread that runs late (a loaded machine) is not a jump either.
+    const int64_t predicted =
+        eye.last_timestamp_ns + static_cast<int64_t>(frames) * eye.frame_interval_ns;
+    const int64_t jump = timestamp - predicted;
     const bool went_back = timestamp <= eye.last_timestamp_ns;
-    const bool jumped = std::llabs(lag_change) > clock_jump_ns();
-    if (went_back || jumped) {
-      // A frame the driver queued while we were busy arrives late once; a clock that jumped
-      // stays off, so only a run of such frames moves the timeline.
+    const bool jumped_back = driver_clock && eye.sequence_advances && jump < -clock_jump_ns();
+    if (went_back || jumped_back) {
+      // A stalled or jumped clock stays off, so only a run of such frames moves the timeline.
       if (++eye.bad_timestamps_in_row < config_.timestamp_resync_frames) {
         std::string suffix;
         if (may_log(LogKind::kTimestamp, now_ns, suffix)) {
-          if (went_back) {
-            logger_->warn("'{}': timestamp {} ns is not after the previous {} ns; frame dropped{}",
-                          eye.device->path(), timestamp, eye.last_timestamp_ns, suffix);
-          } else {
-            logger_->warn("'{}': timestamp is {} ms off the arrival time; frame dropped{}",
-                          eye.device->path(), lag_change / 1'000'000, suffix);
-          }
+          logger_->warn("'{}': timestamp {} ms before where the frame count puts it; frame "
+                        "dropped{}",
+                        eye.device->path(), -jump / 1'000'000, suffix);
         }
         return std::nullopt;
       }
-      // Re-anchor: the new timeline continues the old one at the usual latency.
-      eye.clock_correction_ns += lag_change;
-      timestamp += lag_change;
+      // Re-anchor: the new timeline continues the old one where the frame count puts it.
+      eye.clock_correction_ns -= jump;
+      timestamp = predicted;
       logger_->warn("'{}': timestamps off for {} frames in a row; moved the new timeline by {:+} ms "
                     "onto the old one",
-                    eye.device->path(), eye.bad_timestamps_in_row, lag_change / 1'000'000);
+                    eye.device->path(), eye.bad_timestamps_in_row, -jump / 1'000'000);
       if (timestamp <= eye.last_timestamp_ns) timestamp = eye.last_timestamp_ns + 1;
+    } else if (driver_clock) {
+      // Follow the device's real rate (auto-exposure lowers it in the dark), ignoring gaps.
+      const int64_t interval = (timestamp - eye.last_timestamp_ns) / static_cast<int64_t>(frames);
+      if (std::llabs(interval - eye.frame_interval_ns) < eye.frame_interval_ns / 4) {
+        eye.frame_interval_ns += (interval - eye.frame_interval_ns) / 16;
+      }
     }
-    eye.typical_lag_ns += ((now_ns - timestamp) - eye.typical_lag_ns) / 8;
-  } else {
-    eye.typical_lag_ns = now_ns - timestamp;
   }
   eye.bad_timestamps_in_row = 0;
   eye.have_last = true;
   eye.last_timestamp_ns = timestamp;
+  eye.last_accepted_sequence = sequence;
   return timestamp;
 }
 
@@ -372,7 +387,8 @@ void V4l2Source::handle_buffer(int eye_index, DriverBufferLease& buffer, int64_t
   const bool monotonic =
       (buffer.flags() & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
   const std::optional<int64_t> accepted =
-      accept_timestamp(eye, monotonic ? buffer.timestamp_ns() : now_ns, now_ns);
+      accept_timestamp(eye, monotonic ? buffer.timestamp_ns() : now_ns, buffer.sequence(), monotonic,
+                       now_ns);
   if (!accepted) {
     count(Counter::kBadTimestamp);
     return;

@@ -69,11 +69,14 @@ class V4l2Source : public FrameSource {
     int64_t last_timestamp_ns = 0;
     uint32_t last_sequence = 0;
     int bad_timestamps_in_row = 0;
-    // Added to the driver's timestamps: moves a timeline that jumped back onto the old one, so
-    // the eyes of a pair stay comparable (an offset between them would stop all pairing).
+    // Added to the driver's timestamps: moves a timeline that jumped onto the old one, so the
+    // eyes of a pair stay comparable (an offset between them would stop all pairing).
     int64_t clock_correction_ns = 0;
-    // Smoothed arrival time minus corrected timestamp: the driver-to-us latency, a few ms.
-    int64_t typical_lag_ns = 0;
+    // The device's own frame interval (measured: auto-exposure can lower the rate) and the
+    // sequence number of the last accepted frame: together they predict its next timestamp.
+    int64_t frame_interval_ns = 0;
+    uint32_t last_accepted_sequence = 0;
+    bool sequence_advances = false;  // some drivers leave the sequence at 0
   };
   enum class Counter {
     kDelivered,
@@ -97,7 +100,9 @@ class V4l2Source : public FrameSource {
   void handle_buffer(int eye_index, DriverBufferLease& buffer, int64_t now_ns);
   bool convert(const DriverBufferLease& buffer, cv::Mat& out, int64_t now_ns);
   // The frame's timestamp on this eye's continuous timeline, or nullopt to drop the frame.
-  std::optional<int64_t> accept_timestamp(Eye& eye, int64_t raw_timestamp_ns, int64_t now_ns);
+  // `driver_clock`: the timestamp is the driver's (a clock that can jump), not our arrival time.
+  std::optional<int64_t> accept_timestamp(Eye& eye, int64_t raw_timestamp_ns, uint32_t sequence,
+                                          bool driver_clock, int64_t now_ns);
   int64_t clock_jump_ns() const;
   void try_pair();
   void offer(StereoFrame&& frame);
