@@ -140,26 +140,32 @@ void write_frame_json(const std::string& path, const FrameRecord& frame) {
   write_file_replace(path, text.data(), text.size());
 }
 
-FrameRecord parse_frame_json(const std::string& text, const std::string& source) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::exception& e) {
-    throw DatasetError(source + ": not valid JSON: " + e.what());
+namespace {
+
+// An image side: an integer that fits an int, 0 when unknown (a float such as 4e100 converted
+// to int is undefined behaviour, found by fuzzing).
+int image_side(const json& v) {
+  if (!v.is_number_integer() || v.get<int64_t>() < 0 || v.get<int64_t>() > (1 << 20)) {
+    throw json::type_error::create(302, "image_size must hold integers from 0 to 2^20", &v);
   }
-  if (!j.is_object() || !j.contains("joints") || !j["joints"].is_object()) {
-    throw DatasetError(source + ": no \"joints\" object");
-  }
+  return static_cast<int>(v.get<int64_t>());
+}
+
+FrameRecord frame_from_json(const json& j, const std::string& source) {
   FrameRecord f;
-  const bool metres = j.value("units", std::string("cm")) == "m";
+  const json units = j.value("units", json("cm"));
+  if (units != "m" && units != "cm") {
+    throw DatasetError(source + ": \"units\" must be \"m\" or \"cm\", got " + units.dump());
+  }
+  const bool metres = units == "m";
   const double scale = metres ? 1.0 : 0.01;
   if (j.contains("ground_z_value") && j["ground_z_value"].is_number()) {
     f.ground_z_m = scale * j["ground_z_value"].get<double>();
   }
   try {
     if (j.contains("image_size")) {
-      f.image_width = j["image_size"].at(0).get<int>();
-      f.image_height = j["image_size"].at(1).get<int>();
+      f.image_width = image_side(j["image_size"].at(0));
+      f.image_height = image_side(j["image_size"].at(1));
     }
     if (j.contains("timestamp_ns")) {
       // An integer only: converting a huge float to int64 is undefined behaviour.
@@ -220,6 +226,26 @@ FrameRecord parse_frame_json(const std::string& text, const std::string& source)
     f.joints[name] = r;
   }
   return f;
+}
+
+}  // namespace
+
+FrameRecord parse_frame_json(const std::string& text, const std::string& source) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::exception& e) {
+    throw DatasetError(source + ": not valid JSON: " + e.what());
+  }
+  if (!j.is_object() || !j.contains("joints") || !j["joints"].is_object()) {
+    throw DatasetError(source + ": no \"joints\" object");
+  }
+  try {
+    return frame_from_json(j, source);
+  } catch (const json::exception& e) {
+    // A field of the wrong type (e.g. "units": 6.3e19 or "camera_left_in_view": 1).
+    throw DatasetError(source + ": bad field: " + e.what());
+  }
 }
 
 FrameRecord read_frame_json(const std::string& path) {

@@ -131,6 +131,19 @@ TEST(FrameJson, ErrorsNameTheFile) {
     EXPECT_NE(std::string(e.what()).find("p.json: joint 'head' missing"), std::string::npos);
   }
   EXPECT_THROW(read_frame_json("/nonexistent/frame_0.json"), DatasetError);
+  // Fields of the wrong type are errors naming the file, not escaping JSON exceptions or
+  // undefined behaviour (the fuzzer's finds, fuzz/corpus/frame_json/regression_*).
+  const std::string joint =
+      R"("hand_l": {"camera_left_pts3d": [1, 2, 3], "camera_left_pts2d": [1, 2],)"
+      R"( "camera_right_pts3d": [1, 2, 3], "camera_right_pts2d": [1, 2], "camera_left_in_view": 7})";
+  for (const std::string& bad :
+       {std::string(R"({"units": 6.3e19, "joints": {}})"),
+        std::string(R"({"image_size": [1024, 4.4e100], "joints": {}})"),
+        std::string(R"({"image_size": [-3, 1024], "joints": {}})"),
+        "{\"joints\": {" + joint + "}}"}) {
+    const std::string m = message(bad);
+    EXPECT_EQ(m.rfind("/data/seq/json/frame_7.json: ", 0), 0u) << bad << " -> " << m;
+  }
 }
 
 TEST(Layout, SplitFilesAndNaturalOrder) {
