@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Trains variants of the lite preset on the fixed synthetic benchmark and evaluates each on its
-# test split (docs/results.md). Variants run one after the other.
-#   scripts/train_benchmark.sh full baseline       # the pair of Table 3's ends
+# test split (docs/results.md). Variants run one after the other; the configs use one thread, so
+# two invocations side by side use both cores of a 2-core machine:
+#   scripts/train_benchmark.sh full & scripts/train_benchmark.sh baseline &   # Table 3's ends
 #   DATA=/path/bench-27k RUNS=runs/benchmark scripts/train_benchmark.sh b+ph b+sm
 # Renders the benchmark first if DATA does not hold it (config/synth/benchmark.yaml, seed 2027).
 # Each variant's config is config/train/benchmark/<variant>.yaml; its data.root must match DATA.
@@ -26,6 +27,6 @@ for variant in "$@"; do
   "$bin" train --config "$config" --out "$out" > "$out/train.log" 2>&1
   echo "$(( $(date +%s) - start ))" > "$out/train_seconds"
   "$bin" eval --model "$out/model.ckpt" --data "$data" --split test \
-    --json "$out/test.json" > "$out/eval.log" 2>&1
+    --json "$out/test.json" --cdf "$out/test-cdf.png" > "$out/eval.log" 2>&1
   tail -n 3 "$out/eval.log"
 done

@@ -161,8 +161,12 @@ std::unique_ptr<OcamCamera> load_ocamcalib_txt(const std::string& path) {
   p.c = rows[3][0];
   p.d = rows[3][1];
   p.e = rows[3][2];
-  if (rows[4].size() != 2 || rows[4][0] < 1 || rows[4][1] < 1) {
-    throw CalibrationError(where(4) + kFields[4] + ": needs 2 positive integers");
+  // Bounded before the cast: converting 5e15 to int is undefined behaviour (found by fuzzing).
+  constexpr double kMaxSide = 1 << 16;
+  if (rows[4].size() != 2 || !(rows[4][0] >= 1 && rows[4][0] <= kMaxSide) ||
+      !(rows[4][1] >= 1 && rows[4][1] <= kMaxSide) || rows[4][0] != std::floor(rows[4][0]) ||
+      rows[4][1] != std::floor(rows[4][1])) {
+    throw CalibrationError(where(4) + kFields[4] + ": needs 2 integers from 1 to 65536");
   }
   p.height = static_cast<int>(rows[4][0]);
   p.width = static_cast<int>(rows[4][1]);

@@ -119,6 +119,14 @@ TEST(OcamCalibText, MalformedFilesNameLineAndField) {
   msg = calibration_error([&] { load_ocamcalib_txt(huge); });
   EXPECT_NE(msg.find("the first number must be the count"), std::string::npos) << msg;
 
+  // Found by the 10-minute fuzz run: an image size beyond int was cast (undefined behaviour).
+  for (const char* size : {"5.01111e+15 1280", "1024 1e300", "1024.5 1280", "0 1280"}) {
+    std::string t3 = ocamcalib_text();
+    const auto big = dir.write("e.txt", t3.replace(t3.find("1024 1280"), 9, size));
+    msg = calibration_error([&] { load_ocamcalib_txt(big); });
+    EXPECT_NE(msg.find(big + ":19: image size"), std::string::npos) << size << ": " << msg;
+  }
+
   const auto truncated = dir.write("c.txt", "#a\n\n2 1 2\n\n#b\n\n2 3 4\n");
   msg = calibration_error([&] { load_ocamcalib_txt(truncated); });
   EXPECT_NE(msg.find("centre (row, column) is missing"), std::string::npos) << msg;
