@@ -383,6 +383,32 @@ TEST(V4l2Source, PairingResumesAfterOneEyesClockJumpsBack) {
   }
 }
 
+// The soak run's second finding: after a reconnect both eyes start afresh, so an offset one
+// eye's clock already had shows no jump; it is the pairing that must find it.
+TEST(V4l2Source, EyesWhoseClocksDifferFromTheStartArePairedWithTheOffset) {
+  for (const int64_t offset : {int64_t{-1'000'000'000}, int64_t{250'000'000}}) {
+    V4l2Emulator emu;
+    emu.add_camera("/dev/video0", mono(60));
+    emu.add_camera("/dev/video2", mono(180));
+    emu.jump_timestamps("/dev/video2", offset);
+    V4l2Source source(pair_config(), emu);
+    ASSERT_TRUE(source.start().ok);
+    int ok = 0;
+    for (int i = 0; i < 60; ++i) {
+      if (source.next(200ms).status == FrameStatus::kOk) ++ok;
+    }
+    const CaptureConfig defaults;
+    EXPECT_GE(ok, 60 - defaults.timestamp_resync_frames - 5) << "offset " << offset;
+    const std::vector<StereoFrame> frames = take(source, 10);
+    ASSERT_EQ(frames.size(), 1u) << "offset " << offset;
+    const StereoFrame& f = frames.back();
+    // Reported on the left eye's timeline, and truly simultaneous frames were paired.
+    EXPECT_LE(std::llabs(f.eye_timestamp_ns[0] - f.eye_timestamp_ns[1]), kPeriod / 2);
+    EXPECT_EQ(f.eye_sequence[0], f.eye_sequence[1]) << "offset " << offset;
+    EXPECT_EQ(count_ok(source, 30), 30) << "offset " << offset;
+  }
+}
+
 TEST(V4l2Source, AnUnpluggedCameraReportsNoSignalAndResumesAfterReplug) {
   V4l2Emulator emu;
   emu.add_camera("/dev/video0", sbs_camera());

@@ -57,6 +57,7 @@ class V4l2Source : public FrameSource {
   struct Pending {
     PoolLease lease;
     int64_t timestamp_ns = 0;
+    int64_t arrival_ns = 0;  // when we dequeued it
     uint32_t sequence = 0;
   };
   static constexpr int kPendingPerEye = 3;
@@ -107,6 +108,7 @@ class V4l2Source : public FrameSource {
   void try_pair();
   void offer(StereoFrame&& frame);
   void drop_pending_front(Eye& eye);
+  void note_unpaired_head();
   void count(Counter c, uint64_t n = 1) {
     counters_[static_cast<size_t>(c)].fetch_add(n, std::memory_order_relaxed);
   }
@@ -128,6 +130,11 @@ class V4l2Source : public FrameSource {
   bool connected_ = false;
   int64_t retry_at_ns_ = 0;
   int64_t backoff_ns_ = 0;
+  // Pair mode: added to the right eye's timestamps before pairing. Estimated from the arrival
+  // times when no pair has formed for timestamp_resync_frames heads, so a constant offset
+  // between the eyes' clocks (from the first frame, where no per-eye jump shows) is paired out.
+  int64_t pair_offset_ns_ = 0;
+  int heads_unpaired_in_row_ = 0;
   int64_t last_delivery_ns_ = 0;
   std::string lost_reason_;
   StereoFrame ready_;
