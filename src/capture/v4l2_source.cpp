@@ -94,7 +94,7 @@ int64_t V4l2Source::pair_tolerance_ns() const {
 }
 
 IoStatus V4l2Source::open_all() {
-  pair_offset_ns_ = 0;  // reopened devices: their clocks are estimated afresh
+  pair_shift_ns_ = {0, 0};  // reopened devices: their clocks are estimated afresh
   heads_unpaired_in_row_ = 0;
   for (size_t i = 0; i < eyes_.size(); ++i) {
     Eye& eye = eyes_[i];
@@ -450,27 +450,37 @@ void V4l2Source::note_unpaired_head() {
   // by this one thread, so their arrival times are comparable even when it runs late.
   const Pending& pa = a.pending[static_cast<size_t>(a.pending_count - 1)];
   const Pending& pb = b.pending[static_cast<size_t>(b.pending_count - 1)];
-  const int64_t offset = (pa.timestamp_ns - pa.arrival_ns) - (pb.timestamp_ns - pb.arrival_ns);
-  if (std::llabs(offset - pair_offset_ns_) <= pair_tolerance_ns()) return;
+  const int64_t lag_a = pa.arrival_ns - (pa.timestamp_ns + pair_shift_ns_[0]);
+  const int64_t lag_b = pb.arrival_ns - (pb.timestamp_ns + pair_shift_ns_[1]);
+  const int64_t offset = lag_b - lag_a;  // add to b's time to put it on a's timeline
+  if (std::llabs(offset) <= pair_tolerance_ns()) return;
   logger_->warn("'{}' and '{}' have not paired for {} frames: their clocks differ by {:+} ms; "
                 "pairing with that offset",
                 a.device->path(), b.device->path(), config_.timestamp_resync_frames,
                 offset / 1'000'000);
-  pair_offset_ns_ = offset;
+  // A right clock has its frames a little before their arrival; keep the eye nearer to that.
+  if (std::llabs(lag_a) <= std::llabs(lag_b)) {
+    pair_shift_ns_[1] += offset;
+  } else {
+    pair_shift_ns_[0] -= offset;
+  }
 }
 
 void V4l2Source::try_pair() {
   Eye& a = eyes_[0];
   Eye& b = eyes_[1];
   const int64_t tolerance = pair_tolerance_ns();
-  // The right eye's frames on the left eye's timeline.
+  // Both eyes' frames on the common timeline.
+  const auto a_time = [&](int j) {
+    return a.pending[static_cast<size_t>(j)].timestamp_ns + pair_shift_ns_[0];
+  };
   const auto b_time = [&](int j) {
-    return b.pending[static_cast<size_t>(j)].timestamp_ns + pair_offset_ns_;
+    return b.pending[static_cast<size_t>(j)].timestamp_ns + pair_shift_ns_[1];
   };
   // Frames come in timestamp order per eye, so a head older than the other head by more than
   // the tolerance can never be paired.
   while (a.pending_count > 0 && b.pending_count > 0) {
-    const int64_t dt = a.pending[0].timestamp_ns - b_time(0);
+    const int64_t dt = a_time(0) - b_time(0);
     if (dt < -tolerance) {
       note_unpaired_head();
       drop_pending_front(a);
@@ -482,11 +492,11 @@ void V4l2Source::try_pair() {
       continue;
     }
     // Nearest wins: a later frame of one eye that is even closer to the other's head.
-    if (a.pending_count > 1 && std::llabs(a.pending[1].timestamp_ns - b_time(0)) < std::llabs(dt)) {
+    if (a.pending_count > 1 && std::llabs(a_time(1) - b_time(0)) < std::llabs(dt)) {
       drop_pending_front(a);
       continue;
     }
-    if (b.pending_count > 1 && std::llabs(b_time(1) - a.pending[0].timestamp_ns) < std::llabs(dt)) {
+    if (b.pending_count > 1 && std::llabs(b_time(1) - a_time(0)) < std::llabs(dt)) {
       drop_pending_front(b);
       continue;
     }
@@ -496,7 +506,7 @@ void V4l2Source::try_pair() {
     frame.leases[1] = std::move(b.pending[0].lease);
     frame.left = frame.leases[0].image();
     frame.right = frame.leases[1].image();
-    frame.eye_timestamp_ns = {a.pending[0].timestamp_ns, b_time(0)};
+    frame.eye_timestamp_ns = {a_time(0), b_time(0)};
     // The pair's instant: midway between the eyes' exposures.
     frame.timestamp_ns = b_time(0) + dt / 2;
     frame.eye_sequence = {a.pending[0].sequence, b.pending[0].sequence};

@@ -386,11 +386,14 @@ TEST(V4l2Source, PairingResumesAfterOneEyesClockJumpsBack) {
 // The soak run's second finding: after a reconnect both eyes start afresh, so an offset one
 // eye's clock already had shows no jump; it is the pairing that must find it.
 TEST(V4l2Source, EyesWhoseClocksDifferFromTheStartArePairedWithTheOffset) {
-  for (const int64_t offset : {int64_t{-1'000'000'000}, int64_t{250'000'000}}) {
+  const std::vector<std::pair<const char*, int64_t>> cases = {
+      {"/dev/video2", -1'000'000'000}, {"/dev/video2", 250'000'000}, {"/dev/video0", -1'000'000'000}};
+  for (const auto& [off_eye, offset] : cases) {
+    SCOPED_TRACE(std::string(off_eye) + " off by " + std::to_string(offset / 1'000'000) + " ms");
     V4l2Emulator emu;
     emu.add_camera("/dev/video0", mono(60));
     emu.add_camera("/dev/video2", mono(180));
-    emu.jump_timestamps("/dev/video2", offset);
+    emu.jump_timestamps(off_eye, offset);
     V4l2Source source(pair_config(), emu);
     ASSERT_TRUE(source.start().ok);
     int ok = 0;
@@ -398,14 +401,16 @@ TEST(V4l2Source, EyesWhoseClocksDifferFromTheStartArePairedWithTheOffset) {
       if (source.next(200ms).status == FrameStatus::kOk) ++ok;
     }
     const CaptureConfig defaults;
-    EXPECT_GE(ok, 60 - defaults.timestamp_resync_frames - 5) << "offset " << offset;
+    EXPECT_GE(ok, 60 - defaults.timestamp_resync_frames - 5);
     const std::vector<StereoFrame> frames = take(source, 10);
-    ASSERT_EQ(frames.size(), 1u) << "offset " << offset;
+    ASSERT_EQ(frames.size(), 1u);
     const StereoFrame& f = frames.back();
-    // Reported on the left eye's timeline, and truly simultaneous frames were paired.
+    // Truly simultaneous frames were paired, on the clock of the eye that was right.
     EXPECT_LE(std::llabs(f.eye_timestamp_ns[0] - f.eye_timestamp_ns[1]), kPeriod / 2);
-    EXPECT_EQ(f.eye_sequence[0], f.eye_sequence[1]) << "offset " << offset;
-    EXPECT_EQ(count_ok(source, 30), 30) << "offset " << offset;
+    EXPECT_EQ(f.eye_sequence[0], f.eye_sequence[1]);
+    EXPECT_LE(f.timestamp_ns, emu.now_ns());
+    EXPECT_GT(f.timestamp_ns, emu.now_ns() - 3 * kPeriod);
+    EXPECT_EQ(count_ok(source, 30), 30);
   }
 }
 

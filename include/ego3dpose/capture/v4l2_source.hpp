@@ -130,10 +130,11 @@ class V4l2Source : public FrameSource {
   bool connected_ = false;
   int64_t retry_at_ns_ = 0;
   int64_t backoff_ns_ = 0;
-  // Pair mode: added to the right eye's timestamps before pairing. Estimated from the arrival
-  // times when no pair has formed for timestamp_resync_frames heads, so a constant offset
-  // between the eyes' clocks (from the first frame, where no per-eye jump shows) is paired out.
-  int64_t pair_offset_ns_ = 0;
+  // Pair mode: added to each eye's timestamps before pairing. Estimated from the arrival times
+  // when no pair has formed for timestamp_resync_frames heads, so a constant offset between the
+  // eyes' clocks (from the first frame, where no per-eye jump shows) is paired out. The eye
+  // whose timestamps sit closer to its arrival times keeps its clock; the other is moved.
+  std::array<int64_t, 2> pair_shift_ns_{};
   int heads_unpaired_in_row_ = 0;
   int64_t last_delivery_ns_ = 0;
   std::string lost_reason_;
