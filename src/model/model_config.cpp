@@ -28,8 +28,9 @@ void get_int_array(ConfigReader& reader, const std::string& key, std::array<int,
   reader.get(key, values);
   reader.check(values.size() == N, key, "must have " + std::to_string(N) + " elements");
   for (size_t i = 0; i < N; ++i) {
-    reader.check(values[i] == std::floor(values[i]) && values[i] > 0.0, key,
-                 "element " + std::to_string(i) + " must be a positive integer");
+    // Bounded before the cast: converting 2.4e14 to int is undefined behaviour (fuzzing).
+    reader.check(values[i] == std::floor(values[i]) && values[i] > 0.0 && values[i] <= 65536.0,
+                 key, "element " + std::to_string(i) + " must be an integer from 1 to 65536");
     out[i] = static_cast<int>(values[i]);
   }
 }

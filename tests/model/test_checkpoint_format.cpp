@@ -135,6 +135,11 @@ TEST(CheckpointFormat, MalformedMetadataIsNamed) {
   const std::string bad_model = error_of(file_with(meta));
   EXPECT_NE(bad_model.find("bad model config"), std::string::npos) << bad_model;
   EXPECT_NE(bad_model.find("huge"), std::string::npos) << bad_model;
+  // Found by the 10-minute fuzz run: a width beyond int was cast (undefined behaviour).
+  meta = valid_metadata();
+  meta["model"]["heatmap"]["lateral"] = {16, 240000069141388.0, 48, 96};
+  const std::string wide = error_of(file_with(meta));
+  EXPECT_NE(wide.find("lateral"), std::string::npos) << wide;
 }
 
 TEST(CheckpointFormat, DuplicateSectionsAreRejected) {
