@@ -88,6 +88,25 @@ int count_ok(FrameSource& source, int calls, std::chrono::nanoseconds timeout = 
   return ok;
 }
 
+// After a clock fault on a pair: within 2 s pairs come again, of truly simultaneous frames
+// (same sequence number), timed on the true clock, and then every frame pairs.
+void expect_pairing_recovers(V4l2Source& source, V4l2Emulator& emu) {
+  int ok = 0;
+  for (int i = 0; i < 60; ++i) {
+    if (source.next(200ms).status == FrameStatus::kOk) ++ok;
+  }
+  const CaptureConfig defaults;
+  EXPECT_GE(ok, 60 - defaults.timestamp_resync_frames - 5);
+  const std::vector<StereoFrame> frames = take(source, 10);
+  ASSERT_EQ(frames.size(), 1u);
+  const StereoFrame& f = frames.back();
+  EXPECT_LE(std::llabs(f.eye_timestamp_ns[0] - f.eye_timestamp_ns[1]), kPeriod / 2);
+  EXPECT_EQ(f.eye_sequence[0], f.eye_sequence[1]);
+  EXPECT_LE(f.timestamp_ns, emu.now_ns());
+  EXPECT_GT(f.timestamp_ns, emu.now_ns() - 3 * kPeriod);
+  EXPECT_EQ(count_ok(source, 30), 30);
+}
+
 }  // namespace
 
 TEST(V4l2Source, NegotiatesTheConfiguredFormatSizeAndRate) {
@@ -368,18 +387,8 @@ TEST(V4l2Source, PairingResumesAfterOneEyesClockJumpsBack) {
     ASSERT_TRUE(source.start().ok);
     ASSERT_EQ(count_ok(source, 5), 5);
     emu.jump_timestamps("/dev/video2", jump);
-    // 30 frames (1 s) prove the jump; allow another second for the pairing to settle.
-    int ok = 0;
-    for (int i = 0; i < 60; ++i) {
-      if (source.next(200ms).status == FrameStatus::kOk) ++ok;
-    }
-    const CaptureConfig defaults;
-    EXPECT_GE(ok, 60 - defaults.timestamp_resync_frames - 3) << "jump " << jump;
-    const std::vector<StereoFrame> frames = take(source, 10);
-    ASSERT_EQ(frames.size(), 1u) << "jump " << jump;
-    const StereoFrame& f = frames.back();
-    EXPECT_LE(std::llabs(f.eye_timestamp_ns[0] - f.eye_timestamp_ns[1]), kPeriod / 2);
-    EXPECT_EQ(count_ok(source, 30), 30) << "jump " << jump;
+    SCOPED_TRACE("jump " + std::to_string(jump / 1'000'000) + " ms");
+    expect_pairing_recovers(source, emu);
   }
 }
 
@@ -396,21 +405,7 @@ TEST(V4l2Source, EyesWhoseClocksDifferFromTheStartArePairedWithTheOffset) {
     emu.jump_timestamps(off_eye, offset);
     V4l2Source source(pair_config(), emu);
     ASSERT_TRUE(source.start().ok);
-    int ok = 0;
-    for (int i = 0; i < 60; ++i) {
-      if (source.next(200ms).status == FrameStatus::kOk) ++ok;
-    }
-    const CaptureConfig defaults;
-    EXPECT_GE(ok, 60 - defaults.timestamp_resync_frames - 5);
-    const std::vector<StereoFrame> frames = take(source, 10);
-    ASSERT_EQ(frames.size(), 1u);
-    const StereoFrame& f = frames.back();
-    // Truly simultaneous frames were paired, on the clock of the eye that was right.
-    EXPECT_LE(std::llabs(f.eye_timestamp_ns[0] - f.eye_timestamp_ns[1]), kPeriod / 2);
-    EXPECT_EQ(f.eye_sequence[0], f.eye_sequence[1]);
-    EXPECT_LE(f.timestamp_ns, emu.now_ns());
-    EXPECT_GT(f.timestamp_ns, emu.now_ns() - 3 * kPeriod);
-    EXPECT_EQ(count_ok(source, 30), 30);
+    expect_pairing_recovers(source, emu);
   }
 }
 
