@@ -458,7 +458,7 @@ void V4l2Source::note_unpaired_head() {
                 "pairing with that offset",
                 a.device->path(), b.device->path(), config_.timestamp_resync_frames,
                 offset / 1'000'000);
-  // A right clock has its frames a little before their arrival; keep the eye nearer to that.
+  // A correct clock stamps its frames a little before they arrive; keep the eye nearer to that.
   if (std::llabs(lag_a) <= std::llabs(lag_b)) {
     pair_shift_ns_[1] += offset;
   } else {
