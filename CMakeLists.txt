@@ -24,6 +24,8 @@ option(EGO3DPOSE_BUILD_TESTS "Build the tests" ON)
 option(EGO3DPOSE_BUILD_BENCH "Build the benchmarks" ON)
 option(EGO3DPOSE_FUZZ "Build the libFuzzer targets of fuzz/ (clang); implies EGO3DPOSE_SANITIZE" OFF)
 option(EGO3DPOSE_TSAN "The sanitizer build with ThreadSanitizer instead of ASan+UBSan" OFF)
+option(EGO3DPOSE_SANITIZE_TORCH
+  "The ASan+UBSan build with model and the programs too, linked to the uninstrumented libtorch" OFF)
 if(EGO3DPOSE_TSAN)
   set(EGO3DPOSE_SANITIZE ON)
 endif()
@@ -38,21 +40,35 @@ if(EGO3DPOSE_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
+# Whether model and the programs (src/app) are built. ASan and UBSan check our code even when
+# libtorch itself is not instrumented, so the daemon's tests run under them
+# (EGO3DPOSE_SANITIZE_TORCH); TSan needs every library instrumented, and fuzzing has no use for
+# libtorch, so those builds leave it out.
+if(NOT EGO3DPOSE_SANITIZE OR (EGO3DPOSE_SANITIZE_TORCH AND NOT EGO3DPOSE_TSAN AND NOT EGO3DPOSE_FUZZ))
+  set(EGO3DPOSE_WITH_TORCH ON)
+else()
+  set(EGO3DPOSE_WITH_TORCH OFF)
+endif()
+
 include(cmake/Ego3dposeTargets.cmake)
 include(cmake/Dependencies.cmake)
 
 enable_testing()
 
-# Modules in dependency order (DESIGN.md "Modules"). In the sanitizer build src/model builds
-# only its torch-free part (model_format): Debian's libtorch is not built with ASan.
+# Modules in dependency order (DESIGN.md "Modules"). Without EGO3DPOSE_WITH_TORCH src/model
+# builds only its torch-free part (model_format).
 set(EGO3DPOSE_MODULES core preproc sim data capture publish pipeline model)
 set(built_modules ${EGO3DPOSE_MODULES})
 foreach(module IN LISTS built_modules)
   add_subdirectory(src/${module})
 endforeach()
-if(NOT EGO3DPOSE_SANITIZE)
+if(EGO3DPOSE_WITH_TORCH)
   add_subdirectory(src/app)
   include(cmake/Install.cmake)
+endif()
+# The browser viewer's bundle, which the daemon serves; the sanitizer builds have no use for it.
+if(EGO3DPOSE_WITH_TORCH AND NOT EGO3DPOSE_SANITIZE)
+  include(cmake/Viewer.cmake)
 endif()
 if(EGO3DPOSE_BUILD_TESTS)
   add_subdirectory(tests)

@@ -1,7 +1,8 @@
 # src/model uses libtorch and core only (no OpenCV), so it also builds against a CUDA libtorch.
 # Two libraries: model_format (the torch-free model config and checkpoint container, built in
 # every build, the sanitizer and fuzz builds included) and model (the networks, training,
-# inference; left out of those builds, since Debian's libtorch is not built with ASan).
+# inference; left out of those builds unless EGO3DPOSE_SANITIZE_TORCH, since Debian's libtorch
+# is not built with sanitizers).
 set(model_format_sources ${CMAKE_CURRENT_SOURCE_DIR}/model_config.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp)
 ego3dpose_module(model_format
@@ -18,7 +19,7 @@ endif()
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp PROPERTIES
   COMPILE_DEFINITIONS EGO3DPOSE_SOURCE_REVISION="${ego3dpose_revision}")
 
-if(EGO3DPOSE_SANITIZE)
+if(NOT EGO3DPOSE_WITH_TORCH)
   return()
 endif()
 file(GLOB model_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
