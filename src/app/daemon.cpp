@@ -1,6 +1,7 @@
 #include "daemon.hpp"
 
 #include <exception>
+#include <filesystem>
 #include <iostream>
 #include <optional>
 #include <vector>
@@ -24,6 +25,15 @@
 
 namespace ego3dpose::app {
 namespace {
+
+// publish.viewer_root left empty: the bundle beside the executable, where both the build tree
+// (build/bin → build/share) and `cmake --install` (PREFIX/bin → PREFIX/share) put it.
+std::string default_viewer_root() {
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return "";
+  return (exe.parent_path().parent_path() / "share" / "ego3dpose" / "viewer").string();
+}
 
 ConfigReader::Overrides overrides_of(const DaemonOptions& o) {
   ConfigReader::Overrides out;
@@ -56,6 +66,7 @@ void reload(const DaemonOptions& options, AppConfig& running) {
   auto logger = log::get("daemon");
   try {
     AppConfig fresh = load_app_config(options.config, overrides_of(options));
+    if (fresh.publish.viewer_root.empty()) fresh.publish.viewer_root = default_viewer_root();
     log::configure(fresh.logging);
     running.logging = fresh.logging;
     const std::string before = yaml_text(running.to_yaml());
@@ -94,6 +105,7 @@ int run_daemon(const DaemonOptions& options) {
     return 2;
   }
   log::configure(config.logging);
+  if (config.publish.viewer_root.empty()) config.publish.viewer_root = default_viewer_root();
   logger->info("ego3dposed {} starting with {}", EGO3DPOSE_VERSION, options.config);
   logger->info("effective config:\n{}", yaml_text(config.to_yaml()));
 
@@ -122,6 +134,10 @@ int run_daemon(const DaemonOptions& options) {
     logger->info("serving on {}: binary tcp {}, json lines {}, websocket {}",
                  config.publish.bind_address, server.tcp_port(), server.json_port(),
                  server.websocket_port());
+    if (config.publish.websocket_enabled && config.publish.viewer_enabled) {
+      logger->info("viewer page: http://{}:{}/ (files from {})", config.publish.bind_address,
+                   server.websocket_port(), config.publish.viewer_root);
+    }
 
     EstimatorModel model(estimator, config.smoothing);
     ServerSink sink(server);

@@ -12,6 +12,9 @@ void EstimatorModel::estimate(const float* input, PoseFrame& out) {
   std::copy_n(e.limb_directions.begin(),
               std::min(e.limb_directions.size(), out.limb_directions.size()),
               out.limb_directions.begin());
+  out.joints_2d_px = PoseFrame::nan_joints_2d();
+  std::copy_n(e.joints_2d_px.begin(), std::min(e.joints_2d_px.size(), out.joints_2d_px.size()),
+              out.joints_2d_px.begin());
   out.valid = true;
   // The limb path is trained to output unit vectors; how far their norms stray from 1 is the
   // only confidence-like signal the network has (reference §10.4): 1 for unit norms, falling

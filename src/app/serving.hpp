@@ -33,6 +33,10 @@ class ServerSink final : public pipeline::PoseSink {
   explicit ServerSink(publish::PoseServer& server) : server_(server) {}
   void publish(const std::shared_ptr<const PoseFrame>& pose) override { server_.publish(pose); }
   void publish_status(const PipelineStatus& status) override { server_.publish_status(status); }
+  bool wants_preview(int64_t capture_ns) override { return server_.wants_preview(capture_ns); }
+  void publish_preview(const std::shared_ptr<const PreviewFrame>& preview) override {
+    server_.publish_preview(preview);
+  }
 
  private:
   publish::PoseServer& server_;

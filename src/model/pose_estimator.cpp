@@ -51,6 +51,11 @@ struct PoseEstimator::Impl {
         (out.stage2.pose.to(torch::kCPU).to(torch::kDouble) * unit).to(torch::kFloat).contiguous();
     torch::Tensor rot;
     if (out.stage2.limb_rot.defined()) rot = out.stage2.limb_rot.to(torch::kCPU).contiguous();
+    // The 2D joints: each heatmap's peak (argmax over its H·W pixels), on the device.
+    torch::Tensor peaks;
+    if (out.joint_heatmaps.defined()) {
+      peaks = out.joint_heatmaps.flatten(2).argmax(2).to(torch::kCPU).contiguous();
+    }
     torch::Tensor joint_maps, pe_maps;
     if (with_heatmaps) {
       if (out.joint_heatmaps.defined()) {
@@ -85,6 +90,7 @@ struct PoseEstimator::Impl {
           e.limb_directions[static_cast<size_t>(l * 3 + k)] = n > 0.0F ? v[k] / n : 0.0F;
         }
       }
+      if (peaks.defined()) fill_joints_2d(peaks.data_ptr<int64_t>() + b * peaks.size(1), e);
       auto copy_maps = [b](const torch::Tensor& maps, std::vector<float>& target) {
         if (!maps.defined()) return;
         const int64_t per = maps.numel() / maps.size(0);
@@ -95,6 +101,26 @@ struct PoseEstimator::Impl {
       copy_maps(pe_maps, e.pe_heatmaps);
     }
     return results;
+  }
+
+  // `peak` holds 2·NH flat argmax indices (left view's heatmap joints, then the right's).
+  void fill_joints_2d(const int64_t* peak, PoseEstimate& e) const {
+    const std::vector<int>& heatmap_joints = info.model.skeleton().heatmap_joints();
+    const int64_t nj = info.model.num_joints();
+    const int64_t nh = static_cast<int64_t>(heatmap_joints.size());
+    const int64_t h = info.model.heatmap_size();
+    // Heatmap pixel centres in input pixels (centre of the top-left pixel = 0 in both).
+    const float scale = static_cast<float>(info.model.image_size) / static_cast<float>(h);
+    e.joints_2d_px.assign(static_cast<size_t>(2 * nj * 2), std::nanf(""));
+    for (int64_t view = 0; view < 2; ++view) {
+      for (int64_t k = 0; k < nh; ++k) {
+        const int64_t index = peak[view * nh + k];
+        const auto joint = static_cast<int64_t>(heatmap_joints[static_cast<size_t>(k)]);
+        float* uv = e.joints_2d_px.data() + (view * nj + joint) * 2;
+        uv[0] = scale * (static_cast<float>(index % h) + 0.5f) - 0.5f;
+        uv[1] = scale * (static_cast<float>(index / h) + 0.5f) - 0.5f;
+      }
+    }
   }
 };
 

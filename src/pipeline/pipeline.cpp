@@ -3,6 +3,7 @@
 #include <time.h>
 
 #include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
@@ -198,7 +199,35 @@ bool Pipeline::process(capture::StereoFrame&& frame) {
   latency_.add(pose->times.published_ns - capture_ns);
   rate_out_.tick();
   published_.fetch_add(1, std::memory_order_relaxed);
+  maybe_preview(*pose);  // after the pose is out: the JPEG encoding does not delay it
   return true;
+}
+
+void Pipeline::maybe_preview(const PoseFrame& pose) {
+  preview_wanted_.resize(sinks_.size());
+  bool any = false;
+  for (size_t i = 0; i < sinks_.size(); ++i) {
+    preview_wanted_[i] = sinks_[i]->wants_preview(pose.times.capture_ns) ? 1 : 0;
+    any = any || preview_wanted_[i] != 0;
+  }
+  if (!any) return;
+  auto preview = std::make_shared<PreviewFrame>();
+  preview->sequence = pose.sequence;
+  preview->capture_ns = pose.times.capture_ns;
+  const int size = preprocessor_.view(0).plan().output_size;
+  preview->width = preview->height = size;
+  preview->joints_2d_px = pose.joints_2d_px;
+  for (int eye = 0; eye < 2; ++eye) {
+    preproc::view_to_image(input_.data() + static_cast<size_t>(eye) * preprocessor_.floats_per_view(),
+                           size, preprocessor_.view(eye).config(), preview_image_);
+    cv::imencode(".jpg", preview_image_, preview_jpeg_, {cv::IMWRITE_JPEG_QUALITY, 80});
+    std::string& jpeg = eye == 0 ? preview->left_jpeg : preview->right_jpeg;
+    jpeg.assign(preview_jpeg_.begin(), preview_jpeg_.end());
+  }
+  const std::shared_ptr<const PreviewFrame> shared = preview;
+  for (size_t i = 0; i < sinks_.size(); ++i) {
+    if (preview_wanted_[i]) sinks_[i]->publish_preview(shared);
+  }
 }
 
 void Pipeline::maybe_report(int64_t now_ns, bool force) {

@@ -192,6 +192,22 @@ Status ViewPreprocessor::run(const cv::Mat& image, ChannelOrder order, float* ou
   return Status::kOk;
 }
 
+void view_to_image(const float* chw, int size, const PreprocConfig& config, cv::Mat& out) {
+  out.create(size, size, CV_8UC3);
+  const size_t plane = static_cast<size_t>(size) * static_cast<size_t>(size);
+  for (int y = 0; y < size; ++y) {
+    uint8_t* row = out.ptr<uint8_t>(y);
+    const size_t base = static_cast<size_t>(y) * static_cast<size_t>(size);
+    for (size_t c = 0; c < 3; ++c) {  // RGB planes into BGR pixels
+      const float* in = chw + c * plane + base;
+      const float scale = 255.0f * config.std[c], bias = 255.0f * config.mean[c];
+      for (int x = 0; x < size; ++x) {
+        row[x * 3 + (2 - static_cast<int>(c))] = cv::saturate_cast<uint8_t>(in[x] * scale + bias);
+      }
+    }
+  }
+}
+
 StereoPreprocessor::StereoPreprocessor(const StereoRig& rig, const PreprocConfig& config)
     : left_(plan_egocap_crop(*rig.left, config.output_size, config.flip_left), config),
       right_(plan_egocap_crop(*rig.right, config.output_size, config.flip_right), config),

@@ -181,15 +181,18 @@ void Session::begin() {
 
 void Session::deliver(const OutgoingPtr& message) {
   if (state_ != State::kOpen) return;
-  if (message->type == MessageType::kStatus) {
-    if (!status_enabled_) return;
+  if (message->type == MessageType::kStatus || message->type == MessageType::kFrame) {
+    if (message->type == MessageType::kStatus && !status_enabled_) return;
+    // Preview frames exist only in JSON, for viewers that asked for them.
+    if (message->type == MessageType::kFrame && (!frames_enabled_ || format_ != Format::kJson))
+      return;
     for (Queued& queued : queue_) {
-      if (queued.type == MessageType::kStatus) {
-        queued.message = message;  // coalesced: the newest status replaces the unsent one
+      if (queued.type == message->type) {
+        queued.message = message;  // coalesced: the newest replaces the unsent one
         return;
       }
     }
-    queue_.push_back({message, MessageType::kStatus});
+    queue_.push_back({message, message->type});
     write_next();
     return;
   }
@@ -334,21 +337,41 @@ void Session::handle(const ClientMessage& message) {
                    queue_.end());
     }
   }
+  if (subscribe.frames) set_frames(*subscribe.frames);
   if (subscribe.format && *subscribe.format != format_) {
     format_ = *subscribe.format;
     // The hello in the new encoding marks the switch; it goes before anything still queued.
     queue_.push_front({core_.hello(), MessageType::kHello});
   }
-  log_->debug("client {} ({}): subscribe format={} max_rate_hz={} status={}", peer_,
-              transport_name(transport_), format_name(format_), max_rate_hz_, status_enabled_);
+  log_->debug("client {} ({}): subscribe format={} max_rate_hz={} status={} frames={}", peer_,
+              transport_name(transport_), format_name(format_), max_rate_hz_, status_enabled_,
+              frames_enabled_);
   write_next();
+}
+
+void Session::set_frames(bool on) {
+  if (transport_ != Transport::kWebSocket) {
+    if (on)
+      log_->debug("client {} ({}): preview frames are for WebSocket clients only", peer_,
+                  transport_name(transport_));
+    return;
+  }
+  if (on == frames_enabled_) return;
+  frames_enabled_ = on;
+  core_.frame_viewer_changed(on);
+  if (!on) {
+    queue_.erase(std::remove_if(queue_.begin(), queue_.end(),
+                                [](const Queued& q) { return q.type == MessageType::kFrame; }),
+                 queue_.end());
+  }
 }
 
 void Session::drop_queued_poses() {
   queue_.erase(std::remove_if(queue_.begin(), queue_.end(),
                               [](const Queued& q) {
                                 return q.type == MessageType::kPose ||
-                                       q.type == MessageType::kStatus;
+                                       q.type == MessageType::kStatus ||
+                                       q.type == MessageType::kFrame;
                               }),
                queue_.end());
   queued_poses_ = 0;
@@ -387,6 +410,7 @@ void Session::close_after_queue(CloseKind kind) {
 }
 
 void Session::leave_open() {
+  set_frames(false);
   if (holds_slot_) {
     core_.client_left(announced_);
     holds_slot_ = false;
@@ -401,7 +425,7 @@ void Session::finish(const std::string& reason) {
   leave_open();
   state_ = State::kClosed;
   abort_transport();
-  if (was_client || stats_.poses_sent > 0) {
+  if ((was_client || stats_.poses_sent > 0) && !http_request_) {
     log_->info("client {} ({}) {}; sent {} poses, dropped {}, rate-limited {}", peer_,
                transport_name(transport_), reason, stats_.poses_sent, stats_.poses_dropped,
                stats_.poses_rate_limited);
@@ -606,12 +630,41 @@ void ServerCore::publish_status(const PipelineStatus& status) {
   if (post) asio::post(io_, [this] { drain_handoff(); });
 }
 
+bool ServerCore::wants_preview(int64_t capture_ns) {
+  if (config_.preview_rate_hz <= 0.0f || frame_viewers_.load() == 0) return false;
+  // The same 5% slack as max_rate_hz; a timestamp that goes back (a looping replay) restarts.
+  const auto min_gap_ns =
+      static_cast<int64_t>(0.95e9 / static_cast<double>(config_.preview_rate_hz));
+  const int64_t last = last_preview_ns_.load();
+  if (last != std::numeric_limits<int64_t>::min() && capture_ns >= last &&
+      capture_ns - last < min_gap_ns) {
+    return false;
+  }
+  last_preview_ns_.store(capture_ns);
+  return true;
+}
+
+void ServerCore::publish_preview(std::shared_ptr<const PreviewFrame> preview) {
+  if (!preview) return;
+  bool post = false;
+  {
+    std::lock_guard<std::mutex> lock(handoff_mutex_);
+    if (!accepting_handoff_) return;
+    handoff_preview_ = std::move(preview);
+    post = !drain_posted_;
+    drain_posted_ = true;
+  }
+  if (post) asio::post(io_, [this] { drain_handoff(); });
+}
+
 void ServerCore::drain_handoff() {
   std::optional<PipelineStatus> status;
+  std::shared_ptr<const PreviewFrame> preview;
   {
     std::lock_guard<std::mutex> lock(handoff_mutex_);
     draining_poses_.swap(handoff_poses_);
     status.swap(handoff_status_);
+    preview.swap(handoff_preview_);
     drain_posted_ = false;
   }
   // Both encodings are made whenever anyone listens (a few microseconds per pose), so a client
@@ -631,6 +684,15 @@ void ServerCore::drain_handoff() {
       for (const auto& [raw, session] : sessions_)
         session->deliver(message);
     }
+    if (preview && frame_viewers_.load() > 0) {
+      auto message = std::make_shared<Outgoing>();
+      message->type = MessageType::kFrame;
+      message->json = encode_preview_json(*preview);
+      message->time_ns = preview->capture_ns;
+      const OutgoingPtr shared = message;
+      for (const auto& [raw, session] : sessions_)
+        session->deliver(shared);
+    }
   }
   draining_poses_.clear();
 }
@@ -642,6 +704,7 @@ void ServerCore::begin_stop() {
     accepting_handoff_ = false;
     handoff_poses_.clear();
     handoff_status_.reset();
+    handoff_preview_.reset();
   }
   for (auto& listener : listeners_) {
     error_code ec;
@@ -718,6 +781,15 @@ void PoseServer::publish(std::shared_ptr<const PoseFrame> pose) {
 }
 void PoseServer::publish_status(const PipelineStatus& status) {
   core_->publish_status(status);
+}
+bool PoseServer::wants_preview(int64_t capture_ns) {
+  return core_->wants_preview(capture_ns);
+}
+void PoseServer::publish_preview(std::shared_ptr<const PreviewFrame> preview) {
+  core_->publish_preview(std::move(preview));
+}
+uint32_t PoseServer::frame_viewers() const {
+  return core_->frame_viewers();
 }
 uint16_t PoseServer::tcp_port() const {
   return core_->port(Transport::kTcp);

@@ -43,6 +43,11 @@ void PublishConfig::load(ConfigReader& reader) {
   reader.check(
       send_buffer_bytes == 0 || (send_buffer_bytes >= 4096 && send_buffer_bytes <= (64 << 20)),
       "send_buffer_bytes", "must be 0 (system default) or 4096..67108864 bytes");
+  reader.get("viewer_enabled", viewer_enabled);
+  reader.get("viewer_root", viewer_root);
+  reader.get("preview_rate_hz", preview_rate_hz);
+  reader.check(preview_rate_hz >= 0.0f && preview_rate_hz <= 60.0f, "preview_rate_hz",
+               "must be 0..60 frames per second (0 = no preview frames)");
   // Two enabled servers on one fixed port would fail at start with a less helpful message.
   const auto clash = [&](bool a, int pa, bool b, int pb) { return a && b && pa != 0 && pa == pb; };
   reader.check(!clash(tcp_enabled, tcp_port, json_enabled, json_port), "json_port",
@@ -67,6 +72,9 @@ YAML::Node PublishConfig::to_yaml() const {
   node["drain_timeout_ms"] = drain_timeout_ms;
   node["handshake_timeout_ms"] = handshake_timeout_ms;
   node["send_buffer_bytes"] = send_buffer_bytes;
+  node["viewer_enabled"] = viewer_enabled;
+  node["viewer_root"] = viewer_root;
+  node["preview_rate_hz"] = preview_rate_hz;
   return node;
 }
 

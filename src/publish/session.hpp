@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -89,6 +90,8 @@ class Session : public std::enable_shared_from_this<Session> {
   void on_stream_bytes(const uint8_t* data, size_t size);  // TCP: framing + parse
   void on_message(std::string_view bytes);                 // WebSocket: one whole message
   void on_read_error(const error_code& ec);
+  // The connection was a plain HTTP request (the viewer's files), not a client: logged quietly.
+  void mark_http() { http_request_ = true; }
   bool discarding_input() const { return state_ != State::kOpen; }
   bool finished() const { return state_ == State::kClosed; }
   const std::string& peer() const { return peer_; }
@@ -109,6 +112,7 @@ class Session : public std::enable_shared_from_this<Session> {
   void close_after_queue(CloseKind kind);
   void drop_queued_poses();
   void write_next();
+  void set_frames(bool on);  // preview frames: WebSocket clients only
 
   std::string peer_;
   Transport transport_;
@@ -120,6 +124,8 @@ class Session : public std::enable_shared_from_this<Session> {
   bool transport_closing_ = false;  // close_transport() was called
   bool writing_ = false;
   bool status_enabled_ = true;
+  bool frames_enabled_ = false;  // counted in ServerCore::frame_viewers
+  bool http_request_ = false;
   float max_rate_hz_ = 0.0f;
   std::optional<int64_t> last_pose_ns_;
   std::deque<Queued> queue_;
@@ -145,6 +151,9 @@ class ServerCore {
   void stop();
   void publish(std::shared_ptr<const PoseFrame> pose);                             // any thread
   void publish_status(const PipelineStatus& status);                               // any thread
+  bool wants_preview(int64_t capture_ns);                                          // any thread
+  void publish_preview(std::shared_ptr<const PreviewFrame> preview);               // any thread
+  uint32_t frame_viewers() const { return frame_viewers_.load(); }                 // any thread
   ServerStats stats();                                                             // any thread
   uint32_t client_count() const { return clients_.load(); }                        // any thread
   bool wait_for_clients(uint32_t count, std::chrono::milliseconds timeout) const;  // any thread
@@ -159,6 +168,7 @@ class ServerCore {
   void count_bad_client() { ++bad_clients_; }
   void client_announced();           // a counted session queued its hello
   void client_left(bool announced);  // a counted session stopped receiving poses
+  void frame_viewer_changed(bool added) { added ? ++frame_viewers_ : --frame_viewers_; }
 
   uint16_t port(Transport transport) const { return ports_[static_cast<size_t>(transport)]; }
 
@@ -198,6 +208,7 @@ class ServerCore {
   std::vector<std::shared_ptr<const PoseFrame>> handoff_poses_;
   std::vector<std::shared_ptr<const PoseFrame>> draining_poses_;  // io thread
   std::optional<PipelineStatus> handoff_status_;
+  std::shared_ptr<const PreviewFrame> handoff_preview_;  // only the newest is kept
   bool drain_posted_ = false;
   bool accepting_handoff_ = false;
   size_t handoff_capacity_ = 64;
@@ -210,6 +221,9 @@ class ServerCore {
   std::atomic<uint64_t> bad_clients_{0};
   std::atomic<uint64_t> poses_published_{0};
   std::atomic<uint64_t> handoff_drops_{0};
+  std::atomic<uint32_t> frame_viewers_{0};
+  // Capture time of the last frame wants_preview() asked for (the rate limit over all viewers).
+  std::atomic<int64_t> last_preview_ns_{std::numeric_limits<int64_t>::min()};
 };
 
 }  // namespace ego3dpose::publish

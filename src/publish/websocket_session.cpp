@@ -1,10 +1,14 @@
 // The WebSocket transport (Boost.Beast): JSON text frames by default, binary frames after a
-// subscribe to the binary format. Kept in its own file so only it compiles Beast.
+// subscribe to the binary format. The same port answers plain HTTP GETs with the viewer page's
+// files (publish.viewer_root). Kept in its own file so only it compiles Beast.
 
 #include <chrono>
+#include <fstream>
+#include <optional>
+#include <sstream>
 
 #include <boost/beast/core.hpp>
-#include <boost/beast/http/field.hpp>
+#include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
 
 #include "session.hpp"
@@ -13,7 +17,79 @@ namespace ego3dpose::publish {
 namespace {
 
 namespace beast = boost::beast;
+namespace http = beast::http;
 namespace websocket = beast::websocket;
+
+constexpr size_t kMaxRequestHeaderBytes = 8 * 1024;
+constexpr size_t kMaxViewerFileBytes = 32 << 20;
+
+struct HttpReply {
+  http::status status = http::status::ok;
+  std::string content_type = "text/plain; charset=utf-8";
+  std::string body;
+};
+
+std::string_view content_type_of(std::string_view name) {
+  const auto ends_with = [&](std::string_view suffix) {
+    return name.size() >= suffix.size() && name.substr(name.size() - suffix.size()) == suffix;
+  };
+  if (ends_with(".html")) return "text/html; charset=utf-8";
+  if (ends_with(".js")) return "text/javascript; charset=utf-8";
+  if (ends_with(".css")) return "text/css; charset=utf-8";
+  if (ends_with(".json") || ends_with(".map")) return "application/json";
+  if (ends_with(".png")) return "image/png";
+  if (ends_with(".svg")) return "image/svg+xml";
+  if (ends_with(".ico")) return "image/x-icon";
+  if (ends_with(".txt")) return "text/plain; charset=utf-8";
+  return "application/octet-stream";
+}
+
+// A file of the viewer bundle: one flat name, so no request can reach outside viewer_root.
+bool safe_file_name(std::string_view name) {
+  if (name.empty() || name.size() > 128 || name.front() == '.') return false;
+  for (const char c : name) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '.' || c == '_' || c == '-';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+HttpReply viewer_reply(const PublishConfig& config, std::string_view target) {
+  std::string_view path = target.substr(0, target.find('?'));
+  if (path == "/") path = "/index.html";
+  if (!config.viewer_enabled) {
+    return {http::status::not_found, "text/plain; charset=utf-8",
+            "ego3dpose: the viewer page is turned off (publish.viewer_enabled); the WebSocket "
+            "pose stream is on this port\n"};
+  }
+  const std::string_view name = path.empty() ? path : path.substr(1);
+  if (path.front() != '/' || !safe_file_name(name)) {
+    return {http::status::not_found, "text/plain; charset=utf-8", "not found\n"};
+  }
+  const std::string file = config.viewer_root + "/" + std::string(name);
+  std::ifstream in(file, std::ios::binary);
+  if (!in) {
+    if (name == "index.html") {
+      return {http::status::not_found, "text/plain; charset=utf-8",
+              "ego3dpose: the viewer page is not installed (no " + file +
+                  "; set publish.viewer_root); the WebSocket pose stream is on this port\n"};
+    }
+    return {http::status::not_found, "text/plain; charset=utf-8", "not found\n"};
+  }
+  std::ostringstream body;
+  body << in.rdbuf();
+  if (!in.good() && !in.eof()) {
+    return {http::status::internal_server_error, "text/plain; charset=utf-8",
+            "could not read " + std::string(name) + "\n"};
+  }
+  std::string bytes = std::move(body).str();
+  if (bytes.size() > kMaxViewerFileBytes) {
+    return {http::status::internal_server_error, "text/plain; charset=utf-8",
+            std::string(name) + " is too large to serve\n"};
+  }
+  return {http::status::ok, std::string(content_type_of(name)), std::move(bytes)};
+}
 
 class WebSocketSession final : public Session {
  public:
@@ -22,21 +98,77 @@ class WebSocketSession final : public Session {
         ws_(std::move(socket)) {}
 
   void start() override {
+    // The first request decides: a WebSocket upgrade, or an HTTP GET of a viewer file.
     const auto handshake = std::chrono::milliseconds(core_.config().handshake_timeout_ms);
     beast::get_lowest_layer(ws_).expires_after(handshake);
-    ws_.read_message_max(kMaxClientJsonBytes);
-    ws_.set_option(websocket::stream_base::decorator([](websocket::response_type& response) {
-      response.set(beast::http::field::server, "ego3dpose");
-    }));
-    ws_.async_accept([self = shared_this()](const error_code& ec) { self->on_handshake(ec); });
+    parser_.emplace();
+    parser_->header_limit(kMaxRequestHeaderBytes);
+    parser_->body_limit(0);
+    http::async_read(
+        ws_.next_layer(), buffer_, *parser_,
+        [self = shared_this()](const error_code& ec, size_t) { self->on_request(ec); });
   }
 
  private:
+  void on_request(const error_code& ec) {
+    if (finished()) return;
+    if (ec) {
+      on_handshake(ec);
+      return;
+    }
+    buffer_.consume(buffer_.size());
+    if (websocket::is_upgrade(parser_->get())) {
+      ws_.read_message_max(kMaxClientJsonBytes);
+      ws_.set_option(websocket::stream_base::decorator([](websocket::response_type& response) {
+        response.set(http::field::server, "ego3dpose");
+      }));
+      ws_.async_accept(parser_->release(),
+                       [self = shared_this()](const error_code& e) { self->on_handshake(e); });
+      return;
+    }
+    serve_http(parser_->release());
+  }
+
+  void serve_http(const http::request<http::empty_body>& request) {
+    mark_http();
+    const bool head = request.method() == http::verb::head;
+    HttpReply reply;
+    if (request.method() != http::verb::get && !head) {
+      reply = {http::status::method_not_allowed, "text/plain; charset=utf-8",
+               "only GET and HEAD\n"};
+    } else {
+      const auto target = request.target();
+      reply = viewer_reply(core_.config(), std::string_view(target.data(), target.size()));
+    }
+    log_->debug("client {} (http): {} {} -> {} ({} bytes)", peer(),
+                std::string(request.method_string()), std::string(request.target()),
+                static_cast<unsigned>(reply.status), reply.body.size());
+    response_.emplace(reply.status, request.version());
+    response_->set(http::field::server, "ego3dpose");
+    response_->set(http::field::content_type, reply.content_type);
+    response_->set(http::field::cache_control, "no-cache");
+    response_->set("X-Content-Type-Options", "nosniff");
+    if (reply.status == http::status::method_not_allowed) {
+      response_->set(http::field::allow, "GET, HEAD");
+    }
+    response_->keep_alive(false);
+    response_->content_length(reply.body.size());
+    if (!head) response_->body() = std::move(reply.body);
+    http::async_write(
+        ws_.next_layer(), *response_, [self = shared_this()](const error_code& e, size_t) {
+          error_code ignored;
+          beast::get_lowest_layer(self->ws_).socket().shutdown(tcp::socket::shutdown_send, ignored);
+          self->finish(e ? "http reply failed (" + e.message() + ")"
+                         : std::string("http request served"));
+        });
+  }
+
   void on_handshake(const error_code& ec) {
     if (finished()) return;
     if (ec) {
       // Not a WebSocket upgrade (or too slow to send one): garbage as far as we are concerned.
-      if (ec != beast::error::timeout && ec != asio::error::eof) {
+      if (ec != beast::error::timeout && ec != asio::error::eof &&
+          ec != http::error::end_of_stream) {
         log_->warn("client {} (websocket): handshake failed, disconnecting it: {}", peer(),
                    ec.message());
         core_.count_bad_client();
@@ -108,6 +240,8 @@ class WebSocketSession final : public Session {
 
   websocket::stream<beast::tcp_stream> ws_;
   beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::empty_body>> parser_;
+  std::optional<http::response<http::string_body>> response_;
 };
 
 }  // namespace

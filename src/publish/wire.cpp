@@ -796,6 +796,11 @@ Scan<ClientMessage> parse_client_json(std::string_view text) {
         return scan_error<ClientMessage>("subscribe: \"status\" is not a boolean");
       m.status = v->get<bool>();
     }
+    if (const Json* v = member(j, "frames")) {
+      if (!v->is_boolean())
+        return scan_error<ClientMessage>("subscribe: \"frames\" is not a boolean");
+      m.frames = v->get<bool>();
+    }
     return scan_message<ClientMessage>(m, 0);
   }
   if (type == "ping") {
@@ -821,7 +826,8 @@ Scan<ClientMessage> parse_client_payload(uint16_t type, const uint8_t* payload, 
       SubscribeMessage m;
       const uint8_t format = r.u8();
       const uint8_t status = r.u8();
-      r.u16();
+      const uint8_t frames = r.u8();  // a reserved byte before frames existed: 0 = unchanged
+      r.u8();
       const float hz = r.f32();
       if (format == 1 || format == 2) {
         m.format = static_cast<Format>(format);
@@ -832,6 +838,11 @@ Scan<ClientMessage> parse_client_payload(uint16_t type, const uint8_t* payload, 
         m.status = status == 1;
       } else if (status != 0) {
         return scan_error<ClientMessage>(fmt::format("subscribe: bad status flag {}", status));
+      }
+      if (frames == 1 || frames == 2) {
+        m.frames = frames == 1;
+      } else if (frames != 0) {
+        return scan_error<ClientMessage>(fmt::format("subscribe: bad frames flag {}", frames));
       }
       if (hz == -1.0f) {
         // unchanged
@@ -869,6 +880,74 @@ Scan<T> scan_whitespace(const uint8_t* data, size_t size) {
 }
 
 }  // namespace
+
+std::string base64_encode(std::string_view bytes) {
+  static constexpr char kAlphabet[] =
+      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((bytes.size() + 2) / 3 * 4);
+  size_t i = 0;
+  const auto byte = [&](size_t k) { return static_cast<uint32_t>(static_cast<uint8_t>(bytes[k])); };
+  for (; i + 3 <= bytes.size(); i += 3) {
+    const uint32_t v = byte(i) << 16 | byte(i + 1) << 8 | byte(i + 2);
+    for (int shift = 18; shift >= 0; shift -= 6)
+      out += kAlphabet[(v >> shift) & 63];
+  }
+  const size_t left = bytes.size() - i;
+  if (left > 0) {
+    const uint32_t v = byte(i) << 16 | (left == 2 ? byte(i + 1) << 8 : 0);
+    out += kAlphabet[(v >> 18) & 63];
+    out += kAlphabet[(v >> 12) & 63];
+    out += left == 2 ? kAlphabet[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
+std::string encode_preview_json(const PreviewFrame& f) {
+  std::string out;
+  out.reserve(256 + (f.left_jpeg.size() + f.right_jpeg.size()) * 4 / 3);
+  out = "{";
+  json_key(out, "type");
+  json_string(out, "frame");
+  json_key(out, "seq");
+  json_uint(out, f.sequence);
+  json_key(out, "t_capture_ns");
+  json_int(out, f.capture_ns);
+  json_key(out, "width");
+  json_int(out, f.width);
+  json_key(out, "height");
+  json_int(out, f.height);
+  json_key(out, "left_jpeg");
+  out += '"' + base64_encode(f.left_jpeg) + '"';
+  json_key(out, "right_jpeg");
+  out += '"' + base64_encode(f.right_jpeg) + '"';
+  // [[left eye's J points], [right eye's]]; a point is [u, v] or null (no 2D estimate).
+  json_key(out, "joints_2d");
+  out += '[';
+  constexpr size_t kJoints = unrealego::kNumJoints;
+  for (size_t eye = 0; eye < 2; ++eye) {
+    if (eye > 0) out += ',';
+    out += '[';
+    for (size_t j = 0; j < kJoints; ++j) {
+      if (j > 0) out += ',';
+      const float u = f.joints_2d_px[(eye * kJoints + j) * 2];
+      const float v = f.joints_2d_px[(eye * kJoints + j) * 2 + 1];
+      if (!std::isfinite(u) || !std::isfinite(v)) {
+        out += "null";
+        continue;
+      }
+      out += '[';
+      json_number(out, u);
+      out += ',';
+      json_number(out, v);
+      out += ']';
+    }
+    out += ']';
+  }
+  out += "]}";
+  return out;
+}
 
 const char* format_name(Format format) {
   return format == Format::kBinary ? "binary" : "json";
@@ -983,7 +1062,8 @@ std::string encode_binary(const ClientMessage& message) {
     return frame(MessageType::kSubscribe, [&](ByteWriter& w) {
       w.u8(m->format ? static_cast<uint8_t>(*m->format) : 0);
       w.u8(m->status ? (*m->status ? 1 : 2) : 0);
-      w.u16(0);
+      w.u8(m->frames ? (*m->frames ? 1 : 2) : 0);
+      w.u8(0);
       w.f32(m->max_rate_hz ? *m->max_rate_hz : -1.0f);
     });
   }
@@ -1007,6 +1087,10 @@ std::string encode_json(const ClientMessage& message) {
     if (m->status) {
       json_key(out, "status");
       out += *m->status ? "true" : "false";
+    }
+    if (m->frames) {
+      json_key(out, "frames");
+      out += *m->frames ? "true" : "false";
     }
   } else {
     json_key(out, "type");

@@ -1,12 +1,14 @@
 #include <ego3dpose/pipeline/pipeline.hpp>
 
 #include <condition_variable>
+#include <cmath>
 #include <deque>
 #include <mutex>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include <ego3dpose/core/rig.hpp>
 
@@ -89,6 +91,32 @@ class RecordingSink final : public PoseSink {
   std::condition_variable cv_;
 };
 
+// A viewer's sink: wants a preview of every other frame.
+class PreviewSink final : public PoseSink {
+ public:
+  void publish(const std::shared_ptr<const PoseFrame>&) override {}
+  void publish_status(const PipelineStatus&) override {}
+  bool wants_preview(int64_t capture_ns) override {
+    asked.push_back(capture_ns);
+    return asked.size() % 2 == 1;
+  }
+  void publish_preview(const std::shared_ptr<const PreviewFrame>& preview) override {
+    previews.push_back(preview);
+  }
+  std::vector<int64_t> asked;
+  std::vector<std::shared_ptr<const PreviewFrame>> previews;
+};
+
+// Marks a 2D joint so the preview's copy of them can be checked.
+class TwoDJointModel final : public PoseModel {
+ public:
+  void estimate(const float*, PoseFrame& out) override {
+    out.joints_2d_px = PoseFrame::nan_joints_2d();
+    out.joints_2d_px[2] = 3.5f;
+    out.valid = true;
+  }
+};
+
 StereoRig small_rig() { return test::square_rig(64); }
 
 preproc::PreprocConfig small_preproc() {
@@ -169,6 +197,45 @@ TEST(Pipeline, ThreadedModeDeliversTheNewestFramesAndEndsWithTheStream) {
   EXPECT_EQ(sink.poses.back().sequence, 199u);
   const auto status = pipeline.status();
   EXPECT_EQ(status.drops.at("stale") + sink.poses.size(), 200u);
+}
+
+}  // namespace
+}  // namespace ego3dpose::pipeline
+
+namespace ego3dpose::pipeline {
+namespace {
+
+TEST(Pipeline, PreviewsShowWhatTheNetworkSawOnlyForFramesASinkAsksFor) {
+  std::vector<ScriptedSource::Item> items;
+  for (int i = 0; i < 4; ++i) items.push_back({capture::FrameStatus::kOk, 60, 5000 + i * 33, {64, 64}});
+  ScriptedSource source(items);
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  TwoDJointModel model;
+  RecordingSink poses;  // wants no previews: the default
+  PreviewSink viewer;
+  Pipeline pipeline(source, pre, model, {&poses, &viewer}, PipelineConfig{});
+  while (pipeline.step(10ms) == Pipeline::StepResult::kPose) {
+  }
+  ASSERT_EQ(viewer.asked.size(), 4u);
+  ASSERT_EQ(viewer.previews.size(), 2u) << "frames 0 and 2 were asked for";
+  const PreviewFrame& first = *viewer.previews[0];
+  EXPECT_EQ(first.sequence, 0u);
+  EXPECT_EQ(first.capture_ns, 5000);
+  EXPECT_EQ(viewer.previews[1]->sequence, 2u);
+  EXPECT_EQ(first.width, 16);
+  EXPECT_EQ(first.height, 16);
+  EXPECT_EQ(first.joints_2d_px[2], 3.5f);
+  EXPECT_TRUE(std::isnan(first.joints_2d_px[0]));
+  // The JPEGs decode to the preprocessed images: grey 60 on the left, 195 on the right.
+  for (const auto& [jpeg, grey] : {std::pair{&first.left_jpeg, 60}, std::pair{&first.right_jpeg, 195}}) {
+    const std::vector<uint8_t> bytes(jpeg->begin(), jpeg->end());
+    const cv::Mat image = cv::imdecode(bytes, cv::IMREAD_COLOR);
+    ASSERT_EQ(image.rows, 16);
+    ASSERT_EQ(image.cols, 16);
+    const cv::Scalar mean = cv::mean(image);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(mean[c], grey, 3.0) << "channel " << c;
+  }
 }
 
 }  // namespace

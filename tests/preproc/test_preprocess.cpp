@@ -128,6 +128,28 @@ TEST(Preprocess, NormalisesToImageNetStatisticsInRgbOrder) {
   EXPECT_NEAR(chw[2 * 65536], (100 / 255.0 - 0.406) / 0.225, 1e-5);
 }
 
+TEST(Preprocess, ViewToImageInvertsTheNormalisation) {
+  KannalaBrandtCamera::Params p;
+  p.width = p.height = 64;
+  p.fx = p.fy = 20;
+  p.cx = p.cy = 31.5;
+  const KannalaBrandtCamera camera(p);
+  PreprocConfig config;
+  config.mean = {0.5f, 0.25f, 0.75f};  // not the defaults: the inverse must use the config's
+  config.std = {0.2f, 0.3f, 0.1f};
+  config.output_size = 64;  // no resampling: the round trip is exact up to rounding
+  ViewPreprocessor pre(plan_egocap_crop(camera, 64, false), config);
+  cv::Mat bgr(64, 64, CV_8UC3);
+  cv::randu(bgr, cv::Scalar::all(0), cv::Scalar::all(256));
+  std::vector<float> chw(3 * 64 * 64);
+  ASSERT_EQ(pre.run(bgr, ChannelOrder::kBgr, chw.data()), Status::kOk);
+  cv::Mat back;
+  view_to_image(chw.data(), 64, config, back);
+  ASSERT_EQ(back.type(), CV_8UC3);
+  ASSERT_EQ(back.size(), bgr.size());
+  EXPECT_LE(cv::norm(back, bgr, cv::NORM_INF), 1.0) << "BGR order and values preserved";
+}
+
 TEST(Preprocess, FillsBlackWhereTheSquareLeavesTheImage) {
   const KannalaBrandtCamera camera = egocap_like_camera(300.0);  // crop starts at x = −212
   PreprocConfig config;

@@ -139,7 +139,8 @@ TEST(PoseServer, PingIsAnsweredAndSubscribeSwitchesFormatAndLimitsRate) {
   EXPECT_EQ(std::get<PongMessage>(pong.value()).token, 77u);
 
   // JSON may be sent on the binary port too; the answer switches to JSON, starting with a hello.
-  ASSERT_TRUE(client->send(SubscribeMessage{Format::kJson, 10.0f, false}, Format::kJson, kTimeout));
+  ASSERT_TRUE(
+      client->send(SubscribeMessage{Format::kJson, 10.0f, false, {}}, Format::kJson, kTimeout));
   auto hello = client->read(kTimeout);
   ASSERT_TRUE(hello.ok()) << hello.error();
   EXPECT_TRUE(std::holds_alternative<HelloMessage>(hello.value()));

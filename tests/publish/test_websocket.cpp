@@ -1,12 +1,19 @@
-// The WebSocket server, read with Beast's client side over loopback.
+// The WebSocket server, read with Beast's client side over loopback, and the viewer's HTTP
+// files and preview frames on the same port.
 
 #include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <future>
+#include <limits>
 #include <optional>
 #include <string>
+#include <thread>
 
 #include <sys/socket.h>
 #include <sys/time.h>
+#include <unistd.h>
 
 #include <ego3dpose/publish/pose_server.hpp>
 
@@ -17,9 +24,11 @@
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
 #pragma GCC diagnostic pop
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <ego3dpose/publish/client.hpp>
 
@@ -32,6 +41,7 @@ using namespace std::chrono_literals;
 namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace websocket = beast::websocket;
+namespace http = beast::http;
 using tcp = asio::ip::tcp;
 
 constexpr auto kTimeout = 5s;
@@ -205,6 +215,197 @@ TEST(WebSocketServer, StopClosesWithGoingAway) {
   EXPECT_EQ(client.read(text), websocket::error::closed);
   EXPECT_EQ(client.reason().code, websocket::close_code::going_away);
   EXPECT_EQ(stopped.wait_for(kTimeout), std::future_status::ready);
+}
+
+}  // namespace
+}  // namespace ego3dpose::publish
+
+namespace ego3dpose::publish {
+namespace {
+
+// One HTTP request on its own connection, as a browser fetches the viewer's files.
+http::response<http::string_body> http_request(uint16_t port, http::verb method,
+                                               const std::string& target) {
+  asio::io_context io;
+  beast::tcp_stream stream(io);
+  stream.expires_after(kTimeout);
+  stream.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
+  http::request<http::empty_body> request(method, target, 11);
+  request.set(http::field::host, "127.0.0.1");
+  http::write(stream, request);
+  beast::flat_buffer buffer;
+  http::response_parser<http::string_body> parser;
+  parser.skip(method == http::verb::head);  // a HEAD reply has a length but no body
+  http::read(stream, buffer, parser);
+  return parser.release();
+}
+
+class ViewerFiles : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("ego3dpose-viewer-test-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir_ / "viewer");
+    std::ofstream(dir_ / "viewer" / "index.html") << "<!doctype html><title>v</title>";
+    std::ofstream(dir_ / "viewer" / "viewer.js") << "console.log(1);";
+    std::ofstream(dir_ / "secret.txt") << "not for the web";
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::filesystem::path dir_;
+};
+
+TEST_F(ViewerFiles, HttpGetOnTheWebSocketPortServesTheBundleAndNothingOutsideIt) {
+  PublishConfig config = test_config();
+  config.viewer_root = (dir_ / "viewer").string();
+  PoseServer server(config, test_hello());
+  server.start();
+  const uint16_t port = server.websocket_port();
+
+  const auto index = http_request(port, http::verb::get, "/");
+  EXPECT_EQ(index.result(), http::status::ok);
+  EXPECT_EQ(index.body(), "<!doctype html><title>v</title>");
+  EXPECT_EQ(index[http::field::content_type], "text/html; charset=utf-8");
+  const auto script = http_request(port, http::verb::get, "/viewer.js?v=2");
+  EXPECT_EQ(script.result(), http::status::ok);
+  EXPECT_EQ(script.body(), "console.log(1);");
+  EXPECT_EQ(script[http::field::content_type], "text/javascript; charset=utf-8");
+  const auto head = http_request(port, http::verb::head, "/viewer.js");
+  EXPECT_EQ(head.result(), http::status::ok);
+  EXPECT_EQ(head[http::field::content_length], "15");
+
+  for (const char* outside : {"/../secret.txt", "/%2e%2e/secret.txt", "//secret.txt", "/.hidden",
+                              "/missing.js", "/sub/viewer.js", "secret.txt"}) {
+    const auto reply = http_request(port, http::verb::get, outside);
+    EXPECT_EQ(reply.result(), http::status::not_found) << outside;
+    EXPECT_EQ(reply.body().find("not for the web"), std::string::npos) << outside;
+  }
+  const auto post = http_request(port, http::verb::post, "/");
+  EXPECT_EQ(post.result(), http::status::method_not_allowed);
+  EXPECT_EQ(post[http::field::allow], "GET, HEAD");
+
+  // Page loads are neither clients nor bad clients, and the WebSocket still works after them.
+  EXPECT_EQ(server.stats().bad_clients, 0u);
+  WsClient client(port);
+  std::string text;
+  ASSERT_FALSE(client.read(text));
+  EXPECT_TRUE(std::holds_alternative<HelloMessage>(decode_json_or_fail(text)));
+}
+
+TEST_F(ViewerFiles, WithoutTheBundleThePageSaysWhereItLooked) {
+  PublishConfig config = test_config();
+  config.viewer_root = (dir_ / "nowhere").string();
+  PoseServer server(config, test_hello());
+  server.start();
+  const auto reply = http_request(server.websocket_port(), http::verb::get, "/");
+  EXPECT_EQ(reply.result(), http::status::not_found);
+  EXPECT_NE(reply.body().find((dir_ / "nowhere" / "index.html").string()), std::string::npos)
+      << reply.body();
+  EXPECT_NE(reply.body().find("publish.viewer_root"), std::string::npos) << reply.body();
+}
+
+std::string base64_decode(const std::string& text) {
+  const std::string alphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  uint32_t bits = 0;
+  int count = 0;
+  for (const char c : text) {
+    if (c == '=') break;
+    bits = bits << 6 | static_cast<uint32_t>(alphabet.find(c));
+    count += 6;
+    if (count >= 8) {
+      count -= 8;
+      out.push_back(static_cast<char>((bits >> count) & 0xff));
+    }
+  }
+  return out;
+}
+
+TEST(PreviewFrames, Base64MatchesTheStandardAlphabetAndPadding) {
+  EXPECT_EQ(base64_encode(""), "");
+  EXPECT_EQ(base64_encode("f"), "Zg==");
+  EXPECT_EQ(base64_encode("fo"), "Zm8=");
+  EXPECT_EQ(base64_encode("foo"), "Zm9v");
+  EXPECT_EQ(base64_encode("foobar"), "Zm9vYmFy");
+  EXPECT_EQ(base64_encode(std::string("\xff\x00\xfe", 3)), "/wD+");
+}
+
+TEST(PreviewFrames, GoOnlyToWebSocketViewersThatAskAtTheConfiguredRate) {
+  PublishConfig config = test_config();
+  config.preview_rate_hz = 10.0f;
+  PoseServer server(config, test_hello());
+  server.start();
+  WsClient viewer(server.websocket_port());
+  WsClient plain(server.websocket_port());
+  std::string text;
+  ASSERT_FALSE(viewer.read(text));  // hello
+  ASSERT_FALSE(plain.read(text));
+  EXPECT_FALSE(server.wants_preview(1'000'000'000)) << "nobody asked for frames yet";
+
+  ASSERT_FALSE(viewer.write_text(R"({"type":"subscribe","frames":true})"));
+  const auto deadline = std::chrono::steady_clock::now() + kTimeout;
+  while (server.frame_viewers() == 0 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(1ms);
+  ASSERT_EQ(server.frame_viewers(), 1u);
+  // 10 Hz: a frame 50 ms after the last one is not due, one 100 ms after is (5% slack).
+  EXPECT_TRUE(server.wants_preview(2'000'000'000));
+  EXPECT_FALSE(server.wants_preview(2'050'000'000));
+  EXPECT_TRUE(server.wants_preview(2'096'000'000));
+  EXPECT_TRUE(server.wants_preview(1'000'000'000)) << "a replay that loops starts again";
+
+  auto frame = std::make_shared<PreviewFrame>();
+  frame->sequence = 42;
+  frame->capture_ns = 2'096'000'000;
+  frame->width = frame->height = 256;
+  frame->left_jpeg = std::string("\xff\xd8left\x00\xff\xd9", 8);
+  frame->right_jpeg = "right image";
+  frame->joints_2d_px[2] = 12.5f;  // left eye, joint 1
+  frame->joints_2d_px[3] = 200.0f;
+  frame->joints_2d_px[(16 + 15) * 2] = 255.0f;  // right eye, joint 15
+  frame->joints_2d_px[(16 + 15) * 2 + 1] = 0.0f;
+  server.publish_preview(frame);
+  ASSERT_FALSE(viewer.read(text));
+  const nlohmann::json got = nlohmann::json::parse(text);
+  ASSERT_EQ(got.at("type"), "frame") << text.substr(0, 200);
+  EXPECT_EQ(got.at("seq"), 42);
+  EXPECT_EQ(got.at("t_capture_ns"), 2'096'000'000);
+  EXPECT_EQ(got.at("width"), 256);
+  EXPECT_EQ(base64_decode(got.at("left_jpeg")), frame->left_jpeg);
+  EXPECT_EQ(base64_decode(got.at("right_jpeg")), frame->right_jpeg);
+  const auto& joints = got.at("joints_2d");
+  ASSERT_EQ(joints.size(), 2u);
+  ASSERT_EQ(joints[0].size(), 16u);
+  EXPECT_TRUE(joints[0][0].is_null()) << "NaN (no 2D estimate) is null";
+  EXPECT_EQ(joints[0][1], nlohmann::json::parse("[12.5,200]"));
+  EXPECT_EQ(joints[1][15], nlohmann::json::parse("[255,0]"));
+  server.publish(make_pose(7));
+  ASSERT_FALSE(viewer.read(text));
+  EXPECT_TRUE(std::holds_alternative<PoseFrame>(decode_json_or_fail(text)));
+  // The client that did not ask gets the pose and no frame.
+  ASSERT_FALSE(plain.read(text));
+  EXPECT_TRUE(std::holds_alternative<PoseFrame>(decode_json_or_fail(text))) << text.substr(0, 80);
+
+  ASSERT_FALSE(viewer.write_text(R"({"type":"subscribe","frames":false})"));
+  while (server.frame_viewers() != 0 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(1ms);
+  EXPECT_EQ(server.frame_viewers(), 0u);
+  EXPECT_FALSE(server.wants_preview(5'000'000'000));
+}
+
+TEST(PreviewFrames, AViewerThatLeavesNoLongerCounts) {
+  PoseServer server(test_config(), test_hello());
+  server.start();
+  {
+    WsClient viewer(server.websocket_port());
+    std::string text;
+    ASSERT_FALSE(viewer.read(text));
+    ASSERT_FALSE(viewer.write_text(R"({"type":"subscribe","frames":true})"));
+    const auto deadline = std::chrono::steady_clock::now() + kTimeout;
+    while (server.frame_viewers() == 0 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(1ms);
+    ASSERT_EQ(server.frame_viewers(), 1u);
+  }
+  ASSERT_TRUE(server.wait_for_clients_at_most(0, kTimeout));
+  EXPECT_EQ(server.frame_viewers(), 0u);
 }
 
 }  // namespace

@@ -179,8 +179,9 @@ TEST(Wire, NonFiniteValuesBecomeNullInJsonAndNanWhenRead) {
 
 TEST(Wire, ClientMessagesRoundTripInBothEncodings) {
   const std::vector<ClientMessage> messages = {
-      SubscribeMessage{Format::kJson, 15.5f, false}, SubscribeMessage{Format::kBinary, 0.0f, true},
-      SubscribeMessage{std::nullopt, std::nullopt, std::nullopt}, PingMessage{0},
+      SubscribeMessage{Format::kJson, 15.5f, false, true},
+      SubscribeMessage{Format::kBinary, 0.0f, true, false},
+      SubscribeMessage{std::nullopt, std::nullopt, std::nullopt, std::nullopt}, PingMessage{0},
       PingMessage{0x0a0a0a0a0a0a0a0aull}};  // payload of newline bytes: must not be trimmed
   for (const ClientMessage& message : messages) {
     for (const std::string& bytes : {encode_binary(message), encode_json(message)}) {
@@ -197,12 +198,12 @@ TEST(Wire, ClientMessagesRoundTripInBothEncodings) {
 
 TEST(Wire, ClientStreamIsFramedIncrementallyAtEveryByteBoundary) {
   // Mixed encodings, with blank lines and CRLF (nc, telnet) between messages.
-  const std::string stream = encode_binary(ClientMessage{PingMessage{1}}) + "\r\n" +
-                             encode_json(ClientMessage{SubscribeMessage{Format::kJson, 5.0f, {}}}) +
-                             "\n" + encode_binary(ClientMessage{SubscribeMessage{{}, {}, false}}) +
-                             "{\"type\":\"ping\",\"token\":9}\r\n" +
-                             "{\"type\":\"future_message\",\"x\":1}\n" +
-                             encode_json(ClientMessage{PingMessage{2}});
+  const std::string stream =
+      encode_binary(ClientMessage{PingMessage{1}}) + "\r\n" +
+      encode_json(ClientMessage{SubscribeMessage{Format::kJson, 5.0f, {}, {}}}) + "\n" +
+      encode_binary(ClientMessage{SubscribeMessage{{}, {}, false, {}}}) +
+      "{\"type\":\"ping\",\"token\":9}\r\n" + "{\"type\":\"future_message\",\"x\":1}\n" +
+      encode_json(ClientMessage{PingMessage{2}});
   for (size_t split = 0; split <= stream.size(); ++split) {
     // Deliver the first `split` bytes, then the rest, as a socket might.
     std::string buffer;
@@ -223,8 +224,8 @@ TEST(Wire, ClientStreamIsFramedIncrementallyAtEveryByteBoundary) {
     }
     ASSERT_EQ(got.size(), 5u) << "split " << split;
     EXPECT_TRUE(got[0] == ClientMessage{PingMessage{1}});
-    EXPECT_TRUE((got[1] == ClientMessage{SubscribeMessage{Format::kJson, 5.0f, {}}}));
-    EXPECT_TRUE((got[2] == ClientMessage{SubscribeMessage{{}, {}, false}}));
+    EXPECT_TRUE((got[1] == ClientMessage{SubscribeMessage{Format::kJson, 5.0f, {}, {}}}));
+    EXPECT_TRUE((got[2] == ClientMessage{SubscribeMessage{{}, {}, false, {}}}));
     EXPECT_TRUE(got[3] == ClientMessage{PingMessage{9}});
     EXPECT_TRUE(got[4] == ClientMessage{PingMessage{2}});
     EXPECT_EQ(ignored, 1u) << "unknown JSON type is skipped, not an error";
@@ -268,15 +269,20 @@ TEST(Wire, GarbageIsRejectedWithAReasonAsSoonAsItIsRecognisable) {
   EXPECT_EQ(scan_text("{\"type\":\"subscribe\",\"max_rate_hz\":\"5\"}\n").status,
             ScanStatus::kError);
   EXPECT_EQ(scan_text("{\"type\":\"subscribe\",\"status\":1}\n").status, ScanStatus::kError);
+  EXPECT_EQ(scan_text("{\"type\":\"subscribe\",\"frames\":\"yes\"}\n").status, ScanStatus::kError);
   EXPECT_EQ(scan_text("{\"type\":\"ping\",\"token\":-3}\n").status, ScanStatus::kError);
   EXPECT_EQ(scan_text("{\"type\":\"ping\",\"token\":1.5}\n").status, ScanStatus::kError);
   EXPECT_EQ(scan_text("{\"type\":\"s\\ud800\"}\n").status, ScanStatus::kError);  // bad UTF-16
 
   // A binary subscribe with a NaN rate.
-  std::string nan_rate = encode_binary(ClientMessage{SubscribeMessage{{}, 1.0f, {}}});
+  std::string nan_rate = encode_binary(ClientMessage{SubscribeMessage{{}, 1.0f, {}, {}}});
   const float nan = std::numeric_limits<float>::quiet_NaN();
   std::memcpy(&nan_rate[kHeaderBytes + 4], &nan, 4);
   EXPECT_EQ(scan_text(nan_rate).status, ScanStatus::kError);
+  // A binary subscribe with a frames flag other than 0 (unchanged), 1 (on) or 2 (off).
+  std::string bad_frames = encode_binary(ClientMessage{SubscribeMessage{{}, 1.0f, {}, true}});
+  bad_frames[kHeaderBytes + 2] = 3;
+  EXPECT_EQ(scan_text(bad_frames).status, ScanStatus::kError);
 
   // Whole-message parsing (WebSocket) refuses truncation and trailing bytes.
   const std::string ping = encode_binary(ClientMessage{PingMessage{1}});
@@ -295,8 +301,8 @@ TEST(Wire, RandomAndMutatedInputNeverCrashesOrOverreads) {
     seeds.push_back(encode_binary(m));
     seeds.push_back(encode_json(m));
   }
-  seeds.push_back(encode_binary(ClientMessage{SubscribeMessage{Format::kJson, 30.0f, true}}));
-  seeds.push_back(encode_json(ClientMessage{SubscribeMessage{Format::kJson, 30.0f, true}}));
+  seeds.push_back(encode_binary(ClientMessage{SubscribeMessage{Format::kJson, 30.0f, true, true}}));
+  seeds.push_back(encode_json(ClientMessage{SubscribeMessage{Format::kJson, 30.0f, true, true}}));
   for (int iteration = 0; iteration < 20000; ++iteration) {
     std::string input = seeds[rng() % seeds.size()];
     const int edits = 1 + static_cast<int>(rng() % 4);

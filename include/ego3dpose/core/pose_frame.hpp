@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <string>
 
@@ -30,6 +31,28 @@ struct PoseFrame {
   std::array<float, unrealego::kNumLimbs * 3> limb_directions{};
   bool valid = false;       // false: no signal or a dropped frame; joints are stale or zero
   float confidence = 0.0f;  // 0..1, from the limb directions' norms (see docs/model.md)
+  // The network's 2D joints: left eye's 16 × (u, v), then the right eye's, in pixels of its
+  // S×S input images (centre of the top-left pixel = (0, 0)). NaN where the network has no 2D
+  // estimate (the head has no heatmap; variants without joint heatmaps have none at all).
+  std::array<float, 2 * unrealego::kNumJoints * 2> joints_2d_px = nan_joints_2d();
+
+  static constexpr std::array<float, 2 * unrealego::kNumJoints * 2> nan_joints_2d() {
+    std::array<float, 2 * unrealego::kNumJoints * 2> a{};
+    for (float& v : a) v = std::numeric_limits<float>::quiet_NaN();
+    return a;
+  }
+};
+
+// What the network saw, for the viewer page: both input images as JPEG and the 2D joints drawn
+// over them. Made a few times per second, only while a viewer asks for it.
+struct PreviewFrame {
+  uint64_t sequence = 0;
+  int64_t capture_ns = 0;
+  int width = 0;  // of each input image
+  int height = 0;
+  std::string left_jpeg;
+  std::string right_jpeg;
+  std::array<float, 2 * unrealego::kNumJoints * 2> joints_2d_px = PoseFrame::nan_joints_2d();
 };
 
 // Periodic health report the pipeline sends to clients and logs.

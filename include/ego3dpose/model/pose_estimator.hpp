@@ -38,6 +38,10 @@ struct PoseEstimate {
   // L: ‖raw limb-path output‖ (trained towards 1; the only confidence-like signal the released
   // network has, reference §10.4). Empty when the variant has no limb path.
   std::vector<float> limb_norms;
+  // 2·J×2: each eye's joints (left eye first) as (u, v) pixels of the S×S input image, at the
+  // peak of the joint's heatmap (the heatmap's pixel centre, so quantised to S/H pixels); NaN
+  // for joints without a heatmap (the head). Empty when the variant has no joint heatmaps.
+  std::vector<float> joints_2d_px;
   // Only when asked for: [2·NH][H][W] joint maps (left, right) and [4·L][H][W] PE maps
   // (L cos, L sin, R cos, R sin); empty when the variant has no such maps.
   std::vector<float> joint_heatmaps;

@@ -51,6 +51,16 @@ class PoseSink {
   virtual ~PoseSink() = default;
   virtual void publish(const std::shared_ptr<const PoseFrame>& pose) = 0;
   virtual void publish_status(const PipelineStatus& status) = 0;
+  // The viewer's preview of what the network saw: asked after each pose; a sink that answers
+  // true (it rate-limits itself) gets the frame's PreviewFrame. The default wants none, so the
+  // images are encoded only while someone looks.
+  virtual bool wants_preview(int64_t capture_ns) {
+    (void)capture_ns;
+    return false;
+  }
+  virtual void publish_preview(const std::shared_ptr<const PreviewFrame>& preview) {
+    (void)preview;
+  }
 };
 
 struct PipelineConfig {
@@ -93,6 +103,7 @@ class Pipeline {
   // The stages, shared by both modes.
   bool process(capture::StereoFrame&& frame);  // false: frame rejected (counted)
   void maybe_report(int64_t now_ns, bool force = false);
+  void maybe_preview(const PoseFrame& pose);
   std::shared_ptr<PoseFrame> free_pose();
   void note_capture_status(const capture::NextResult& result);
 
@@ -106,6 +117,9 @@ class Pipeline {
   NewestWinsSlot<capture::StereoFrame> slot_;
   std::vector<float> input_;                        // 2×3×S×S, reused every frame
   std::vector<std::shared_ptr<PoseFrame>> poses_;   // pool: reused when only we hold one
+  std::vector<char> preview_wanted_;                // per sink, for the current frame
+  cv::Mat preview_image_;                           // scratch of maybe_preview()
+  std::vector<uint8_t> preview_jpeg_;
   size_t next_pose_ = 0;
 
   std::thread capture_thread_;

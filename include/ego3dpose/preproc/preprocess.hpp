@@ -74,6 +74,7 @@ class ViewPreprocessor {
   Status run(const cv::Mat& image, ChannelOrder order, float* out_chw);
 
   const CropPlan& plan() const { return plan_; }
+  const PreprocConfig& config() const { return config_; }
   // The camera model of the output image, given the model of the source image.
   std::unique_ptr<CameraModel> output_camera(const CameraModel& source) const;
 
@@ -89,6 +90,11 @@ class ViewPreprocessor {
   cv::Mat resized_;
   std::vector<uint16_t> row_sums_;
 };
+
+// The inverse of the normalisation: the S×S 8-bit BGR image that `chw` (one view's 3×S×S
+// floats, as run() writes them) holds, e.g. to show what the network saw. `out` is reused when
+// it already has that size.
+void view_to_image(const float* chw, int size, const PreprocConfig& config, cv::Mat& out);
 
 // Both eyes of a rig: 2×3×S×S floats, left then right.
 // Thread contract: thread-bound.

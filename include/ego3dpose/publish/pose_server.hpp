@@ -4,11 +4,12 @@
 // every socket; each message is serialised once per encoding and shared by all clients; each
 // client has one write in flight and a bounded queue where the newest pose wins.
 //
-// Thread contract: publish(), publish_status(), stats(), client_count(), wait_for_clients() and
-// wait_for_clients_at_most() are thread-safe and may be called from any thread; publish() and
-// publish_status() never block on the network (they hand the value to the io thread through a
-// short mutex-guarded list). start() and stop() are called once each by the owner, not
-// concurrently with each other. The io thread is the implicit strand of every session.
+// Thread contract: publish(), publish_status(), wants_preview(), publish_preview(), stats(),
+// client_count(), frame_viewers(), wait_for_clients() and wait_for_clients_at_most() are
+// thread-safe and may be called from any thread; the publish calls never block on the network
+// (they hand the value to the io thread through a short mutex-guarded list). start() and stop()
+// are called once each by the owner, not concurrently with each other. The io thread is the
+// implicit strand of every session.
 
 #include <chrono>
 #include <cstdint>
@@ -67,6 +68,14 @@ class PoseServer {
   // Status messages are coalesced: only the newest one not yet sent is kept. Its `clients`
   // field is replaced by this server's client count.
   void publish_status(const PipelineStatus& status);
+  // Preview frames for the viewer page: wants_preview() says whether a viewer is subscribed and
+  // the frame captured at `capture_ns` is due (publish.preview_rate_hz, over all viewers); only
+  // then is a PreviewFrame worth making and handing to publish_preview() (coalesced: a viewer
+  // that is behind gets the newest). Called from the inference thread.
+  bool wants_preview(int64_t capture_ns);
+  void publish_preview(std::shared_ptr<const PreviewFrame> preview);
+  // WebSocket clients subscribed to preview frames.
+  uint32_t frame_viewers() const;
 
   // Bound ports after start() (the real one when the config asked for port 0); 0 if disabled.
   uint16_t tcp_port() const;

@@ -30,6 +30,14 @@ struct PublishConfig {
   // so a slow client's backlog sits in our newest-wins queue, not as seconds of stale poses in
   // the kernel.
   int send_buffer_bytes = 32768;
+  // The viewer page (viewer/), served over HTTP on the WebSocket port: `viewer_root` is the
+  // folder of its bundle; empty: the daemon looks next to its executable
+  // (<bin>/../share/ego3dpose/viewer, where the build and `cmake --install` put it).
+  bool viewer_enabled = true;
+  std::string viewer_root;
+  // At most this many preview frames (both input images as JPEG, with the 2D joints) per second
+  // to each viewer that subscribes to them; 0 = none.
+  float preview_rate_hz = 10.0f;
 
   void load(ConfigReader& reader);
   YAML::Node to_yaml() const;

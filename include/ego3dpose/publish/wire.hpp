@@ -45,6 +45,7 @@ enum class MessageType : uint16_t {
   kStatus = 3,
   kPong = 4,
   kError = 5,
+  kFrame = 6,  // the viewer's preview (JSON over WebSocket only)
   kSubscribe = 16,
   kPing = 17,
 };
@@ -104,8 +105,10 @@ struct SubscribeMessage {
   std::optional<Format> format;      // encoding of the messages the server sends from now on
   std::optional<float> max_rate_hz;  // 0 = every pose; > 0 = at most this many poses per second
   std::optional<bool> status;        // receive status messages (default on)
+  std::optional<bool> frames;        // receive preview frames (default off; WebSocket JSON only)
   bool operator==(const SubscribeMessage& other) const {
-    return format == other.format && max_rate_hz == other.max_rate_hz && status == other.status;
+    return format == other.format && max_rate_hz == other.max_rate_hz && status == other.status &&
+           frames == other.frames;
   }
 };
 
@@ -144,6 +147,11 @@ std::string encode_binary(const ServerMessage& message);
 // One JSON object followed by '\n'.
 std::string encode_json(const ServerMessage& message);
 std::string encode(const ServerMessage& message, Format format);
+
+// The preview frame, as one JSON object (no trailing newline): the images in base64. It has no
+// binary encoding: only browsers ask for it.
+std::string encode_preview_json(const PreviewFrame& frame);
+std::string base64_encode(std::string_view bytes);
 
 // ---- encoders (client messages), for clients and tests ---------------------------------------
 
