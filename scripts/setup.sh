@@ -33,7 +33,15 @@ packages=(
   # a 2-core machine); OpenBLAS through the BLAS alternatives gives 150-250 GFLOP/s, and every
   # Linear layer goes through BLAS.
   libopenblas0-openmp
+  # headless Chromium for the browser viewer's test (tests/viewer/test_viewer.mjs)
+  chromium
 )
+# Node.js and npm bundle the browser viewer (viewer/, cmake/Viewer.cmake). Debian's only where
+# there is no npm yet: a machine with Node.js from elsewhere (e.g. nodesource's nodejs, which
+# ships its own npm) keeps it, since Debian's npm package conflicts with that nodejs.
+if ! command -v npm >/dev/null 2>&1; then
+  packages+=(nodejs npm)
+fi
 
 as_root() {
   if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi

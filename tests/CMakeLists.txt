@@ -54,3 +54,12 @@ if(TARGET ego3dpose)
             ${PROJECT_SOURCE_DIR}/models/ego3dpose-lite.ckpt)
   set_tests_properties(soak_smoke PROPERTIES LABELS app)
 endif()
+
+# The browser viewer end to end: the daemon serves the bundle, headless Chromium checks the page.
+if(TARGET ego3dposed AND TARGET viewer)
+  add_test(NAME viewer_page
+    COMMAND ${EGO3DPOSE_NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/viewer/test_viewer.mjs
+            --daemon $<TARGET_FILE:ego3dposed> --config ${PROJECT_SOURCE_DIR}/config/ego3dpose.yaml
+            --screenshot ${CMAKE_CURRENT_BINARY_DIR}/viewer_page.png)
+  set_tests_properties(viewer_page PROPERTIES SKIP_RETURN_CODE 77 LABELS viewer TIMEOUT 90)
+endif()
