@@ -22,18 +22,46 @@ void append_big_endian(std::string& out, uint32_t v) {
 }
 
 // OSC string: the bytes, a NUL, then NULs up to a multiple of 4.
-void append_osc_string(std::string& out, const std::string& s) {
+void append_osc_string(std::string& out, std::string_view s) {
   out += s;
   out.append(4 - s.size() % 4, '\0');
 }
 
-std::string bone_message(const std::string& address, std::string_view name,
-                         const Eigen::Vector3d& p, const Eigen::Quaterniond& q) {
-  OscWriter m(address);
-  m.add(std::string(name));
+void append_osc_float(std::string& out, float value) {
+  uint32_t bits = 0;
+  std::memcpy(&bits, &value, sizeof(bits));
+  append_big_endian(out, bits);
+}
+
+// The in-place encoders of the per-pose path: `out` keeps its capacity from the last pose.
+void write_bone_message(std::string& out, std::string_view address, std::string_view name,
+                        const Eigen::Vector3d& p, const Eigen::Quaterniond& q) {
+  out.clear();
+  append_osc_string(out, address);
+  append_osc_string(out, ",sfffffff");
+  append_osc_string(out, name);
   for (double v : {p.x(), p.y(), p.z(), q.x(), q.y(), q.z(), q.w()})
-    m.add(static_cast<float>(v));
-  return m.bytes();
+    append_osc_float(out, static_cast<float>(v));
+}
+
+void begin_bundle(std::string& out) {
+  out.clear();
+  append_osc_string(out, "#bundle");
+  append_big_endian(out, 0);  // time tag 1: "immediately"
+  append_big_endian(out, 1);
+}
+
+void add_to_bundle(std::string& bundle, const std::string& message) {
+  append_big_endian(bundle, static_cast<uint32_t>(message.size()));
+  bundle += message;
+}
+
+// The next datagram buffer of `frame`, cleared (grown only the first time).
+std::string& next_packet(VmcFrame& frame) {
+  if (frame.count == frame.packets.size()) frame.packets.emplace_back();
+  std::string& packet = frame.packets[frame.count++];
+  packet.clear();
+  return packet;
 }
 
 }  // namespace
@@ -68,9 +96,7 @@ OscWriter& OscWriter::add(int32_t value) {
 
 OscWriter& OscWriter::add(float value) {
   tags_ += 'f';
-  uint32_t bits = 0;
-  std::memcpy(&bits, &value, sizeof(bits));
-  append_big_endian(arguments_, bits);
+  append_osc_float(arguments_, value);
   return *this;
 }
 
@@ -90,48 +116,60 @@ std::string OscWriter::bytes() const {
 
 std::string osc_bundle(const std::vector<std::string>& messages) {
   std::string out;
-  append_osc_string(out, "#bundle");
-  append_big_endian(out, 0);  // time tag 1: "immediately"
-  append_big_endian(out, 1);
-  for (const std::string& m : messages) {
-    append_big_endian(out, static_cast<uint32_t>(m.size()));
-    out += m;
-  }
+  begin_bundle(out);
+  for (const std::string& m : messages)
+    add_to_bundle(out, m);
   return out;
+}
+
+void encode_vmc_frame(const HumanoidPose& pose, double time_s, const VmcConfig& receiver,
+                      VmcFrame& out) {
+  constexpr size_t kMessages = 3 + kNumHumanoidBones;
+  out.messages.resize(kMessages);
+  std::string& ok = out.messages[0];
+  ok.clear();
+  append_osc_string(ok, "/VMC/Ext/OK");
+  append_osc_string(ok, ",i");
+  append_big_endian(ok, 1);
+  std::string& time = out.messages[1];
+  time.clear();
+  append_osc_string(time, "/VMC/Ext/T");
+  append_osc_string(time, ",f");
+  append_osc_float(time, static_cast<float>(time_s));
+  const Eigen::Quaterniond root =
+      receiver.root_yaw_flip ? Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY()))
+                             : Eigen::Quaterniond::Identity();
+  write_bone_message(out.messages[2], "/VMC/Ext/Root/Pos", "root", Eigen::Vector3d::Zero(), root);
+  for (int b = 0; b < kNumHumanoidBones; ++b) {
+    const auto bone = static_cast<HumanoidBone>(b);
+    const auto i = static_cast<size_t>(b);
+    write_bone_message(out.messages[3 + i], "/VMC/Ext/Bone/Pos", bone_name(bone),
+                       pose.local_position[i], pose.local_rotation[i]);
+  }
+
+  out.count = 0;
+  if (!receiver.bundle) {
+    for (const std::string& m : out.messages)
+      next_packet(out) += m;
+    return;
+  }
+  // Greedy packing: a bundle costs 16 bytes of header and 4 per element.
+  std::string* bundle = nullptr;
+  for (const std::string& m : out.messages) {
+    if (bundle == nullptr || bundle->size() + 4 + m.size() > kMaxPacketBytes) {
+      bundle = &next_packet(out);
+      begin_bundle(*bundle);
+    }
+    add_to_bundle(*bundle, m);
+  }
 }
 
 std::vector<std::string> encode_vmc_frame(const HumanoidPose& pose, double time_s,
                                           const VmcConfig& receiver) {
-  std::vector<std::string> messages;
-  messages.push_back(OscWriter("/VMC/Ext/OK").add(int32_t{1}).bytes());
-  messages.push_back(OscWriter("/VMC/Ext/T").add(static_cast<float>(time_s)).bytes());
-  const Eigen::Quaterniond root =
-      receiver.root_yaw_flip ? Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY()))
-                             : Eigen::Quaterniond::Identity();
-  messages.push_back(bone_message("/VMC/Ext/Root/Pos", "root", Eigen::Vector3d::Zero(), root));
-  for (int b = 0; b < kNumHumanoidBones; ++b) {
-    const auto bone = static_cast<HumanoidBone>(b);
-    const auto i = static_cast<size_t>(b);
-    messages.push_back(bone_message("/VMC/Ext/Bone/Pos", bone_name(bone), pose.local_position[i],
-                                    pose.local_rotation[i]));
-  }
-  if (!receiver.bundle) return messages;
-
-  // Greedy packing: a bundle costs 16 bytes of header and 4 per element.
-  std::vector<std::string> packets;
-  std::vector<std::string> batch;
-  size_t size = 16;
-  for (std::string& m : messages) {
-    if (!batch.empty() && size + 4 + m.size() > kMaxPacketBytes) {
-      packets.push_back(osc_bundle(batch));
-      batch.clear();
-      size = 16;
-    }
-    size += 4 + m.size();
-    batch.push_back(std::move(m));
-  }
-  if (!batch.empty()) packets.push_back(osc_bundle(batch));
-  return packets;
+  VmcFrame frame;
+  encode_vmc_frame(pose, time_s, receiver, frame);
+  frame.packets.resize(frame.count);
+  return std::move(frame.packets);
 }
 
 VmcSender::VmcSender(const VmcConfig& config, const Eigen::Matrix3d& avatar_from_camera)
@@ -161,7 +199,9 @@ void VmcSender::send(const PoseFrame& pose) {
   if (first_capture_ns_ < 0) first_capture_ns_ = pose.times.capture_ns;
   const double time_s = 1e-9 * static_cast<double>(pose.times.capture_ns - first_capture_ns_);
   const HumanoidPose humanoid = solve_humanoid(pose, avatar_from_camera_);
-  for (const std::string& packet : encode_vmc_frame(humanoid, time_s, config_)) {
+  encode_vmc_frame(humanoid, time_s, config_, frame_);
+  for (size_t i = 0; i < frame_.count; ++i) {
+    const std::string& packet = frame_.packets[i];
     const ssize_t n = ::sendto(fd_, packet.data(), packet.size(), MSG_NOSIGNAL,
                                reinterpret_cast<const sockaddr*>(address_.data()),
                                static_cast<socklen_t>(address_.size()));

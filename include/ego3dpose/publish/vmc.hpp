@@ -60,8 +60,18 @@ class OscWriter {
 // Wraps encoded messages in one bundle with the "immediately" time tag.
 std::string osc_bundle(const std::vector<std::string>& messages);
 
+// One pose's datagrams in buffers that are reused from pose to pose: once their capacity has
+// grown (the first pose), encoding into them allocates nothing.
+struct VmcFrame {
+  std::vector<std::string> messages;  // the encoded OSC messages
+  std::vector<std::string> packets;   // the first `count` are the datagrams to send
+  size_t count = 0;
+};
+
 // The datagrams of one pose for one receiver: bundles of at most kMaxPacketBytes, or one per
 // message when the receiver does not take bundles.
+void encode_vmc_frame(const HumanoidPose& pose, double time_s, const VmcConfig& receiver,
+                      VmcFrame& out);
 std::vector<std::string> encode_vmc_frame(const HumanoidPose& pose, double time_s,
                                           const VmcConfig& receiver);
 
@@ -88,6 +98,7 @@ class VmcSender {
   int fd_ = -1;
   std::vector<unsigned char> address_;  // the resolved sockaddr
   int64_t first_capture_ns_ = -1;
+  VmcFrame frame_;  // reused: sending allocates nothing per pose
   uint64_t sent_ = 0, dropped_ = 0;
 };
 
