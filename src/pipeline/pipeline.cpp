@@ -3,14 +3,18 @@
 #include <time.h>
 
 #include <fmt/format.h>
-#include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
 
+#include <ego3dpose/capture/mjpeg.hpp>
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/pipeline/systemd_notify.hpp>
 
 namespace ego3dpose::pipeline {
+
+namespace {
+constexpr int kPreviewJpegQuality = 80;
+}  // namespace
 
 int64_t monotonic_now_ns() {
   timespec ts{};
@@ -217,12 +221,18 @@ void Pipeline::maybe_preview(const PoseFrame& pose) {
   const int size = preprocessor_.view(0).plan().output_size;
   preview->width = preview->height = size;
   preview->joints_2d_px = pose.joints_2d_px;
+  // libjpeg-turbo directly (the capture module's encoder), not cv::imencode, whose codec lookup
+  // goes through GDAL on Debian's OpenCV.
+  if (!preview_encoder_) preview_encoder_ = std::make_unique<capture::MjpegEncoder>();
+  preview_jpeg_.resize(capture::MjpegEncoder::max_size(size, size));
   for (int eye = 0; eye < 2; ++eye) {
-    preproc::view_to_image(input_.data() + static_cast<size_t>(eye) * preprocessor_.floats_per_view(),
-                           size, preprocessor_.view(eye).config(), preview_image_);
-    cv::imencode(".jpg", preview_image_, preview_jpeg_, {cv::IMWRITE_JPEG_QUALITY, 80});
+    const size_t offset = static_cast<size_t>(eye) * preprocessor_.floats_per_view();
+    preproc::view_to_image(input_.data() + offset, size, preprocessor_.view(eye).config(),
+                           preview_image_);
+    const size_t bytes = preview_encoder_->encode(preview_image_, kPreviewJpegQuality,
+                                                  preview_jpeg_.data(), preview_jpeg_.size());
     std::string& jpeg = eye == 0 ? preview->left_jpeg : preview->right_jpeg;
-    jpeg.assign(preview_jpeg_.begin(), preview_jpeg_.end());
+    jpeg.assign(preview_jpeg_.begin(), preview_jpeg_.begin() + static_cast<std::ptrdiff_t>(bytes));
   }
   const std::shared_ptr<const PreviewFrame> shared = preview;
   for (size_t i = 0; i < sinks_.size(); ++i) {

@@ -8,8 +8,8 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 
+#include <ego3dpose/capture/mjpeg.hpp>
 #include <ego3dpose/core/rig.hpp>
 
 #include "support/frame_sources.hpp"
@@ -229,10 +229,12 @@ TEST(Pipeline, PreviewsShowWhatTheNetworkSawOnlyForFramesASinkAsksFor) {
   EXPECT_TRUE(std::isnan(first.joints_2d_px[0]));
   // The JPEGs decode to the preprocessed images: grey 60 on the left, 195 on the right.
   for (const auto& [jpeg, grey] : {std::pair{&first.left_jpeg, 60}, std::pair{&first.right_jpeg, 195}}) {
-    const std::vector<uint8_t> bytes(jpeg->begin(), jpeg->end());
-    const cv::Mat image = cv::imdecode(bytes, cv::IMREAD_COLOR);
-    ASSERT_EQ(image.rows, 16);
-    ASSERT_EQ(image.cols, 16);
+    // libjpeg-turbo, as the encoder (cv::imdecode's codec lookup locks GDAL's mutexes in an
+    // order ThreadSanitizer reports).
+    capture::MjpegDecoder decoder;
+    cv::Mat image(16, 16, CV_8UC3);
+    ASSERT_EQ(decoder.decode(reinterpret_cast<const uint8_t*>(jpeg->data()), jpeg->size(), image),
+              capture::MjpegStatus::kOk);
     const cv::Scalar mean = cv::mean(image);
     for (int c = 0; c < 3; ++c) EXPECT_NEAR(mean[c], grey, 3.0) << "channel " << c;
   }

@@ -31,6 +31,9 @@ namespace ego3dpose {
 class ConfigReader;
 }
 
+namespace ego3dpose::capture {
+class MjpegEncoder;
+}
 namespace ego3dpose::pipeline {
 
 class SystemdNotifier;
@@ -119,6 +122,7 @@ class Pipeline {
   std::vector<std::shared_ptr<PoseFrame>> poses_;   // pool: reused when only we hold one
   std::vector<char> preview_wanted_;                // per sink, for the current frame
   cv::Mat preview_image_;                           // scratch of maybe_preview()
+  std::unique_ptr<capture::MjpegEncoder> preview_encoder_;  // made on the first preview
   std::vector<uint8_t> preview_jpeg_;
   size_t next_pose_ = 0;
 
