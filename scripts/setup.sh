@@ -19,6 +19,8 @@ packages=(
   libtorch-dev libopencv-dev libeigen3-dev libspdlog-dev libfmt-dev libboost-dev
   libgtest-dev libgmock-dev libbenchmark-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
   libturbojpeg0-dev
+  # HDF5 (serial): EgoCap's training annotations (Ego_pose_stereo_cleaned.hdf5, src/data)
+  libhdf5-dev
   # (no libsystemd: the sd_notify protocol is one datagram, implemented in src/pipeline; no
   # libv4l: capture talks to the kernel's V4L2 ioctls directly, through linux/videodev2.h)
   # systemd-analyze checks the unit file in the tests; python3 runs the example client's test

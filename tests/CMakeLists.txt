@@ -15,6 +15,10 @@ foreach(module IN LISTS EGO3DPOSE_MODULES)
     ego3dpose_test_dir(${module} ego3dpose::${module})
   endif()
 endforeach()
+# The EgoCap reader's test writes its HDF5 fixtures with the HDF5 C API.
+if(TARGET data_test_egocap)
+  target_link_libraries(data_test_egocap PRIVATE ego3dpose::hdf5)
+endif()
 # Sanitizer builds have only model's torch-free part: its tests alone.
 if(NOT TARGET ego3dpose_model)
   ego3dpose_test(model_test_checkpoint_format SOURCES model/test_checkpoint_format.cpp
