@@ -49,7 +49,9 @@ class NewestWinsSlot {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     for (;;) {
       if (auto item = try_take()) return item;
-      if (closed_.load()) return std::nullopt;
+      // Closed: look once more, since the producer's last put() may have landed between the
+      // look above and the close (it happens before the close, so this look sees it).
+      if (closed_.load()) return try_take();
       waiting_.store(true);
       // Re-check after announcing the wait: a put() in between has either seen `waiting_` (and
       // posts) or published before our check (and we find it here).
@@ -57,7 +59,10 @@ class NewestWinsSlot {
         waiting_.store(false);
         return item;
       }
-      if (closed_.load()) return std::nullopt;
+      if (closed_.load()) {
+        waiting_.store(false);
+        return try_take();
+      }
       const auto now = std::chrono::steady_clock::now();
       if (now >= deadline) {
         waiting_.store(false);
