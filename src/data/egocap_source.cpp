@@ -15,6 +15,8 @@
 #include <ego3dpose/data/egocap_source.hpp>
 #include <ego3dpose/data/unrealego_format.hpp>
 
+#include "view_input.hpp"
+
 namespace ego3dpose::data {
 namespace {
 
@@ -161,15 +163,8 @@ StereoSample EgoCapSource::load(size_t index) const {
     to_image.scale_u = to_image.scale_v = s;
     to_image.offset_u = to_image.offset_v = 0.5 * s - 0.5;
     const auto camera = sensor.transformed(to_image, image.cols, image.rows);
-    const bool flip = v == 0 ? options_.preproc.flip_left : options_.preproc.flip_right;
-    const preproc::CropPlan plan = preproc::plan_egocap_crop(*camera, S, flip);
-    preproc::ViewPreprocessor pre(plan, options_.preproc);
-    sample.images[i].resize(3 * static_cast<size_t>(S) * static_cast<size_t>(S));
-    const preproc::Status status =
-        pre.run(image, preproc::ChannelOrder::kBgr, sample.images[i].data());
-    if (status != preproc::Status::kOk) {
-      throw DatasetError(path + ": " + preproc::describe(status, image, plan));
-    }
+    const preproc::CropPlan plan =
+        preprocess_view(*camera, image, v, options_.preproc, path, sample.images[i]);
     for (const auto& p : f.joints_px[i])
       pts2d[i].push_back(plan.source_to_output.apply(to_image.apply(p)));
   }

@@ -10,7 +10,25 @@
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/loader.hpp>
 
+#include "view_input.hpp"
+
 namespace ego3dpose::data {
+
+preproc::CropPlan preprocess_view(const CameraModel& camera, const cv::Mat& image, int view,
+                                  const preproc::PreprocConfig& config, const std::string& path,
+                                  std::vector<float>& out) {
+  const int s = config.output_size;
+  const bool flip = view == 0 ? config.flip_left : config.flip_right;
+  const preproc::CropPlan plan = preproc::plan_egocap_crop(camera, s, flip);
+  preproc::ViewPreprocessor pre(plan, config);
+  out.resize(3 * static_cast<size_t>(s) * static_cast<size_t>(s));
+  const preproc::Status status = pre.run(image, preproc::ChannelOrder::kBgr, out.data());
+  if (status != preproc::Status::kOk) {
+    throw DatasetError(path + ": " + preproc::describe(status, image, plan));
+  }
+  return plan;
+}
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -68,15 +86,8 @@ StereoSample DatasetSource::load(size_t index) const {
       fallback = centred_model(image.cols, image.rows);
       camera = fallback.get();
     }
-    const bool flip = v == 0 ? options_.preproc.flip_left : options_.preproc.flip_right;
-    const preproc::CropPlan plan = preproc::plan_egocap_crop(*camera, S, flip);
-    preproc::ViewPreprocessor pre(plan, options_.preproc);
-    sample.images[i].resize(3 * static_cast<size_t>(S) * static_cast<size_t>(S));
-    const preproc::Status status =
-        pre.run(image, preproc::ChannelOrder::kBgr, sample.images[i].data());
-    if (status != preproc::Status::kOk) {
-      throw DatasetError(path + ": " + preproc::describe(status, image, plan));
-    }
+    const preproc::CropPlan plan =
+        preprocess_view(*camera, image, v, options_.preproc, path, sample.images[i]);
     pts3d[i] = rec.pts3d(v, ref.json_path);
     // 2D joints are in the stored image's pixels; scale them when the JSON says the image had
     // another size (e.g. UnrealEgo's 1024 labels with images stored smaller).

@@ -1,32 +1,13 @@
 // The pipeline's steady state allocates nothing per frame: frames come from a pool, the input
 // tensor and PoseFrames are reused, the hand-off is a preallocated triple buffer.
 // Checked by counting every operator new in this process while frames flow.
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
 #include <gtest/gtest.h>
 
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/pipeline/pipeline.hpp>
 
+#include "support/count_allocations.hpp"
 #include "support/frame_sources.hpp"
-
-// The replacement operators below pair malloc with free; GCC cannot see that across inlining.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<uint64_t> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  if (void* p = std::malloc(size ? size : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace ego3dpose::pipeline {
 namespace {
@@ -60,10 +41,10 @@ TEST(PipelineAllocations, SteadyStateAllocatesNothingPerFrame) {
   config.status_period_ms = 60000;  // reports (once a second in the daemon) are not per frame
   Pipeline pipeline(source, pre, model, {&sink}, config);
   for (int i = 0; i < 50; ++i) ASSERT_EQ(pipeline.step(10ms), Pipeline::StepResult::kPose);  // warm-up
-  g_counting = true;
+  test::g_counting = true;
   for (int i = 0; i < 1000; ++i) ASSERT_EQ(pipeline.step(10ms), Pipeline::StepResult::kPose);
-  g_counting = false;
-  EXPECT_EQ(g_allocations.load(), 0u);
+  test::g_counting = false;
+  EXPECT_EQ(test::g_allocations.load(), 0u);
   EXPECT_EQ(sink.last->sequence, 1049u);
 }
 

@@ -1,10 +1,6 @@
 // With VMC on, the daemon's per-pose path still allocates nothing once warm: VmcSender solves the
 // bone rotations in fixed-size Eigen values and encodes the datagrams into buffers it reuses.
 // Checked by counting every operator new in this process while poses are sent.
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -12,27 +8,8 @@
 
 #include <ego3dpose/publish/vmc.hpp>
 
+#include "support/count_allocations.hpp"
 #include "support/ports.hpp"
-
-// The replacement operators below pair malloc with free; GCC cannot see that across inlining.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<uint64_t> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  if (void* p = std::malloc(size ? size : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
 
 namespace ego3dpose::publish {
 namespace {
@@ -61,15 +38,15 @@ TEST(VmcAllocations, SendingAPoseAllocatesNothingOnceWarm) {
     pose.valid = true;
     pose.times.capture_ns = 1'000'000'000;
     sender.send(pose);  // warm-up: the buffers grow to their size here
-    g_allocations = 0;
-    g_counting = true;
+    test::g_allocations = 0;
+    test::g_counting = true;
     for (int f = 0; f < 200; ++f) {
       pose.times.capture_ns += 33'333'333;
       pose.joints_m[0] += 0.001f;
       sender.send(pose);
     }
-    g_counting = false;
-    EXPECT_EQ(g_allocations.load(), 0u) << (bundle ? "bundled" : "one datagram per message");
+    test::g_counting = false;
+    EXPECT_EQ(test::g_allocations.load(), 0u) << (bundle ? "bundled" : "one datagram per message");
     EXPECT_GT(sender.datagrams_sent(), 200u);
     EXPECT_EQ(sender.datagrams_dropped(), 0u);
   }
