@@ -76,6 +76,9 @@ publish:
   drain_timeout_ms: 500     # on stop: time clients get to receive what is queued
   handshake_timeout_ms: 5000  # WebSocket upgrade
   send_buffer_bytes: 32768  # per-client socket buffer (small: stale poses wait in our queue)
+  viewer_enabled: true      # the viewer page at http://127.0.0.1:7452/ (docs/clients.md)
+  viewer_root: ""           # its files; "" = <bin>/../share/ego3dpose/viewer beside the daemon
+  preview_rate_hz: 10       # input images + 2D joints sent to viewers per second (0 = none)
 
 smoothing:                # One Euro filter per joint, timed by capture timestamps (docs/clients.md)
   enabled: true
