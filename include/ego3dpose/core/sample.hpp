@@ -16,9 +16,11 @@ struct StereoSample {
   std::array<std::vector<float>, 2> images;
   int image_size = 256;
   std::array<targets::ViewTargets, 2> targets;
-  // 16×3 pelvis-relative joints in the left camera's orientation, metres, reference §1.1 order.
+  // J×3 joints in the left camera's orientation, metres: UnrealEgo's 16, pelvis-relative, in
+  // reference §1.1 order; or EgoCap's 18 in its §1.3 order, in camera 0's frame (EgoCap has no
+  // pelvis; data::EgoCapSource).
   std::vector<float> pose_local_m;
-  // 14×3 unit limb directions (targets::limb_orientations of the same pose).
+  // L×3 unit limb directions (targets::limb_orientations of the same pose; 14 or EgoCap's 16).
   std::vector<float> limb_directions;
   std::string category;  // motion category id ("001".."030") or our own name
   std::string id;        // sequence/frame, for reports
