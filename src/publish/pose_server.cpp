@@ -104,6 +104,13 @@ class TcpSession final : public Session {
 
 }  // namespace
 
+bool too_soon_for_rate(int64_t since_ns, float rate_hz) {
+  // 5% slack so a stream at exactly the requested rate passes despite timestamp jitter; a
+  // timestamp that goes back (a replay that loops) restarts the count.
+  const double min_gap_ns = 0.95e9 / static_cast<double>(rate_hz);
+  return since_ns >= 0 && static_cast<double>(since_ns) < min_gap_ns;
+}
+
 int64_t monotonic_now_ns() {
   // std::chrono::steady_clock is CLOCK_MONOTONIC on Linux, the clock of our frame timestamps.
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -196,15 +203,10 @@ void Session::deliver(const OutgoingPtr& message) {
     write_next();
     return;
   }
-  if (max_rate_hz_ > 0.0f && last_pose_ns_) {
-    const int64_t since = message->time_ns - *last_pose_ns_;
-    // 5% slack so a stream at exactly the requested rate passes despite timestamp jitter; a
-    // timestamp that goes back (a replay that loops) restarts the count.
-    const double min_gap_ns = 0.95e9 / static_cast<double>(max_rate_hz_);
-    if (since >= 0 && static_cast<double>(since) < min_gap_ns) {
-      ++stats_.poses_rate_limited;
-      return;
-    }
+  if (max_rate_hz_ > 0.0f && last_pose_ns_ &&
+      too_soon_for_rate(message->time_ns - *last_pose_ns_, max_rate_hz_)) {
+    ++stats_.poses_rate_limited;
+    return;
   }
   last_pose_ns_ = message->time_ns;
   if (queued_poses_ >= static_cast<size_t>(core_.config().queue_depth)) {
@@ -600,44 +602,40 @@ void ServerCore::session_closed(Session* session) {
   maybe_finish_stop();
 }
 
-void ServerCore::publish(std::shared_ptr<const PoseFrame> pose) {
-  if (!pose) return;
-  ++poses_published_;
+template <typename Store>
+void ServerCore::hand_off(Store&& store) {
   bool post = false;
   {
     std::lock_guard<std::mutex> lock(handoff_mutex_);
     if (!accepting_handoff_) return;
+    store();
+    post = !drain_posted_;  // one drain in flight takes everything handed off until it runs
+    drain_posted_ = true;
+  }
+  if (post) asio::post(io_, [this] { drain_handoff(); });
+}
+
+void ServerCore::publish(std::shared_ptr<const PoseFrame> pose) {
+  if (!pose) return;
+  ++poses_published_;
+  hand_off([&] {
     if (handoff_poses_.size() >= handoff_capacity_) {
       handoff_poses_.erase(handoff_poses_.begin());
       ++handoff_drops_;
     }
     handoff_poses_.push_back(std::move(pose));
-    post = !drain_posted_;
-    drain_posted_ = true;
-  }
-  if (post) asio::post(io_, [this] { drain_handoff(); });
+  });
 }
 
 void ServerCore::publish_status(const PipelineStatus& status) {
-  bool post = false;
-  {
-    std::lock_guard<std::mutex> lock(handoff_mutex_);
-    if (!accepting_handoff_) return;
-    handoff_status_ = status;
-    post = !drain_posted_;
-    drain_posted_ = true;
-  }
-  if (post) asio::post(io_, [this] { drain_handoff(); });
+  hand_off([&] { handoff_status_ = status; });
 }
 
 bool ServerCore::wants_preview(int64_t capture_ns) {
   if (config_.preview_rate_hz <= 0.0f || frame_viewers_.load() == 0) return false;
-  // The same 5% slack as max_rate_hz; a timestamp that goes back (a looping replay) restarts.
-  const auto min_gap_ns =
-      static_cast<int64_t>(0.95e9 / static_cast<double>(config_.preview_rate_hz));
   const int64_t last = last_preview_ns_.load();
-  if (last != std::numeric_limits<int64_t>::min() && capture_ns >= last &&
-      capture_ns - last < min_gap_ns) {
+  if (last != std::numeric_limits<int64_t>::min() &&
+      too_soon_for_rate(capture_ns - last, config_.preview_rate_hz)) {
     return false;
   }
   last_preview_ns_.store(capture_ns);
@@ -646,15 +644,7 @@ bool ServerCore::wants_preview(int64_t capture_ns) {
 
 void ServerCore::publish_preview(std::shared_ptr<const PreviewFrame> preview) {
   if (!preview) return;
-  bool post = false;
-  {
-    std::lock_guard<std::mutex> lock(handoff_mutex_);
-    if (!accepting_handoff_) return;
-    handoff_preview_ = std::move(preview);
-    post = !drain_posted_;
-    drain_posted_ = true;
-  }
-  if (post) asio::post(io_, [this] { drain_handoff(); });
+  hand_off([&] { handoff_preview_ = std::move(preview); });
 }
 
 void ServerCore::drain_handoff() {

@@ -52,6 +52,9 @@ class ServerCore;
 enum class CloseKind { kRefused, kBadMessage, kShutdown };
 
 int64_t monotonic_now_ns();
+// Whether a message `since_ns` after the last one sent comes too soon for `rate_hz` (max_rate_hz,
+// preview_rate_hz).
+bool too_soon_for_rate(int64_t since_ns, float rate_hz);
 
 // One client connection. The base class owns the queue policy; subclasses own the transport.
 class Session : public std::enable_shared_from_this<Session> {
@@ -183,6 +186,9 @@ class ServerCore {
   void listen(Transport transport, int port);
   void accept_next(Listener& listener);
   void on_accept(Listener& listener, const error_code& ec, tcp::socket socket);
+  // Runs `store` under the hand-off mutex (unless stopping) and posts one drain_handoff().
+  template <typename Store>
+  void hand_off(Store&& store);
   void drain_handoff();
   void begin_stop();
   void maybe_finish_stop();

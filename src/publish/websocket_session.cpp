@@ -29,6 +29,10 @@ struct HttpReply {
   std::string body;
 };
 
+HttpReply text_reply(http::status status, std::string body) {
+  return {status, "text/plain; charset=utf-8", std::move(body)};
+}
+
 std::string_view content_type_of(std::string_view name) {
   const auto ends_with = [&](std::string_view suffix) {
     return name.size() >= suffix.size() && name.substr(name.size() - suffix.size()) == suffix;
@@ -59,34 +63,35 @@ HttpReply viewer_reply(const PublishConfig& config, std::string_view target) {
   std::string_view path = target.substr(0, target.find('?'));
   if (path == "/") path = "/index.html";
   if (!config.viewer_enabled) {
-    return {http::status::not_found, "text/plain; charset=utf-8",
-            "ego3dpose: the viewer page is turned off (publish.viewer_enabled); the WebSocket "
-            "pose stream is on this port\n"};
+    return text_reply(http::status::not_found,
+                      "ego3dpose: the viewer page is turned off (publish.viewer_enabled); the "
+                      "WebSocket pose stream is on this port\n");
   }
   const std::string_view name = path.empty() ? path : path.substr(1);
   if (path.front() != '/' || !safe_file_name(name)) {
-    return {http::status::not_found, "text/plain; charset=utf-8", "not found\n"};
+    return text_reply(http::status::not_found, "not found\n");
   }
   const std::string file = config.viewer_root + "/" + std::string(name);
   std::ifstream in(file, std::ios::binary);
   if (!in) {
     if (name == "index.html") {
-      return {http::status::not_found, "text/plain; charset=utf-8",
-              "ego3dpose: the viewer page is not installed (no " + file +
-                  "; set publish.viewer_root); the WebSocket pose stream is on this port\n"};
+      return text_reply(http::status::not_found,
+                        "ego3dpose: the viewer page is not installed (no " + file +
+                            "; set publish.viewer_root); the WebSocket pose stream is on this "
+                            "port\n");
     }
-    return {http::status::not_found, "text/plain; charset=utf-8", "not found\n"};
+    return text_reply(http::status::not_found, "not found\n");
   }
   std::ostringstream body;
   body << in.rdbuf();
   if (!in.good() && !in.eof()) {
-    return {http::status::internal_server_error, "text/plain; charset=utf-8",
-            "could not read " + std::string(name) + "\n"};
+    return text_reply(http::status::internal_server_error,
+                      "could not read " + std::string(name) + "\n");
   }
   std::string bytes = std::move(body).str();
   if (bytes.size() > kMaxViewerFileBytes) {
-    return {http::status::internal_server_error, "text/plain; charset=utf-8",
-            std::string(name) + " is too large to serve\n"};
+    return text_reply(http::status::internal_server_error,
+                      std::string(name) + " is too large to serve\n");
   }
   return {http::status::ok, std::string(content_type_of(name)), std::move(bytes)};
 }
@@ -134,8 +139,7 @@ class WebSocketSession final : public Session {
     const bool head = request.method() == http::verb::head;
     HttpReply reply;
     if (request.method() != http::verb::get && !head) {
-      reply = {http::status::method_not_allowed, "text/plain; charset=utf-8",
-               "only GET and HEAD\n"};
+      reply = text_reply(http::status::method_not_allowed, "only GET and HEAD\n");
     } else {
       const auto target = request.target();
       reply = viewer_reply(core_.config(), std::string_view(target.data(), target.size()));

@@ -320,6 +320,14 @@ std::string base64_decode(const std::string& text) {
   return out;
 }
 
+// A subscribe is handled on the server's io thread: wait (at most kTimeout) for its effect.
+uint32_t wait_for_frame_viewers(const PoseServer& server, uint32_t count) {
+  const auto deadline = std::chrono::steady_clock::now() + kTimeout;
+  while (server.frame_viewers() != count && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(1ms);
+  return server.frame_viewers();
+}
+
 TEST(PreviewFrames, Base64MatchesTheStandardAlphabetAndPadding) {
   EXPECT_EQ(base64_encode(""), "");
   EXPECT_EQ(base64_encode("f"), "Zg==");
@@ -342,10 +350,7 @@ TEST(PreviewFrames, GoOnlyToWebSocketViewersThatAskAtTheConfiguredRate) {
   EXPECT_FALSE(server.wants_preview(1'000'000'000)) << "nobody asked for frames yet";
 
   ASSERT_FALSE(viewer.write_text(R"({"type":"subscribe","frames":true})"));
-  const auto deadline = std::chrono::steady_clock::now() + kTimeout;
-  while (server.frame_viewers() == 0 && std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(1ms);
-  ASSERT_EQ(server.frame_viewers(), 1u);
+  ASSERT_EQ(wait_for_frame_viewers(server, 1), 1u);
   // 10 Hz: a frame 50 ms after the last one is not due, one 100 ms after is (5% slack).
   EXPECT_TRUE(server.wants_preview(2'000'000'000));
   EXPECT_FALSE(server.wants_preview(2'050'000'000));
@@ -385,9 +390,7 @@ TEST(PreviewFrames, GoOnlyToWebSocketViewersThatAskAtTheConfiguredRate) {
   EXPECT_TRUE(std::holds_alternative<PoseFrame>(decode_json_or_fail(text))) << text.substr(0, 80);
 
   ASSERT_FALSE(viewer.write_text(R"({"type":"subscribe","frames":false})"));
-  while (server.frame_viewers() != 0 && std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(1ms);
-  EXPECT_EQ(server.frame_viewers(), 0u);
+  EXPECT_EQ(wait_for_frame_viewers(server, 0), 0u);
   EXPECT_FALSE(server.wants_preview(5'000'000'000));
 }
 
@@ -399,10 +402,7 @@ TEST(PreviewFrames, AViewerThatLeavesNoLongerCounts) {
     std::string text;
     ASSERT_FALSE(viewer.read(text));
     ASSERT_FALSE(viewer.write_text(R"({"type":"subscribe","frames":true})"));
-    const auto deadline = std::chrono::steady_clock::now() + kTimeout;
-    while (server.frame_viewers() == 0 && std::chrono::steady_clock::now() < deadline)
-      std::this_thread::sleep_for(1ms);
-    ASSERT_EQ(server.frame_viewers(), 1u);
+    ASSERT_EQ(wait_for_frame_viewers(server, 1), 1u);
   }
   ASSERT_TRUE(server.wait_for_clients_at_most(0, kTimeout));
   EXPECT_EQ(server.frame_viewers(), 0u);
