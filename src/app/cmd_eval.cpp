@@ -1,8 +1,11 @@
 // `ego3dpose eval --model FILE --data DIR [--split test] [--json OUT]`: MPJPE and PA-MPJPE of a
 // checkpoint on a dataset split, overall, per motion category and per joint (the layout of the
 // paper's Table 1), in millimetres.
+#include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <map>
+#include <numeric>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -42,6 +45,64 @@ nlohmann::json summary_json(const metrics::ErrorSummary& s, const Skeleton& skel
   }
   return j;
 }
+
+// Stage 1's own accuracy: the distance between the peak of each predicted joint heatmap and the
+// peak of its target, in input pixels, for the joints whose target peak lies inside the map. It
+// tells a 2D error from a lifting error when the 3D figures are poor.
+class HeatmapPeakErrors {
+ public:
+  HeatmapPeakErrors(const Skeleton& skeleton, int image_size, int heatmap_size)
+      : heatmap_joints_(skeleton.heatmap_joints()),
+        num_joints_(skeleton.num_joints()),
+        size_(heatmap_size),
+        scale_(static_cast<double>(image_size) / heatmap_size) {}
+
+  void add(const StereoSample& sample, const model::PoseEstimate& estimate) {
+    if (estimate.joints_2d_px.empty()) return;  // a variant without joint heatmaps
+    const size_t plane = static_cast<size_t>(size_) * static_cast<size_t>(size_);
+    for (size_t view = 0; view < 2; ++view) {
+      const std::vector<float>& maps = sample.targets[view].joint_heatmaps;
+      if (maps.size() != heatmap_joints_.size() * plane) continue;
+      for (size_t k = 0; k < heatmap_joints_.size(); ++k) {
+        const float* map = maps.data() + k * plane;
+        const auto peak = std::max_element(map, map + plane);
+        if (*peak < 0.99F) continue;  // the target's peak is off the map: no 2D label to score
+        const auto index = static_cast<int>(peak - map);
+        const double gt_u = scale_ * (index % size_ + 0.5) - 0.5;
+        const double gt_v = scale_ * (index / size_ + 0.5) - 0.5;
+        const size_t at =
+            (view * static_cast<size_t>(num_joints_) + static_cast<size_t>(heatmap_joints_[k])) * 2;
+        errors_px_.push_back(std::hypot(static_cast<double>(estimate.joints_2d_px[at]) - gt_u,
+                                        static_cast<double>(estimate.joints_2d_px[at + 1]) - gt_v));
+      }
+    }
+  }
+
+  // Empty when nothing was scored.
+  nlohmann::json summary() const {
+    if (errors_px_.empty()) return nullptr;
+    std::vector<double> sorted = errors_px_;
+    std::sort(sorted.begin(), sorted.end());
+    const double mean =
+        std::accumulate(sorted.begin(), sorted.end(), 0.0) / static_cast<double>(sorted.size());
+    const auto within = [&](double px) {
+      const auto n = std::upper_bound(sorted.begin(), sorted.end(), px) - sorted.begin();
+      return 100.0 * static_cast<double>(n) / static_cast<double>(sorted.size());
+    };
+    return {{"joints", sorted.size()},
+            {"median_px", sorted[sorted.size() / 2]},
+            {"mean_px", mean},
+            {"within_8px_percent", within(8.0)},
+            {"within_16px_percent", within(16.0)}};
+  }
+
+ private:
+  std::vector<int> heatmap_joints_;
+  int num_joints_;
+  int size_;
+  double scale_;
+  std::vector<double> errors_px_;
+};
 
 // The share of joints under each error threshold (0..500 mm): all joints, and per joint group.
 void write_cdf(const std::string& path, const std::vector<double>& errors, const Skeleton& skeleton,
@@ -98,6 +159,7 @@ void run(const EvalArgs& args) {
   const Skeleton& skeleton = unrealego_skeleton();
   const std::vector<int> joints = skeleton.evaluated_joints();
   metrics::MetricAccumulator accumulator(joints);
+  HeatmapPeakErrors peaks(skeleton, estimator.image_size(), estimator.image_size() / 4);
   data::LoaderOptions lo;
   lo.batch_size = static_cast<size_t>(args.batch);
   lo.shuffle = false;
@@ -127,6 +189,7 @@ void run(const EvalArgs& args) {
         }
       }
       accumulator.add(batch[b].category, pred, gt);
+      peaks.add(batch[b], estimates[b]);
     }
     done += batch.size();
     std::cerr << fmt::format("\r{} / {} frames", done, source->size()) << std::flush;
@@ -152,12 +215,22 @@ void run(const EvalArgs& args) {
     std::cout << fmt::format("{:<14} {:>10.1f} {:>12.1f}\n", skeleton.joint(joints[k]).name,
                              overall.per_joint_mm[k], overall.per_joint_pa_mm[k]);
   }
+  const nlohmann::json peak_summary = peaks.summary();
+  if (!peak_summary.is_null()) {
+    std::cout << fmt::format(
+        "\njoint heatmap peaks (stage 1, {} joints in view): median {:.1f} px, mean {:.1f} px "
+        "from the target's peak; {:.1f} % within 8 px, {:.1f} % within 16 px of the {}-px input\n",
+        peak_summary["joints"].get<size_t>(), peak_summary["median_px"].get<double>(),
+        peak_summary["mean_px"].get<double>(), peak_summary["within_8px_percent"].get<double>(),
+        peak_summary["within_16px_percent"].get<double>(), estimator.image_size());
+  }
   if (!args.json.empty()) {
     nlohmann::json out;
     out["model"] = args.model;
     out["data"] = args.data;
     out["split"] = args.split;
     out["overall"] = summary_json(overall, skeleton, joints);
+    if (!peak_summary.is_null()) out["heatmap_peaks"] = peak_summary;
     for (const auto& [name, s] : categories)
       out["categories"][name] = summary_json(s, skeleton, joints);
     write_file_atomically(args.json, out.dump(2) + "\n");

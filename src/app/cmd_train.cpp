@@ -30,7 +30,8 @@ struct TrainArgs {
 };
 
 std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string& split,
-                                          int image_size) {
+                                          const model::ModelConfig& model) {
+  const int image_size = model.image_size;
   std::string kind = "blobs";
   data.get("kind", kind);
   if (kind == "dataset") {
@@ -38,6 +39,7 @@ std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string&
     data.require("root", root);
     data::SourceOptions options;
     options.preproc.output_size = image_size;
+    options.pe_representation = model.pe_representation;
     data.get("rig", options.rig_path);
     auto source = data::DatasetSource::open(root, split, options);
     if (source->size() == 0) return nullptr;
@@ -49,6 +51,7 @@ std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string&
   ConfigReader part = data.child(split);
   model::BlobSamplesConfig b;
   b.image_size = image_size;
+  b.pe_representation = model.pe_representation;
   int64_t count = split == "train" ? 64 : 0;
   part.get("count", count);
   part.check(count >= 0, "count", "must not be negative");
@@ -67,9 +70,8 @@ void run_train(const TrainArgs& args) {
   model::TrainerConfig config;
   config.load(root);
   ConfigReader data = root.child("data");
-  std::unique_ptr<SampleSource> train = make_source(data, "train", config.model.image_size);
-  std::unique_ptr<SampleSource> validation =
-      make_source(data, "validation", config.model.image_size);
+  std::unique_ptr<SampleSource> train = make_source(data, "train", config.model);
+  std::unique_ptr<SampleSource> validation = make_source(data, "validation", config.model);
   if (!train) root.fail("data", "names an empty training set");
   root.warn_unknown_keys();
   std::cout << "config:\n" << config.to_json() << "\n";

@@ -271,11 +271,52 @@ std::vector<float> limb_theta(const Skeleton& skeleton, const std::vector<Eigen:
   return theta;
 }
 
+namespace {
+struct PeRepresentationName {
+  PeRepresentation representation;
+  const char* name;
+};
+constexpr PeRepresentationName kPeRepresentationNames[] = {
+    {PeRepresentation::kTrig, "trig"},
+    {PeRepresentation::kLine, "line"},
+    {PeRepresentation::kAngle, "angle"},
+    {PeRepresentation::kDepth, "depth"},
+};
+}  // namespace
+
+int pe_maps_per_limb(PeRepresentation representation) {
+  return representation == PeRepresentation::kTrig ? 2 : 1;
+}
+
+std::string to_string(PeRepresentation representation) {
+  for (const auto& r : kPeRepresentationNames) {
+    if (r.representation == representation) return r.name;
+  }
+  return "unknown";
+}
+
+PeRepresentation pe_representation_from_string(std::string_view name) {
+  std::string valid;
+  for (const auto& r : kPeRepresentationNames) {
+    if (name == r.name) return r.representation;
+    valid += valid.empty() ? "" : ", ";
+    valid += r.name;
+  }
+  throw std::invalid_argument("unknown PE heatmap representation '" + std::string(name) +
+                              "' (valid: " + valid + ")");
+}
+
 void limb_line_maps(const Skeleton& skeleton, const std::vector<Eigen::Vector2d>& pts2d,
                     const TargetOptions& options, std::vector<float>& pixel_lengths,
-                    std::vector<float>& raw_maps) {
+                    std::vector<float>& raw_maps,
+                    const std::vector<std::array<double, 2>>* endpoint_weights) {
   check_options(options);
   check_count(skeleton, pts2d, "pts2d");
+  if (endpoint_weights != nullptr && endpoint_weights->size() != skeleton.limbs().size()) {
+    throw std::invalid_argument("limb_line_maps: " + std::to_string(endpoint_weights->size()) +
+                                " endpoint weights for " + std::to_string(skeleton.limbs().size()) +
+                                " limbs");
+  }
   const int size = options.heatmap_size;
   const size_t plane = static_cast<size_t>(size) * static_cast<size_t>(size);
   const std::vector<Limb>& limbs = skeleton.limbs();
@@ -300,16 +341,34 @@ void limb_line_maps(const Skeleton& skeleton, const std::vector<Eigen::Vector2d>
     const int x1 = static_cast<int>(std::nearbyint(b.x()));
     const int y1 = static_cast<int>(std::nearbyint(b.y()));
     float* map = raw_maps.data() + l * plane;
+    // The weight at a pixel: linear between the endpoints, by the pixel's position projected on
+    // the drawn segment (clamped to it).
+    const std::array<double, 2>* weights =
+        endpoint_weights != nullptr ? &(*endpoint_weights)[l] : nullptr;
+    const double sx = x1 - x0;
+    const double sy = y1 - y0;
+    const double span = sx * sx + sy * sy;
+    auto weight_at = [&](int x, int y) {
+      if (weights == nullptr) return 1.0;
+      const double t =
+          span > 0.0 ? std::clamp(((x - x0) * sx + (y - y0) * sy) / span, 0.0, 1.0) : 0.5;
+      return (1.0 - t) * (*weights)[0] + t * (*weights)[1];
+    };
     Box drawn{size, 0, size, 0};
     for (const LinePixel& px : line_aa(x0, y0, x1, y1)) {
       // Pixels off the map are dropped one by one, so a partly visible limb is drawn partly.
       if (px.x < 0 || px.x >= size || px.y < 0 || px.y >= size) continue;
       map[static_cast<size_t>(px.y) * static_cast<size_t>(size) + static_cast<size_t>(px.x)] =
-          static_cast<float>(px.value);
+          static_cast<float>(px.value * weight_at(px.x, px.y));
       drawn = {std::min(drawn.r0, px.y), std::max(drawn.r1, px.y + 1), std::min(drawn.c0, px.x),
                std::max(drawn.c1, px.x + 1)};
     }
-    if (drawn.r0 < drawn.r1) blur_in_place(map, size, size, BorderMode::kConstantZero, drawn);
+    if (drawn.r0 >= drawn.r1) continue;
+    if (weights != nullptr) {
+      blur_in_place(map, size, size, BorderMode::kReflect, Box{0, size, 0, size});
+    } else {
+      blur_in_place(map, size, size, BorderMode::kConstantZero, drawn);
+    }
   }
 }
 
@@ -318,9 +377,30 @@ ViewTargets make_view_targets(const Skeleton& skeleton, const std::vector<Eigen:
                               const TargetOptions& options, const std::vector<float>* theta) {
   ViewTargets out;
   out.joint_heatmaps = joint_heatmaps(skeleton, pts2d, options);
+  const std::vector<Limb>& limbs = skeleton.limbs();
+  const size_t num_limbs = limbs.size();
   std::vector<float> raw;
-  limb_line_maps(skeleton, pts2d, options, out.pixel_lengths, raw);
-  const size_t num_limbs = skeleton.limbs().size();
+  if (options.pe_representation == PeRepresentation::kDepth) {
+    check_count(skeleton, pts3d, "pts3d");
+    // Camera-frame z in metres; a joint behind the image plane counts as depth 0 so the maps stay
+    // non-negative (the paper offsets depth to keep it above zero).
+    auto depth = [&](int joint) {
+      const double z = pts3d[static_cast<size_t>(joint)].z();
+      return std::isfinite(z) ? std::max(z, 0.0) : 0.0;
+    };
+    std::vector<std::array<double, 2>> weights;
+    for (const Limb& limb : limbs)
+      weights.push_back({depth(limb.parent), depth(limb.child)});
+    limb_line_maps(skeleton, pts2d, options, out.pixel_lengths, raw, &weights);
+    for (size_t l = 0; l < num_limbs; ++l) {
+      // The reference's normaliser: length × mean depth, kept ≥ 1 like the plain length.
+      const double mean_depth = 0.5 * (weights[l][0] + weights[l][1]);
+      out.pixel_lengths[l] =
+          static_cast<float>(std::max(1.0, static_cast<double>(out.pixel_lengths[l]) * mean_depth));
+    }
+  } else {
+    limb_line_maps(skeleton, pts2d, options, out.pixel_lengths, raw);
+  }
   if (theta != nullptr) {
     if (theta->size() != num_limbs) {
       throw std::invalid_argument("make_view_targets: theta override has " +
@@ -340,18 +420,28 @@ ViewTargets make_view_targets(const Skeleton& skeleton, const std::vector<Eigen:
   }
   const size_t plane =
       static_cast<size_t>(options.heatmap_size) * static_cast<size_t>(options.heatmap_size);
-  out.pe_maps.assign(2 * num_limbs * plane, 0.0f);
+  const auto groups = static_cast<size_t>(pe_maps_per_limb(options.pe_representation));
+  out.pe_maps.assign(groups * num_limbs * plane, 0.0f);
   for (size_t l = 0; l < num_limbs; ++l) {
     const double t = static_cast<double>(out.limb_theta[l]);
-    const double cos_scale = options.pe_amplitude * std::cos(t);
-    const double sin_scale = options.pe_amplitude * std::sin(t);
+    // One scale per map of the limb: the map is scale × R.
+    std::array<double, 2> scale{options.pe_amplitude, 0.0};
+    switch (options.pe_representation) {
+      case PeRepresentation::kTrig:
+        scale = {options.pe_amplitude * std::cos(t), options.pe_amplitude * std::sin(t)};
+        break;
+      case PeRepresentation::kAngle:
+        scale[0] = options.pe_amplitude * t;
+        break;
+      case PeRepresentation::kLine:
+      case PeRepresentation::kDepth:  // the depth is already in R
+        break;
+    }
     const float* in = raw.data() + l * plane;
-    float* cos_map = out.pe_maps.data() + l * plane;
-    float* sin_map = out.pe_maps.data() + (num_limbs + l) * plane;
-    for (size_t i = 0; i < plane; ++i) {
-      const double v = static_cast<double>(in[i]);
-      cos_map[i] = static_cast<float>(cos_scale * v);
-      sin_map[i] = static_cast<float>(sin_scale * v);
+    for (size_t g = 0; g < groups; ++g) {
+      float* map = out.pe_maps.data() + (g * num_limbs + l) * plane;
+      for (size_t i = 0; i < plane; ++i)
+        map[i] = static_cast<float>(scale[g] * static_cast<double>(in[i]));
     }
   }
   return out;

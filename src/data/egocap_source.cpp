@@ -170,6 +170,7 @@ StereoSample EgoCapSource::load(size_t index) const {
   }
   targets::TargetOptions target_options;
   target_options.image_size = S;
+  target_options.pe_representation = options_.pe_representation;
   // Both views use camera 0's pose (reference §9), so θ is the same whichever view gives it.
   const std::vector<float> left_theta = targets::limb_theta(skeleton, f.joints_m);
   for (int v = 0; v < 2; ++v) {

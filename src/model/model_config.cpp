@@ -29,8 +29,8 @@ void get_int_array(ConfigReader& reader, const std::string& key, std::array<int,
   reader.check(values.size() == N, key, "must have " + std::to_string(N) + " elements");
   for (size_t i = 0; i < N; ++i) {
     // Bounded before the cast: converting 2.4e14 to int is undefined behaviour (fuzzing).
-    reader.check(values[i] == std::floor(values[i]) && values[i] > 0.0 && values[i] <= 65536.0,
-                 key, "element " + std::to_string(i) + " must be an integer from 1 to 65536");
+    reader.check(values[i] == std::floor(values[i]) && values[i] > 0.0 && values[i] <= 65536.0, key,
+                 "element " + std::to_string(i) + " must be an integer from 1 to 65536");
     out[i] = static_cast<int>(values[i]);
   }
 }
@@ -143,6 +143,13 @@ void ModelConfig::load(ConfigReader& reader) {
   } catch (const std::invalid_argument& e) {
     reader.fail("variant", e.what());
   }
+  std::string representation = targets::to_string(pe_representation);
+  reader.get("pe_representation", representation);
+  try {
+    pe_representation = targets::pe_representation_from_string(representation);
+  } catch (const std::invalid_argument& e) {
+    reader.fail("pe_representation", e.what());
+  }
   reader.get("joint_set", joint_set);
   try {
     (void)skeleton_by_name(joint_set);
@@ -215,6 +222,7 @@ std::string ModelConfig::to_json() const {
   nlohmann::json j;
   j["preset"] = preset;
   j["variant"] = to_string(variant);
+  j["pe_representation"] = targets::to_string(pe_representation);
   j["joint_set"] = joint_set;
   j["image_size"] = image_size;
   j["shared_heatmap_net"] = shared_heatmap_net;
@@ -305,13 +313,13 @@ double mlp_macs(double in, double hidden, double out) {
 double stage1_macs(const ModelConfig& c) {
   const VariantParts p = variant_parts(c.variant);
   const double nh = c.num_heatmaps();
-  const double nl = c.num_limbs();
+  const double npe = c.num_pe_maps();
   if (c.shared_heatmap_net) {
-    return heatmap_net_macs(c, (p.joint_heatmaps ? nh : 0) + (p.pe_heatmaps ? 2 * nl : 0));
+    return heatmap_net_macs(c, (p.joint_heatmaps ? nh : 0) + (p.pe_heatmaps ? npe : 0));
   }
   double m = 0;
   if (p.joint_heatmaps) m += heatmap_net_macs(c, nh);
-  if (p.pe_heatmaps) m += heatmap_net_macs(c, 2 * nl);
+  if (p.pe_heatmaps) m += heatmap_net_macs(c, npe);
   return m;
 }
 
@@ -319,12 +327,13 @@ double forward_macs(const ModelConfig& c, bool reconstruct) {
   const VariantParts p = variant_parts(c.variant);
   const double nh = c.num_heatmaps();
   const double nl = c.num_limbs();
+  const double npe = c.num_pe_maps();
   const double h = c.heatmap_size();
   const AutoencoderConfig& a = c.autoencoder;
   double m = stage1_macs(c);
   double pose_in = 0;
   if (p.heatmap_encoder) {
-    const double in = 2 * nh + (p.encoder_sees_pe ? 4 * nl : 0);
+    const double in = 2 * nh + (p.encoder_sees_pe ? 2 * npe : 0);
     m += encoder_macs(in, h, a.conv, a.fc, a.latent);
     pose_in += a.latent;
     if (reconstruct) {
@@ -335,12 +344,13 @@ double forward_macs(const ModelConfig& c, bool reconstruct) {
     }
   }
   if (p.stereo_matcher) {
-    m += nl * (encoder_macs(4, h, a.matcher_conv, a.matcher_fc, a.matcher_latent) +
+    const double matcher_in = p.matcher_on_joints ? 4 : 2 * c.pe_maps_per_limb();
+    m += nl * (encoder_macs(matcher_in, h, a.matcher_conv, a.matcher_fc, a.matcher_latent) +
                mlp_macs(a.matcher_latent, a.matcher_mlp, 3));
     pose_in += 3 * nl;
   }
   if (p.orientation_decoder) {
-    m += encoder_macs(4 * nl, h, a.matcher_conv, a.matcher_fc, a.matcher_latent * nl) +
+    m += encoder_macs(2 * npe, h, a.matcher_conv, a.matcher_fc, a.matcher_latent * nl) +
          mlp_macs(a.matcher_latent * nl, a.matcher_mlp * 4, 3 * nl);
     pose_in += 3 * nl;
   }

@@ -290,11 +290,13 @@ Ego3DAutoencoderImpl::Ego3DAutoencoderImpl(const ModelConfig& config)
       num_joints(config.num_joints()),
       num_heatmaps(config.num_heatmaps()),
       num_limbs(config.num_limbs()),
+      pe_maps_per_limb(config.pe_maps_per_limb()),
       heatmap_size(config.heatmap_size()) {
   const AutoencoderConfig& a = config.autoencoder;
   int64_t pose_in = 0;
   if (parts.heatmap_encoder) {
-    const int64_t in = 2 * num_heatmaps + (parts.encoder_sees_pe ? 4 * num_limbs : 0);
+    const int64_t in =
+        2 * num_heatmaps + (parts.encoder_sees_pe ? 2 * pe_maps_per_limb * num_limbs : 0);
     HeatmapEncoderOptions e;
     e.in_channels = in;
     e.heatmap_size = heatmap_size;
@@ -318,7 +320,8 @@ Ego3DAutoencoderImpl::Ego3DAutoencoderImpl(const ModelConfig& config)
   m.latent = a.matcher_latent;
   m.mlp = a.matcher_mlp;
   if (parts.stereo_matcher) {
-    m.in_channels = 4;
+    // Each limb's maps of both views: two joint heatmaps each, or its PE maps.
+    m.in_channels = parts.matcher_on_joints ? 4 : 2 * pe_maps_per_limb;
     m.rows_per_sample = num_limbs;
     m.out_per_row = 3;
     matcher = register_module("matcher", StereoMatcher(m));
@@ -327,7 +330,7 @@ Ego3DAutoencoderImpl::Ego3DAutoencoderImpl(const ModelConfig& config)
   if (parts.orientation_decoder) {
     // One network for all limbs at once (the paper gives no widths: the matcher's, with the
     // latent and MLP widened for L limbs; docs/model.md).
-    m.in_channels = 4 * num_limbs;
+    m.in_channels = 2 * pe_maps_per_limb * num_limbs;
     m.rows_per_sample = 1;
     m.out_per_row = 3 * num_limbs;
     m.latent = a.matcher_latent * num_limbs;
@@ -374,11 +377,13 @@ torch::Tensor Ego3DAutoencoderImpl::fold_limbs(const torch::Tensor& joint,
     return joint.index_select(1, limb_joint_channels.to(joint.device()))
         .reshape({batch * num_limbs, 4, h, h});
   }
-  // [L cos, L sin, R cos, R sin] × L limbs → (B, L, 4, H, W) → (B·L, 4, H, W).
+  // One group of L limbs per map kind and view, e.g. [L cos, L sin, R cos, R sin] × L limbs
+  // → (B, L, 4, H, W) → (B·L, 4, H, W).
   const int64_t batch = pe.size(0);
-  return pe.reshape({batch, 4, num_limbs, h, h})
+  const int64_t groups = 2 * pe_maps_per_limb;
+  return pe.reshape({batch, groups, num_limbs, h, h})
       .permute({0, 2, 1, 3, 4})
-      .reshape({batch * num_limbs, 4, h, h});
+      .reshape({batch * num_limbs, groups, h, h});
 }
 
 AutoencoderOutput Ego3DAutoencoderImpl::forward(const torch::Tensor& joint, const torch::Tensor& pe,
@@ -408,7 +413,7 @@ Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
     : config(cfg), parts(variant_parts(cfg.variant)) {
   config.validate();
   const int64_t nh = config.num_heatmaps();
-  const int64_t pe = 2 * config.num_limbs();
+  const int64_t pe = config.num_pe_maps();
   if (config.shared_heatmap_net) {
     const int64_t k = (parts.joint_heatmaps ? nh : 0) + (parts.pe_heatmaps ? pe : 0);
     shared_net =

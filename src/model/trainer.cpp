@@ -124,6 +124,11 @@ void TrainerConfig::load(ConfigReader& reader) {
   s2.get("d0", dadapt_d0);
   s2.check(dadapt_d0 > 0.0, "d0", "must be positive");
   s2.get("heatmap_bn_train_mode", stage2_heatmap_bn_train_mode);
+  std::string heatmaps = stage2_ground_truth_heatmaps ? "ground_truth" : "predicted";
+  s2.get("heatmaps", heatmaps);
+  s2.check(heatmaps == "predicted" || heatmaps == "ground_truth", "heatmaps",
+           "must be predicted or ground_truth");
+  stage2_ground_truth_heatmaps = heatmaps == "ground_truth";
   losses = std::make_shared<LossWeights>();
   ConfigReader l = reader.child("losses");
   losses->load(l);
@@ -153,6 +158,7 @@ std::string TrainerConfig::to_json() const {
   j["train"]["stage2"]["growth_rate"] = dadapt_growth_rate;
   j["train"]["stage2"]["d0"] = dadapt_d0;
   j["train"]["stage2"]["heatmap_bn_train_mode"] = stage2_heatmap_bn_train_mode;
+  j["train"]["stage2"]["heatmaps"] = stage2_ground_truth_heatmaps ? "ground_truth" : "predicted";
   j["losses"] = {{"mpjpe", w.mpjpe},
                  {"cos_sim", w.cos_sim},
                  {"heatmap_rec", w.heatmap_rec},
@@ -201,6 +207,7 @@ struct Trainer::Impl {
     const auto h = static_cast<size_t>(m.heatmap_size());
     const auto nh = static_cast<size_t>(m.num_heatmaps());
     const auto nl = static_cast<size_t>(m.num_limbs());
+    const auto npe = static_cast<size_t>(m.num_pe_maps());
     const auto nj = static_cast<size_t>(m.num_joints());
     const auto b = static_cast<int64_t>(indices.size());
     std::vector<float> left, right, joint, pe, lengths, pose, rot;
@@ -219,7 +226,7 @@ struct Trainer::Impl {
         joint.insert(joint.end(), t.joint_heatmaps.begin(), t.joint_heatmaps.end());
       }
       for (const auto& t : sample.targets) {
-        check_size(t.pe_maps, 2 * nl * h * h, sample, "pe_maps");
+        check_size(t.pe_maps, npe * h * h, sample, "pe_maps");
         pe.insert(pe.end(), t.pe_maps.begin(), t.pe_maps.end());
         check_size(t.pixel_lengths, nl, sample, "pixel_lengths");
         lengths.insert(lengths.end(), t.pixel_lengths.begin(), t.pixel_lengths.end());
@@ -239,7 +246,7 @@ struct Trainer::Impl {
     batch.left = tensor(left, {b, 3, S, S});
     batch.right = tensor(right, {b, 3, S, S});
     batch.joint_gt = tensor(joint, {b, static_cast<int64_t>(2 * nh), H, H});
-    batch.pe_gt = tensor(pe, {b, static_cast<int64_t>(4 * nl), H, H});
+    batch.pe_gt = tensor(pe, {b, static_cast<int64_t>(2 * npe), H, H});
     batch.pixel_lengths = tensor(lengths, {b, 2, static_cast<int64_t>(nl)});
     batch.pose_cm = tensor(pose, {b, static_cast<int64_t>(nj), 3});
     batch.limb_rot = tensor(rot, {b, static_cast<int64_t>(nl), 3});
@@ -281,12 +288,20 @@ struct Trainer::Impl {
     return t;
   }
 
+  // Stage 2's input: stage 1's maps, or the targets for the ground-truth diagnostic.
+  void stage2_heatmaps(const Batch& b, torch::Tensor& joint, torch::Tensor& pe) {
+    if (config.stage2_ground_truth_heatmaps) {
+      joint = parts.joint_heatmaps ? b.joint_gt : torch::Tensor();
+      pe = parts.pe_heatmaps ? b.pe_gt : torch::Tensor();
+      return;
+    }
+    torch::NoGradGuard no_grad;
+    net->heatmaps(b.left, b.right, joint, pe);
+  }
+
   LossTerms stage2_forward(const Batch& b, AutoencoderOutput& out) {
     torch::Tensor joint, pe;
-    {
-      torch::NoGradGuard no_grad;
-      net->heatmaps(b.left, b.right, joint, pe);
-    }
+    stage2_heatmaps(b, joint, pe);
     out = net->autoencoder->forward(joint, pe, parts.heatmap_encoder);
     Stage2LossInputs in;
     in.pose_pred = out.pose;
@@ -489,9 +504,11 @@ struct Trainer::Impl {
       for (size_t i = first; i < std::min(n, first + bs); ++i)
         idx.push_back(i);
       const Batch b = make_batch(source, idx);
-      Ego3DPoseOutput out = net->forward(b.left, b.right, false);
+      torch::Tensor joint, pe;
+      stage2_heatmaps(b, joint, pe);
+      const torch::Tensor pose = net->autoencoder->forward(joint, pe, false).pose;
       // Per-sample MPJPE in network units, then mm.
-      torch::Tensor err = (out.stage2.pose - b.pose_cm).norm(2, 2).mean(1);
+      torch::Tensor err = (pose - b.pose_cm).norm(2, 2).mean(1);
       sum += err.sum().item<double>() * config.model.normalisation.pose_unit_m * 1000.0;
     }
     return n == 0 ? 0.0 : sum / static_cast<double>(n);
@@ -554,6 +571,11 @@ struct Trainer::Impl {
     TrainSummary summary;
     const bool do1 = config.stages != "stage2";
     const bool do2 = config.stages != "stage1";
+    if (do2 && config.stage2_ground_truth_heatmaps) {
+      log->warn(
+          "stage 2 reads the ground-truth heatmaps (train.stage2.heatmaps): a diagnostic "
+          "of the lifting network; this model's poses from images mean nothing");
+    }
     const bool stage1_done =
         resumed_stage == "stage2" || (resumed_stage == "stage1" && resumed_complete);
     if (do1 && !stage1_done) {

@@ -3,6 +3,7 @@
 #include <array>
 #include <cmath>
 #include <numeric>
+#include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -264,6 +265,82 @@ TEST(PeMaps, ChannelLayoutIsAmplitudeTimesCosThenSin) {
       EXPECT_NEAR(static_cast<double>(t.pe_maps[(14 + l) * kPlane + i]), 2.0 * v * std::sin(th),
                   1e-6);
     }
+  }
+}
+
+TEST(PeMaps, LineAndAngleAreOneMapPerLimb) {
+  // The paper's Table 5 alternatives: R alone, and R·θ.
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<float> lengths;
+  std::vector<float> raw;
+  limb_line_maps(sk, golden_pts2d(), {}, lengths, raw);
+  TargetOptions line;
+  line.pe_representation = PeRepresentation::kLine;
+  TargetOptions angle;
+  angle.pe_representation = PeRepresentation::kAngle;
+  const ViewTargets l = make_view_targets(sk, golden_pts2d(), golden_pts3d(), line);
+  const ViewTargets a = make_view_targets(sk, golden_pts2d(), golden_pts3d(), angle);
+  ASSERT_EQ(l.pe_maps.size(), 14 * kPlane);
+  ASSERT_EQ(a.pe_maps.size(), 14 * kPlane);
+  EXPECT_EQ(l.pixel_lengths, lengths);
+  EXPECT_EQ(a.pixel_lengths, lengths);
+  for (size_t limb = 0; limb < 14; ++limb) {
+    const double th = static_cast<double>(a.limb_theta[limb]);
+    for (size_t i = 0; i < kPlane; i += 7) {
+      const double v = static_cast<double>(raw[limb * kPlane + i]);
+      EXPECT_NEAR(static_cast<double>(l.pe_maps[limb * kPlane + i]), 2.0 * v, 1e-6);
+      EXPECT_NEAR(static_cast<double>(a.pe_maps[limb * kPlane + i]), 2.0 * v * th, 1e-6);
+    }
+  }
+}
+
+TEST(PeMaps, DepthWeightsTheLineByTheEndpointsDepth) {
+  // Limb 0 (neck → upperarm_l) drawn horizontally from column 10 to 50 of row 40, its endpoints
+  // 1 m and 3 m deep: along the line the map is R × the depth interpolated between them.
+  const Skeleton& sk = unrealego_skeleton();
+  std::vector<Eigen::Vector2d> pts2d = grid_joints(sk, {32.0, 32.0});
+  pts2d[1] = Eigen::Vector2d(10.0, 40.0) * 16.0;
+  pts2d[2] = Eigen::Vector2d(50.0, 40.0) * 16.0;
+  std::vector<Eigen::Vector3d> pts3d(16, Eigen::Vector3d(0.0, 0.0, 0.5));
+  pts3d[1] = {-0.2, 0.0, 1.0};
+  pts3d[2] = {0.2, 0.0, 3.0};
+  TargetOptions depth;
+  depth.pe_representation = PeRepresentation::kDepth;
+  const ViewTargets d = make_view_targets(sk, pts2d, pts3d, depth);
+  const ViewTargets line = [&] {
+    TargetOptions o;
+    o.pe_representation = PeRepresentation::kLine;
+    return make_view_targets(sk, pts2d, pts3d, o);
+  }();
+  ASSERT_EQ(d.pe_maps.size(), 14 * kPlane);
+  for (int col : {20, 30, 40}) {
+    SCOPED_TRACE(col);
+    const double w = 1.0 + 2.0 * (col - 10) / 40.0;
+    EXPECT_NEAR(static_cast<double>(at(d.pe_maps, 0, 40, col)),
+                w * static_cast<double>(at(line.pe_maps, 0, 40, col)), 1e-4);
+  }
+  EXPECT_GT(at(d.pe_maps, 0, 40, 48), 2.2f * at(d.pe_maps, 0, 40, 12));
+  // The normaliser: 41 px × the mean depth of 2 m.
+  EXPECT_NEAR(d.pixel_lengths[0], 82.0, 1e-4);
+  // A limb behind the image plane weighs 0 (never negative), and its normaliser stays ≥ 1.
+  pts3d[1].z() = pts3d[2].z() = -0.4;
+  const ViewTargets behind = make_view_targets(sk, pts2d, pts3d, depth);
+  EXPECT_EQ(plane_max(behind.pe_maps, 0), 0.0);
+  EXPECT_EQ(*std::min_element(behind.pe_maps.begin(), behind.pe_maps.end()), 0.0f);
+  EXPECT_EQ(behind.pixel_lengths[0], 1.0f);
+}
+
+TEST(PeMaps, RepresentationNamesRoundTrip) {
+  for (const char* name : {"trig", "line", "angle", "depth"})
+    EXPECT_EQ(to_string(pe_representation_from_string(name)), name);
+  EXPECT_EQ(pe_maps_per_limb(PeRepresentation::kTrig), 2);
+  EXPECT_EQ(pe_maps_per_limb(PeRepresentation::kDepth), 1);
+  try {
+    (void)pe_representation_from_string("sin");
+    FAIL() << "expected a throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("'sin'"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("trig, line, angle, depth"), std::string::npos);
   }
 }
 

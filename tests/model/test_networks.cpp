@@ -2,6 +2,7 @@
 // (§5.8), the limb fold, and the detach that keeps the pose loss out of the Stereo Matcher.
 #include <gtest/gtest.h>
 
+#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/model/model_config.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
 
@@ -151,6 +152,40 @@ TEST(Networks, EveryVariantForwardShapes) {
   }
 }
 
+TEST(Networks, OneMapPerLimbRepresentationsShrinkEveryPePath) {
+  // Table 5's line, angle and depth maps: 14 maps per view instead of trig's 28, in each module
+  // that reads them; B+SM reads joint heatmaps and keeps its 4-channel matcher.
+  for (targets::PeRepresentation r :
+       {targets::PeRepresentation::kLine, targets::PeRepresentation::kAngle,
+        targets::PeRepresentation::kDepth}) {
+    for (Variant v : {Variant::kFull, Variant::kBaselinePH, Variant::kHeOd, Variant::kSmOnly,
+                      Variant::kBaselineSM}) {
+      SCOPED_TRACE(targets::to_string(r) + " " + to_string(v));
+      torch::manual_seed(1);
+      ModelConfig c = tiny_config(v);
+      c.pe_representation = r;
+      Ego3DPoseNet net(c);
+      const VariantParts p = variant_parts(v);
+      Ego3DPoseOutput out =
+          net->forward(torch::randn({2, 3, 64, 64}), torch::randn({2, 3, 64, 64}), true);
+      EXPECT_EQ(out.stage2.pose.sizes(), (std::vector<int64_t>{2, 16, 3}));
+      if (p.pe_heatmaps) {
+        EXPECT_EQ(out.pe_heatmaps.sizes(), (std::vector<int64_t>{2, 28, 16, 16}));
+      }
+      if (p.heatmap_encoder) {
+        const int64_t in = 30 + (p.encoder_sees_pe ? 28 : 0);
+        EXPECT_EQ(out.stage2.reconstruction.sizes(), (std::vector<int64_t>{2, in, 16, 16}));
+      }
+      if (p.stereo_matcher) {
+        EXPECT_EQ(net->autoencoder->matcher->options.in_channels, p.matcher_on_joints ? 4 : 2);
+      }
+      if (p.stereo_matcher || p.orientation_decoder) {
+        EXPECT_EQ(out.stage2.limb_rot.sizes(), (std::vector<int64_t>{2, 42}));
+      }
+    }
+  }
+}
+
 TEST(Networks, SharedHeatmapNetSplitsBothHeads) {
   ModelConfig c = tiny_config(Variant::kFull);
   c.shared_heatmap_net = true;
@@ -185,6 +220,20 @@ TEST(Networks, LimbFoldPutsEachLimbsFourMapsInOneRow) {
                         static_cast<float>(g * 14 + limb + 100 * b));
       }
     }
+  }
+}
+
+TEST(Networks, LimbFoldWithOneMapPerLimbPairsTheTwoViews) {
+  ModelConfig c = tiny_config(Variant::kFull);
+  c.pe_representation = targets::PeRepresentation::kLine;
+  Ego3DAutoencoder ae(c);
+  torch::Tensor pe =
+      torch::arange(28, torch::kFloat).view({1, 28, 1, 1}).expand({1, 28, 16, 16}).contiguous();
+  torch::Tensor folded = ae->fold_limbs(torch::Tensor(), pe);
+  ASSERT_EQ(folded.sizes(), (std::vector<int64_t>{14, 2, 16, 16}));
+  for (int64_t limb = 0; limb < 14; ++limb) {
+    EXPECT_FLOAT_EQ(folded[limb][0][2][2].item<float>(), static_cast<float>(limb));       // left
+    EXPECT_FLOAT_EQ(folded[limb][1][2][2].item<float>(), static_cast<float>(14 + limb));  // right
   }
 }
 
@@ -253,6 +302,33 @@ TEST(Networks, VariantNamesRoundTrip) {
   }
   EXPECT_THROW(variant_from_string("fancy"), std::invalid_argument);
   EXPECT_THROW(ModelConfig::from_preset("huge"), std::invalid_argument);
+}
+
+TEST(Networks, PeRepresentationIsReadWrittenAndChecked) {
+  ModelConfig c;
+  ConfigReader ok = ConfigReader::from_string("preset: lite\npe_representation: depth\n", "m.yaml");
+  c.load(ok);
+  EXPECT_EQ(c.pe_representation, targets::PeRepresentation::kDepth);
+  EXPECT_EQ(c.num_pe_maps(), 14);
+  ModelConfig back;
+  ConfigReader json = ConfigReader::from_string(c.to_json(), "model.json");
+  back.load(json);
+  EXPECT_EQ(back.pe_representation, targets::PeRepresentation::kDepth);
+  // Checkpoints written before the key existed hold trig maps.
+  ModelConfig old;
+  ConfigReader none = ConfigReader::from_string("preset: lite\n", "old.json");
+  old.load(none);
+  EXPECT_EQ(old.pe_representation, targets::PeRepresentation::kTrig);
+  EXPECT_EQ(old.num_pe_maps(), 28);
+  ConfigReader bad = ConfigReader::from_string("pe_representation: sin\n", "bad.yaml");
+  try {
+    ModelConfig m;
+    m.load(bad);
+    FAIL() << "expected a ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("pe_representation"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("trig, line, angle, depth"), std::string::npos);
+  }
 }
 
 }  // namespace

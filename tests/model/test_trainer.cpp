@@ -1,8 +1,10 @@
 // The trainer: a tiny model overfits 8 generated samples (MPJPE down ≥ 90%); a run is
 // deterministic for a seed on CPU; a run interrupted between the stages resumes to the same
 // result; the config loader names bad keys; the LR schedule matches reference §7.
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include <gtest/gtest.h>
 
@@ -196,6 +198,88 @@ TEST(Trainer, Stage1WithDecoderBatchNormBeatsAllZeroMaps) {
   Trainer(config, source, nullptr, dir.path.string()).run();
   const double learned = last_logged(dir.path, "heatmap_left");
   EXPECT_LT(learned, 0.5 * zero_level) << "all-zero maps cost " << zero_level;
+}
+
+TEST(Trainer, TrainsWithAOneMapPerLimbRepresentation) {
+  // The Table 5 runs: both stages with the line maps, and the checkpoint rebuilds that model.
+  TempDir dir("line_maps");
+  BlobSamplesConfig b;
+  b.count = 8;
+  b.image_size = 64;
+  b.seed = 7;
+  b.pe_representation = targets::PeRepresentation::kLine;
+  BlobSampleSource source(b);
+  ASSERT_EQ(source.load(0).targets[0].pe_maps.size(), 14U * 16U * 16U);
+  TrainerConfig config = tiny_trainer(2, 2);
+  config.model.pe_representation = targets::PeRepresentation::kLine;
+  const TrainSummary summary = Trainer(config, source, nullptr, dir.path.string()).run();
+  EXPECT_EQ(summary.stage2_steps, 2);
+  CheckpointInfo info;
+  Ego3DPoseNet net = load_model((dir.path / "model.ckpt").string(), &info);
+  EXPECT_EQ(info.model.pe_representation, targets::PeRepresentation::kLine);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const Ego3DPoseOutput out =
+      net->forward(torch::randn({1, 3, 64, 64}), torch::randn({1, 3, 64, 64}));
+  EXPECT_EQ(out.pe_heatmaps.size(1), 28);
+  EXPECT_TRUE(torch::isfinite(out.stage2.pose).all().item<bool>());
+
+  // Samples made for another representation are refused with the field named.
+  TempDir other("line_maps_mismatch");
+  BlobSampleSource trig = blobs(8);
+  try {
+    Trainer(config, trig, nullptr, other.path.string()).run();
+    FAIL() << "expected the trig samples to be refused";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("pe_maps"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Trainer, GroundTruthHeatmapDiagnosticNeverReadsStageOne) {
+  // Stage 2 starts from weights whose heatmap networks are all NaN: with the ground-truth maps it
+  // still learns (the diagnostic lifts the targets), with stage 1's maps everything is NaN.
+  TempDir dir("gt_maps");
+  fs::create_directories(dir.path);
+  TrainerConfig config = tiny_trainer(1, 150);
+  Ego3DPoseNet poisoned(config.model);
+  {
+    torch::NoGradGuard no_grad;
+    for (auto* m : poisoned->heatmap_modules()) {
+      for (auto& p : m->parameters())
+        p.fill_(std::numeric_limits<float>::quiet_NaN());
+    }
+  }
+  CheckpointInfo info;
+  info.model = config.model;
+  info.stage = "stage1";
+  save_model((dir.path / "poisoned.ckpt").string(), info, poisoned);
+  config.init_checkpoint = (dir.path / "poisoned.ckpt").string();
+  config.stages = "stage2";
+  config.stage2_optimizer = "adam";
+  config.stage2.lr = 1e-2;
+  BlobSampleSource source = blobs(8);
+
+  config.stage2_ground_truth_heatmaps = true;
+  Trainer oracle(config, source, nullptr, (dir.path / "oracle").string());
+  const double before = oracle.evaluate_mpjpe_mm(source);
+  oracle.run();
+  const double after = oracle.evaluate_mpjpe_mm(source);
+  EXPECT_TRUE(std::isfinite(after));
+  EXPECT_LT(after, 0.3 * before) << "before " << before << " mm, after " << after << " mm";
+
+  config.stage2_ground_truth_heatmaps = false;
+  Trainer predicted(config, source, nullptr, (dir.path / "predicted").string());
+  EXPECT_TRUE(std::isnan(predicted.evaluate_mpjpe_mm(source)));
+
+  TrainerConfig c;
+  ConfigReader r =
+      ConfigReader::from_string("train:\n  stage2: {heatmaps: ground_truth}\n", "diag.yaml");
+  c.load(r);
+  EXPECT_TRUE(c.stage2_ground_truth_heatmaps);
+  EXPECT_NE(c.to_json().find("\"ground_truth\""), std::string::npos);
+  ConfigReader bad =
+      ConfigReader::from_string("train:\n  stage2: {heatmaps: oracle}\n", "bad.yaml");
+  EXPECT_THROW(c.load(bad), ConfigError);
 }
 
 TEST(Trainer, ConfigErrorsNameTheKey) {

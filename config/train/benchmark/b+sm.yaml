@@ -1,6 +1,7 @@
 # Benchmark training of the lite preset, variant "b+sm", at the equal budget of docs/results.md:
 # stage 1 two epochs of the 21,920 training frames (2 x 1,370 steps; the second at half rate),
-# stage 2 1,500 steps, batch 16. One thread, so that two variants train side by side:
+# stage 2 one epoch (1,370 steps; max_steps 1500 does not bind), batch 16. One thread, so that
+# two variants train side by side:
 #   scripts/train_benchmark.sh b+sm        (or: build/bin/ego3dpose train --config THIS --out DIR)
 # decoder_batchnorm: from scratch the reference's plain decoder dies (all ReLUs of conv_up1 off,
 # constant maps) within a few hundred steps; BatchNorm there keeps it alive (docs/results.md).

@@ -7,6 +7,8 @@
 // Thread contract: free functions without shared state; safe from any thread.
 
 #include <array>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -22,6 +24,20 @@ enum class ThetaSource {
   kLeftForBoth  // the released code: the left view's θ for both views (reference §10.1)
 };
 
+// What a PE map's pixel holds on the limb's blurred line R (the paper's Table 5). `kTrig` is the
+// paper's Perspective Embedding Heatmap and the released model's; the others are its ablations.
+enum class PeRepresentation {
+  kTrig,   // "trig": two maps per limb, R·cos θ and R·sin θ (reference §4.4 step 6)
+  kLine,   // "line": R alone, no perspective information
+  kAngle,  // "angle": R·θ, the raw limb-view angle
+  kDepth,  // "depth": R weighted along the limb by the endpoints' camera depth in metres
+};
+// Maps per limb and view: 2 for kTrig, 1 for the others.
+int pe_maps_per_limb(PeRepresentation representation);
+std::string to_string(PeRepresentation representation);
+// Throws std::invalid_argument naming the unknown value and the valid ones.
+PeRepresentation pe_representation_from_string(std::string_view name);
+
 struct TargetOptions {
   int heatmap_size = kHeatmapSize;
   // Side of the square image the 2D joints are given in (1024 for UnrealEgo's pts2d, 256 for
@@ -29,14 +45,19 @@ struct TargetOptions {
   int image_size = 1024;
   double pe_amplitude = 2.0;                         // the loader's ×2 (reference §4.4 step 6)
   ThetaSource theta_source = ThetaSource::kPerView;  // used by make_stereo_targets
+  PeRepresentation pe_representation = PeRepresentation::kTrig;
 };
 
 // One view's targets. Maps are row-major [channel][row][col].
 struct ViewTargets {
   std::vector<float> joint_heatmaps;  // [heatmap_joints][H][W], peak 1 (reference §4.3)
-  std::vector<float> pe_maps;         // [2·limbs][H][W]: cos maps of every limb, then sin maps
-  std::vector<float> pixel_lengths;   // [limbs]: ‖Δ2D‖ in heatmap pixels + 1
-  std::vector<float> limb_theta;      // [limbs]: the θ used for the PE maps (radians)
+  // [pe_maps_per_limb·limbs][H][W], one group of limbs per map kind: for kTrig the cos maps of
+  // every limb, then the sin maps.
+  std::vector<float> pe_maps;
+  // [limbs]: ‖Δ2D‖ in heatmap pixels + 1, the loss's length normaliser; for kDepth multiplied
+  // by the limb's mean depth in metres and kept ≥ 1 (reference §4.4).
+  std::vector<float> pixel_lengths;
+  std::vector<float> limb_theta;  // [limbs]: the θ used for the PE maps (radians)
 };
 
 // Joint heatmaps for skeleton.heatmap_joints(): a single pixel at ⌊p / stride⌋ blurred with
@@ -52,9 +73,14 @@ std::vector<float> limb_theta(const Skeleton& skeleton, const std::vector<Eigen:
 // Pixel lengths and the raw blurred line map per limb (no ×2, no cos/sin): the reprocessing
 // step of reference §4.4 steps 1–4. `raw_maps` is [limbs][H][W]. A limb with a non-finite 2D
 // endpoint gets an empty map and pixel length 1.
+//
+// `endpoint_weights`, when given ([limbs] of (parent, child)), scales each line pixel before the
+// blur by the weight interpolated linearly between the endpoints (the depth representation), and
+// the blur then reflects at the border as the reference's depth maps do.
 void limb_line_maps(const Skeleton& skeleton, const std::vector<Eigen::Vector2d>& pts2d,
                     const TargetOptions& options, std::vector<float>& pixel_lengths,
-                    std::vector<float>& raw_maps);
+                    std::vector<float>& raw_maps,
+                    const std::vector<std::array<double, 2>>* endpoint_weights = nullptr);
 
 // All targets of one view. `theta` overrides the view's own θ (for ThetaSource::kLeftForBoth);
 // pass nullptr to compute it from `pts3d`.

@@ -42,6 +42,7 @@ namespace ego3dpose::data {
 struct EgoCapSourceOptions {
   preproc::PreprocConfig preproc;
   targets::ThetaSource theta = targets::ThetaSource::kPerView;
+  targets::PeRepresentation pe_representation = targets::PeRepresentation::kTrig;
   // Empty: <root>/EgoCapDataloader3D/Ego_pose_stereo_cleaned.hdf5.
   std::string hdf5_path;
   // Empty: <root>/validation_v003_3D/cameraCalibration (EgoTAP reads both splits' from there).

@@ -31,6 +31,8 @@ namespace ego3dpose::data {
 struct SourceOptions {
   preproc::PreprocConfig preproc;
   targets::ThetaSource theta = targets::ThetaSource::kPerView;
+  // The model's (ModelConfig::pe_representation): the PE targets' layout depends on it.
+  targets::PeRepresentation pe_representation = targets::PeRepresentation::kTrig;
   // Camera models of the stored images (for the crop). Empty: our dataset's rig.yaml at the
   // root, else a centred square crop of the image as found.
   std::string rig_path;

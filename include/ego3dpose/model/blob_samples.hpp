@@ -10,6 +10,7 @@
 #include <cstdint>
 
 #include <ego3dpose/core/sample.hpp>
+#include <ego3dpose/core/targets.hpp>
 
 namespace ego3dpose::model {
 
@@ -20,6 +21,7 @@ struct BlobSamplesConfig {
   double joint_jitter_m = 0.08;  // per-joint uniform perturbation of the base pose
   double baseline_m = 0.12;      // right camera = left camera moved +x by this
   double blob_sigma_px = 0.0;    // 0: image_size / 64
+  targets::PeRepresentation pe_representation = targets::PeRepresentation::kTrig;
 };
 
 class BlobSampleSource : public SampleSource {

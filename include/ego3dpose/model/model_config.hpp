@@ -9,6 +9,8 @@
 #include <string_view>
 #include <vector>
 
+#include <ego3dpose/core/targets.hpp>
+
 namespace ego3dpose {
 class ConfigReader;
 class Skeleton;
@@ -33,7 +35,7 @@ Variant variant_from_string(std::string_view name);
 // Which parts a variant builds.
 struct VariantParts {
   bool joint_heatmaps = false;       // Net_J (15 joint heatmaps per view)
-  bool pe_heatmaps = false;          // Net_P (2·14 PE maps per view)
+  bool pe_heatmaps = false;          // Net_P (14 limbs × the representation's maps per view)
   bool heatmap_encoder = false;      // full-body path → latent z (and the reconstructor)
   bool encoder_sees_pe = false;      // the heatmap encoder's input includes the PE maps
   bool stereo_matcher = false;       // per-limb path, shared weights, limbs folded into the batch
@@ -81,6 +83,8 @@ struct Normalisation {
 struct ModelConfig {
   std::string preset = "paper";
   Variant variant = Variant::kFull;
+  // What the PE maps hold (the paper's Table 5); only variants with PE heatmaps read it.
+  targets::PeRepresentation pe_representation = targets::PeRepresentation::kTrig;
   std::string joint_set = "unrealego";
   int image_size = 256;  // square input per view; heatmaps are image_size / 4
   // One heatmap network with both heads' channels instead of separate Net_J and Net_P (lite).
@@ -106,6 +110,8 @@ struct ModelConfig {
   int num_joints() const;
   int num_heatmaps() const;  // per view
   int num_limbs() const;
+  int pe_maps_per_limb() const { return targets::pe_maps_per_limb(pe_representation); }
+  int num_pe_maps() const { return pe_maps_per_limb() * num_limbs(); }  // per view
 };
 
 // Multiply-accumulates of the Conv, ConvTranspose and Linear layers of one forward pass for one

@@ -42,8 +42,8 @@ struct PoseEstimate {
   // peak of the joint's heatmap (the heatmap's pixel centre, so quantised to S/H pixels); NaN
   // for joints without a heatmap (the head). Empty when the variant has no joint heatmaps.
   std::vector<float> joints_2d_px;
-  // Only when asked for: [2·NH][H][W] joint maps (left, right) and [4·L][H][W] PE maps
-  // (L cos, L sin, R cos, R sin); empty when the variant has no such maps.
+  // Only when asked for: [2·NH][H][W] joint maps (left, right) and [2·K·L][H][W] PE maps, K per
+  // limb (trig: L cos, L sin, R cos, R sin); empty when the variant has no such maps.
   std::vector<float> joint_heatmaps;
   std::vector<float> pe_heatmaps;
 };

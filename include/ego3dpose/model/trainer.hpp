@@ -66,6 +66,11 @@ struct TrainerConfig {
   // BatchNorm uses batch statistics and keeps updating running stats). Default: off (eval mode,
   // the clean choice); true replicates the quirk.
   bool stage2_heatmap_bn_train_mode = false;
+  // A diagnostic, not a way to train a model for images: stage 2 (and the validation MPJPE)
+  // reads the ground-truth heatmaps instead of stage 1's, so it measures how well the stage-2
+  // network lifts perfect heatmaps to 3D (docs/results.md). Key: train.stage2.heatmaps,
+  // "predicted" (default) or "ground_truth".
+  bool stage2_ground_truth_heatmaps = false;
   int log_every = 10;               // steps between progress lines and log records
   bool resume = true;               // continue from <out>/last.ckpt when it exists
   int checkpoint_every_epochs = 1;  // last.ckpt after every N-th epoch (and the last one)

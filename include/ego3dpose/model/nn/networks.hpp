@@ -191,18 +191,19 @@ struct AutoencoderOutput {
 };
 
 // The stage-2 network of every variant. Inputs are the stereo heatmap stacks of stage 1:
-// joint (B, 2·NH, H, W) = [L joints, R joints] and pe (B, 4·L, H, W) = [L cos, L sin, R cos,
-// R sin]; pass an undefined tensor for a stack the variant does not use.
+// joint (B, 2·NH, H, W) = [L joints, R joints] and pe (B, 2·K·L, H, W), K maps per limb (the
+// representation's; for trig [L cos, L sin, R cos, R sin]); pass an undefined tensor for a stack
+// the variant does not use.
 struct Ego3DAutoencoderImpl : torch::nn::Module {
   explicit Ego3DAutoencoderImpl(const ModelConfig& config);
   AutoencoderOutput forward(const torch::Tensor& joint, const torch::Tensor& pe, bool reconstruct);
   // The heatmap encoder's input (and the reconstructor's target layout).
   torch::Tensor encoder_input(const torch::Tensor& joint, const torch::Tensor& pe) const;
-  // The matcher's input: (B·L, 4, H, W).
+  // The matcher's input: (B·L, 4, H, W) from joint heatmaps, (B·L, 2·K, H, W) from PE maps.
   torch::Tensor fold_limbs(const torch::Tensor& joint, const torch::Tensor& pe) const;
 
   VariantParts parts;
-  int64_t num_joints, num_heatmaps, num_limbs, heatmap_size;
+  int64_t num_joints, num_heatmaps, num_limbs, pe_maps_per_limb, heatmap_size;
   torch::Tensor limb_joint_channels;  // (L·4) channel indices for b+sm
   HeatmapEncoder encoder{nullptr};
   HeatmapReconstructor reconstructor{nullptr};
@@ -216,7 +217,7 @@ TORCH_MODULE(Ego3DAutoencoder);
 
 struct Ego3DPoseOutput {
   torch::Tensor joint_heatmaps;  // (B, 2·NH, H, W) or undefined
-  torch::Tensor pe_heatmaps;     // (B, 4·L, H, W) or undefined
+  torch::Tensor pe_heatmaps;     // (B, 2·K·L, H, W) or undefined
   AutoencoderOutput stage2;
 };
 
