@@ -98,6 +98,7 @@ void Pipeline::wait_until_finished() {
 void Pipeline::note_capture_status(const capture::NextResult& result) {
   if (result.status == capture::FrameStatus::kNoSignal) {
     if (!no_signal_.exchange(true)) {
+      no_signal_unreported_ = true;
       log::get("pipeline")->warn("no signal from {}: {}", source_.describe(), result.message);
     }
   } else if (result.status == capture::FrameStatus::kOk) {
@@ -241,7 +242,18 @@ void Pipeline::maybe_preview(const PoseFrame& pose) {
 }
 
 void Pipeline::maybe_report(int64_t now_ns, bool force) {
-  if (!force && now_ns - last_report_ns_ < 1000000LL * config_.status_period_ms) return;
+  const bool missed_no_signal = no_signal_unreported_.exchange(false);
+  const char* state = stop_requested_.load()                  ? "stopping"
+                      : end_of_stream_.load()                 ? "finished"
+                      : no_signal_.load() || missed_no_signal ? "no_signal"
+                                                              : "running";
+  // Periodic, except that a new state goes out at once. (A latched no-signal dropped here was
+  // already reported: the last report said no_signal too.)
+  if (!force && state == last_reported_state_ &&
+      now_ns - last_report_ns_ < 1000000LL * config_.status_period_ms) {
+    return;
+  }
+  last_reported_state_ = state;
   const bool first = last_report_ns_ == 0;
   last_report_ns_ = now_ns;
   const uint64_t in = frames_in_.load(std::memory_order_relaxed);
@@ -251,10 +263,7 @@ void Pipeline::maybe_report(int64_t now_ns, bool force) {
   PipelineStatus s;
   s.time_ns = now_ns;
   s.source = source_.describe();
-  s.state = stop_requested_.load()  ? "stopping"
-            : end_of_stream_.load() ? "finished"
-            : no_signal_.load()     ? "no_signal"
-                                    : "running";
+  s.state = state;
   s.frames_in_per_s = rate_in_.rate_per_s(now_ns);
   s.frames_out_per_s = rate_out_.rate_per_s(now_ns);
   s.latency_p50_ms = latency_.percentile_ms(50);

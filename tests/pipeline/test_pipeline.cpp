@@ -1,9 +1,13 @@
 #include <ego3dpose/pipeline/pipeline.hpp>
 
+#include <algorithm>
 #include <condition_variable>
 #include <cmath>
 #include <deque>
+#include <functional>
 #include <mutex>
+#include <string>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -30,6 +34,8 @@ class ScriptedSource final : public capture::FrameSource {
     cv::Size size{64, 64};
   };
   explicit ScriptedSource(std::vector<Item> items) : items_(items.begin(), items.end()) {}
+  // Runs on the capture thread just before a "no signal" item is returned.
+  std::function<void()> before_no_signal;
 
   capture::StartResult start() override { return {}; }
   capture::NextResult next(std::chrono::nanoseconds) override {
@@ -41,6 +47,7 @@ class ScriptedSource final : public capture::FrameSource {
     const Item item = items_.front();
     items_.pop_front();
     r.status = item.status;
+    if (item.status == capture::FrameStatus::kNoSignal && before_no_signal) before_no_signal();
     if (item.status == capture::FrameStatus::kOk) {
       r.frame.left = cv::Mat(item.size, CV_8UC3, cv::Scalar::all(item.brightness));
       r.frame.right = cv::Mat(item.size, CV_8UC3, cv::Scalar::all(255 - item.brightness));
@@ -82,6 +89,10 @@ class RecordingSink final : public PoseSink {
   void publish_status(const PipelineStatus& status) override {
     std::lock_guard<std::mutex> lock(mutex_);
     statuses.push_back(status);
+  }
+  size_t status_count() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return statuses.size();
   }
   std::vector<PoseFrame> poses;
   std::vector<PipelineStatus> statuses;
@@ -175,6 +186,41 @@ TEST(Pipeline, BadFramesAreRejectedAndCountedWithoutStoppingTheStream) {
   EXPECT_EQ(results, (std::vector<R>{R::kPose, R::kRejected, R::kNoSignal, R::kPose, R::kEndOfStream}));
   EXPECT_EQ(sink.poses.size(), 2u);
   EXPECT_EQ(pipeline.status().drops.at("wrong_size"), 1u);
+}
+
+TEST(Pipeline, ABriefLossOfSignalIsReportedBeforeTheNextPeriodicStatus) {
+  // The signal drops out for one read between frames, far shorter than the status period: the
+  // sinks must still get a no_signal status, then running again (the soak test's unplug).
+  std::vector<ScriptedSource::Item> items;
+  for (int i = 0; i < 20; ++i) {
+    if (i == 10) items.push_back({capture::FrameStatus::kNoSignal, 0, 0, {}});
+    items.push_back({capture::FrameStatus::kOk, i, 1000 + i, {64, 64}});
+  }
+  ScriptedSource source(items);
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  InputEchoModel model;
+  RecordingSink sink;
+  // The first (periodic) report has gone out before the signal drops: it cannot catch it.
+  source.before_no_signal = [&sink] {
+    for (int i = 0; i < 2000 && sink.status_count() == 0; ++i)
+      std::this_thread::sleep_for(1ms);
+  };
+  PipelineConfig config;
+  config.status_period_ms = 60000;  // no periodic report after the first during the test
+  Pipeline pipeline(source, pre, model, {&sink}, config);
+  ASSERT_TRUE(pipeline.start().ok);
+  pipeline.wait_until_finished();
+  pipeline.stop();
+  std::vector<std::string> states;
+  for (const PipelineStatus& s : sink.statuses)
+    states.push_back(s.state);
+  const auto no_signal = std::find(states.begin(), states.end(), "no_signal");
+  ASSERT_NE(no_signal, states.end()) << "states: " << ::testing::PrintToString(states);
+  EXPECT_EQ(states.front(), "running");
+  EXPECT_EQ(states.back(), "finished");
+  // Each state once: changes go out at once, nothing floods the clients.
+  EXPECT_LE(states.size(), 4u) << ::testing::PrintToString(states);
 }
 
 TEST(Pipeline, ThreadedModeDeliversTheNewestFramesAndEndsWithTheStream) {

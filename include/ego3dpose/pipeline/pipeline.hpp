@@ -14,6 +14,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -132,6 +133,9 @@ class Pipeline {
   std::atomic<bool> stop_requested_{false};
   std::atomic<bool> end_of_stream_{false};
   std::atomic<bool> no_signal_{false};
+  // Set by every loss of signal, cleared by the report that carries it: a client learns of an
+  // unplug even when the signal came back before the next periodic report.
+  std::atomic<bool> no_signal_unreported_{false};
   std::atomic<int64_t> capture_heartbeat_ns_{0};
   std::atomic<uint64_t> frames_in_{0};
   std::atomic<uint64_t> published_{0};
@@ -143,6 +147,7 @@ class Pipeline {
   RateMeter rate_out_;
   uint64_t frames_in_reported_ = 0;
   int64_t last_report_ns_ = 0;
+  std::string last_reported_state_;  // a change of state is reported at once
 
   mutable std::mutex status_mutex_;
   PipelineStatus status_;
