@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <string>
 
+#include <ego3dpose/core/enum_names.hpp>
 #include <ego3dpose/core/targets.hpp>
 
 namespace ego3dpose::targets {
@@ -272,11 +273,7 @@ std::vector<float> limb_theta(const Skeleton& skeleton, const std::vector<Eigen:
 }
 
 namespace {
-struct PeRepresentationName {
-  PeRepresentation representation;
-  const char* name;
-};
-constexpr PeRepresentationName kPeRepresentationNames[] = {
+constexpr EnumName<PeRepresentation> kPeRepresentationNames[] = {
     {PeRepresentation::kTrig, "trig"},
     {PeRepresentation::kLine, "line"},
     {PeRepresentation::kAngle, "angle"},
@@ -289,21 +286,11 @@ int pe_maps_per_limb(PeRepresentation representation) {
 }
 
 std::string to_string(PeRepresentation representation) {
-  for (const auto& r : kPeRepresentationNames) {
-    if (r.representation == representation) return r.name;
-  }
-  return "unknown";
+  return enum_to_name(kPeRepresentationNames, representation);
 }
 
 PeRepresentation pe_representation_from_string(std::string_view name) {
-  std::string valid;
-  for (const auto& r : kPeRepresentationNames) {
-    if (name == r.name) return r.representation;
-    valid += valid.empty() ? "" : ", ";
-    valid += r.name;
-  }
-  throw std::invalid_argument("unknown PE heatmap representation '" + std::string(name) +
-                              "' (valid: " + valid + ")");
+  return enum_from_name(kPeRepresentationNames, name, "PE heatmap representation");
 }
 
 void limb_line_maps(const Skeleton& skeleton, const std::vector<Eigen::Vector2d>& pts2d,

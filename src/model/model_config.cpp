@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/enum_names.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/model/model_config.hpp>
 
@@ -11,11 +12,7 @@ namespace ego3dpose::model {
 
 namespace {
 
-struct VariantName {
-  Variant variant;
-  const char* name;
-};
-constexpr VariantName kVariantNames[] = {
+constexpr EnumName<Variant> kVariantNames[] = {
     {Variant::kBaseline, "baseline"}, {Variant::kBaselinePH, "b+ph"},
     {Variant::kBaselineSM, "b+sm"},   {Variant::kFull, "full"},
     {Variant::kHeOd, "he+od"},        {Variant::kSmOnly, "sm"},
@@ -45,21 +42,11 @@ void positive(int value, const std::string& field) {
 }  // namespace
 
 std::string to_string(Variant variant) {
-  for (const auto& v : kVariantNames) {
-    if (v.variant == variant) return v.name;
-  }
-  return "unknown";
+  return enum_to_name(kVariantNames, variant);
 }
 
 Variant variant_from_string(std::string_view name) {
-  std::string valid;
-  for (const auto& v : kVariantNames) {
-    if (name == v.name) return v.variant;
-    valid += valid.empty() ? "" : ", ";
-    valid += v.name;
-  }
-  throw std::invalid_argument("unknown model variant '" + std::string(name) + "' (valid: " + valid +
-                              ")");
+  return enum_from_name(kVariantNames, name, "model variant");
 }
 
 VariantParts variant_parts(Variant variant) {
