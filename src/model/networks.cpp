@@ -295,8 +295,7 @@ Ego3DAutoencoderImpl::Ego3DAutoencoderImpl(const ModelConfig& config)
   const AutoencoderConfig& a = config.autoencoder;
   int64_t pose_in = 0;
   if (parts.heatmap_encoder) {
-    const int64_t in =
-        2 * num_heatmaps + (parts.encoder_sees_pe ? 2 * pe_maps_per_limb * num_limbs : 0);
+    const int64_t in = 2 * num_heatmaps + (parts.encoder_sees_pe ? 2 * config.num_pe_maps() : 0);
     HeatmapEncoderOptions e;
     e.in_channels = in;
     e.heatmap_size = heatmap_size;
@@ -330,7 +329,7 @@ Ego3DAutoencoderImpl::Ego3DAutoencoderImpl(const ModelConfig& config)
   if (parts.orientation_decoder) {
     // One network for all limbs at once (the paper gives no widths: the matcher's, with the
     // latent and MLP widened for L limbs; docs/model.md).
-    m.in_channels = 2 * pe_maps_per_limb * num_limbs;
+    m.in_channels = 2 * config.num_pe_maps();
     m.rows_per_sample = 1;
     m.out_per_row = 3 * num_limbs;
     m.latent = a.matcher_latent * num_limbs;
