@@ -5,7 +5,8 @@
 #   scripts/train_benchmark.sh full & scripts/train_benchmark.sh baseline &   # Table 3's ends
 #   DATA=/path/bench-27k RUNS=runs/benchmark scripts/train_benchmark.sh b+ph b+sm
 # Renders the benchmark first if DATA does not hold it (config/synth/benchmark.yaml, seed 2027).
-# Each variant's config is config/train/benchmark/<variant>.yaml; its data.root must match DATA.
+# Each variant's config is config/train/benchmark/<variant>.yaml; the data set is DATA (--data).
+# Extra training overrides: SET="train.stage2.lr=5e-4 train.loader_threads=0" (--set each).
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=${BIN:-$repo/build/bin/ego3dpose}
@@ -24,7 +25,9 @@ for variant in "$@"; do
   mkdir -p "$out"
   echo "$variant: training in $out (log: $out/train.log)"
   start=$(date +%s)
-  "$bin" train --config "$config" --out "$out" > "$out/train.log" 2>&1
+  set_args=()
+  for kv in ${SET:-}; do set_args+=(--set "$kv"); done
+  "$bin" train --config "$config" --data "$data" --out "$out" "${set_args[@]}" > "$out/train.log" 2>&1
   echo "$(( $(date +%s) - start ))" > "$out/train_seconds"
   "$bin" eval --model "$out/model.ckpt" --data "$data" --split test \
     --json "$out/test.json" --cdf "$out/test-cdf.png" > "$out/eval.log" 2>&1

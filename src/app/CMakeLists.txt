@@ -2,7 +2,8 @@
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/app_config.cpp ${CMAKE_CURRENT_SOURCE_DIR}/daemon.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sources.cpp ${CMAKE_CURRENT_SOURCE_DIR}/serving.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/chart.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/chart.cpp ${CMAKE_CURRENT_SOURCE_DIR}/synth_setup.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/lifter_data.cpp)
 add_library(ego3dpose_cli_lib STATIC ${cli_sources})
 target_include_directories(ego3dpose_cli_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ego3dpose_cli_lib PUBLIC ego3dpose::core ego3dpose::preproc CLI11::CLI11)

@@ -2,6 +2,8 @@
 
 #include <filesystem>
 
+#include <CLI/CLI.hpp>
+
 #include <ego3dpose/core/config_reader.hpp>
 
 namespace ego3dpose::app {
@@ -88,6 +90,31 @@ AppConfig load_app_config(const std::string& path,
   config.pipeline.load(pipeline);
   root.warn_unknown_keys();
   return config;
+}
+
+void add_set_option(CLI::App& cmd, std::vector<std::string>& out) {
+  cmd.add_option("--set", out,
+                 "Override a config key: KEY=VALUE, a dotted key and a YAML value "
+                 "(e.g. train.batch_size=8); repeatable, applied in order")
+      ->type_name("KEY=VALUE");
+}
+
+ConfigReader::Overrides parse_set_options(const std::vector<std::string>& assignments) {
+  ConfigReader::Overrides out;
+  for (const std::string& a : assignments) {
+    const size_t eq = a.find('=');
+    if (eq == std::string::npos || eq == 0) {
+      throw ConfigError("command line: --set '" + a + "' must be KEY=VALUE, e.g. data.root=DIR");
+    }
+    out.emplace_back(a.substr(0, eq), a.substr(eq + 1));
+  }
+  return out;
+}
+
+std::string yaml_string(const std::string& text) {
+  YAML::Emitter out;
+  out << YAML::DoubleQuoted << text;
+  return out.c_str();
 }
 
 }  // namespace ego3dpose::app

@@ -10,6 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/capture/capture_config.hpp>
+#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/one_euro.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
@@ -17,6 +18,10 @@
 #include <ego3dpose/preproc/preprocess.hpp>
 #include <ego3dpose/publish/publish_config.hpp>
 #include <ego3dpose/publish/vmc.hpp>
+
+namespace CLI {
+class App;
+}
 
 namespace ego3dpose::app {
 
@@ -54,5 +59,16 @@ AppConfig load_app_config(const std::string& path,
 
 // A path from the config resolved as load_app_config does.
 std::string resolve_config_path(const std::string& config_file, const std::string& path);
+
+// --- `--set KEY=VALUE` overrides of a YAML config (`ego3dpose train`, `eval`) -----------------
+
+// Adds the repeatable `--set KEY=VALUE` option to `cmd`; each occurrence is appended to `out`.
+void add_set_option(CLI::App& cmd, std::vector<std::string>& out);
+// "a.b=value" → ("a.b", "value"), split at the first '=' (the value is YAML). Throws ConfigError
+// naming the argument when it has no '=' or nothing before it.
+ConfigReader::Overrides parse_set_options(const std::vector<std::string>& assignments);
+// `text` as a YAML scalar that reads back as exactly that string, for override values that are
+// not meant as YAML (a folder named "yes" or "a: b" stays a string).
+std::string yaml_string(const std::string& text);
 
 }  // namespace ego3dpose::app

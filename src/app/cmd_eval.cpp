@@ -1,6 +1,13 @@
-// `ego3dpose eval --model FILE --data DIR [--split test] [--json OUT]`: MPJPE and PA-MPJPE of a
-// checkpoint on a dataset split, overall, per motion category and per joint (the layout of the
-// paper's Table 1), in millimetres.
+// `ego3dpose eval --model FILE --data DIR [--split test] [--json OUT] [--set KEY=VALUE]...`:
+// MPJPE and PA-MPJPE of a checkpoint on a dataset split, overall, per motion category and per
+// joint (the layout of the paper's Table 1), in millimetres.
+//
+// The options are the keys of a small config that `--set` overrides (applied last):
+//   data: {root: --data, split: --split, rig: camera models of the stored images ("" = the
+//          dataset's rig.yaml)}
+//   estimator: PoseEstimatorConfig's keys (checkpoint: --model, threads: --threads, device,
+//              channels_last, warmup_runs)
+//   batch: --batch
 #include <algorithm>
 #include <cmath>
 #include <iostream>
@@ -12,11 +19,13 @@
 #include <nlohmann/json.hpp>
 
 #include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/metrics.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/loader.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 
+#include "app_config.hpp"
 #include "chart.hpp"
 #include "commands.hpp"
 
@@ -31,7 +40,43 @@ struct EvalArgs {
   std::string cdf;  // PNG of the per-joint error CDF
   int threads = 2;
   int batch = 8;
+  std::vector<std::string> set;  // --set KEY=VALUE
 };
+
+// What the evaluation runs with: the options above, then --set.
+struct EvalSettings {
+  model::PoseEstimatorConfig estimator;
+  std::string root;
+  std::string split;
+  std::string rig;
+  int batch = 8;
+};
+
+EvalSettings load_settings(const EvalArgs& args) {
+  YAML::Node options;
+  options["data"]["root"] = args.data;
+  options["data"]["split"] = args.split;
+  options["data"]["rig"] = "";
+  options["estimator"]["checkpoint"] = args.model;
+  options["estimator"]["threads"] = args.threads;
+  options["batch"] = args.batch;
+  YAML::Emitter text;
+  text << options;
+  ConfigReader reader =
+      ConfigReader::from_string(text.c_str(), "eval options", parse_set_options(args.set));
+  EvalSettings s;
+  ConfigReader estimator = reader.child("estimator");
+  s.estimator.load(estimator);
+  ConfigReader data = reader.child("data");
+  data.get("root", s.root);
+  if (s.root.empty()) data.fail("root", "is not set: pass the dataset folder with --data DIR");
+  data.get("split", s.split);
+  data.get("rig", s.rig);
+  reader.get("batch", s.batch);
+  reader.check(s.batch >= 1, "batch", "must be at least 1");
+  reader.warn_unknown_keys();
+  return s;
+}
 
 nlohmann::json summary_json(const metrics::ErrorSummary& s, const Skeleton& skeleton,
                             const std::vector<int>& joints) {
@@ -146,22 +191,21 @@ void write_cdf(const std::string& path, const std::vector<double>& errors, const
 }
 
 void run(const EvalArgs& args) {
-  model::PoseEstimatorConfig ec;
-  ec.checkpoint = args.model;
-  ec.threads = args.threads;
-  model::PoseEstimator estimator(ec);
+  const EvalSettings settings = load_settings(args);
+  model::PoseEstimator estimator(settings.estimator);
   data::SourceOptions options;
   options.preproc.output_size = estimator.image_size();
-  const auto source = data::DatasetSource::open(args.data, args.split, options);
+  options.rig_path = settings.rig;
+  const auto source = data::DatasetSource::open(settings.root, settings.split, options);
   if (source->size() == 0)
-    throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
+    throw std::runtime_error(settings.root + ": the " + settings.split + " split is empty");
 
   const Skeleton& skeleton = unrealego_skeleton();
   const std::vector<int> joints = skeleton.evaluated_joints();
   metrics::MetricAccumulator accumulator(joints);
   HeatmapPeakErrors peaks(skeleton, estimator.image_size(), estimator.image_size() / 4);
   data::LoaderOptions lo;
-  lo.batch_size = static_cast<size_t>(args.batch);
+  lo.batch_size = static_cast<size_t>(settings.batch);
   lo.shuffle = false;
   data::BatchLoader loader(*source, lo);
   loader.start_epoch(0);
@@ -199,8 +243,8 @@ void run(const EvalArgs& args) {
     std::cerr << loader.skipped() << " frames could not be read and were skipped\n";
 
   const auto overall = accumulator.overall();
-  std::cout << fmt::format("{} on {} ({} split, {} frames)\n", args.model, args.data, args.split,
-                           overall.frames);
+  std::cout << fmt::format("{} on {} ({} split, {} frames)\n", settings.estimator.checkpoint,
+                           settings.root, settings.split, overall.frames);
   std::cout << fmt::format("{:<34} {:>7} {:>10} {:>12}\n", "category", "frames", "MPJPE mm",
                            "PA-MPJPE mm");
   std::cout << fmt::format("{:<34} {:>7} {:>10.1f} {:>12.1f}\n", "all", overall.frames,
@@ -226,9 +270,9 @@ void run(const EvalArgs& args) {
   }
   if (!args.json.empty()) {
     nlohmann::json out;
-    out["model"] = args.model;
-    out["data"] = args.data;
-    out["split"] = args.split;
+    out["model"] = settings.estimator.checkpoint;
+    out["data"] = settings.root;
+    out["split"] = settings.split;
     out["overall"] = summary_json(overall, skeleton, joints);
     if (!peak_summary.is_null()) out["heatmap_peaks"] = peak_summary;
     for (const auto& [name, s] : categories)
@@ -244,14 +288,14 @@ void add_eval_command(CLI::App& app) {
   auto args = std::make_shared<EvalArgs>();
   auto* cmd = app.add_subcommand("eval", "MPJPE / PA-MPJPE of a model on a dataset split");
   cmd->add_option("--model", args->model, "Checkpoint")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--data", args->data, "Dataset root (UnrealEgo layout)")
-      ->required()
+  cmd->add_option("--data", args->data, "Dataset root (UnrealEgo layout; data.root)")
       ->check(CLI::ExistingDirectory);
   cmd->add_option("--split", args->split, "train, validation or test")->capture_default_str();
   cmd->add_option("--json", args->json, "Also write the results as JSON");
   cmd->add_option("--cdf", args->cdf, "Also draw the per-joint error CDF as a PNG");
   cmd->add_option("--threads", args->threads, "Network threads")->capture_default_str();
   cmd->add_option("--batch", args->batch, "Pairs per forward pass")->capture_default_str();
+  add_set_option(*cmd, args->set);
   cmd->callback([args] { run(*args); });
 }
 

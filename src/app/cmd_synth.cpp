@@ -31,6 +31,7 @@
 #include <ego3dpose/sim/synth.hpp>
 
 #include "commands.hpp"
+#include "synth_setup.hpp"
 
 namespace ego3dpose::app {
 namespace {
@@ -46,11 +47,6 @@ struct SynthArgs {
   int threads = 0;
   int sheet_frames = 16;
 };
-
-std::string resolve(const std::string& path, const fs::path& base) {
-  if (path.empty() || fs::path(path).is_absolute()) return path;
-  return (base / path).lexically_normal().string();
-}
 
 // The sim's ground truth as a dataset record (the joints UnrealEgo's JSON names, plus pelvis).
 data::FrameRecord to_record(const sim::Sequence& seq, const sim::RenderedFrame& frame, int width,
@@ -149,45 +145,16 @@ std::vector<data::JointState> states_of(const data::FrameRecord& r, int view) {
 
 void run_synth(const SynthArgs& args) {
   auto logger = log::get("sim");
-  sim::SynthConfig config;
-  fs::path config_dir = sim::default_synth_config_dir();
-  std::string config_path =
-      args.config.empty() ? (config_dir / "default.yaml").string() : args.config;
-  if (fs::exists(config_path)) {
-    ConfigReader reader = ConfigReader::from_file(config_path);
-    config.load(reader);
-    reader.warn_unknown_keys();
-    config_dir = fs::path(config_path).parent_path();
-  } else if (!args.config.empty()) {
-    throw ConfigError(config_path + ": no such config file");
-  }
-  for (auto& p : config.motion_paths)
-    p = resolve(p, config_dir);
-  config.rig =
-      config.rig.empty()
-          ? (fs::path(sim::default_synth_config_dir()) / ".." / "rigs" / "glasses-kb-1024.yaml")
-                .lexically_normal()
-                .string()
-          : resolve(config.rig, config_dir);
+  SynthSetup setup = load_synth_setup(args.config);
+  sim::SynthConfig& config = setup.config;
   if (args.threads > 0) config.threads = args.threads;
   if (args.sequence) {
     config.frames_per_sequence = args.frames;
     config.frame_stride = 1;
     config.augment = false;  // a replayed take looks like one camera's stream
   }
-  StereoRig rig = load_rig(config.rig);
-  std::array<std::unique_ptr<CameraModel>, 2> native = {
-      sim::sensor_camera(*rig.left, config.sensor), sim::sensor_camera(*rig.right, config.sensor)};
-  std::array<std::unique_ptr<CameraModel>, 2> render;
-  for (size_t e = 0; e < 2; ++e) {
-    if (config.image_mode == "direct256") {
-      const preproc::PreprocConfig pc;
-      render[e] = preproc::ViewPreprocessor(preproc::plan_egocap_crop(*native[e], 256, false), pc)
-                      .output_camera(*native[e]);
-    } else {
-      render[e] = native[e]->clone();
-    }
-  }
+  const StereoRig& rig = setup.rig;
+  std::array<std::unique_ptr<CameraModel>, 2>& render = setup.render;
   StereoRig out_rig = rig;
   out_rig.name = rig.name + (config.image_mode == "direct256" ? "-256" : "-" + config.sensor);
   out_rig.left = render[0]->clone();
@@ -340,7 +307,7 @@ void run_synth(const SynthArgs& args) {
   manifest["image_size"] = {width, height};
   manifest["image_mode"] = config.image_mode;
   manifest["rig"] = config.rig;
-  manifest["config"] = fs::exists(config_path) ? config_path : "";
+  manifest["config"] = setup.config_path;
   manifest["motion_clips_from_files"] = generator.library_size();
   manifest["split_sequences"] = {
       {"train", splits[0].size()}, {"validation", splits[1].size()}, {"test", splits[2].size()}};

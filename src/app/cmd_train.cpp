@@ -1,13 +1,19 @@
-// `ego3dpose train --config FILE --out DIR`: two-stage training (docs/model.md).
+// `ego3dpose train --config FILE --out DIR [--data DIR] [--set KEY=VALUE]...`: two-stage
+// training (docs/model.md).
 //
 // The config has the trainer's sections (model, train, losses; see model/trainer.hpp) and a
 // `data` section naming the training set:
 //   kind: dataset   a dataset in the UnrealEgo layout (our synthetic renders or real UnrealEgo):
 //                   root (folder), optional rig (camera models of the stored images)
 //   kind: blobs     the procedural smoke-test set of model/blob_samples.hpp
+// With train.stages: lifter the config trains the geometric lifter instead (config/train/lifter.yaml,
+// app/lifter_data.hpp).
+// Committed configs name no machine's folders: `--data DIR` sets data.root (and kind dataset);
+// `--set` overrides any key after that.
 #include <iostream>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -18,7 +24,9 @@
 #include <ego3dpose/model/blob_samples.hpp>
 #include <ego3dpose/model/trainer.hpp>
 
+#include "app_config.hpp"
 #include "commands.hpp"
+#include "lifter_data.hpp"
 
 namespace ego3dpose::app {
 
@@ -27,6 +35,8 @@ namespace {
 struct TrainArgs {
   std::string config;
   std::string out;
+  std::string data;              // --data: data.root, data.kind dataset
+  std::vector<std::string> set;  // --set KEY=VALUE, after --data
 };
 
 std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string& split,
@@ -36,7 +46,10 @@ std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string&
   data.get("kind", kind);
   if (kind == "dataset") {
     std::string root;
-    data.require("root", root);
+    data.get("root", root);
+    if (root.empty()) {
+      data.fail("root", "is not set: pass the dataset folder with --data DIR");
+    }
     data::SourceOptions options;
     options.preproc.output_size = image_size;
     options.pe_representation = model.pe_representation;
@@ -66,7 +79,24 @@ std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string&
 }
 
 void run_train(const TrainArgs& args) {
-  ConfigReader root = ConfigReader::from_file(args.config);
+  ConfigReader::Overrides overrides;
+  if (!args.data.empty()) {
+    overrides.emplace_back("data.kind", "dataset");
+    overrides.emplace_back("data.root", yaml_string(args.data));
+  }
+  for (auto& o : parse_set_options(args.set))
+    overrides.push_back(std::move(o));
+  ConfigReader root = ConfigReader::from_file(args.config, overrides);
+  {
+    // train.stages: lifter trains the geometric lifter on keypoints (lifter_data.hpp).
+    std::string stages;
+    ConfigReader t = root.child("train");
+    t.get("stages", stages);
+    if (stages == "lifter") {
+      run_lifter_training(root, args.config, args.out);
+      return;
+    }
+  }
   model::TrainerConfig config;
   config.load(root);
   ConfigReader data = root.child("data");
@@ -95,6 +125,9 @@ void add_train_command(CLI::App& app) {
       ->required()
       ->check(CLI::ExistingFile);
   cmd->add_option("--out", args->out, "Output folder (checkpoints, loss log)")->required();
+  cmd->add_option("--data", args->data, "Training data set (sets data.root, data.kind dataset)")
+      ->check(CLI::ExistingDirectory);
+  add_set_option(*cmd, args->set);
   cmd->callback([args] { run_train(*args); });
 }
 

@@ -49,6 +49,18 @@ ConfigReader ConfigReader::from_file(const std::string& path) {
 
 ConfigReader ConfigReader::from_file(const std::string& path, const Overrides& overrides) {
   ConfigReader reader = from_file(path);
+  reader.apply(overrides);
+  return reader;
+}
+
+ConfigReader ConfigReader::from_string(const std::string& text, const std::string& source_name,
+                                       const Overrides& overrides) {
+  ConfigReader reader = from_string(text, source_name);
+  reader.apply(overrides);
+  return reader;
+}
+
+void ConfigReader::apply(const Overrides& overrides) {
   for (const auto& [key, value] : overrides) {
     YAML::Node parsed;
     try {
@@ -58,7 +70,7 @@ ConfigReader ConfigReader::from_file(const std::string& path, const Overrides& o
     }
     // Walk (creating) the mappings down to the key. yaml-cpp's operator[] on a non-const node
     // returns handles into the same tree, so assigning through them edits the root.
-    std::vector<YAML::Node> nodes{reader.node_};
+    std::vector<YAML::Node> nodes{node_};
     size_t start = 0;
     for (;;) {
       const size_t dot = key.find('.', start);
@@ -75,8 +87,7 @@ ConfigReader ConfigReader::from_file(const std::string& path, const Overrides& o
       start = dot + 1;
     }
   }
-  if (!overrides.empty()) reader.state_->source += " (with command-line overrides)";
-  return reader;
+  if (!overrides.empty()) state_->source += " (with command-line overrides)";
 }
 
 ConfigReader ConfigReader::from_string(const std::string& text, const std::string& source_name) {

@@ -45,6 +45,28 @@ std::unique_ptr<CameraModel> centred_model(int width, int height) {
   return std::make_unique<KannalaBrandtCamera>(p);
 }
 
+// The left camera's joints relative to its pelvis (metres, the layout's frame).
+std::vector<Eigen::Vector3d> pelvis_relative(const FrameRecord& rec,
+                                             const std::vector<Eigen::Vector3d>& left_pts3d,
+                                             const std::string& json_path) {
+  const Eigen::Vector3d pelvis = rec.pelvis(0, json_path);
+  std::vector<Eigen::Vector3d> local;
+  local.reserve(left_pts3d.size());
+  for (const auto& p : left_pts3d)
+    local.push_back(p - pelvis);
+  return local;
+}
+
+std::vector<float> flatten(const std::vector<Eigen::Vector3d>& points) {
+  std::vector<float> out;
+  out.reserve(3 * points.size());
+  for (const auto& p : points) {
+    for (int k = 0; k < 3; ++k)
+      out.push_back(static_cast<float>(p[k]));
+  }
+  return out;
+}
+
 }  // namespace
 
 DatasetSource::DatasetSource(std::string root, std::vector<FrameRef> frames, SourceOptions options)
@@ -98,6 +120,19 @@ StereoSample DatasetSource::load(size_t index) const {
       const Eigen::Vector2d in_image(sx * (p.x() + 0.5) - 0.5, sy * (p.y() + 0.5) - 0.5);
       pts2d[i].push_back(plan.source_to_output.apply(in_image));
     }
+    for (size_t j = 0; j < pts2d[i].size(); ++j) {
+      const Eigen::Vector2d& p = pts2d[i][j];
+      sample.joints_2d_px[i].push_back(static_cast<float>(p.x()));
+      sample.joints_2d_px[i].push_back(static_cast<float>(p.y()));
+      uint8_t state = 0;
+      if (rec.has_visibility) {
+        const JointRecord& jr = rec.joints.at(skeleton.joint(static_cast<int>(j)).name);
+        state = !jr.in_view[i] ? 0 : jr.occluded[i] ? 1 : 2;
+      } else {
+        state = p.x() >= -0.5 && p.y() >= -0.5 && p.x() < S - 0.5 && p.y() < S - 0.5 ? 2 : 0;
+      }
+      sample.joint_states[i].push_back(state);
+    }
   }
   targets::TargetOptions target_options;
   target_options.image_size = S;
@@ -110,13 +145,8 @@ StereoSample DatasetSource::load(size_t index) const {
     sample.targets[i] =
         targets::make_view_targets(skeleton, pts2d[i], pts3d[i], target_options, theta);
   }
-  const Eigen::Vector3d pelvis = rec.pelvis(0, ref.json_path);
-  std::vector<Eigen::Vector3d> local;
-  for (const auto& p : pts3d[0]) {
-    local.push_back(p - pelvis);
-    for (int k = 0; k < 3; ++k)
-      sample.pose_local_m.push_back(static_cast<float>(p[k] - pelvis[k]));
-  }
+  const std::vector<Eigen::Vector3d> local = pelvis_relative(rec, pts3d[0], ref.json_path);
+  sample.pose_local_m = flatten(local);
   sample.limb_directions = targets::limb_orientations(skeleton, local);
   // The UnrealEgo id where there is one (ours record it; real UnrealEgo has it as the folder
   // above the motion), else our motion name.
@@ -125,6 +155,12 @@ StereoSample DatasetSource::load(size_t index) const {
                                                     : ref.category_id;
   sample.id = ref.sequence_dir + "/" + ref.stem;
   return sample;
+}
+
+std::vector<float> DatasetSource::pose_local_m(size_t index) const {
+  const FrameRef& ref = frames_.at(index);
+  const FrameRecord rec = read_frame_json(ref.json_path);
+  return flatten(pelvis_relative(rec, rec.pts3d(0, ref.json_path), ref.json_path));
 }
 
 BatchLoader::BatchLoader(const SampleSource& source, LoaderOptions options)

@@ -31,6 +31,24 @@ void load_archive(torch::serialize::InputArchive& archive, const std::string& by
   }
 }
 
+// Buffers added after checkpoints were first shipped, with the value that reproduces the older
+// networks exactly; every other tensor must be present. Matched on the last name component so
+// that the autoencoder loads the same with or without its parent module.
+struct LateBuffer {
+  const char* name;
+  double identity;
+};
+constexpr LateBuffer kLateBuffers[] = {{kPoseMeanBuffer, 0.0}, {kPoseStdBuffer, 1.0}};
+
+const LateBuffer* late_buffer(const std::string& key) {
+  const size_t dot = key.rfind('.');
+  const std::string last = dot == std::string::npos ? key : key.substr(dot + 1);
+  for (const LateBuffer& b : kLateBuffers) {
+    if (last == b.name) return &b;
+  }
+  return nullptr;
+}
+
 }  // namespace
 
 std::string serialize_module(const torch::nn::Module& module) {
@@ -52,7 +70,10 @@ void deserialize_module(torch::nn::Module& module, const std::string& bytes,
   auto load_one = [&](const std::string& key, torch::Tensor& target, bool is_buffer) {
     torch::Tensor value;
     if (!archive.try_read(key, value, is_buffer)) {
-      throw CheckpointError(what + ": missing tensor '" + key + "'");
+      const LateBuffer* late = is_buffer ? late_buffer(key) : nullptr;
+      if (late == nullptr) throw CheckpointError(what + ": missing tensor '" + key + "'");
+      target.fill_(late->identity);
+      return;
     }
     if (value.sizes() != target.sizes()) {
       std::ostringstream msg;

@@ -178,8 +178,7 @@ LossTerms stage2_loss(const Stage2LossInputs& in, const std::vector<int>& parent
                       const Stage2Terms& terms, const LossWeights& weights) {
   LossTerms out;
   add(out, "mpjpe", weights.mpjpe * mpjpe(in.pose_pred, in.pose_gt));
-  add(out, "cos_sim",
-      weights.cos_sim * weights.mpjpe * bone_cosine_sum(in.pose_pred, in.pose_gt, parents));
+  add(out, "cos_sim", weights.cos_sim * bone_cosine_sum(in.pose_pred, in.pose_gt, parents));
   if (terms.joint_reconstruction) {
     require_defined(in.joint_heatmaps, "joint_heatmaps", "joint reconstruction");
     require_defined(in.joint_reconstruction, "joint_reconstruction", "joint reconstruction");

@@ -171,6 +171,22 @@ void ModelConfig::load(ConfigReader& reader) {
     a.check(!a.has(key) || v > 0, key, "must be positive");
   }
 
+  ConfigReader g = reader.child("lifter");
+  g.get("enabled", lifter.enabled);
+  g.get("hidden", lifter.hidden);
+  g.check(lifter.hidden > 0, "hidden", "must be positive");
+  g.get("blocks", lifter.blocks);
+  g.check(lifter.blocks >= 0, "blocks", "must not be negative");
+  g.get("dropout", lifter.dropout);
+  g.check(lifter.dropout >= 0.0 && lifter.dropout < 1.0, "dropout", "must be in [0, 1)");
+  g.get("peak_window", lifter.peak_window);
+  g.check(lifter.peak_window >= 0 && lifter.peak_window <= 8, "peak_window", "must be in [0, 8]");
+  g.get("ray_grid", lifter.ray_grid);
+  g.check(lifter.ray_grid >= 2, "ray_grid", "must be at least 2");
+  g.check(!lifter.enabled || variant_parts(variant).joint_heatmaps, "enabled",
+          "the geometric lifter reads joint heatmaps; variant '" + to_string(variant) +
+              "' has none");
+
   ConfigReader n = reader.child("normalisation");
   n.get("image_mean", normalisation.image_mean);
   n.get("image_std", normalisation.image_std);
@@ -203,6 +219,10 @@ void ModelConfig::validate() const {
   positive(autoencoder.matcher_latent, "autoencoder.matcher_latent");
   positive(autoencoder.matcher_mlp, "autoencoder.matcher_mlp");
   positive(autoencoder.pose_hidden, "autoencoder.pose_hidden");
+  positive(lifter.hidden, "lifter.hidden");
+  if (lifter.enabled && !variant_parts(variant).joint_heatmaps) {
+    throw std::invalid_argument("model config: lifter.enabled needs a variant with joint heatmaps");
+  }
 }
 
 std::string ModelConfig::to_json() const {
@@ -226,6 +246,9 @@ std::string ModelConfig::to_json() const {
                       {"matcher_latent", autoencoder.matcher_latent},
                       {"matcher_mlp", autoencoder.matcher_mlp},
                       {"pose_hidden", autoencoder.pose_hidden}};
+  j["lifter"] = {{"enabled", lifter.enabled},        {"hidden", lifter.hidden},
+                 {"blocks", lifter.blocks},          {"dropout", lifter.dropout},
+                 {"peak_window", lifter.peak_window}, {"ray_grid", lifter.ray_grid}};
   j["normalisation"] = {{"image_mean", normalisation.image_mean},
                         {"image_std", normalisation.image_std},
                         {"pose_unit_m", normalisation.pose_unit_m}};
@@ -318,6 +341,11 @@ double forward_macs(const ModelConfig& c, bool reconstruct) {
   const double h = c.heatmap_size();
   const AutoencoderConfig& a = c.autoencoder;
   double m = stage1_macs(c);
+  if (c.lifter.enabled) {
+    const double hidden = c.lifter.hidden;
+    return m + lifter_features_per_joint() * nh * hidden +
+           2.0 * c.lifter.blocks * hidden * hidden + hidden * 3 * c.num_joints();
+  }
   double pose_in = 0;
   if (p.heatmap_encoder) {
     const double in = 2 * nh + (p.encoder_sees_pe ? 2 * npe : 0);

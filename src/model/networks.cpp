@@ -359,7 +359,31 @@ Ego3DAutoencoderImpl::Ego3DAutoencoderImpl(const ModelConfig& config)
   pose_decoder = register_module(
       "pose_decoder",
       Mlp(pose_in, std::vector<int64_t>{a.pose_hidden, a.pose_hidden}, 3 * num_joints));
+  pose_mean = register_buffer(kPoseMeanBuffer, torch::zeros({num_joints, 3}));
+  pose_std = register_buffer(kPoseStdBuffer, torch::ones({num_joints, 3}));
   init_autoencoder(*this);
+  // Not in the reference: a zero last layer puts every variant's first prediction at the mean
+  // pose instead of at Kaiming noise around it (the standardised targets are zero-mean), so the
+  // first steps learn the pose rather than undo the noise (issue 15: the reference init's first
+  // MPJPE was ~1,630 mm against ~240 mm for the mean pose).
+  torch::NoGradGuard no_grad;
+  pose_decoder->out->weight.zero_();
+  pose_decoder->out->bias.zero_();
+}
+
+void Ego3DAutoencoderImpl::set_pose_statistics(const torch::Tensor& mean,
+                                               const torch::Tensor& std) {
+  if (mean.sizes() != pose_mean.sizes() || std.sizes() != pose_std.sizes()) {
+    throw std::invalid_argument("pose statistics must be (" + std::to_string(num_joints) +
+                                ", 3) per coordinate");
+  }
+  torch::NoGradGuard no_grad;
+  pose_mean.copy_(mean);
+  pose_std.copy_(std);
+}
+
+bool Ego3DAutoencoderImpl::has_pose_statistics() const {
+  return !(pose_mean.eq(0).all().item<bool>() && pose_std.eq(1).all().item<bool>());
 }
 
 torch::Tensor Ego3DAutoencoderImpl::encoder_input(const torch::Tensor& joint,
@@ -402,7 +426,9 @@ AutoencoderOutput Ego3DAutoencoderImpl::forward(const torch::Tensor& joint, cons
   }
   // The pose loss must not reach the limb path: it is trained by the orientation loss alone.
   if (out.limb_rot.defined()) decoder_in.push_back(out.limb_rot.detach());
-  out.pose = pose_decoder->forward(torch::cat(decoder_in, 1)).view({batch, num_joints, 3});
+  const torch::Tensor standardised =
+      pose_decoder->forward(torch::cat(decoder_in, 1)).view({batch, num_joints, 3});
+  out.pose = standardised * pose_std + pose_mean;
   return out;
 }
 
@@ -425,7 +451,12 @@ Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
       pe_net = register_module("heatmap_p", HeatmapNet(HeatmapNetOptions{config.heatmap, pe}));
     }
   }
-  autoencoder = register_module("autoencoder", Ego3DAutoencoder(config));
+  if (config.lifter.enabled) {
+    lifter = register_module("lifter", GeometricLifter(config.lifter, nh, config.num_joints(),
+                                                       config.image_size));
+  } else {
+    autoencoder = register_module("autoencoder", Ego3DAutoencoder(config));
+  }
 }
 
 void Ego3DPoseNetImpl::heatmaps(const torch::Tensor& left, const torch::Tensor& right,
@@ -450,6 +481,13 @@ Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch
                                           bool reconstruct) {
   Ego3DPoseOutput out;
   heatmaps(left, right, out.joint_heatmaps, out.pe_heatmaps);
+  if (lifter) {
+    heatmap_keypoints(out.joint_heatmaps, config.image_size, config.lifter.peak_window,
+                      out.keypoints_uv, out.keypoint_confidence);
+    out.stage2.pose =
+        lifter->forward(out.keypoints_uv, out.keypoint_confidence) / config.normalisation.pose_unit_m;
+    return out;
+  }
   out.stage2 = autoencoder->forward(out.joint_heatmaps, out.pe_heatmaps, reconstruct);
   return out;
 }

@@ -56,6 +56,15 @@ struct PoseEstimator::Impl {
     if (out.joint_heatmaps.defined()) {
       peaks = out.joint_heatmaps.flatten(2).argmax(2).to(torch::kCPU).contiguous();
     }
+    torch::Tensor keypoints_uv = out.keypoints_uv, keypoint_confidence = out.keypoint_confidence;
+    if (out.joint_heatmaps.defined() && !keypoints_uv.defined()) {
+      heatmap_keypoints(out.joint_heatmaps, s, info.model.lifter.peak_window, keypoints_uv,
+                        keypoint_confidence);
+    }
+    if (keypoints_uv.defined()) {
+      keypoints_uv = keypoints_uv.to(torch::kCPU).contiguous();
+      keypoint_confidence = keypoint_confidence.to(torch::kCPU).contiguous();
+    }
     torch::Tensor joint_maps, pe_maps;
     if (with_heatmaps) {
       if (out.joint_heatmaps.defined()) {
@@ -91,6 +100,13 @@ struct PoseEstimator::Impl {
         }
       }
       if (peaks.defined()) fill_joints_2d(peaks.data_ptr<int64_t>() + b * peaks.size(1), e);
+      if (keypoints_uv.defined()) {
+        const int64_t per = keypoints_uv.numel() / batch;
+        const float* uv = keypoints_uv.data_ptr<float>() + b * per;
+        e.keypoints_uv.assign(uv, uv + per);
+        const float* c = keypoint_confidence.data_ptr<float>() + b * (per / 2);
+        e.keypoint_confidence.assign(c, c + per / 2);
+      }
       auto copy_maps = [b](const torch::Tensor& maps, std::vector<float>& target) {
         if (!maps.defined()) return;
         const int64_t per = maps.numel() / maps.size(0);

@@ -18,6 +18,7 @@
 
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/enum_names.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
@@ -25,6 +26,8 @@
 #include <ego3dpose/model/nn/losses.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
 #include <ego3dpose/model/trainer.hpp>
+
+#include "training_batches.hpp"
 
 namespace ego3dpose::model {
 
@@ -34,7 +37,43 @@ double StageSchedule::multiplier(int epoch) const {
   return 1.0 - static_cast<double>(std::max(0, epoch - niter)) / (niter_decay + 1.0);
 }
 
+double StageSchedule::multiplier(int epoch, int64_t done, int64_t total) const {
+  if (schedule == LrSchedule::kLambda) return multiplier(epoch);
+  if (done < warmup_steps) return static_cast<double>(done + 1) / static_cast<double>(warmup_steps);
+  // The last step (done = total − 1) runs at exactly final_lr_fraction.
+  const double span = static_cast<double>(std::max<int64_t>(1, total - warmup_steps - 1));
+  const double progress = std::clamp(static_cast<double>(done - warmup_steps) / span, 0.0, 1.0);
+  const double pi = std::acos(-1.0);
+  return final_lr_fraction + (1.0 - final_lr_fraction) * 0.5 * (1.0 + std::cos(pi * progress));
+}
+
 namespace {
+
+constexpr EnumName<LrSchedule> kScheduleNames[] = {{LrSchedule::kLambda, "lambda"},
+                                                   {LrSchedule::kCosine, "cosine"}};
+
+}  // namespace
+
+std::string to_string(LrSchedule schedule) {
+  return enum_to_name(kScheduleNames, schedule);
+}
+
+LrSchedule lr_schedule_from_string(std::string_view name) {
+  return enum_from_name(kScheduleNames, name, "learning-rate schedule");
+}
+
+namespace {
+
+// The stage-2 target standardisation is measured on at most this many training poses, evenly
+// spaced over the set: the mean and std of 16×3 coordinates settle well before, and reading more
+// JSON files would only delay the first step.
+constexpr size_t kPoseStatisticsSamples = 2000;
+// A coordinate that does not vary over the poses measured (a tiny or degenerate training set)
+// keeps this std: its output stays near the mean but is not multiplied by zero.
+constexpr double kMinPoseStdM = 1e-3;
+// Batches the prefetcher holds or builds ahead of the step, per loader thread: enough to cover a
+// slow sample without holding many batches of 256-pixel images (~50 MB each at batch 16).
+constexpr size_t kPrefetchBatchesPerThread = 2;
 
 void load_schedule(ConfigReader& r, StageSchedule& s) {
   r.get("niter", s.niter);
@@ -46,11 +85,28 @@ void load_schedule(ConfigReader& r, StageSchedule& s) {
   r.check(s.max_steps >= 0, "max_steps", "must not be negative");
   r.get("lr", s.lr);
   r.check(s.lr > 0.0 && std::isfinite(s.lr), "lr", "must be a positive number");
+  std::string schedule = to_string(s.schedule);
+  r.get("schedule", schedule);
+  try {
+    s.schedule = lr_schedule_from_string(schedule);
+  } catch (const std::invalid_argument& e) {
+    r.fail("schedule", e.what());
+  }
+  r.get("warmup_steps", s.warmup_steps);
+  r.check(s.warmup_steps >= 0, "warmup_steps", "must not be negative");
+  r.get("final_lr_fraction", s.final_lr_fraction);
+  r.check(s.final_lr_fraction >= 0.0 && s.final_lr_fraction <= 1.0, "final_lr_fraction",
+          "must be from 0 to 1");
 }
 
 nlohmann::json schedule_json(const StageSchedule& s) {
-  return {
-      {"niter", s.niter}, {"niter_decay", s.niter_decay}, {"max_steps", s.max_steps}, {"lr", s.lr}};
+  return {{"niter", s.niter},
+          {"niter_decay", s.niter_decay},
+          {"max_steps", s.max_steps},
+          {"lr", s.lr},
+          {"schedule", to_string(s.schedule)},
+          {"warmup_steps", s.warmup_steps},
+          {"final_lr_fraction", s.final_lr_fraction}};
 }
 
 std::string format_duration(double seconds) {
@@ -67,12 +123,15 @@ struct Batch {
   torch::Tensor limb_rot;       // (B, L, 3)
 };
 
-void check_size(const std::vector<float>& v, size_t expected, const StereoSample& s,
-                const char* field) {
-  if (v.size() != expected) {
-    throw std::invalid_argument(fmt::format("sample '{}': {} has {} values, the model expects {}",
-                                            s.id, field, v.size(), expected));
+// Consecutive batches of `batch_size` over 0..n−1, the last one short (evaluation order).
+std::vector<std::vector<size_t>> sequential_batches(size_t n, size_t batch_size) {
+  std::vector<std::vector<size_t>> batches;
+  for (size_t first = 0; first < n; first += batch_size) {
+    std::vector<size_t>& idx = batches.emplace_back();
+    for (size_t i = first; i < std::min(n, first + batch_size); ++i)
+      idx.push_back(i);
   }
+  return batches;
 }
 
 }  // namespace
@@ -98,6 +157,8 @@ void TrainerConfig::load(ConfigReader& reader) {
   }
   t.get("threads", threads);
   t.check(threads >= 1, "threads", "must be at least 1");
+  t.get("loader_threads", loader_threads);
+  t.check(loader_threads >= 0, "loader_threads", "must not be negative");
   t.get("log_every", log_every);
   t.check(log_every >= 1, "log_every", "must be at least 1");
   t.get("resume", resume);
@@ -143,6 +204,7 @@ std::string TrainerConfig::to_json() const {
                 {"seed", seed},
                 {"device", device},
                 {"threads", threads},
+                {"loader_threads", loader_threads},
                 {"log_every", log_every},
                 {"resume", resume},
                 {"checkpoint_every_epochs", checkpoint_every_epochs},
@@ -192,6 +254,7 @@ struct Trainer::Impl {
   double best_heatmap_mse = std::numeric_limits<double>::infinity();
   bool watch_for_restart = false;  // set by run() for stage-1 attempts that may restart
   double last_loss = 0.0;
+  std::string init_stage;  // the stage train.init_checkpoint was saved after, if any
 
   Impl(TrainerConfig c, const SampleSource& t, const SampleSource* v, std::string o)
       : config(std::move(c)), train(t), validation(v), out_dir(std::move(o)) {
@@ -201,56 +264,39 @@ struct Trainer::Impl {
     device = torch::Device(config.device);
   }
 
-  Batch make_batch(const SampleSource& source, const std::vector<size_t>& indices) const {
+  // The batch's tensors; they take over the gathered buffers (no copy on the CPU).
+  Batch to_batch(HostBatch host) const {
     const ModelConfig& m = config.model;
-    const auto s = static_cast<size_t>(m.image_size);
-    const auto h = static_cast<size_t>(m.heatmap_size());
-    const auto nh = static_cast<size_t>(m.num_heatmaps());
-    const auto nl = static_cast<size_t>(m.num_limbs());
-    const auto npe = static_cast<size_t>(m.num_pe_maps());
-    const auto nj = static_cast<size_t>(m.num_joints());
-    const auto b = static_cast<int64_t>(indices.size());
-    std::vector<float> left, right, joint, pe, lengths, pose, rot;
-    for (size_t i : indices) {
-      const StereoSample sample = source.load(i);
-      if (sample.image_size != m.image_size) {
-        throw std::invalid_argument(fmt::format("sample '{}': image size {}, the model takes {}",
-                                                sample.id, sample.image_size, m.image_size));
-      }
-      check_size(sample.images[0], 3 * s * s, sample, "left image");
-      check_size(sample.images[1], 3 * s * s, sample, "right image");
-      left.insert(left.end(), sample.images[0].begin(), sample.images[0].end());
-      right.insert(right.end(), sample.images[1].begin(), sample.images[1].end());
-      for (const auto& t : sample.targets) {
-        check_size(t.joint_heatmaps, nh * h * h, sample, "joint_heatmaps");
-        joint.insert(joint.end(), t.joint_heatmaps.begin(), t.joint_heatmaps.end());
-      }
-      for (const auto& t : sample.targets) {
-        check_size(t.pe_maps, npe * h * h, sample, "pe_maps");
-        pe.insert(pe.end(), t.pe_maps.begin(), t.pe_maps.end());
-        check_size(t.pixel_lengths, nl, sample, "pixel_lengths");
-        lengths.insert(lengths.end(), t.pixel_lengths.begin(), t.pixel_lengths.end());
-      }
-      check_size(sample.pose_local_m, nj * 3, sample, "pose_local_m");
-      for (float p : sample.pose_local_m) {
-        pose.push_back(static_cast<float>(static_cast<double>(p) / m.normalisation.pose_unit_m));
-      }
-      check_size(sample.limb_directions, nl * 3, sample, "limb_directions");
-      rot.insert(rot.end(), sample.limb_directions.begin(), sample.limb_directions.end());
-    }
-    auto tensor = [&](std::vector<float>& v, std::vector<int64_t> shape) {
-      return torch::from_blob(v.data(), shape, torch::kFloat).clone().to(device);
+    const auto b = static_cast<int64_t>(host.size);
+    const int64_t s = m.image_size, h = m.heatmap_size(), nl = m.num_limbs();
+    auto tensor = [this](std::vector<float>& values, std::vector<int64_t> shape) {
+      auto owned = std::make_shared<std::vector<float>>(std::move(values));
+      float* data = owned->data();
+      // The deleter holds the buffer: it lives exactly as long as the tensor's storage.
+      const auto release = [owned](void*) {};
+      return torch::from_blob(data, shape, release, torch::kFloat).to(device);
     };
-    const auto S = static_cast<int64_t>(s), H = static_cast<int64_t>(h);
     Batch batch;
-    batch.left = tensor(left, {b, 3, S, S});
-    batch.right = tensor(right, {b, 3, S, S});
-    batch.joint_gt = tensor(joint, {b, static_cast<int64_t>(2 * nh), H, H});
-    batch.pe_gt = tensor(pe, {b, static_cast<int64_t>(2 * npe), H, H});
-    batch.pixel_lengths = tensor(lengths, {b, 2, static_cast<int64_t>(nl)});
-    batch.pose_cm = tensor(pose, {b, static_cast<int64_t>(nj), 3});
-    batch.limb_rot = tensor(rot, {b, static_cast<int64_t>(nl), 3});
+    batch.left = tensor(host.left, {b, 3, s, s});
+    batch.right = tensor(host.right, {b, 3, s, s});
+    batch.joint_gt = tensor(host.joint_gt, {b, 2 * m.num_heatmaps(), h, h});
+    batch.pe_gt = tensor(host.pe_gt, {b, 2 * m.num_pe_maps(), h, h});
+    batch.pixel_lengths = tensor(host.pixel_lengths, {b, 2, nl});
+    batch.pose_cm = tensor(host.pose, {b, m.num_joints(), 3});
+    batch.limb_rot = tensor(host.limb_rot, {b, nl, 3});
     return batch;
+  }
+
+  // `batches` of `source` in order, loaded ahead by train.loader_threads threads.
+  BatchPrefetcher prefetch(const SampleSource& source,
+                           std::vector<std::vector<size_t>> batches) const {
+    const int threads = config.loader_threads;
+    return BatchPrefetcher(
+        std::move(batches),
+        [this, &source](const std::vector<size_t>& idx) {
+          return gather_batch(source, idx, config.model);
+        },
+        threads, kPrefetchBatchesPerThread * static_cast<size_t>(std::max(threads, 1)));
   }
 
   std::vector<torch::Tensor> heatmap_parameters() {
@@ -391,19 +437,25 @@ struct Trainer::Impl {
     int64_t steps_this_run = 0;
     std::map<std::string, std::pair<double, int64_t>> best_terms;  // auto-restart: best, step
     for (int epoch = start_epoch + 1; epoch <= schedule.epochs() && step < total; ++epoch) {
-      const double lr = schedule.lr * schedule.multiplier(epoch);
-      for (auto& group : opt.param_groups())
-        group.options().set_lr(lr);
       // The order depends only on (seed, stage, epoch), so a resumed run sees the same batches.
       std::vector<size_t> order(n);
       std::iota(order.begin(), order.end(), size_t{0});
       std::mt19937_64 rng(config.seed * 1000003ULL + (stage == "stage1" ? 0U : 500U) +
                           static_cast<uint64_t>(epoch));
       std::shuffle(order.begin(), order.end(), rng);
-      for (int64_t s = 0; s < steps_per_epoch && step < total; ++s) {
+      const int64_t steps_this_epoch = std::min(steps_per_epoch, total - step);
+      std::vector<std::vector<size_t>> epoch_batches;
+      for (int64_t s = 0; s < steps_this_epoch; ++s) {
         const auto first = order.begin() + static_cast<std::ptrdiff_t>(s * config.batch_size);
-        const std::vector<size_t> idx(first, first + static_cast<std::ptrdiff_t>(batch_size));
-        const Batch b = make_batch(train, idx);
+        epoch_batches.emplace_back(first, first + static_cast<std::ptrdiff_t>(batch_size));
+      }
+      BatchPrefetcher batches = prefetch(train, std::move(epoch_batches));
+      for (int64_t s = 0; s < steps_this_epoch; ++s) {
+        // Set every step: the cosine schedule changes per step, the lambda one per epoch.
+        const double lr = schedule.lr * schedule.multiplier(epoch, step, total);
+        for (auto& group : opt.param_groups())
+          group.options().set_lr(lr);
+        const Batch b = to_batch(batches.next());
         const LossTerms terms = step_fn(b, opt);
         ++step;
         ++steps_this_run;
@@ -474,12 +526,10 @@ struct Trainer::Impl {
     LossWeights unit;  // weights 1: the plain MSE sums
     double sum = 0.0;
     const size_t n = source.size();
-    const auto bs = static_cast<size_t>(config.batch_size);
-    for (size_t first = 0; first < n; first += bs) {
-      std::vector<size_t> idx;
-      for (size_t i = first; i < std::min(n, first + bs); ++i)
-        idx.push_back(i);
-      const Batch b = make_batch(source, idx);
+    BatchPrefetcher batches =
+        prefetch(source, sequential_batches(n, static_cast<size_t>(config.batch_size)));
+    for (size_t k = 0; k < batches.size(); ++k) {
+      const Batch b = to_batch(batches.next());
       torch::Tensor joint, pe;
       net->heatmaps(b.left, b.right, joint, pe);
       double batch_loss = 0.0;
@@ -488,7 +538,7 @@ struct Trainer::Impl {
       if (pe.defined()) {
         batch_loss += pe_heatmap_loss(pe, b.pe_gt, b.pixel_lengths, unit).total.item<double>();
       }
-      sum += batch_loss * static_cast<double>(idx.size());
+      sum += batch_loss * static_cast<double>(b.left.size(0));
     }
     return n == 0 ? 0.0 : sum / static_cast<double>(n);
   }
@@ -498,12 +548,10 @@ struct Trainer::Impl {
     torch::NoGradGuard no_grad;
     double sum = 0.0;
     const size_t n = source.size();
-    const auto bs = static_cast<size_t>(config.batch_size);
-    for (size_t first = 0; first < n; first += bs) {
-      std::vector<size_t> idx;
-      for (size_t i = first; i < std::min(n, first + bs); ++i)
-        idx.push_back(i);
-      const Batch b = make_batch(source, idx);
+    BatchPrefetcher batches =
+        prefetch(source, sequential_batches(n, static_cast<size_t>(config.batch_size)));
+    for (size_t k = 0; k < batches.size(); ++k) {
+      const Batch b = to_batch(batches.next());
       torch::Tensor joint, pe;
       stage2_heatmaps(b, joint, pe);
       const torch::Tensor pose = net->autoencoder->forward(joint, pe, false).pose;
@@ -512,6 +560,47 @@ struct Trainer::Impl {
       sum += err.sum().item<double>() * config.model.normalisation.pose_unit_m * 1000.0;
     }
     return n == 0 ? 0.0 : sum / static_cast<double>(n);
+  }
+
+  // The autoencoder's target standardisation from evenly spaced training poses (network units).
+  void standardise_stage2_targets() {
+    const size_t n = train.size();
+    const size_t count = std::min(n, kPoseStatisticsSamples);
+    if (count == 0) return;  // run_stage refuses an empty training set with its own message
+    const double unit = config.model.normalisation.pose_unit_m;
+    const auto values = static_cast<size_t>(3 * config.model.num_joints());
+    std::vector<double> sum(values, 0.0), sum_sq(values, 0.0);
+    for (size_t k = 0; k < count; ++k) {
+      const size_t index = k * n / count;
+      const std::vector<float> pose = train.pose_local_m(index);
+      if (pose.size() != values) {
+        throw std::invalid_argument(
+            fmt::format("training sample {}: pose_local_m has {} values, the model expects {}",
+                        index, pose.size(), values));
+      }
+      for (size_t i = 0; i < values; ++i) {
+        const double v = static_cast<double>(pose[i]) / unit;
+        sum[i] += v;
+        sum_sq[i] += v * v;
+      }
+    }
+    std::vector<float> mean(values), std(values);
+    double mean_std_m = 0.0;
+    for (size_t i = 0; i < values; ++i) {
+      const double m = sum[i] / static_cast<double>(count);
+      const double var = std::max(0.0, sum_sq[i] / static_cast<double>(count) - m * m);
+      mean[i] = static_cast<float>(m);
+      std[i] = static_cast<float>(std::max(std::sqrt(var), kMinPoseStdM / unit));
+      mean_std_m += static_cast<double>(std[i]) * unit / static_cast<double>(values);
+    }
+    const int64_t nj = config.model.num_joints();
+    net->autoencoder->set_pose_statistics(
+        torch::from_blob(mean.data(), {nj, 3}, torch::kFloat).to(device),
+        torch::from_blob(std.data(), {nj, 3}, torch::kFloat).to(device));
+    log->info(
+        "stage 2 targets standardised with the mean and std of {} training poses (mean std "
+        "{:.1f} mm)",
+        count, 1000.0 * mean_std_m);
   }
 
   void build_network() {
@@ -532,6 +621,7 @@ struct Trainer::Impl {
         throw CheckpointError(config.init_checkpoint + ": checkpoint has no model weights");
       }
       deserialize_module(*net, it->second, config.init_checkpoint);
+      init_stage = file.info.stage;
       log->info("initialised from '{}' ({} epoch {})", config.init_checkpoint, file.info.stage,
                 file.info.epoch);
     }
@@ -629,6 +719,16 @@ struct Trainer::Impl {
       }
       for (auto& p : heatmap_parameters())
         p.set_requires_grad(false);
+      // A resumed stage 2 has its statistics in last.ckpt. A stage-2 init_checkpoint's decoder
+      // was trained against its statistics, or against none if it predates them: keep those.
+      if (resumed_stage != "stage2") {
+        if (net->autoencoder->has_pose_statistics() || init_stage == "stage2") {
+          log->info("stage 2 keeps the pose standardisation of '{}'{}", config.init_checkpoint,
+                    net->autoencoder->has_pose_statistics() ? "" : " (none: an older checkpoint)");
+        } else {
+          standardise_stage2_targets();
+        }
+      }
       std::unique_ptr<torch::optim::Optimizer> opt;
       if (config.stage2_optimizer == "adam") {
         opt = std::make_unique<torch::optim::Adam>(net->autoencoder->parameters(),

@@ -265,12 +265,16 @@ void SynthGenerator::load_library() {
                config_.procedural ? "on" : "off");
 }
 
+Split SynthGenerator::sequence_split(int index) const {
+  return split_of("sequence:" + std::to_string(seed_) + ":" + std::to_string(index));
+}
+
 Sequence SynthGenerator::make_sequence(int index) const {
   std::mt19937_64 rng(mix(seed_, static_cast<uint64_t>(index) + 1000003ULL));
   std::uniform_real_distribution<double> u(0.0, 1.0);
   Sequence seq;
   seq.index = index;
-  seq.split = split_of("sequence:" + std::to_string(seed_) + ":" + std::to_string(index));
+  seq.split = sequence_split(index);
 
   // Subject of this split.
   std::vector<int> pool;

@@ -178,6 +178,22 @@ TEST(ConfigReader, BadOverridesAreNamed) {
   EXPECT_THROW(ConfigReader::from_file(path, {{"a..b", "1"}}), ConfigError);
 }
 
+TEST(ConfigReader, OverridesApplyToTextToo) {
+  // A command's own options as a document, with --set on top (`ego3dpose eval`).
+  auto r = ConfigReader::from_string("data: {root: /a, split: test}\n", "eval options",
+                                     {{"data.split", "train"}, {"batch", "4"}});
+  std::string root, split;
+  r.child("data").get("root", root);
+  r.child("data").get("split", split);
+  int batch = 0;
+  r.get("batch", batch);
+  EXPECT_EQ(root, "/a");
+  EXPECT_EQ(split, "train");
+  EXPECT_EQ(batch, 4);
+  EXPECT_NE(r.source().find("eval options (with command-line overrides)"), std::string::npos);
+  EXPECT_THROW(ConfigReader::from_string("data: 1\n", "x", {{"data.root", "/a"}}), ConfigError);
+}
+
 }  // namespace
 }  // namespace ego3dpose
 

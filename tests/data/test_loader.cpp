@@ -89,6 +89,18 @@ TEST(DatasetSource, MakesPreprocessedSamplesWithTargets) {
   fs::remove_all(root);
 }
 
+TEST(DatasetSource, PoseAloneComesFromTheJsonWithoutTheImages) {
+  const fs::path root = write_fixture(3);
+  const auto source = DatasetSource::open(root.string(), "train");
+  const std::vector<float> whole = source->load(2).pose_local_m;
+  // The statistics pass reads poses only: it must work, and agree, without any image.
+  fs::remove_all(root / "Env" / "Day" / "H" / "G" / "024" / "Punch" / "fisheye_final_image");
+  EXPECT_THROW(source->load(2), DatasetError);
+  EXPECT_EQ(source->pose_local_m(2), whole);
+  EXPECT_NE(source->pose_local_m(1), whole);
+  fs::remove_all(root);
+}
+
 TEST(BatchLoader, SkipsAndCountsBadFilesAndKeepsGoing) {
   const fs::path root = write_fixture(10);
   const fs::path seq = root / "Env" / "Day" / "H" / "G" / "024" / "Punch";

@@ -2,6 +2,7 @@
 // Helpers shared by the model tests.
 
 #include <ego3dpose/model/model_config.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
 
 namespace ego3dpose::model::test_util {
 
@@ -20,6 +21,14 @@ inline ModelConfig tiny_config(Variant variant = Variant::kFull) {
   c.autoencoder.matcher_conv = {4, 4, 4};
   c.autoencoder.matcher_fc = {8, 8};
   return c;
+}
+
+// An untrained autoencoder gives the mean pose for every input (its pose decoder's last layer
+// starts at zero); a random last layer makes the pose depend on the input, as a trained one's does.
+inline void randomise_pose_output(Ego3DAutoencoder& autoencoder) {
+  torch::NoGradGuard no_grad;
+  autoencoder->pose_decoder->out->weight.normal_(0.0, 0.5);
+  autoencoder->pose_decoder->out->bias.normal_(0.0, 0.5);
 }
 
 }  // namespace ego3dpose::model::test_util

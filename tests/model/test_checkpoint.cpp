@@ -2,6 +2,7 @@
 // newer-version and corrupted files give a clear CheckpointError; torchvision weight files load.
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -43,6 +44,7 @@ void write_all(const std::string& p, const std::string& data) {
 Ego3DPoseNet trained_a_little(const ModelConfig& config) {
   torch::manual_seed(5);
   Ego3DPoseNet net(config);
+  test_util::randomise_pose_output(net->autoencoder);
   net->train();
   // A train-mode pass changes the BatchNorm running statistics, so buffers must round-trip too.
   (void)net->forward(torch::randn({4, 3, 64, 64}), torch::randn({4, 3, 64, 64}), true);
@@ -62,6 +64,8 @@ void CheckpointTest::save_load_round_trip(bool decoder_batchnorm) {
   config.normalisation.pose_unit_m = 0.01;
   config.heatmap.decoder_batchnorm = decoder_batchnorm;
   Ego3DPoseNet net = trained_a_little(config);
+  // The stage-2 standardisation is saved and loaded with the weights.
+  net->autoencoder->set_pose_statistics(torch::randn({16, 3}), torch::rand({16, 3}) + 0.5);
   CheckpointInfo info;
   info.stage = "stage2";
   info.epoch = 3;
@@ -175,6 +179,55 @@ TEST_F(CheckpointTest, WeightsOfAnotherArchitectureAreRejected) {
     ADD_FAILURE() << "loaded mismatched weights";
   } catch (const CheckpointError& e) {
     EXPECT_NE(std::string(e.what()).find("shape"), std::string::npos) << e.what();
+  }
+}
+
+// The archive a checkpoint written before the stage-2 standardisation holds: every tensor of
+// `net` except those whose name ends in one of `left_out`.
+std::string archive_without(const torch::nn::Module& net,
+                            const std::vector<std::string>& left_out) {
+  const auto dropped = [&](const std::string& key) {
+    for (const std::string& name : left_out) {
+      if (key.size() >= name.size() &&
+          key.compare(key.size() - name.size(), name.size(), name) == 0)
+        return true;
+    }
+    return false;
+  };
+  torch::serialize::OutputArchive archive;
+  for (const auto& p : net.named_parameters(true)) {
+    if (!dropped(p.key())) archive.write(p.key(), p.value(), false);
+  }
+  for (const auto& b : net.named_buffers(true)) {
+    if (!dropped(b.key())) archive.write(b.key(), b.value(), true);
+  }
+  std::ostringstream stream(std::ios::binary);
+  archive.save_to(stream);
+  return stream.str();
+}
+
+TEST_F(CheckpointTest, CheckpointsWithoutPoseStatisticsLoadAsTheIdentity) {
+  Ego3DPoseNet old = trained_a_little(test_util::tiny_config());
+  const std::string bytes = archive_without(
+      *old, {std::string(".") + kPoseMeanBuffer, std::string(".") + kPoseStdBuffer});
+  Ego3DPoseNet loaded(test_util::tiny_config());
+  // Statistics set before loading must not survive it: the old network had none.
+  loaded->autoencoder->set_pose_statistics(torch::ones({16, 3}), torch::full({16, 3}, 2.0));
+  deserialize_module(*loaded, bytes, "old.ckpt");
+  EXPECT_FALSE(loaded->autoencoder->has_pose_statistics());
+  loaded->eval();
+  torch::NoGradGuard no_grad;
+  const torch::Tensor left = torch::randn({2, 3, 64, 64}), right = torch::randn({2, 3, 64, 64});
+  EXPECT_TRUE(torch::equal(loaded->forward(left, right).stage2.pose,
+                           old->forward(left, right).stage2.pose));
+  // The allowance is for those two buffers only.
+  for (const char* other : {".running_mean", ".pose_decoder.out.bias"}) {
+    try {
+      deserialize_module(*loaded, archive_without(*old, {other}), "old.ckpt");
+      ADD_FAILURE() << "loaded without " << other;
+    } catch (const CheckpointError& e) {
+      EXPECT_NE(std::string(e.what()).find("missing tensor"), std::string::npos) << e.what();
+    }
   }
 }
 

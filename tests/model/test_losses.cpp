@@ -59,6 +59,11 @@ TEST(Losses, IdenticalInputsGiveZeroExceptTheCosineTerm) {
   // Identical poses: every one of the 15 bones has cosine 1, weighted λ_cos·λ_mpjpe = −0.001.
   EXPECT_NEAR(value(t.at("cos_sim")), -0.01 * 0.1 * 15.0, 1e-7);
   EXPECT_NEAR(value(t.total), -0.015, 1e-7);
+  // λ_mpjpe follows the pose unit (10 on metres); the unit-free cosine term must not follow it.
+  LossWeights metres;
+  metres.mpjpe = 10.0;
+  EXPECT_NEAR(value(stage2_loss(in, parents(), Stage2Terms::full(), metres).at("cos_sim")), -0.015,
+              1e-7);
   // ‖0‖ has no derivative; the gradient must still be finite (PyTorch's convention: zero).
   t.total.backward();
   EXPECT_TRUE(torch::isfinite(in.pose_pred.grad()).all().item<bool>());
@@ -244,7 +249,7 @@ TEST(Losses, BaselineVariantHasNoPeOrOrientationTerms) {
 TEST(LossWeights, DefaultsAreTheScriptValuesAndLoadReadsKeys) {
   const LossWeights d;
   EXPECT_EQ(d.mpjpe, 0.1);
-  EXPECT_EQ(d.cos_sim, -0.01);
+  EXPECT_EQ(d.cos_sim, -0.001);  // λ_cos·λ_mpjpe of the scripts, the effective weight
   EXPECT_EQ(d.heatmap_rec, 0.001);
   EXPECT_EQ(d.rot_heatmap_rec, 0.001);
   EXPECT_EQ(d.rot, 1.0);

@@ -254,6 +254,9 @@ TEST(Networks, NoGradientReachesStereoMatcherFromPoseLoss) {
   torch::manual_seed(2);
   Ego3DAutoencoder ae(tiny_config(Variant::kFull));
   ae->train();
+  // The zero-initialised last layer passes no gradient back on the first step; a trained one
+  // does, and that is the case this test is about.
+  test_util::randomise_pose_output(ae);
   torch::Tensor joint = torch::rand({4, 30, 16, 16});
   torch::Tensor pe = torch::rand({4, 56, 16, 16});
   AutoencoderOutput out = ae->forward(joint, pe, false);
@@ -294,6 +297,39 @@ TEST(Networks, AutoencoderInitialisation) {
   const double expected_std = std::sqrt(2.0 / static_cast<double>(fw.size(1)));
   EXPECT_NEAR(fw.std().item<double>(), expected_std, 0.05 * expected_std);
   EXPECT_EQ(ae->encoder->fc1->fc->bias.abs().max().item<float>(), 0.0F);
+}
+
+TEST(Networks, PoseOutputIsDestandardisedAndStartsAtTheMeanPose) {
+  torch::manual_seed(4);
+  for (Variant v : {Variant::kBaseline, Variant::kFull, Variant::kSmOnly}) {
+    Ego3DAutoencoder ae(tiny_config(v));
+    ae->eval();
+    const VariantParts parts = variant_parts(v);
+    const torch::Tensor joint =
+        parts.joint_heatmaps ? torch::rand({2, 30, 16, 16}) : torch::Tensor();
+    const torch::Tensor pe = parts.pe_heatmaps ? torch::rand({2, 56, 16, 16}) : torch::Tensor();
+    EXPECT_FALSE(ae->has_pose_statistics());
+    // Buffers, not parameters: the variant's architecture (and parameter count) is the paper's.
+    const int64_t params = count_parameters(*ae);
+    const torch::Tensor mean = torch::randn({16, 3});
+    const torch::Tensor std = torch::rand({16, 3}) + 0.5;
+    ae->set_pose_statistics(mean, std);
+    EXPECT_TRUE(ae->has_pose_statistics());
+    EXPECT_EQ(count_parameters(*ae), params);
+    torch::NoGradGuard no_grad;
+    // The zero last layer: every input gives the mean pose.
+    AutoencoderOutput out = ae->forward(joint, pe, false);
+    EXPECT_TRUE(torch::allclose(out.pose, mean.expand({2, 16, 3}))) << to_string(v);
+    // pose = raw·std + mean, raw the decoder's standardised output.
+    ae->pose_decoder->out->bias.normal_();
+    out = ae->forward(joint, pe, false);
+    const torch::Tensor raw = ae->pose_decoder->out->bias.view({16, 3});
+    EXPECT_TRUE(torch::allclose(out.pose[1], raw * std + mean, 1e-5, 1e-6)) << to_string(v);
+    auto buffers = ae->named_buffers();
+    EXPECT_TRUE(buffers.contains(kPoseMeanBuffer));
+    EXPECT_TRUE(buffers.contains(kPoseStdBuffer));
+    EXPECT_THROW(ae->set_pose_statistics(torch::zeros({15, 3}), std), std::invalid_argument);
+  }
 }
 
 TEST(Networks, VariantNamesRoundTrip) {

@@ -21,6 +21,9 @@ struct Fixture {
     fs::create_directories(dir);
     torch::manual_seed(21);
     net = Ego3DPoseNet(test_util::tiny_config(variant));
+    test_util::randomise_pose_output(net->autoencoder);
+    // Inference applies the stage-2 standardisation the checkpoint carries.
+    net->autoencoder->set_pose_statistics(torch::randn({16, 3}), torch::rand({16, 3}) + 0.5);
     net->train();
     (void)net->forward(torch::randn({4, 3, 64, 64}), torch::randn({4, 3, 64, 64}));
     net->eval();

@@ -1,10 +1,13 @@
 // The trainer: a tiny model overfits 8 generated samples (MPJPE down ≥ 90%); a run is
-// deterministic for a seed on CPU; a run interrupted between the stages resumes to the same
-// result; the config loader names bad keys; the LR schedule matches reference §7.
+// deterministic for a seed on CPU; a run interrupted between the stages or within one resumes to
+// the same result; prefetching loaders change nothing; stage 2 sets the target standardisation;
+// the config loader names bad keys; the LR schedules match reference §7 and the cosine's shape.
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -44,12 +47,16 @@ TrainerConfig tiny_trainer(int stage1_epochs, int stage2_epochs) {
   return c;
 }
 
-BlobSampleSource blobs(size_t count) {
+BlobSamplesConfig blob_config(size_t count) {
   BlobSamplesConfig b;
   b.count = count;
   b.image_size = 64;
   b.seed = 7;
-  return BlobSampleSource(b);
+  return b;
+}
+
+BlobSampleSource blobs(size_t count) {
+  return BlobSampleSource(blob_config(count));
 }
 
 TEST(Trainer, LambdaScheduleMatchesReference) {
@@ -62,6 +69,28 @@ TEST(Trainer, LambdaScheduleMatchesReference) {
   EXPECT_NEAR(s2.multiplier(6), 0.9091, 1e-4);
   EXPECT_NEAR(s2.multiplier(15), 0.0909, 1e-4);
   EXPECT_EQ(s2.epochs(), 15);
+}
+
+TEST(Trainer, CosineScheduleWarmsUpThenFallsToTheFinalFraction) {
+  StageSchedule s{1, 0, 0, 1e-3};
+  s.schedule = LrSchedule::kCosine;
+  s.warmup_steps = 4;
+  s.final_lr_fraction = 0.01;
+  const int64_t total = 104;
+  EXPECT_DOUBLE_EQ(s.multiplier(1, 0, total), 0.25);
+  EXPECT_DOUBLE_EQ(s.multiplier(1, 3, total), 1.0);
+  EXPECT_DOUBLE_EQ(s.multiplier(1, 4, total), 1.0);
+  EXPECT_NEAR(s.multiplier(1, 4 + 49, total), 0.505, 0.02);   // halfway: the ends' mean
+  EXPECT_DOUBLE_EQ(s.multiplier(1, total - 1, total), 0.01);  // the last step
+  for (int64_t d = 5; d < total; ++d)
+    EXPECT_LE(s.multiplier(1, d, total), s.multiplier(1, d - 1, total)) << d;
+  // Without warm-up the first step runs at the full rate; lambda ignores the step.
+  s.warmup_steps = 0;
+  EXPECT_DOUBLE_EQ(s.multiplier(1, 0, total), 1.0);
+  StageSchedule lambda{5, 5, 0, 1e-3};
+  EXPECT_DOUBLE_EQ(lambda.multiplier(6, 123, 1000), lambda.multiplier(6));
+  EXPECT_EQ(lr_schedule_from_string(to_string(LrSchedule::kCosine)), LrSchedule::kCosine);
+  EXPECT_THROW(lr_schedule_from_string("step"), std::invalid_argument);
 }
 
 TEST(Trainer, BlobSamplesAreConsistent) {
@@ -139,6 +168,149 @@ TEST(Trainer, DeterministicAndResumable) {
   for (std::string line; std::getline(log, line);)
     ++lines;
   EXPECT_GE(lines, 6);
+}
+
+// A source whose loads fail once `limit` samples have been loaded in all (a file that goes
+// missing in the middle of a run), and whose poses cost a full load, like any plain source.
+class FailingAfter : public SampleSource {
+ public:
+  FailingAfter(const SampleSource& inner, size_t limit) : inner_(inner), limit_(limit) {}
+  size_t size() const override { return inner_.size(); }
+  StereoSample load(size_t index) const override {
+    if (loads_++ >= limit_) {
+      throw std::runtime_error("sample " + std::to_string(index) + ": file vanished");
+    }
+    return inner_.load(index);
+  }
+
+ private:
+  const SampleSource& inner_;
+  size_t limit_;
+  mutable std::atomic<size_t> loads_{0};
+};
+
+// The loss log without the timing field, which differs from run to run.
+std::vector<std::string> logged_losses(const fs::path& run) {
+  std::ifstream log(run / "loss_log.jsonl");
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(log, line);) {
+    const size_t at = line.find("\"samples_per_s\":");
+    const size_t end = line.find(',', at);
+    lines.push_back(line.substr(0, at) + line.substr(end + 1));
+  }
+  return lines;
+}
+
+void expect_same_weights(const fs::path& a, const fs::path& b, const std::string& what) {
+  Ego3DPoseNet na = load_model((a / "model.ckpt").string());
+  Ego3DPoseNet nb = load_model((b / "model.ckpt").string());
+  auto pb = nb->named_parameters();
+  for (const auto& p : na->named_parameters())
+    EXPECT_TRUE(torch::equal(p.value(), pb[p.key()])) << what << ": " << p.key();
+  auto bb = nb->named_buffers();
+  for (const auto& p : na->named_buffers())
+    EXPECT_TRUE(torch::equal(p.value(), bb[p.key()])) << what << ": " << p.key();
+}
+
+TEST(Trainer, PrefetchingLoadersGiveTheSameRun) {
+  BlobSampleSource source = blobs(12);
+  BlobSampleSource validation = blobs(4);
+  TrainerConfig config = tiny_trainer(2, 2);
+  config.batch_size = 4;
+  config.log_every = 1;
+  config.stage2.schedule = LrSchedule::kCosine;
+  TempDir synchronous("prefetch_0");
+  config.loader_threads = 0;
+  Trainer(config, source, &validation, synchronous.path.string()).run();
+  const std::vector<std::string> expected = logged_losses(synchronous.path);
+  ASSERT_EQ(expected.size(), 12u);  // 3 steps per epoch, 2 + 2 epochs, every step logged
+  for (int threads : {1, 3}) {
+    TempDir dir("prefetch_" + std::to_string(threads));
+    config.loader_threads = threads;
+    Trainer(config, source, &validation, dir.path.string()).run();
+    EXPECT_EQ(logged_losses(dir.path), expected) << threads << " loader threads";
+    expect_same_weights(synchronous.path, dir.path, std::to_string(threads) + " loader threads");
+  }
+}
+
+TEST(Trainer, AFailedSampleStopsTheRunWithItsErrorAndTheRunResumes) {
+  BlobSampleSource source = blobs(8);
+  TrainerConfig config = tiny_trainer(1, 3);
+  config.batch_size = 4;
+  config.stage2.schedule = LrSchedule::kCosine;
+  config.stage2.warmup_steps = 2;
+  config.checkpoint_every_epochs = 1;  // a resume point after every epoch
+  TempDir whole("fail_whole");
+  Trainer(config, source, nullptr, whole.path.string()).run();
+  for (int threads : {0, 2}) {
+    SCOPED_TRACE("loader_threads " + std::to_string(threads));
+    config.loader_threads = threads;
+    // Stage 1 (8 loads), the pose statistics (8 more: a plain source loads whole samples) and
+    // stage 2's first epoch (8) succeed; the second epoch fails.
+    FailingAfter failing(source, 28);
+    TempDir dir("fail_" + std::to_string(threads));
+    try {
+      Trainer(config, failing, nullptr, dir.path.string()).run();
+      ADD_FAILURE() << "the run went on without its samples";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("file vanished"), std::string::npos) << e.what();
+    }
+    // last.ckpt holds stage 2's first epoch; resuming gives the uninterrupted run's weights.
+    Trainer(config, source, nullptr, dir.path.string()).run();
+    expect_same_weights(whole.path, dir.path, "resumed");
+  }
+}
+
+TEST(Trainer, Stage2StandardisesItsTargetsWithTheTrainingPoses) {
+  BlobSampleSource source = blobs(8);
+  TrainerConfig config = tiny_trainer(1, 1);
+  config.stages = "stage2";
+  double sum = 0.0, sum_sq = 0.0;  // joint 5's y, network units
+  for (size_t i = 0; i < source.size(); ++i) {
+    const double y = static_cast<double>(source.load(i).pose_local_m[3 * 5 + 1]) /
+                     config.model.normalisation.pose_unit_m;
+    sum += y;
+    sum_sq += y * y;
+  }
+  const double mean = sum / 8.0;
+  const double std = std::sqrt(sum_sq / 8.0 - mean * mean);
+  TempDir dir("pose_stats");
+  Trainer trainer(config, source, nullptr, dir.path.string());
+  trainer.run();
+  Ego3DPoseNet net = load_model((dir.path / "model.ckpt").string());
+  EXPECT_NEAR(net->autoencoder->pose_mean[5][1].item<double>(), mean, 1e-4);
+  EXPECT_NEAR(net->autoencoder->pose_std[5][1].item<double>(), std, 1e-4);
+  // The network a run of `c` on `samples` ends with.
+  const auto trained = [](const TrainerConfig& c, const BlobSamplesConfig& samples,
+                          const std::string& name) {
+    BlobSampleSource train(samples);
+    TempDir run(name);
+    Trainer(c, train, nullptr, run.path.string()).run();
+    return load_model((run.path / "model.ckpt").string());
+  };
+  // A coordinate that never varies keeps the floor (1 mm), not a std of 0.
+  BlobSamplesConfig still = blob_config(8);
+  still.joint_jitter_m = 0.0;
+  Ego3DPoseNet floored = trained(config, still, "pose_stats_constant");
+  const double floor = 1e-3 / config.model.normalisation.pose_unit_m;
+  EXPECT_NEAR(floored->autoencoder->pose_std.min().item<double>(), floor, 1e-6);
+  EXPECT_NEAR(floored->autoencoder->pose_std.max().item<double>(), floor, 1e-6);
+
+  // Starting from weights that carry statistics keeps them (their decoder was trained on them).
+  TrainerConfig again = config;
+  again.init_checkpoint = (dir.path / "model.ckpt").string();
+  BlobSamplesConfig shifted = blob_config(8);
+  shifted.seed = 99;
+  Ego3DPoseNet kept = trained(again, shifted, "pose_stats_kept");
+  EXPECT_TRUE(torch::equal(kept->autoencoder->pose_mean, net->autoencoder->pose_mean));
+  // So does a stage-2 checkpoint from before the standardisation: its decoder predicts raw poses.
+  CheckpointInfo old_info;
+  old_info.model = config.model;
+  old_info.stage = "stage2";
+  Ego3DPoseNet old(config.model);
+  save_model((dir.path / "old.ckpt").string(), old_info, old);
+  again.init_checkpoint = (dir.path / "old.ckpt").string();
+  EXPECT_FALSE(trained(again, shifted, "pose_stats_old")->autoencoder->has_pose_statistics());
 }
 
 TEST(Trainer, Stage1RestartsWhenHeatmapLossStalls) {
@@ -296,11 +468,33 @@ TEST(Trainer, ConfigErrorsNameTheKey) {
   EXPECT_EQ(c.seed, 9U);
   EXPECT_EQ(c.stage2.epochs(), 3);
   EXPECT_EQ(c.stage2_optimizer, "adam");
+  EXPECT_EQ(c.loader_threads, 1);
+  EXPECT_EQ(c.stage2.schedule, LrSchedule::kLambda);
   ASSERT_TRUE(c.losses);
   EXPECT_DOUBLE_EQ(c.losses->mpjpe, 0.2);
 
-  for (const char* bad : {"train: {batch_size: 0}", "train: {stage2: {optimizer: sgd}}",
-                          "model: {variant: fancy}", "train: {stages: three}"}) {
+  // The cosine schedule's keys and the loader threads, read and written back.
+  ConfigReader cosine = ConfigReader::from_string(
+      "train: {loader_threads: 3, stage2: {schedule: cosine, warmup_steps: 20, "
+      "final_lr_fraction: 0.05}}\n",
+      "cosine.yaml");
+  TrainerConfig cc;
+  cc.load(cosine);
+  EXPECT_EQ(cc.loader_threads, 3);
+  EXPECT_EQ(cc.stage2.schedule, LrSchedule::kCosine);
+  EXPECT_EQ(cc.stage2.warmup_steps, 20);
+  EXPECT_DOUBLE_EQ(cc.stage2.final_lr_fraction, 0.05);
+  EXPECT_EQ(cc.stage1.schedule, LrSchedule::kLambda);
+  ConfigReader written = ConfigReader::from_string(cc.to_json(), "config.json");
+  TrainerConfig back;
+  back.load(written);
+  EXPECT_EQ(back.to_json(), cc.to_json());
+  EXPECT_TRUE(written.unknown_keys().empty());
+
+  for (const char* bad :
+       {"train: {batch_size: 0}", "train: {stage2: {optimizer: sgd}}", "model: {variant: fancy}",
+        "train: {stages: three}", "train: {stage2: {schedule: step}}",
+        "train: {loader_threads: -1}", "train: {stage1: {final_lr_fraction: 2}}"}) {
     ConfigReader r = ConfigReader::from_string(bad, "bad.yaml");
     TrainerConfig t;
     try {

@@ -3,7 +3,7 @@
 # lifting network alone, with perfect 2D (docs/results.md, "Why the targets are not met").
 # Otherwise config/train/benchmark/baseline.yaml, with four stage-2 epochs at a constant rate:
 #   build/bin/ego3dpose train --config config/train/diagnostic/baseline-lifting.yaml \
-#     --out runs/diagnostic/baseline-lifting
+#     --data BENCH --out runs/diagnostic/baseline-lifting
 # Measured: 181.2, 157.7, 145.3, 134.6 mm after epochs 1-4 (61 min on one core, shared).
 model:
   preset: lite
@@ -22,6 +22,6 @@ train:
   stage1: {niter: 1, niter_decay: 1, lr: 1.0e-3, auto_restart: false}
   # Adam: D-Adaptation SGD grows its step by at most 1.02x per step and needs far more steps.
   stage2: {heatmaps: ground_truth, optimizer: adam, niter: 4, niter_decay: 0, lr: 1.0e-3}
+# The dataset's folder is not named here: pass it with --data.
 data:
   kind: dataset
-  root: /work/datasets/bench-27k

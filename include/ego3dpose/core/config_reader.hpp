@@ -37,6 +37,8 @@ class ConfigReader {
   using Overrides = std::vector<std::pair<std::string, std::string>>;
   static ConfigReader from_file(const std::string& path, const Overrides& overrides);
   static ConfigReader from_string(const std::string& text, const std::string& source_name);
+  static ConfigReader from_string(const std::string& text, const std::string& source_name,
+                                  const Overrides& overrides);
 
   // Optional key: leaves `out` (the default) unchanged when absent or null.
   template <typename T>
@@ -73,6 +75,7 @@ class ConfigReader {
     std::set<std::string> used;  // full key paths
   };
   ConfigReader(YAML::Node node, std::string path, std::shared_ptr<State> state);
+  void apply(const Overrides& overrides);  // at the root, before any key is read
   std::string full_key(const std::string& key) const;
   std::string location(const YAML::Node& node) const;
   YAML::Node lookup(const std::string& key);

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,12 @@ struct StereoSample {
   std::vector<float> pose_local_m;
   // L×3 unit limb directions (targets::limb_orientations of the same pose; 14 or EgoCap's 16).
   std::vector<float> limb_directions;
+  // Per view, the ground-truth 2D joints (J×2, pixels of the S×S input, may lie outside it) and
+  // per joint 0 = out of view, 1 = occluded, 2 = visible (JointViewState in keypoints.hpp); a
+  // dataset without visibility flags marks joints inside the image visible. Empty when the
+  // source has no 2D labels.
+  std::array<std::vector<float>, 2> joints_2d_px;
+  std::array<std::vector<uint8_t>, 2> joint_states;
   std::string category;  // motion category id ("001".."030") or our own name
   std::string id;        // sequence/frame, for reports
 };
@@ -33,6 +40,10 @@ class SampleSource {
   virtual ~SampleSource() = default;
   virtual size_t size() const = 0;
   virtual StereoSample load(size_t index) const = 0;
+  // Only the sample's pose_local_m, for statistics over many samples (the trainer's stage-2
+  // target standardisation). The default loads the whole sample; a source whose poses are
+  // cheaper to read than its images overrides it.
+  virtual std::vector<float> pose_local_m(size_t index) const { return load(index).pose_local_m; }
 };
 
 }  // namespace ego3dpose

@@ -50,6 +50,8 @@ class DatasetSource final : public SampleSource {
   size_t size() const override { return frames_.size(); }
   // Throws DatasetError naming the file that is missing or bad.
   StereoSample load(size_t index) const override;
+  // The pose alone, from the frame's JSON (the images are not read).
+  std::vector<float> pose_local_m(size_t index) const override;
   const FrameRef& frame(size_t index) const { return frames_.at(index); }
 
  private:

@@ -80,6 +80,22 @@ struct Normalisation {
   double pose_unit_m = 0.01;
 };
 
+// The geometric lifting path (not in the paper; docs/model.md "Geometric lifting"). Stage 2 is
+// then a network on geometry instead of on heatmap stacks: each joint heatmap's sub-pixel peak and
+// peak value, unprojected through the rig's calibrated cameras into unit rays, and the two rays'
+// stereo-triangulated point, all in the left camera's frame; an MLP predicts standardised
+// pelvis-relative joints. The paper's autoencoder is not built when it is on.
+struct LifterConfig {
+  bool enabled = false;
+  int hidden = 512;      // width of the residual MLP
+  int blocks = 2;        // residual blocks (two Linear+BN+ReLU each)
+  double dropout = 0.1;  // after every hidden layer (training only)
+  // Half-width (heatmap pixels) of the window around each map's maximum that the sub-pixel peak
+  // is the centroid of.
+  int peak_window = 2;
+  int ray_grid = 65;  // samples per side of the per-view ray table over the input image
+};
+
 struct ModelConfig {
   std::string preset = "paper";
   Variant variant = Variant::kFull;
@@ -91,6 +107,7 @@ struct ModelConfig {
   bool shared_heatmap_net = false;
   HeatmapNetConfig heatmap;
   AutoencoderConfig autoencoder;
+  LifterConfig lifter;
   Normalisation normalisation;
 
   // "paper" or "lite"; throws std::invalid_argument for another name.
@@ -113,6 +130,12 @@ struct ModelConfig {
   int pe_maps_per_limb() const { return targets::pe_maps_per_limb(pe_representation); }
   int num_pe_maps() const { return pe_maps_per_limb() * num_limbs(); }  // per view
 };
+
+// Inputs of the geometric lifter per heatmap joint: both views' unit rays (3 + 3), peak values
+// (2) and the triangulated point (3).
+constexpr int lifter_features_per_joint() {
+  return 11;
+}
 
 // Multiply-accumulates of the Conv, ConvTranspose and Linear layers of one forward pass for one
 // stereo pair (the reference §5.8 convention: BN, activations, pooling, upsampling left out).

@@ -42,6 +42,11 @@ struct PoseEstimate {
   // peak of the joint's heatmap (the heatmap's pixel centre, so quantised to S/H pixels); NaN
   // for joints without a heatmap (the head). Empty when the variant has no joint heatmaps.
   std::vector<float> joints_2d_px;
+  // 2·NH×2 and 2·NH: each eye's heatmap joints (skeleton().heatmap_joints() order, left eye
+  // first) at the sub-pixel peak of their heatmap, in S×S input pixels, and the peak values:
+  // what the geometric lifter lifts (docs/model.md). Empty without joint heatmaps.
+  std::vector<float> keypoints_uv;
+  std::vector<float> keypoint_confidence;
   // Only when asked for: [2·NH][H][W] joint maps (left, right) and [2·K·L][H][W] PE maps, K per
   // limb (trig: L cos, L sin, R cos, R sin); empty when the variant has no such maps.
   std::vector<float> joint_heatmaps;

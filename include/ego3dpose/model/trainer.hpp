@@ -3,8 +3,14 @@
 //
 // Stage 1 trains the heatmap networks (Net_J with L_JH, Net_P with L_PH, or the lite preset's
 // shared network with both) with Adam; stage 2 freezes them and trains the autoencoder with
-// D-Adaptation SGD on their predicted heatmaps. Both use the "lambda" schedule stepped per epoch:
-// multiplier 1 − max(0, e − niter)/(niter_decay + 1) for epoch e = 1..niter+niter_decay.
+// D-Adaptation SGD on their predicted heatmaps. Both use the "lambda" schedule stepped per epoch
+// by default: multiplier 1 − max(0, e − niter)/(niter_decay + 1) for epoch e =
+// 1..niter+niter_decay; or a per-step cosine (StageSchedule). At the start of stage 2 the
+// autoencoder's target standardisation (pose mean and std per coordinate) is set from the
+// training poses, unless it resumes or starts from stage-2 weights (which keep their own).
+//
+// Samples are loaded by `loader_threads` background threads a few batches ahead of the step that
+// needs them, in the same order as without them (the order depends only on seed, stage, epoch).
 //
 // Output folder: last.ckpt (weights + optimiser + progress, after every epoch: resume point),
 // stage1.ckpt, stage2.ckpt and model.ckpt (the final network for PoseEstimator); with a
@@ -13,11 +19,13 @@
 // JSON object per logged step), config.json (the full config). All files written atomically
 // except the append-only log.
 //
-// Thread contract: thread-bound; run() blocks. Sets libtorch's global thread count.
+// Thread contract: thread-bound; run() blocks. Sets libtorch's global thread count; while it
+// runs, `loader_threads` threads call the sources' load() (which SampleSource allows).
 
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include <ego3dpose/core/sample.hpp>
 #include <ego3dpose/model/model_config.hpp>
@@ -30,16 +38,33 @@ namespace ego3dpose::model {
 
 struct LossWeights;  // nn/losses.hpp
 
+enum class LrSchedule {
+  kLambda,  // "lambda": the reference's, per epoch (multiplier below)
+  kCosine,  // "cosine": per step, linear warm-up, then half a cosine down to final_lr_fraction
+};
+
 struct StageSchedule {
   int niter = 5;          // epochs at the full rate
   int niter_decay = 5;    // epochs of linear decay
   int64_t max_steps = 0;  // > 0: stop the stage after this many optimiser steps
   double lr = 1e-3;
+  LrSchedule schedule = LrSchedule::kLambda;
+  // Cosine only: the first warmup_steps steps ramp linearly up to lr; the rate then falls to
+  // final_lr_fraction·lr at the stage's last step (all niter + niter_decay epochs, or max_steps).
+  int64_t warmup_steps = 0;
+  double final_lr_fraction = 0.01;
 
   int epochs() const { return niter + niter_decay; }
   // The lambda schedule's multiplier for 1-based epoch e.
   double multiplier(int epoch) const;
+  // The multiplier of the step after `done` completed steps of the stage's `total`, in 1-based
+  // epoch e: multiplier(e) for lambda; the cosine's value for step `done` (0-based).
+  double multiplier(int epoch, int64_t done, int64_t total) const;
 };
+
+std::string to_string(LrSchedule schedule);
+// Throws std::invalid_argument naming the unknown value and the valid ones.
+LrSchedule lr_schedule_from_string(std::string_view name);
 
 struct TrainerConfig {
   ModelConfig model;
@@ -48,6 +73,9 @@ struct TrainerConfig {
   uint64_t seed = 0;
   std::string device = "cpu";  // "cpu", "cuda", "cuda:N"
   int threads = 2;
+  // Background threads that load the next batches' samples while a step runs (0: load them on
+  // the training thread, between steps). They run no libtorch code.
+  int loader_threads = 1;
   StageSchedule stage1{5, 5, 0, 1e-3};
   StageSchedule stage2{5, 10, 0, 1.0};
   // Stage 2 optimiser: "dadapt_sgd" (Ego3DPose) or "adam" (lr stage2.lr; the UnrealEgo repo).

@@ -90,6 +90,8 @@ class SynthGenerator {
                  std::unique_ptr<CameraModel> render_right, uint64_t seed);
 
   Sequence make_sequence(int index) const;
+  // The split make_sequence(index) assigns, without planning the sequence.
+  Split sequence_split(int index) const;
   RenderedFrame render_frame(const Sequence& sequence, size_t frame, bool with_labels = false,
                              bool augment = true) const;
 

@@ -26,7 +26,9 @@ namespace ego3dpose::model {
 // Module parameters and buffers, by their dotted names, into archive bytes and back.
 std::string serialize_module(const torch::nn::Module& module);
 // Loads every parameter and buffer of `module` from `bytes`; throws CheckpointError naming the
-// first missing key or shape mismatch (`what` names the file for the message).
+// first missing key or shape mismatch (`what` names the file for the message). The one
+// exception: the stage-2 standardisation buffers (kPoseMeanBuffer, kPoseStdBuffer), which older
+// checkpoints lack, load as mean 0 / std 1, the network those checkpoints were trained as.
 void deserialize_module(torch::nn::Module& module, const std::string& bytes,
                         const std::string& what);
 std::string serialize_optimizer(const torch::optim::Optimizer& optimizer);

@@ -29,7 +29,10 @@ namespace ego3dpose::model {
 // Loss weights; defaults are the released training scripts' values (reference §6, §7).
 struct LossWeights {
   double mpjpe = 0.1;              // λ_mpjpe
-  double cos_sim = -0.01;          // λ_cos (applied times λ_mpjpe, as the code does)
+  // The cosine term's effective weight, applied alone: the reference's λ_cos·λ_mpjpe =
+  // −0.01·0.1 (§6). Not scaled by `mpjpe`, which changes with the pose unit (λ_mpjpe = 10 on
+  // metres) while the cosine term is unit-free.
+  double cos_sim = -0.001;
   double heatmap_rec = 0.001;      // joint-heatmap reconstruction, per view
   double rot_heatmap_rec = 0.001;  // PE-heatmap reconstruction, per view
   double rot = 1.0;                // limb orientation (the paper's L_Trans)

@@ -9,6 +9,7 @@
 #include <torch/torch.h>
 
 #include <ego3dpose/model/model_config.hpp>
+#include <ego3dpose/model/nn/geometric_lifter.hpp>
 
 namespace ego3dpose::model {
 
@@ -210,8 +211,21 @@ struct Ego3DAutoencoderImpl : torch::nn::Module {
   StereoMatcher matcher{nullptr};
   StereoMatcher orientation_decoder{nullptr};
   Mlp pose_decoder{nullptr};
+  // Stage-2 target standardisation, (J, 3) per coordinate in network units: the pose decoder's
+  // raw output is standardised, pose = raw·pose_std + pose_mean. Buffers (not parameters), so
+  // checkpoints carry them and no variant's architecture changes; mean 0 / std 1 until the
+  // trainer sets them from the training poses (set_pose_statistics), and for checkpoints written
+  // before they existed (checkpoint.cpp).
+  torch::Tensor pose_mean, pose_std;
+  void set_pose_statistics(const torch::Tensor& mean, const torch::Tensor& std);
+  // False while they are the identity (mean 0, std 1).
+  bool has_pose_statistics() const;
 };
 TORCH_MODULE(Ego3DAutoencoder);
+
+// Buffer names of the standardisation above; checkpoints without them load as the identity.
+inline constexpr const char* kPoseMeanBuffer = "pose_mean";
+inline constexpr const char* kPoseStdBuffer = "pose_std";
 
 // --- the whole model ---------------------------------------------------------------------------
 
@@ -219,9 +233,13 @@ struct Ego3DPoseOutput {
   torch::Tensor joint_heatmaps;  // (B, 2·NH, H, W) or undefined
   torch::Tensor pe_heatmaps;     // (B, 2·K·L, H, W) or undefined
   AutoencoderOutput stage2;
+  // With the geometric lifter: the sub-pixel 2D joints (B, 2, NH, 2) in input pixels and peak
+  // values (B, 2, NH) it lifted.
+  torch::Tensor keypoints_uv, keypoint_confidence;
 };
 
-// Stage 1 (Net_J, Net_P; or one shared heatmap net with both heads' channels) + stage 2.
+// Stage 1 (Net_J, Net_P; or one shared heatmap net with both heads' channels) + stage 2: the
+// paper's autoencoder, or the geometric lifter when config.lifter.enabled.
 struct Ego3DPoseNetImpl : torch::nn::Module {
   explicit Ego3DPoseNetImpl(const ModelConfig& config);
   // Stage 1 only.
@@ -237,7 +255,8 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   HeatmapNet joint_net{nullptr};   // Net_J ("heatmap_j")
   HeatmapNet pe_net{nullptr};      // Net_P ("heatmap_p")
   HeatmapNet shared_net{nullptr};  // both heads' channels ("heatmap_shared", lite)
-  Ego3DAutoencoder autoencoder{nullptr};
+  Ego3DAutoencoder autoencoder{nullptr};  // the paper's stage 2; null with the lifter
+  GeometricLifter lifter{nullptr};        // config.lifter.enabled
 };
 TORCH_MODULE(Ego3DPoseNet);
 

@@ -1,0 +1,36 @@
+# The shipped model's recipe (docs/model.md "Geometric lifting", docs/model-card.md): the
+# benchmark's trained stage 1 (the heatmap network of models/ego3dpose-lite.ckpt, frozen) and the
+# geometric lifter, trained on
+# - simulated keypoints: sequences planned from motion capture exactly as `synth` plans them (the
+#   benchmark's synth config and seed, sequence indices far beyond the rendered ones, training
+#   split only), each drawn sample given stage-1-like 2D errors from stage 1's measured errors on
+#   the validation split (KeypointErrorModel);
+# - stage 1's real keypoints on the benchmark's training split (real_fraction of each batch),
+# and chosen on stage 1's real keypoints of the validation split. Keypoints are computed once
+# into <out>/keypoints/ (or data.keypoints_dir) when missing.
+#   build/bin/ego3dpose train --config config/train/lifter.yaml --data DATASET --out runs/lifter
+model:
+  preset: lite
+  variant: full
+  normalisation: {pose_unit_m: 1.0}
+  heatmap: {decoder_batchnorm: true}
+  lifter: {enabled: true, hidden: 1024, blocks: 2, dropout: 0.1, peak_window: 2, ray_grid: 65}
+train:
+  stages: lifter
+  init_checkpoint: ../../models/ego3dpose-lite.ckpt   # relative to this file
+  lifter:
+    steps: 30000
+    batch_size: 256
+    lr: 1.0e-3
+    final_lr_fraction: 0.01
+    warmup_steps: 300
+    real_fraction: 0.25
+    validate_every: 2000
+    log_every: 250
+    seed: 1
+    threads: 1
+motion:
+  seed: 2027               # the benchmark's synth seed: the same subjects and motion split
+  first_sequence: 1000000  # the benchmark renders sequences 0..674
+  pool_size: 200000
+  threads: 1

@@ -1,0 +1,99 @@
+#pragma once
+// Stage-2 training data without images: both views' 2D joints as stage 1 reports them (or as a
+// model of stage 1's errors simulates them from ground truth), with the 3D pose they belong to.
+// The geometric lifter trains on these (docs/model.md "Geometric lifting").
+//
+// Also: a binary file of such samples (stage 1's outputs over a dataset split, cached once), and
+// the empirical model of stage 1's 2D errors fitted on such a file.
+//
+// Thread contract: plain values and free functions; KeypointErrorModel is immutable after fit()
+// and its const methods are safe from any thread.
+
+#include <array>
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace ego3dpose {
+
+// What the ground truth says of a joint in one view.
+enum class JointViewState : uint8_t {
+  kOutOfView = 0,  // outside the field of view or the image circle
+  kOccluded = 1,   // in view, behind another body part
+  kVisible = 2,
+};
+
+struct KeypointSample {
+  // Per view (0 = left, 1 = right), per heatmap joint (Skeleton::heatmap_joints() order):
+  // uv: NH×2 input pixels of the S×S network input; confidence: NH heatmap peak values.
+  std::array<std::vector<float>, 2> uv;
+  std::array<std::vector<float>, 2> confidence;
+  // Ground truth in the same layout: NH×2 pixels (may lie outside the image) and NH states.
+  std::array<std::vector<float>, 2> gt_uv;
+  std::array<std::vector<JointViewState>, 2> gt_state;
+  std::vector<float> pose_local_m;     // J×3, pelvis-relative, left camera's orientation
+  std::vector<float> limb_directions;  // L×3
+  std::string category;
+  std::string id;
+};
+
+class KeypointSource {
+ public:
+  virtual ~KeypointSource() = default;
+  virtual size_t size() const = 0;
+  virtual const KeypointSample& at(size_t index) const = 0;
+};
+
+// Samples held in memory (e.g. read from a keypoint file).
+class KeypointSet final : public KeypointSource {
+ public:
+  KeypointSet() = default;
+  explicit KeypointSet(std::vector<KeypointSample> samples) : samples_(std::move(samples)) {}
+  size_t size() const override { return samples_.size(); }
+  const KeypointSample& at(size_t index) const override { return samples_.at(index); }
+  std::vector<KeypointSample>& samples() { return samples_; }
+  const std::vector<KeypointSample>& samples() const { return samples_; }
+
+ private:
+  std::vector<KeypointSample> samples_;
+};
+
+// Keypoint files: a header line, a JSON description (image size, joint counts, ids,
+// categories) and the float arrays. Written atomically. Every sample must have the same sizes;
+// throws std::invalid_argument otherwise. Reading throws std::runtime_error naming the file and
+// the problem (wrong magic, truncated, sizes that disagree).
+void write_keypoint_file(const std::string& path, const std::vector<KeypointSample>& samples,
+                         int image_size);
+KeypointSet read_keypoint_file(const std::string& path, int* image_size = nullptr);
+
+// An empirical model of stage 1's 2D errors: for every heatmap joint and ground-truth state, the
+// measured (prediction − truth, peak value) pairs of a validation split (for joints out of view,
+// where the truth has no pixel, the predicted pixel itself). Simulating draws one measured pair
+// per joint and view, so outliers, per-joint accuracy and the confidence that goes with an error
+// come from stage 1 itself rather than from a fitted distribution.
+class KeypointErrorModel {
+ public:
+  struct Entry {
+    float du = 0.0F, dv = 0.0F;  // error (or, out of view, the predicted pixel)
+    float confidence = 0.0F;
+  };
+  // From samples with both predictions and ground truth. Throws std::invalid_argument when a
+  // (joint, state) pool a simulation may need is empty and no fallback exists.
+  // Simulated pixels are kept inside the S×S image, as stage 1's always are.
+  static KeypointErrorModel fit(const KeypointSource& measured, int image_size);
+
+  // Fills `sample.uv` and `sample.confidence` from its ground truth.
+  void simulate(KeypointSample& sample, std::mt19937_64& rng) const;
+
+  int num_heatmaps() const { return static_cast<int>(pools_.size()); }
+  const std::vector<Entry>& pool(int heatmap_joint, JointViewState state) const;
+  // Median pixel error of the in-view entries of one state over all joints (for reports).
+  double median_error_px(JointViewState state) const;
+
+ private:
+  std::vector<std::array<std::vector<Entry>, 3>> pools_;  // [joint][state]
+  int image_size_ = 0;
+};
+
+}  // namespace ego3dpose

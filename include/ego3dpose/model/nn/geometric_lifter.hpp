@@ -1,0 +1,61 @@
+#pragma once
+// The geometric lifting path (docs/model.md "Geometric lifting"): sub-pixel 2D joints and their
+// peak values from the joint heatmaps, unit rays through a per-view ray table (the rig's
+// calibrated cameras, LifterGeometry), the two rays' stereo-triangulated point, and a residual
+// MLP that predicts standardised pelvis-relative joints. Internal to src/model; includes torch.
+//
+// Thread contract: as networks.hpp (thread-bound; eval mode from one thread at a time).
+
+#include <torch/torch.h>
+
+#include <ego3dpose/model/lifter_geometry.hpp>
+#include <ego3dpose/model/model_config.hpp>
+
+namespace ego3dpose::model {
+
+// Joint heatmaps (B, 2·NH, H, W) → uv (B, 2, NH, 2) in input pixels of the S×S image and peak
+// values (B, 2, NH). The position is the centroid of the positive part of the map in a
+// (2w+1)² window around its maximum (w = `window`; 0 = the maximum's pixel centre).
+void heatmap_keypoints(const torch::Tensor& joint_heatmaps, int64_t image_size, int64_t window,
+                       torch::Tensor& uv, torch::Tensor& confidence);
+
+// Midpoint triangulation of ray pairs from the origin and from `right_origin`: (…, 3) unit rays
+// in one frame → (…, 3) points, depth along each ray clamped to [min_depth, max_depth] so that
+// near-parallel rays give a far point instead of infinity.
+torch::Tensor triangulate_midpoint(const torch::Tensor& left_rays, const torch::Tensor& right_rays,
+                                   const torch::Tensor& right_origin, double min_depth = 0.05,
+                                   double max_depth = 4.0);
+
+struct GeometricLifterImpl : torch::nn::Module {
+  GeometricLifterImpl(const LifterConfig& config, int64_t num_heatmaps, int64_t num_joints,
+                      int64_t image_size);
+
+  // Rays (B, 2, NH, 3) in the left camera's frame for pixels (B, 2, NH, 2).
+  torch::Tensor rays(const torch::Tensor& uv) const;
+  // The network's inputs (B, NH · lifter_features_per_joint()).
+  torch::Tensor features(const torch::Tensor& uv, const torch::Tensor& confidence) const;
+  // Standardised output (B, J·3); `pose_m` turns it into metres.
+  torch::Tensor forward_standardised(const torch::Tensor& uv, const torch::Tensor& confidence);
+  torch::Tensor pose_m(const torch::Tensor& standardised) const;  // (B, J, 3)
+  // Pelvis-relative joints (B, J, 3) in metres, in the left camera's orientation.
+  torch::Tensor forward(const torch::Tensor& uv, const torch::Tensor& confidence);
+
+  void set_geometry(const LifterGeometry& geometry);
+  LifterGeometry geometry() const;
+  // Per-coordinate mean and std (J·3 each, metres) of the training poses.
+  void set_pose_statistics(const std::vector<float>& mean, const std::vector<float>& std);
+
+  LifterConfig config;
+  int64_t num_heatmaps, num_joints, image_size;
+  torch::Tensor ray_table;     // buffer (2, G·G, 3): per view, row-major (v, u)
+  torch::Tensor right_origin;  // buffer (3)
+  torch::Tensor pose_mean;     // buffer (J·3)
+  torch::Tensor pose_std;      // buffer (J·3)
+  torch::nn::Linear input{nullptr};
+  torch::nn::BatchNorm1d input_bn{nullptr};
+  torch::nn::ModuleList blocks{nullptr};
+  torch::nn::Linear output{nullptr};
+};
+TORCH_MODULE(GeometricLifter);
+
+}  // namespace ego3dpose::model

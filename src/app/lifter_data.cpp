@@ -1,0 +1,303 @@
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+
+#include <fmt/format.h>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/data/loader.hpp>
+#include <ego3dpose/model/lifter_trainer.hpp>
+
+#include "app_config.hpp"
+#include "lifter_data.hpp"
+#include "synth_setup.hpp"
+
+namespace ego3dpose::app {
+
+namespace fs = std::filesystem;
+
+size_t for_each_estimate(
+    model::PoseEstimator& estimator, const SampleSource& source, int batch_size,
+    const std::function<void(const StereoSample&, const model::PoseEstimate&)>& fn) {
+  data::LoaderOptions lo;
+  lo.batch_size = static_cast<size_t>(batch_size);
+  lo.shuffle = false;
+  lo.threads = 1;  // the other core runs the network
+  data::BatchLoader loader(source, lo);
+  loader.start_epoch(0);
+  std::vector<StereoSample> batch;
+  std::vector<float> input;
+  const size_t per_pair = estimator.floats_per_pair();
+  size_t done = 0;
+  while (loader.next(batch)) {
+    input.resize(batch.size() * per_pair);
+    for (size_t b = 0; b < batch.size(); ++b) {
+      const size_t view = per_pair / 2;
+      std::copy(batch[b].images[0].begin(), batch[b].images[0].end(),
+                input.begin() + static_cast<std::ptrdiff_t>(b * per_pair));
+      std::copy(batch[b].images[1].begin(), batch[b].images[1].end(),
+                input.begin() + static_cast<std::ptrdiff_t>(b * per_pair + view));
+    }
+    const auto estimates = estimator.estimate_batch(input.data(), static_cast<int>(batch.size()));
+    for (size_t b = 0; b < batch.size(); ++b)
+      fn(batch[b], estimates[b]);
+    done += batch.size();
+    std::cerr << fmt::format("\r{} / {} frames", done, source.size()) << std::flush;
+  }
+  std::cerr << "\n";
+  if (loader.skipped())
+    std::cerr << loader.skipped() << " frames could not be read and were skipped\n";
+  return loader.skipped();
+}
+
+KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEstimate& estimate) {
+  const Skeleton& skeleton = unrealego_skeleton();
+  const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
+  const size_t nh = heatmap_joints.size();
+  const auto nj = static_cast<size_t>(skeleton.num_joints());
+  if (estimate.keypoints_uv.size() != 4 * nh || estimate.keypoint_confidence.size() != 2 * nh) {
+    throw std::invalid_argument("sample '" + sample.id +
+                                "': the model gives no 2D joints (a variant without joint heatmaps)");
+  }
+  KeypointSample k;
+  for (size_t v = 0; v < 2; ++v) {
+    if (sample.joints_2d_px[v].size() != 2 * nj || sample.joint_states[v].size() != nj) {
+      throw std::invalid_argument("sample '" + sample.id + "': no ground-truth 2D joints");
+    }
+    k.uv[v].assign(estimate.keypoints_uv.begin() + static_cast<std::ptrdiff_t>(v * 2 * nh),
+                   estimate.keypoints_uv.begin() + static_cast<std::ptrdiff_t>((v + 1) * 2 * nh));
+    k.confidence[v].assign(
+        estimate.keypoint_confidence.begin() + static_cast<std::ptrdiff_t>(v * nh),
+        estimate.keypoint_confidence.begin() + static_cast<std::ptrdiff_t>((v + 1) * nh));
+    for (int j : heatmap_joints) {
+      const auto i = static_cast<size_t>(j);
+      k.gt_uv[v].push_back(sample.joints_2d_px[v][2 * i]);
+      k.gt_uv[v].push_back(sample.joints_2d_px[v][2 * i + 1]);
+      k.gt_state[v].push_back(static_cast<JointViewState>(std::min<uint8_t>(2, sample.joint_states[v][i])));
+    }
+  }
+  k.pose_local_m = sample.pose_local_m;
+  k.limb_directions = sample.limb_directions;
+  k.category = sample.category;
+  k.id = sample.id;
+  return k;
+}
+
+std::vector<KeypointSample> compute_keypoints(model::PoseEstimator& estimator,
+                                              const SampleSource& source, int batch) {
+  std::vector<KeypointSample> out;
+  out.reserve(source.size());
+  for_each_estimate(estimator, source, batch,
+                    [&](const StereoSample& s, const model::PoseEstimate& e) {
+                      out.push_back(keypoint_sample(s, e));
+                    });
+  return out;
+}
+
+SimulatedKeypointPool::SimulatedKeypointPool(std::unique_ptr<sim::SynthGenerator> generator,
+                                             const std::array<const CameraModel*, 2>& cameras,
+                                             KeypointErrorModel errors, size_t capacity,
+                                             int first_sequence, int producers, uint64_t seed)
+    : generator_(std::move(generator)),
+      cameras_{cameras[0]->clone(), cameras[1]->clone()},
+      errors_(std::move(errors)),
+      capacity_(std::max<size_t>(capacity, 1)),
+      min_fill_(std::min<size_t>(capacity_, 20000)),
+      start_(std::chrono::steady_clock::now()),
+      rng_(seed) {
+  pool_.reserve(capacity_);
+  for (int p = 0; p < std::max(1, producers); ++p) {
+    threads_.emplace_back([this, first_sequence, p, producers] {
+      produce(first_sequence + p, std::max(1, producers));
+    });
+  }
+}
+
+SimulatedKeypointPool::~SimulatedKeypointPool() {
+  stop_ = true;
+  filled_.notify_all();
+  for (auto& t : threads_)
+    t.join();
+}
+
+void SimulatedKeypointPool::produce(int first_sequence, int stride) {
+  try {
+    sim::MotionKeypointStream stream(*generator_, {cameras_[0]->clone(), cameras_[1]->clone()},
+                                     sim::Split::kTrain, first_sequence, stride);
+    while (!stop_) {
+      std::vector<KeypointSample> samples = stream.next_sequence();
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (auto& s : samples) {
+        if (pool_.size() < capacity_) {
+          pool_.push_back(std::move(s));
+        } else {
+          pool_[next_slot_] = std::move(s);
+          next_slot_ = (next_slot_ + 1) % capacity_;
+        }
+      }
+      produced_ += samples.size();
+      filled_.notify_all();
+    }
+  } catch (const std::exception& e) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    failure_ = e.what();
+    filled_.notify_all();
+  }
+}
+
+std::vector<KeypointSample> SimulatedKeypointPool::draw(size_t n) {
+  std::vector<KeypointSample> out;
+  out.reserve(n);
+  {
+    std::unique_lock<std::mutex> lock(mutex_);
+    filled_.wait(lock, [&] { return pool_.size() >= min_fill_ || !failure_.empty(); });
+    if (!failure_.empty()) throw std::runtime_error("motion keypoints: " + failure_);
+    for (size_t i = 0; i < n; ++i)
+      out.push_back(pool_[rng_() % pool_.size()]);
+  }
+  for (KeypointSample& s : out)
+    errors_.simulate(s, rng_);
+  return out;
+}
+
+double SimulatedKeypointPool::produced_per_second() const {
+  const double s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  return static_cast<double>(produced_.load()) / std::max(s, 1e-9);
+}
+
+namespace {
+
+// Reads a split's keypoints from `file`, computing and caching them first if it is missing.
+KeypointSet cached_keypoints(const std::string& file, const std::string& model_path,
+                             const std::string& root, const std::string& split, int threads) {
+  auto log = log::get("model");
+  if (!fs::exists(file)) {
+    log->info("computing stage 1's keypoints of the {} split of '{}' into '{}'", split, root, file);
+    model::PoseEstimatorConfig ec;
+    ec.checkpoint = model_path;
+    ec.threads = threads;
+    model::PoseEstimator estimator(ec);
+    data::SourceOptions options;
+    options.preproc.output_size = estimator.image_size();
+    const auto source = data::DatasetSource::open(root, split, options);
+    fs::create_directories(fs::path(file).parent_path());
+    write_keypoint_file(file, compute_keypoints(estimator, *source, 16), estimator.image_size());
+  }
+  return read_keypoint_file(file);
+}
+
+}  // namespace
+
+void run_lifter_training(ConfigReader& root, const std::string& config_file,
+                         const std::string& out_dir) {
+  auto log = log::get("model");
+  model::ModelConfig model;
+  ConfigReader m = root.child("model");
+  model.load(m);
+  model.validate();
+  if (!model.lifter.enabled) m.fail("lifter", "train.stages: lifter needs model.lifter.enabled: true");
+  ConfigReader t = root.child("train");
+  std::string stages;
+  t.get("stages", stages);
+  std::string base;
+  t.require("init_checkpoint", base);
+  base = resolve_config_path(config_file, base);
+  ConfigReader lt = t.child("lifter");
+  model::LifterTrainerConfig config;
+  config.load(lt);
+
+  ConfigReader d = root.child("data");
+  std::string kind = "dataset";
+  d.get("kind", kind);
+  d.check(kind == "dataset", "kind", "the lifter trains on a rendered dataset's keypoints: dataset");
+  std::string data_root;
+  d.get("root", data_root);
+  if (data_root.empty()) d.fail("root", "is not set: pass the dataset folder with --data DIR");
+  std::string keypoints_dir = (fs::path(out_dir) / "keypoints").string();
+  d.get("keypoints_dir", keypoints_dir);
+
+  ConfigReader mo = root.child("motion");
+  std::string synth_config;  // default: the benchmark's (config/synth/benchmark.yaml)
+  mo.get("synth_config", synth_config);
+  synth_config = synth_config.empty()
+                     ? (fs::path(sim::default_synth_config_dir()) / "benchmark.yaml").string()
+                     : resolve_config_path(config_file, synth_config);
+  int64_t synth_seed = 2027;
+  mo.get("seed", synth_seed);
+  int first_sequence = 1000000;
+  mo.get("first_sequence", first_sequence);
+  mo.check(first_sequence >= 0, "first_sequence", "must not be negative");
+  int64_t pool_size = 200000;
+  mo.get("pool_size", pool_size);
+  mo.check(pool_size >= 1000, "pool_size", "must be at least 1000");
+  int producers = 1;
+  mo.get("threads", producers);
+  mo.check(producers >= 1, "threads", "must be at least 1");
+  root.warn_unknown_keys();
+
+  // The cameras of the network inputs, from the dataset's own rig file (what the loader crops).
+  const StereoRig rig = load_rig((fs::path(data_root) / "rig.yaml").string());
+  const std::unique_ptr<CameraModel> left = network_input_camera(*rig.left, 0, model.image_size);
+  const std::unique_ptr<CameraModel> right = network_input_camera(*rig.right, 1, model.image_size);
+  model::LifterTrainInputs inputs;
+  inputs.base_checkpoint = base;
+  inputs.geometry = model::LifterGeometry::from_cameras(*left, *right, rig.T_left_from_right(),
+                                                        model.lifter.ray_grid);
+
+  const KeypointSet validation = cached_keypoints(
+      (fs::path(keypoints_dir) / "validation.kpt").string(), base, data_root, "validation",
+      config.threads);
+  KeypointSet real_train;
+  if (config.real_fraction > 0.0) {
+    real_train = cached_keypoints((fs::path(keypoints_dir) / "train.kpt").string(), base,
+                                  data_root, "train", config.threads);
+    inputs.real_train = &real_train;
+  }
+  inputs.validation = &validation;
+
+  std::unique_ptr<SimulatedKeypointPool> pool;
+  if (config.real_fraction < 1.0) {
+    KeypointErrorModel errors = KeypointErrorModel::fit(validation, model.image_size);
+    log->info(
+        "stage-1 error model from {} validation frames: median error {:.1f} px visible, {:.1f} "
+        "px occluded",
+        validation.size(), errors.median_error_px(JointViewState::kVisible),
+        errors.median_error_px(JointViewState::kOccluded));
+    SynthSetup setup = load_synth_setup(synth_config);
+    const std::unique_ptr<CameraModel> sim_left =
+        network_input_camera(*setup.render[0], 0, model.image_size);
+    const std::unique_ptr<CameraModel> sim_right =
+        network_input_camera(*setup.render[1], 1, model.image_size);
+    const double difference = inputs.geometry.max_ray_angle(model::LifterGeometry::from_cameras(
+        *sim_left, *sim_right, rig.T_left_from_right(), model.lifter.ray_grid));
+    if (difference > 1e-3) {
+      throw ConfigError(fmt::format(
+          "{}: motion.synth_config '{}' describes other cameras than the dataset's rig.yaml (rays "
+          "differ by up to {:.2f} degrees)",
+          config_file, synth_config, difference * 180.0 / M_PI));
+    }
+    auto generator = std::make_unique<sim::SynthGenerator>(
+        setup.config, setup.rig, std::move(setup.render[0]), std::move(setup.render[1]),
+        static_cast<uint64_t>(synth_seed));
+    pool = std::make_unique<SimulatedKeypointPool>(
+        std::move(generator), std::array<const CameraModel*, 2>{sim_left.get(), sim_right.get()},
+        std::move(errors), static_cast<size_t>(pool_size), first_sequence, producers,
+        config.seed + 101);
+    inputs.simulated = [&pool](size_t n) { return pool->draw(n); };
+  }
+  const model::LifterTrainSummary summary = model::train_lifter(config, model, inputs, out_dir);
+  std::cout << fmt::format("lifter: {} steps, {:.0f} samples/s, best validation MPJPE {:.2f} mm\n",
+                           summary.steps, summary.samples_per_second, summary.best_validation_mm);
+  if (pool) {
+    std::cout << fmt::format("motion source: {} samples made, {:.0f} samples/s\n",
+                             pool->produced(), pool->produced_per_second());
+  }
+  std::cout << "model: " << summary.model_path << "\n";
+}
+
+}  // namespace ego3dpose::app

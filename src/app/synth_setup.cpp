@@ -1,0 +1,67 @@
+#include <filesystem>
+
+#include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/preproc/preprocess.hpp>
+
+#include "synth_setup.hpp"
+
+namespace ego3dpose::app {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string resolve(const std::string& path, const fs::path& base) {
+  if (path.empty() || fs::path(path).is_absolute()) return path;
+  return (base / path).lexically_normal().string();
+}
+
+}  // namespace
+
+SynthSetup load_synth_setup(const std::string& path) {
+  SynthSetup s;
+  fs::path config_dir = sim::default_synth_config_dir();
+  const std::string config_path = path.empty() ? (config_dir / "default.yaml").string() : path;
+  if (fs::exists(config_path)) {
+    ConfigReader reader = ConfigReader::from_file(config_path);
+    s.config.load(reader);
+    reader.warn_unknown_keys();
+    config_dir = fs::path(config_path).parent_path();
+    s.config_path = config_path;
+  } else if (!path.empty()) {
+    throw ConfigError(config_path + ": no such config file");
+  }
+  for (auto& p : s.config.motion_paths)
+    p = resolve(p, config_dir);
+  s.config.rig =
+      s.config.rig.empty()
+          ? (fs::path(sim::default_synth_config_dir()) / ".." / "rigs" / "glasses-kb-1024.yaml")
+                .lexically_normal()
+                .string()
+          : resolve(s.config.rig, config_dir);
+  s.rig = load_rig(s.config.rig);
+  std::array<std::unique_ptr<CameraModel>, 2> native = {
+      sim::sensor_camera(*s.rig.left, s.config.sensor),
+      sim::sensor_camera(*s.rig.right, s.config.sensor)};
+  for (size_t e = 0; e < 2; ++e) {
+    if (s.config.image_mode == "direct256") {
+      const preproc::PreprocConfig pc;
+      s.render[e] = preproc::ViewPreprocessor(preproc::plan_egocap_crop(*native[e], 256, false), pc)
+                        .output_camera(*native[e]);
+    } else {
+      s.render[e] = native[e]->clone();
+    }
+  }
+  return s;
+}
+
+std::unique_ptr<CameraModel> network_input_camera(const CameraModel& stored, int eye,
+                                                  int image_size) {
+  preproc::PreprocConfig pc;
+  pc.output_size = image_size;
+  const bool flip = eye == 0 ? pc.flip_left : pc.flip_right;
+  return preproc::ViewPreprocessor(preproc::plan_egocap_crop(stored, image_size, flip), pc)
+      .output_camera(stored);
+}
+
+}  // namespace ego3dpose::app

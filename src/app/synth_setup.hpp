@@ -1,0 +1,31 @@
+#pragma once
+// The synthetic generator as `ego3dpose synth` builds it from a synth config (motion paths and
+// the rig resolved against the config's folder, the render cameras of the image mode), shared
+// with the lifter's motion source so that both plan exactly the same sequences.
+
+#include <array>
+#include <memory>
+#include <string>
+
+#include <ego3dpose/core/camera.hpp>
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/sim/synth.hpp>
+
+namespace ego3dpose::app {
+
+struct SynthSetup {
+  std::string config_path;  // the file read; empty when the defaults were used
+  sim::SynthConfig config;
+  StereoRig rig;  // the rig file's, before SynthGenerator's baseline override
+  std::array<std::unique_ptr<CameraModel>, 2> render;  // models of the images rendered
+};
+
+// `config_path` empty: config/synth/default.yaml. Throws ConfigError naming a missing file.
+SynthSetup load_synth_setup(const std::string& config_path);
+
+// The models of the S×S network inputs that preprocessing makes from images of `stored`
+// (the data loader's crop, so lifter geometry and loader agree).
+std::unique_ptr<CameraModel> network_input_camera(const CameraModel& stored, int eye,
+                                                  int image_size);
+
+}  // namespace ego3dpose::app

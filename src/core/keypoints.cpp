@@ -1,0 +1,238 @@
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/keypoints.hpp>
+
+namespace ego3dpose {
+
+namespace {
+
+constexpr const char* kMagic = "ego3dpose-keypoints 1";
+
+struct Layout {
+  size_t heatmaps = 0, joints = 0, limbs = 0;
+  size_t floats() const { return 2 * heatmaps * 2 * 2 + 2 * heatmaps * 2 + joints * 3 + limbs * 3; }
+};
+
+Layout layout_of(const KeypointSample& s) {
+  return {s.confidence[0].size(), s.pose_local_m.size() / 3, s.limb_directions.size() / 3};
+}
+
+bool consistent(const KeypointSample& s, const Layout& l) {
+  for (size_t v = 0; v < 2; ++v) {
+    if (s.uv[v].size() != 2 * l.heatmaps || s.confidence[v].size() != l.heatmaps ||
+        s.gt_uv[v].size() != 2 * l.heatmaps || s.gt_state[v].size() != l.heatmaps) {
+      return false;
+    }
+  }
+  return s.pose_local_m.size() == 3 * l.joints && s.limb_directions.size() == 3 * l.limbs;
+}
+
+}  // namespace
+
+void write_keypoint_file(const std::string& path, const std::vector<KeypointSample>& samples,
+                         int image_size) {
+  const Layout l = samples.empty() ? Layout{} : layout_of(samples.front());
+  nlohmann::json header = {{"image_size", image_size}, {"heatmaps", l.heatmaps},
+                           {"joints", l.joints},       {"limbs", l.limbs},
+                           {"count", samples.size()}};
+  std::vector<float> data;
+  data.reserve(samples.size() * l.floats());
+  for (size_t i = 0; i < samples.size(); ++i) {
+    const KeypointSample& s = samples[i];
+    if (!consistent(s, l)) {
+      throw std::invalid_argument(path + ": sample " + std::to_string(i) + " ('" + s.id +
+                                  "') has other sizes than the first sample");
+    }
+    header["ids"].push_back(s.id);
+    header["categories"].push_back(s.category);
+    for (size_t v = 0; v < 2; ++v) {
+      data.insert(data.end(), s.uv[v].begin(), s.uv[v].end());
+      data.insert(data.end(), s.confidence[v].begin(), s.confidence[v].end());
+      data.insert(data.end(), s.gt_uv[v].begin(), s.gt_uv[v].end());
+      for (JointViewState state : s.gt_state[v])
+        data.push_back(static_cast<float>(state));
+    }
+    data.insert(data.end(), s.pose_local_m.begin(), s.pose_local_m.end());
+    data.insert(data.end(), s.limb_directions.begin(), s.limb_directions.end());
+  }
+  std::string contents = std::string(kMagic) + "\n" + header.dump() + "\n";
+  const size_t offset = contents.size();
+  contents.resize(offset + data.size() * sizeof(float));
+  if (!data.empty()) std::memcpy(&contents[offset], data.data(), data.size() * sizeof(float));
+  write_file_atomically(path, contents);
+}
+
+KeypointSet read_keypoint_file(const std::string& path, int* image_size) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open keypoint file");
+  std::string magic, header_line;
+  std::getline(in, magic);
+  if (magic != kMagic) {
+    throw std::runtime_error(path + ": not a keypoint file (first line is not '" +
+                             std::string(kMagic) + "')");
+  }
+  std::getline(in, header_line);
+  nlohmann::json header;
+  Layout l;
+  size_t count = 0;
+  try {
+    header = nlohmann::json::parse(header_line);
+    l.heatmaps = header.at("heatmaps").get<size_t>();
+    l.joints = header.at("joints").get<size_t>();
+    l.limbs = header.at("limbs").get<size_t>();
+    count = header.at("count").get<size_t>();
+    if (image_size != nullptr) *image_size = header.at("image_size").get<int>();
+    if (count > 0 && (header.at("ids").size() != count || header.at("categories").size() != count)) {
+      throw std::runtime_error("ids/categories do not match count");
+    }
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path + ": bad keypoint file header: " + e.what());
+  }
+  std::vector<float> data(count * l.floats());
+  in.read(reinterpret_cast<char*>(data.data()), static_cast<std::streamsize>(data.size() * sizeof(float)));
+  if (static_cast<size_t>(in.gcount()) != data.size() * sizeof(float)) {
+    throw std::runtime_error(path + ": truncated keypoint file (" + std::to_string(count) +
+                             " samples announced)");
+  }
+  std::vector<KeypointSample> samples(count);
+  const float* p = data.data();
+  auto take = [&p](std::vector<float>& out, size_t n) {
+    out.assign(p, p + n);
+    p += n;
+  };
+  for (size_t i = 0; i < count; ++i) {
+    KeypointSample& s = samples[i];
+    s.id = header["ids"][i].get<std::string>();
+    s.category = header["categories"][i].get<std::string>();
+    for (size_t v = 0; v < 2; ++v) {
+      take(s.uv[v], 2 * l.heatmaps);
+      take(s.confidence[v], l.heatmaps);
+      take(s.gt_uv[v], 2 * l.heatmaps);
+      s.gt_state[v].resize(l.heatmaps);
+      for (size_t k = 0; k < l.heatmaps; ++k) {
+        const float state = *p++;
+        if (!(state >= 0.0F && state <= 2.0F)) {
+          throw std::runtime_error(path + ": sample '" + s.id + "' has an invalid joint state");
+        }
+        s.gt_state[v][k] = static_cast<JointViewState>(static_cast<int>(state));
+      }
+    }
+    take(s.pose_local_m, 3 * l.joints);
+    take(s.limb_directions, 3 * l.limbs);
+  }
+  return KeypointSet(std::move(samples));
+}
+
+KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int image_size) {
+  if (measured.size() == 0) throw std::invalid_argument("keypoint error model: no samples");
+  KeypointErrorModel m;
+  m.image_size_ = image_size;
+  const size_t nh = measured.at(0).confidence[0].size();
+  m.pools_.resize(nh);
+  for (size_t i = 0; i < measured.size(); ++i) {
+    const KeypointSample& s = measured.at(i);
+    for (size_t v = 0; v < 2; ++v) {
+      if (s.confidence[v].size() != nh || s.uv[v].size() != 2 * nh || s.gt_uv[v].size() != 2 * nh ||
+          s.gt_state[v].size() != nh) {
+        throw std::invalid_argument("keypoint error model: sample '" + s.id +
+                                    "' has other joint counts than the first");
+      }
+      for (size_t k = 0; k < nh; ++k) {
+        const JointViewState state = s.gt_state[v][k];
+        Entry e;
+        e.confidence = s.confidence[v][k];
+        e.du = s.uv[v][2 * k];
+        e.dv = s.uv[v][2 * k + 1];
+        if (state != JointViewState::kOutOfView) {
+          e.du -= s.gt_uv[v][2 * k];
+          e.dv -= s.gt_uv[v][2 * k + 1];
+        }
+        if (std::isfinite(e.du) && std::isfinite(e.dv) && std::isfinite(e.confidence)) {
+          m.pools_[k][static_cast<size_t>(state)].push_back(e);
+        }
+      }
+    }
+  }
+  // A (joint, state) pool may be empty on a small split (a joint never out of view, say): borrow
+  // the other in-view state's pool for in-view states, else the same state of all joints.
+  std::array<std::vector<Entry>, 3> all;
+  for (const auto& joint : m.pools_) {
+    for (size_t st = 0; st < 3; ++st)
+      all[st].insert(all[st].end(), joint[st].begin(), joint[st].end());
+  }
+  if (all[1].empty() && all[2].empty()) {
+    throw std::invalid_argument("keypoint error model: no measured joint in view");
+  }
+  for (auto& joint : m.pools_) {
+    for (size_t st = 0; st < 3; ++st) {
+      if (!joint[st].empty()) continue;
+      const size_t other = st == 1 ? 2 : 1;
+      if (st == 0) {
+        joint[st] = all[0];  // may stay empty: simulate() then refuses out-of-view joints
+      } else if (!joint[other].empty()) {
+        joint[st] = joint[other];
+      } else {
+        joint[st] = !all[st].empty() ? all[st] : all[other];
+      }
+    }
+  }
+  return m;
+}
+
+void KeypointErrorModel::simulate(KeypointSample& sample, std::mt19937_64& rng) const {
+  const size_t nh = pools_.size();
+  const float hi = static_cast<float>(image_size_) - 1.0F;
+  for (size_t v = 0; v < 2; ++v) {
+    if (sample.gt_uv[v].size() != 2 * nh || sample.gt_state[v].size() != nh) {
+      throw std::invalid_argument("keypoint error model: sample '" + sample.id + "' has " +
+                                  std::to_string(sample.gt_state[v].size()) +
+                                  " joints per view, the model " + std::to_string(nh));
+    }
+    sample.uv[v].resize(2 * nh);
+    sample.confidence[v].resize(nh);
+    for (size_t k = 0; k < nh; ++k) {
+      const JointViewState state = sample.gt_state[v][k];
+      const auto& pool = pools_[k][static_cast<size_t>(state)];
+      if (pool.empty()) {
+        throw std::invalid_argument("keypoint error model: sample '" + sample.id +
+                                    "' has a joint out of view, and none was measured out of view");
+      }
+      const Entry& e = pool[static_cast<size_t>(rng() % pool.size())];
+      float u = e.du, w = e.dv;
+      if (state != JointViewState::kOutOfView) {
+        u += sample.gt_uv[v][2 * k];
+        w += sample.gt_uv[v][2 * k + 1];
+      }
+      sample.uv[v][2 * k] = std::clamp(u, 0.0F, hi);
+      sample.uv[v][2 * k + 1] = std::clamp(w, 0.0F, hi);
+      sample.confidence[v][k] = e.confidence;
+    }
+  }
+}
+
+const std::vector<KeypointErrorModel::Entry>& KeypointErrorModel::pool(int heatmap_joint,
+                                                                       JointViewState state) const {
+  return pools_.at(static_cast<size_t>(heatmap_joint)).at(static_cast<size_t>(state));
+}
+
+double KeypointErrorModel::median_error_px(JointViewState state) const {
+  std::vector<double> errors;
+  for (const auto& joint : pools_) {
+    for (const Entry& e : joint[static_cast<size_t>(state)])
+      errors.push_back(std::hypot(e.du, e.dv));
+  }
+  if (errors.empty()) return 0.0;
+  auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);
+  std::nth_element(errors.begin(), mid, errors.end());
+  return *mid;
+}
+
+}  // namespace ego3dpose

@@ -1,0 +1,78 @@
+#include <stdexcept>
+
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/core/targets.hpp>
+#include <ego3dpose/sim/motion_keypoints.hpp>
+
+namespace ego3dpose::sim {
+
+KeypointSample keypoint_sample_from_ground_truth(const std::array<ViewGroundTruth, 2>& views) {
+  const Skeleton& skeleton = unrealego_skeleton();
+  const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
+  KeypointSample s;
+  for (size_t v = 0; v < 2; ++v) {
+    for (int j : heatmap_joints) {
+      const auto i = static_cast<size_t>(j);
+      s.gt_uv[v].push_back(static_cast<float>(views[v].pts2d[i].x()));
+      s.gt_uv[v].push_back(static_cast<float>(views[v].pts2d[i].y()));
+      s.gt_state[v].push_back(!views[v].in_view[i]   ? JointViewState::kOutOfView
+                              : views[v].occluded[i] ? JointViewState::kOccluded
+                                                     : JointViewState::kVisible);
+    }
+  }
+  std::vector<Eigen::Vector3d> local;
+  for (const Eigen::Vector3d& p : views[0].p_joint_in_cam) {
+    local.push_back(p - views[0].p_pelvis_in_cam);
+    for (int k = 0; k < 3; ++k)
+      s.pose_local_m.push_back(static_cast<float>(local.back()[k]));
+  }
+  s.limb_directions = targets::limb_orientations(skeleton, local);
+  return s;
+}
+
+MotionKeypointStream::MotionKeypointStream(const SynthGenerator& generator,
+                                           std::array<std::unique_ptr<CameraModel>, 2> cameras,
+                                           Split split, int first_sequence, int stride)
+    : generator_(generator),
+      cameras_(std::move(cameras)),
+      split_(split),
+      next_index_(first_sequence),
+      stride_(stride) {
+  if (!cameras_[0] || !cameras_[1]) {
+    throw std::invalid_argument("motion keypoints: both input camera models are needed");
+  }
+  if (stride_ < 1) throw std::invalid_argument("motion keypoints: stride must be at least 1");
+}
+
+std::vector<KeypointSample> MotionKeypointStream::samples_of(const Sequence& seq) const {
+  std::vector<KeypointSample> out;
+  const StereoRig& rig = generator_.rig();
+  for (size_t f = 0; f < seq.frame_indices.size(); ++f) {
+    const BodyPose& pose = seq.clip.frames.at(seq.frame_indices[f]);
+    const std::vector<Capsule> capsules = body_capsules(seq.subject, pose);
+    const Eigen::Isometry3d T_world_from_device = world_from_head(pose) * seq.T_head_from_device;
+    std::array<ViewGroundTruth, 2> views;
+    for (size_t eye = 0; eye < 2; ++eye) {
+      const Eigen::Isometry3d T_world_from_cam =
+          T_world_from_device * (eye == 0 ? rig.T_device_from_left : rig.T_device_from_right);
+      views[eye] = compute_ground_truth(*cameras_[eye], T_world_from_cam, pose, capsules);
+    }
+    KeypointSample s = keypoint_sample_from_ground_truth(views);
+    s.category = seq.clip.unrealego_category.empty() ? seq.clip.category
+                                                     : seq.clip.unrealego_category;
+    s.id = "motion/" + seq.relative_path() + "/frame_" + std::to_string(f);
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+std::vector<KeypointSample> MotionKeypointStream::next_sequence() {
+  // Each index's split is a hash (about 80 / 10 / 10 %), so the loop ends.
+  for (;;) {
+    const int index = next_index_;
+    next_index_ += stride_;
+    if (generator_.sequence_split(index) == split_) return samples_of(generator_.make_sequence(index));
+  }
+}
+
+}  // namespace ego3dpose::sim

@@ -1,0 +1,143 @@
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include <ego3dpose/core/keypoints.hpp>
+
+#include "../support/temp_dir.hpp"
+
+namespace ego3dpose {
+namespace {
+
+constexpr size_t kHeatmaps = 3;
+
+KeypointSample make_sample(float offset, JointViewState state) {
+  KeypointSample s;
+  for (size_t v = 0; v < 2; ++v) {
+    for (size_t k = 0; k < kHeatmaps; ++k) {
+      const float u = 100.0F + 10.0F * static_cast<float>(k);
+      const float w = 120.0F + static_cast<float>(v);
+      s.gt_uv[v].insert(s.gt_uv[v].end(), {u, w});
+      s.uv[v].insert(s.uv[v].end(), {u + offset, w - offset});
+      s.confidence[v].push_back(0.5F + 0.1F * static_cast<float>(k));
+      s.gt_state[v].push_back(state);
+    }
+  }
+  s.pose_local_m = {0.1F, 0.2F, 0.3F, -0.1F, -0.2F, -0.3F};
+  s.limb_directions = {1.0F, 0.0F, 0.0F};
+  s.category = "020";
+  s.id = "seq/frame_" + std::to_string(offset);
+  return s;
+}
+
+TEST(KeypointFile, RoundTripsEverySample) {
+  test::TempDir dir;
+  const std::string path = dir.file("k.kpt");
+  std::vector<KeypointSample> samples = {make_sample(1.5F, JointViewState::kVisible),
+                                         make_sample(-2.0F, JointViewState::kOccluded)};
+  samples[1].gt_state[1][2] = JointViewState::kOutOfView;
+  write_keypoint_file(path, samples, 256);
+  int size = 0;
+  const KeypointSet read = read_keypoint_file(path, &size);
+  EXPECT_EQ(size, 256);
+  ASSERT_EQ(read.size(), 2U);
+  for (size_t i = 0; i < 2; ++i) {
+    const KeypointSample& a = samples[i];
+    const KeypointSample& b = read.at(i);
+    EXPECT_EQ(a.id, b.id);
+    EXPECT_EQ(a.category, b.category);
+    EXPECT_EQ(a.uv, b.uv);
+    EXPECT_EQ(a.confidence, b.confidence);
+    EXPECT_EQ(a.gt_uv, b.gt_uv);
+    EXPECT_EQ(a.gt_state, b.gt_state);
+    EXPECT_EQ(a.pose_local_m, b.pose_local_m);
+    EXPECT_EQ(a.limb_directions, b.limb_directions);
+  }
+}
+
+TEST(KeypointFile, ATruncatedOrForeignFileIsAnErrorNamingIt) {
+  test::TempDir dir;
+  const std::string path = dir.file("k.kpt");
+  write_keypoint_file(path, {make_sample(1.0F, JointViewState::kVisible)}, 256);
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) - 8);
+  try {
+    (void)read_keypoint_file(path);
+    FAIL() << "a truncated file was read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << e.what();
+  }
+  std::ofstream(path) << "not a keypoint file\n";
+  EXPECT_THROW((void)read_keypoint_file(path), std::runtime_error);
+}
+
+TEST(KeypointFile, SamplesOfDifferentSizesAreRefused) {
+  test::TempDir dir;
+  std::vector<KeypointSample> samples = {make_sample(1.0F, JointViewState::kVisible),
+                                         make_sample(1.0F, JointViewState::kVisible)};
+  samples[1].pose_local_m.pop_back();
+  EXPECT_THROW(write_keypoint_file(dir.file("k.kpt"), samples, 256), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("k.kpt")));
+}
+
+TEST(KeypointErrorModel, DrawsMeasuredErrorsWithTheirConfidence) {
+  // Visible joints were measured 1.5 px off with confidence 0.5 + 0.1 k; occluded ones 4 px.
+  std::vector<KeypointSample> measured;
+  for (int i = 0; i < 20; ++i) {
+    measured.push_back(make_sample(1.5F, JointViewState::kVisible));
+    measured.push_back(make_sample(4.0F, JointViewState::kOccluded));
+  }
+  const KeypointSet set(measured);
+  const KeypointErrorModel model = KeypointErrorModel::fit(set, 256);
+  EXPECT_NEAR(model.median_error_px(JointViewState::kVisible), 1.5 * std::sqrt(2.0), 1e-4);
+  EXPECT_NEAR(model.median_error_px(JointViewState::kOccluded), 4.0 * std::sqrt(2.0), 1e-4);
+
+  KeypointSample clean = make_sample(0.0F, JointViewState::kVisible);
+  clean.gt_state[1][1] = JointViewState::kOccluded;
+  std::mt19937_64 rng(3);
+  model.simulate(clean, rng);
+  EXPECT_FLOAT_EQ(clean.uv[0][0] - clean.gt_uv[0][0], 1.5F);
+  EXPECT_FLOAT_EQ(clean.uv[0][1] - clean.gt_uv[0][1], -1.5F);
+  EXPECT_FLOAT_EQ(clean.uv[1][2] - clean.gt_uv[1][2], 4.0F);  // joint 1 of the right view
+  EXPECT_FLOAT_EQ(clean.confidence[0][2], 0.7F);
+}
+
+TEST(KeypointErrorModel, OutOfViewJointsTakeAMeasuredPixelInsideTheImage) {
+  std::vector<KeypointSample> measured;
+  for (int i = 0; i < 5; ++i) {
+    KeypointSample s = make_sample(0.0F, JointViewState::kOutOfView);
+    for (auto& view : s.uv)
+      for (size_t k = 0; k < view.size(); k += 2)
+        view[k] = 30.0F;  // stage 1 put the out-of-view joint at u = 30
+    measured.push_back(s);
+  }
+  // Without any in-view joint there is nothing to simulate one from.
+  EXPECT_THROW((void)KeypointErrorModel::fit(KeypointSet(measured), 256), std::invalid_argument);
+  {
+    // Nor can a model that never saw a joint out of view simulate one.
+    const KeypointErrorModel in_view_only = KeypointErrorModel::fit(
+        KeypointSet({make_sample(1.0F, JointViewState::kVisible)}), 256);
+    KeypointSample out = make_sample(0.0F, JointViewState::kOutOfView);
+    std::mt19937_64 rng(2);
+    EXPECT_THROW(in_view_only.simulate(out, rng), std::invalid_argument);
+  }
+  measured.push_back(make_sample(1.0F, JointViewState::kVisible));
+  const KeypointErrorModel model = KeypointErrorModel::fit(KeypointSet(measured), 256);
+  KeypointSample clean = make_sample(0.0F, JointViewState::kOutOfView);
+  clean.gt_uv[0][0] = -500.0F;  // far outside the image
+  std::mt19937_64 rng(1);
+  model.simulate(clean, rng);
+  EXPECT_FLOAT_EQ(clean.uv[0][0], 30.0F);
+  // Occluded joints were never measured: they borrow the visible ones' errors.
+  clean = make_sample(0.0F, JointViewState::kOccluded);
+  clean.gt_uv[0][0] = 255.5F;  // at the border: kept inside the image
+  model.simulate(clean, rng);
+  EXPECT_FLOAT_EQ(clean.uv[0][2] - clean.gt_uv[0][2], 1.0F);
+  EXPECT_FLOAT_EQ(clean.uv[0][0], 255.0F);
+}
+
+}  // namespace
+}  // namespace ego3dpose

@@ -1,0 +1,154 @@
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include <ego3dpose/core/camera.hpp>
+#include <ego3dpose/model/nn/checkpoint.hpp>
+#include <ego3dpose/model/nn/geometric_lifter.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
+
+#include "../support/temp_dir.hpp"
+#include "model_test_util.hpp"
+
+namespace ego3dpose::model {
+namespace {
+
+// An equidistant 190° fisheye filling a 64×64 input, like the benchmark rig's preprocessed view.
+KannalaBrandtCamera fisheye(int size = 64) {
+  KannalaBrandtCamera::Params p;
+  p.width = p.height = size;
+  p.image_circle_radius = 0.5 * size;
+  p.fx = p.fy = p.image_circle_radius / (95.0 * M_PI / 180.0);
+  p.cx = p.cy = 0.5 * (size - 1);
+  return KannalaBrandtCamera(p);
+}
+
+// The benchmark's geometry: cameras 10 cm apart along x, the right one yawed 5° inwards.
+Eigen::Isometry3d left_from_right() {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(5.0 * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(0.1, 0.0, 0.0);
+  return T;
+}
+
+TEST(HeatmapKeypoints, FindsTheSubPixelCentreOfABlob) {
+  // A σ = 1 Gaussian centred between heatmap pixels, in channel 1 of the right view.
+  const int64_t h = 16, s = 64;
+  torch::Tensor maps = torch::zeros({1, 4, h, h});
+  const double cx = 5.3, cy = 9.6;
+  for (int64_t y = 0; y < h; ++y) {
+    for (int64_t x = 0; x < h; ++x) {
+      const double dx = static_cast<double>(x) - cx, dy = static_cast<double>(y) - cy;
+      maps[0][3][y][x] = std::exp(-0.5 * (dx * dx + dy * dy));
+    }
+  }
+  torch::Tensor uv, conf;
+  heatmap_keypoints(maps, s, 2, uv, conf);
+  ASSERT_EQ(uv.sizes(), (torch::IntArrayRef{1, 2, 2, 2}));
+  // Heatmap pixel x is input pixel 4x + 1.5.
+  // The window truncates the blob off-centre: a bias of a few hundredths of a heatmap pixel.
+  EXPECT_NEAR(uv[0][1][1][0].item<double>(), 4 * cx + 1.5, 0.25);
+  EXPECT_NEAR(uv[0][1][1][1].item<double>(), 4 * cy + 1.5, 0.25);
+  EXPECT_NEAR(conf[0][1][1].item<double>(), std::exp(-0.5 * (0.09 + 0.16)), 1e-5);
+  // Window 0 is the plain maximum (the heatmap pixel's centre); an all-zero map stays finite.
+  heatmap_keypoints(maps, s, 0, uv, conf);
+  EXPECT_FLOAT_EQ(uv[0][1][1][0].item<float>(), 4 * 5 + 1.5F);
+  EXPECT_TRUE(torch::isfinite(uv).all().item<bool>());
+  EXPECT_FLOAT_EQ(conf[0][0][0].item<float>(), 0.0F);
+}
+
+TEST(LifterGeometry, RaysMatchTheCameraModel) {
+  const KannalaBrandtCamera cam = fisheye();
+  const LifterGeometry g = LifterGeometry::from_cameras(cam, cam, left_from_right(), 65);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(4.0, 59.0);
+  const Eigen::Matrix3d R = left_from_right().linear();
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector2d px(u(rng), u(rng));
+    if ((px - cam.principal_point()).norm() > 0.95 * cam.image_circle_radius()) continue;
+    const Eigen::Vector3d want_left = cam.unproject(px);
+    const Eigen::Vector3d want_right = R * cam.unproject(px);
+    const double angle_left = std::acos(std::clamp(
+        static_cast<double>(g.ray(0, px.cast<float>()).cast<double>().dot(want_left)), -1.0, 1.0));
+    const double angle_right = std::acos(std::clamp(
+        static_cast<double>(g.ray(1, px.cast<float>()).cast<double>().dot(want_right)), -1.0, 1.0));
+    EXPECT_LT(angle_left, 0.1 * M_PI / 180.0) << px.transpose();
+    EXPECT_LT(angle_right, 0.1 * M_PI / 180.0) << px.transpose();
+  }
+  EXPECT_NEAR(g.max_ray_angle(g), 0.0, 1e-6);
+}
+
+TEST(GeometricLifter, RaysAndTriangulationRecoverAKnownPoint) {
+  const KannalaBrandtCamera cam = fisheye();
+  const Eigen::Isometry3d T = left_from_right();
+  LifterConfig config;
+  config.ray_grid = 129;
+  GeometricLifter lifter(config, 1, 1, 64);
+  lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, T, config.ray_grid));
+  // Points a hand or a knee can be at: 0.3–0.9 m below and in front of the glasses.
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0.2, 0.5, 0.3), Eigen::Vector3d(-0.3, 0.4, 0.5),
+                                  Eigen::Vector3d(0.05, 0.8, 0.2)}) {
+    const Eigen::Vector2d l = cam.project(p).pixel;
+    const Eigen::Vector2d r = cam.project(T.inverse() * p).pixel;
+    torch::Tensor uv = torch::tensor({static_cast<float>(l.x()), static_cast<float>(l.y()),
+                                      static_cast<float>(r.x()), static_cast<float>(r.y())})
+                           .view({1, 2, 1, 2});
+    const torch::Tensor rays = lifter->rays(uv);
+    const torch::Tensor point =
+        triangulate_midpoint(rays.select(1, 0), rays.select(1, 1), lifter->right_origin);
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(point[0][0][k].item<double>(), p[k], 0.01) << p.transpose();
+  }
+  // Parallel rays (a point at infinity) stay finite, at the depth limit.
+  const torch::Tensor ray = torch::tensor({0.0F, 0.0F, 1.0F}).view({1, 3});
+  const torch::Tensor far = triangulate_midpoint(ray, ray, torch::tensor({0.1F, 0.0F, 0.0F}), 0.05, 4.0);
+  EXPECT_NEAR(far[0][2].item<double>(), 4.0, 1e-4);
+}
+
+TEST(GeometricLifter, StartsAtTheMeanPoseAndSurvivesACheckpoint) {
+  ModelConfig config = test_util::tiny_config(Variant::kFull);
+  config.lifter.enabled = true;
+  config.lifter.hidden = 32;
+  config.lifter.ray_grid = 17;
+  config.normalisation.pose_unit_m = 1.0;
+  Ego3DPoseNet net(config);
+  ASSERT_TRUE(net->lifter);
+  EXPECT_FALSE(net->autoencoder);  // the paper's stage 2 is not built alongside
+  const KannalaBrandtCamera cam = fisheye();
+  net->lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, left_from_right(), 17));
+  const int64_t nj = config.num_joints();
+  std::vector<float> mean(static_cast<size_t>(3 * nj)), std(mean.size(), 0.2F);
+  for (size_t i = 0; i < mean.size(); ++i) mean[i] = 0.01F * static_cast<float>(i);
+  net->lifter->set_pose_statistics(mean, std);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const torch::Tensor left = torch::randn({2, 3, 64, 64});
+  const torch::Tensor right = torch::randn({2, 3, 64, 64});
+  const Ego3DPoseOutput out = net->forward(left, right);
+  ASSERT_EQ(out.stage2.pose.sizes(), (torch::IntArrayRef{2, nj, 3}));
+  EXPECT_TRUE(torch::allclose(out.stage2.pose[1].flatten(), torch::tensor(mean), 1e-5, 1e-6));
+  ASSERT_EQ(out.keypoints_uv.sizes(), (torch::IntArrayRef{2, 2, config.num_heatmaps(), 2}));
+
+  // The geometry and the standardisation travel in the checkpoint.
+  test::TempDir dir;
+  CheckpointInfo info;
+  info.model = config;
+  info.stage = "lifter";
+  save_model(dir.file("m.ckpt"), info, net);
+  CheckpointInfo read_info;
+  Ego3DPoseNet loaded = load_model(dir.file("m.ckpt"), &read_info);
+  EXPECT_TRUE(read_info.model.lifter.enabled);
+  EXPECT_EQ(read_info.model.lifter.hidden, 32);
+  loaded->eval();
+  EXPECT_NEAR(loaded->lifter->geometry().max_ray_angle(net->lifter->geometry()), 0.0, 1e-6);
+  EXPECT_TRUE(torch::allclose(loaded->forward(left, right).stage2.pose, out.stage2.pose));
+}
+
+TEST(GeometricLifter, AVariantWithoutJointHeatmapsIsRefused) {
+  ModelConfig config = test_util::tiny_config(Variant::kSmOnly);
+  config.lifter.enabled = true;
+  EXPECT_THROW(config.validate(), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ego3dpose::model

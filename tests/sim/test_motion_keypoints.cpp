@@ -1,0 +1,75 @@
+#include <gtest/gtest.h>
+
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/preproc/preprocess.hpp>
+#include <ego3dpose/sim/motion_keypoints.hpp>
+
+namespace ego3dpose::sim {
+namespace {
+
+std::unique_ptr<CameraModel> input_camera(const CameraModel& c) {
+  return preproc::ViewPreprocessor(preproc::plan_egocap_crop(c, 64, false), preproc::PreprocConfig{})
+      .output_camera(c);
+}
+
+struct Fixture {
+  StereoRig rig =
+      load_rig(std::string(EGO3DPOSE_SOURCE_DIR) + "/config/rigs/glasses-kb-1024.yaml");
+  SynthConfig config = [] {
+    SynthConfig c;
+    c.motion_paths.clear();  // procedural motion: no files needed
+    c.frames_per_sequence = 6;
+    c.baseline_m = 0.12;     // the generator's rig, not the file's, must be used
+    return c;
+  }();
+  SynthGenerator generator{config, rig, input_camera(*rig.left), input_camera(*rig.right), 11};
+  MotionKeypointStream stream(Split split, int first = 0) {
+    return MotionKeypointStream(generator, {input_camera(*rig.left), input_camera(*rig.right)},
+                                split, first);
+  }
+};
+
+TEST(MotionKeypoints, EqualTheRenderersGroundTruthForTheSameFrames) {
+  Fixture f;
+  MotionKeypointStream stream = f.stream(Split::kTrain);
+  const Sequence seq = f.generator.make_sequence(3);
+  const std::vector<KeypointSample> samples = stream.samples_of(seq);
+  ASSERT_EQ(samples.size(), seq.frame_indices.size());
+  int visible = 0, hidden = 0;
+  for (size_t frame = 0; frame < samples.size(); ++frame) {
+    const RenderedFrame rendered = f.generator.render_frame(seq, frame, false, false);
+    const KeypointSample want = keypoint_sample_from_ground_truth(rendered.views);
+    const KeypointSample& got = samples[frame];
+    EXPECT_EQ(got.gt_uv, want.gt_uv);
+    EXPECT_EQ(got.gt_state, want.gt_state);
+    EXPECT_EQ(got.pose_local_m, want.pose_local_m);
+    EXPECT_EQ(got.limb_directions, want.limb_directions);
+    EXPECT_TRUE(got.uv[0].empty());  // stage-1-like 2D is the error model's job
+    for (const auto& view : got.gt_state)
+      for (JointViewState s : view) (s == JointViewState::kVisible ? visible : hidden)++;
+    // The pose is pelvis-relative in the left camera's frame.
+    const Eigen::Vector3d head = rendered.views[0].p_joint_in_cam[0] - rendered.views[0].p_pelvis_in_cam;
+    EXPECT_NEAR(got.pose_local_m[0], head.x(), 1e-6);
+    EXPECT_NEAR(got.pose_local_m[2], head.z(), 1e-6);
+  }
+  EXPECT_GT(visible, 0);
+  EXPECT_GT(hidden, 0);
+}
+
+TEST(MotionKeypoints, TheStreamKeepsToItsSplit) {
+  Fixture f;
+  MotionKeypointStream stream = f.stream(Split::kValidation, 500);
+  for (int i = 0; i < 3; ++i) {
+    const std::vector<KeypointSample> samples = stream.next_sequence();
+    ASSERT_EQ(samples.size(), 6U);
+    // ids carry the sequence's folder, whose last part ends in its index.
+    const std::string& id = samples.front().id;
+    const auto underscore = id.rfind('_', id.rfind("/frame_") - 1);
+    const int index = std::stoi(id.substr(underscore + 1, 5));
+    EXPECT_GE(index, 500);
+    EXPECT_EQ(f.generator.sequence_split(index), Split::kValidation) << id;
+  }
+}
+
+}  // namespace
+}  // namespace ego3dpose::sim
