@@ -28,6 +28,7 @@
 #include "app_config.hpp"
 #include "chart.hpp"
 #include "commands.hpp"
+#include "lifter_data.hpp"
 
 namespace ego3dpose::app {
 namespace {
@@ -204,43 +205,19 @@ void run(const EvalArgs& args) {
   const std::vector<int> joints = skeleton.evaluated_joints();
   metrics::MetricAccumulator accumulator(joints);
   HeatmapPeakErrors peaks(skeleton, estimator.image_size(), estimator.image_size() / 4);
-  data::LoaderOptions lo;
-  lo.batch_size = static_cast<size_t>(settings.batch);
-  lo.shuffle = false;
-  data::BatchLoader loader(*source, lo);
-  loader.start_epoch(0);
-  std::vector<StereoSample> batch;
-  std::vector<float> input;
-  const size_t per_pair = estimator.floats_per_pair();
-  size_t done = 0;
-  while (loader.next(batch)) {
-    input.resize(batch.size() * per_pair);
-    for (size_t b = 0; b < batch.size(); ++b) {
-      const size_t view = per_pair / 2;
-      std::copy(batch[b].images[0].begin(), batch[b].images[0].end(),
-                input.begin() + static_cast<std::ptrdiff_t>(b * per_pair));
-      std::copy(batch[b].images[1].begin(), batch[b].images[1].end(),
-                input.begin() + static_cast<std::ptrdiff_t>(b * per_pair + view));
-    }
-    const auto estimates = estimator.estimate_batch(input.data(), static_cast<int>(batch.size()));
-    for (size_t b = 0; b < batch.size(); ++b) {
-      metrics::Pose pred(skeleton.num_joints(), 3), gt(skeleton.num_joints(), 3);
-      for (int j = 0; j < skeleton.num_joints(); ++j) {
-        for (int c = 0; c < 3; ++c) {
-          const size_t i = static_cast<size_t>(j * 3 + c);
-          pred(j, c) = estimates[b].joints_m[i];
-          gt(j, c) = batch[b].pose_local_m[i];
-        }
-      }
-      accumulator.add(batch[b].category, pred, gt);
-      peaks.add(batch[b], estimates[b]);
-    }
-    done += batch.size();
-    std::cerr << fmt::format("\r{} / {} frames", done, source->size()) << std::flush;
-  }
-  std::cerr << "\n";
-  if (loader.skipped())
-    std::cerr << loader.skipped() << " frames could not be read and were skipped\n";
+  for_each_estimate(estimator, *source, settings.batch,
+                    [&](const StereoSample& sample, const model::PoseEstimate& estimate) {
+                      metrics::Pose pred(skeleton.num_joints(), 3), gt(skeleton.num_joints(), 3);
+                      for (int j = 0; j < skeleton.num_joints(); ++j) {
+                        for (int c = 0; c < 3; ++c) {
+                          const size_t i = static_cast<size_t>(j * 3 + c);
+                          pred(j, c) = estimate.joints_m[i];
+                          gt(j, c) = sample.pose_local_m[i];
+                        }
+                      }
+                      accumulator.add(sample.category, pred, gt);
+                      peaks.add(sample, estimate);
+                    });
 
   const auto overall = accumulator.overall();
   std::cout << fmt::format("{} on {} ({} split, {} frames)\n", settings.estimator.checkpoint,

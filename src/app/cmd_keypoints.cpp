@@ -2,6 +2,7 @@
 // joints and peak values for every frame of a dataset split, with the ground truth, in a
 // keypoint file (core/keypoints.hpp): what the geometric lifter trains and is chosen on, cached
 // once instead of running stage 1 in every lifter experiment.
+#include <filesystem>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
@@ -24,6 +25,7 @@ struct KeypointsArgs {
   std::string out;
   int threads = 2;
   int batch = 16;
+  int every = 1;
 };
 
 void run_keypoints(const KeypointsArgs& args) {
@@ -37,7 +39,9 @@ void run_keypoints(const KeypointsArgs& args) {
   if (source->size() == 0) {
     throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
   }
-  const std::vector<KeypointSample> samples = compute_keypoints(estimator, *source, args.batch);
+  const std::vector<KeypointSample> samples = compute_keypoints(estimator, *source, args.batch, args.every);
+  const auto folder = std::filesystem::path(args.out).parent_path();
+  if (!folder.empty()) std::filesystem::create_directories(folder);
   write_keypoint_file(args.out, samples, estimator.image_size());
   std::cout << fmt::format("{}: {} frames\n", args.out, samples.size());
   KeypointSet set(samples);
@@ -68,6 +72,8 @@ void add_keypoints_command(CLI::App& app) {
   cmd->add_option("--out", args->out, "Keypoint file to write")->required();
   cmd->add_option("--threads", args->threads, "libtorch threads")->check(CLI::PositiveNumber);
   cmd->add_option("--batch", args->batch, "Pairs per forward pass")->check(CLI::PositiveNumber);
+  cmd->add_option("--every", args->every, "Only every N-th frame of the split")
+      ->check(CLI::PositiveNumber);
   cmd->callback([args] { run_keypoints(*args); });
 }
 

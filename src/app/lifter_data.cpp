@@ -87,11 +87,28 @@ KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEsti
   return k;
 }
 
+namespace {
+
+// Every n-th sample of another source.
+class StridedSource final : public SampleSource {
+ public:
+  StridedSource(const SampleSource& source, size_t every) : source_(source), every_(every) {}
+  size_t size() const override { return (source_.size() + every_ - 1) / every_; }
+  StereoSample load(size_t index) const override { return source_.load(index * every_); }
+
+ private:
+  const SampleSource& source_;
+  size_t every_;
+};
+
+}  // namespace
+
 std::vector<KeypointSample> compute_keypoints(model::PoseEstimator& estimator,
-                                              const SampleSource& source, int batch) {
+                                              const SampleSource& source, int batch, int every) {
+  const StridedSource strided(source, static_cast<size_t>(std::max(1, every)));
   std::vector<KeypointSample> out;
-  out.reserve(source.size());
-  for_each_estimate(estimator, source, batch,
+  out.reserve(strided.size());
+  for_each_estimate(estimator, strided, batch,
                     [&](const StereoSample& s, const model::PoseEstimate& e) {
                       out.push_back(keypoint_sample(s, e));
                     });
@@ -174,7 +191,8 @@ namespace {
 
 // Reads a split's keypoints from `file`, computing and caching them first if it is missing.
 KeypointSet cached_keypoints(const std::string& file, const std::string& model_path,
-                             const std::string& root, const std::string& split, int threads) {
+                             const std::string& root, const std::string& split, int threads,
+                             int every) {
   auto log = log::get("model");
   if (!fs::exists(file)) {
     log->info("computing stage 1's keypoints of the {} split of '{}' into '{}'", split, root, file);
@@ -186,7 +204,8 @@ KeypointSet cached_keypoints(const std::string& file, const std::string& model_p
     options.preproc.output_size = estimator.image_size();
     const auto source = data::DatasetSource::open(root, split, options);
     fs::create_directories(fs::path(file).parent_path());
-    write_keypoint_file(file, compute_keypoints(estimator, *source, 16), estimator.image_size());
+    write_keypoint_file(file, compute_keypoints(estimator, *source, 16, every),
+                        estimator.image_size());
   }
   return read_keypoint_file(file);
 }
@@ -219,7 +238,13 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   d.get("root", data_root);
   if (data_root.empty()) d.fail("root", "is not set: pass the dataset folder with --data DIR");
   std::string keypoints_dir = (fs::path(out_dir) / "keypoints").string();
-  d.get("keypoints_dir", keypoints_dir);
+  if (d.has("keypoints_dir")) {
+    d.get("keypoints_dir", keypoints_dir);
+    keypoints_dir = resolve_config_path(config_file, keypoints_dir);
+  }
+  int train_every = 4;  // training frames whose keypoints are cached (validation: all)
+  d.get("keypoints_every", train_every);
+  d.check(train_every >= 1, "keypoints_every", "must be at least 1");
 
   ConfigReader mo = root.child("motion");
   std::string synth_config;  // default: the benchmark's (config/synth/benchmark.yaml)
@@ -251,11 +276,12 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
 
   const KeypointSet validation = cached_keypoints(
       (fs::path(keypoints_dir) / "validation.kpt").string(), base, data_root, "validation",
-      config.threads);
+      config.threads, 1);
   KeypointSet real_train;
   if (config.real_fraction > 0.0) {
-    real_train = cached_keypoints((fs::path(keypoints_dir) / "train.kpt").string(), base,
-                                  data_root, "train", config.threads);
+    real_train = cached_keypoints(
+        (fs::path(keypoints_dir) / fmt::format("train-every{}.kpt", train_every)).string(), base,
+        data_root, "train", config.threads, train_every);
     inputs.real_train = &real_train;
   }
   inputs.validation = &validation;

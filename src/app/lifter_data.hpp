@@ -35,9 +35,11 @@ size_t for_each_estimate(model::PoseEstimator& estimator, const SampleSource& so
 // ground truth. Throws std::invalid_argument when either lacks them.
 KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEstimate& estimate);
 
-// Stage 1's keypoints of every frame of `source`.
+// Stage 1's keypoints of every `every`-th frame of `source` (consecutive frames of a sequence
+// are nearly the same pose, so a subsample keeps most of the variety at a fraction of the time).
 std::vector<KeypointSample> compute_keypoints(model::PoseEstimator& estimator,
-                                              const SampleSource& source, int batch);
+                                              const SampleSource& source, int batch,
+                                              int every = 1);
 
 // Simulated stage-2 samples: producer threads plan sequences from motion capture
 // (MotionKeypointStream) into a bounded pool, newest replacing oldest; draw() picks samples

@@ -137,8 +137,11 @@ KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int i
   m.image_size_ = image_size;
   const size_t nh = measured.at(0).confidence[0].size();
   m.pools_.resize(nh);
+  m.pair_pools_.resize(nh);
   for (size_t i = 0; i < measured.size(); ++i) {
     const KeypointSample& s = measured.at(i);
+    std::array<std::vector<Entry>, 2> entries;
+    std::array<std::vector<bool>, 2> usable;
     for (size_t v = 0; v < 2; ++v) {
       if (s.confidence[v].size() != nh || s.uv[v].size() != 2 * nh || s.gt_uv[v].size() != 2 * nh ||
           s.gt_state[v].size() != nh) {
@@ -155,11 +158,23 @@ KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int i
           e.du -= s.gt_uv[v][2 * k];
           e.dv -= s.gt_uv[v][2 * k + 1];
         }
-        if (std::isfinite(e.du) && std::isfinite(e.dv) && std::isfinite(e.confidence)) {
-          m.pools_[k][static_cast<size_t>(state)].push_back(e);
-        }
+        const bool ok = std::isfinite(e.du) && std::isfinite(e.dv) && std::isfinite(e.confidence);
+        if (ok) m.pools_[k][static_cast<size_t>(state)].push_back(e);
+        entries[v].push_back(e);
+        usable[v].push_back(ok);
       }
     }
+    Frame frame;
+    for (size_t k = 0; k < nh; ++k) {
+      frame.entries.push_back({entries[0][k], entries[1][k]});
+      frame.pair.push_back(255);
+      if (!usable[0][k] || !usable[1][k]) continue;
+      const size_t pair =
+          3 * static_cast<size_t>(s.gt_state[0][k]) + static_cast<size_t>(s.gt_state[1][k]);
+      m.pair_pools_[k][pair].push_back({entries[0][k], entries[1][k]});
+      frame.pair.back() = static_cast<uint8_t>(pair);
+    }
+    m.frames_.push_back(std::move(frame));
   }
   // A (joint, state) pool may be empty on a small split (a joint never out of view, say): borrow
   // the other in-view state's pool for in-view states, else the same state of all joints.
@@ -187,6 +202,16 @@ KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int i
   return m;
 }
 
+void KeypointErrorModel::draw(size_t joint, JointViewState state, std::mt19937_64& rng,
+                              Entry& out) const {
+  const auto& pool = pools_[joint][static_cast<size_t>(state)];
+  if (pool.empty()) {
+    throw std::invalid_argument(
+        "keypoint error model: a joint is out of view, and none was measured out of view");
+  }
+  out = pool[static_cast<size_t>(rng() % pool.size())];
+}
+
 void KeypointErrorModel::simulate(KeypointSample& sample, std::mt19937_64& rng) const {
   const size_t nh = pools_.size();
   const float hi = static_cast<float>(image_size_) - 1.0F;
@@ -198,22 +223,30 @@ void KeypointErrorModel::simulate(KeypointSample& sample, std::mt19937_64& rng) 
     }
     sample.uv[v].resize(2 * nh);
     sample.confidence[v].resize(nh);
-    for (size_t k = 0; k < nh; ++k) {
-      const JointViewState state = sample.gt_state[v][k];
-      const auto& pool = pools_[k][static_cast<size_t>(state)];
-      if (pool.empty()) {
-        throw std::invalid_argument("keypoint error model: sample '" + sample.id +
-                                    "' has a joint out of view, and none was measured out of view");
-      }
-      const Entry& e = pool[static_cast<size_t>(rng() % pool.size())];
-      float u = e.du, w = e.dv;
-      if (state != JointViewState::kOutOfView) {
+  }
+  const Frame& frame = frames_[static_cast<size_t>(rng() % frames_.size())];
+  for (size_t k = 0; k < nh; ++k) {
+    const std::array<JointViewState, 2> states{sample.gt_state[0][k], sample.gt_state[1][k]};
+    const size_t pair = 3 * static_cast<size_t>(states[0]) + static_cast<size_t>(states[1]);
+    std::array<Entry, 2> e;
+    const auto& pairs = pair_pools_[k][pair];
+    if (frame.pair[k] == pair) {
+      e = frame.entries[k];
+    } else if (pairs.size() >= kMinPairs) {
+      e = pairs[static_cast<size_t>(rng() % pairs.size())];
+    } else {
+      draw(k, states[0], rng, e[0]);
+      draw(k, states[1], rng, e[1]);
+    }
+    for (size_t v = 0; v < 2; ++v) {
+      float u = e[v].du, w = e[v].dv;
+      if (states[v] != JointViewState::kOutOfView) {
         u += sample.gt_uv[v][2 * k];
         w += sample.gt_uv[v][2 * k + 1];
       }
       sample.uv[v][2 * k] = std::clamp(u, 0.0F, hi);
       sample.uv[v][2 * k + 1] = std::clamp(w, 0.0F, hi);
-      sample.confidence[v][k] = e.confidence;
+      sample.confidence[v][k] = e[v].confidence;
     }
   }
 }

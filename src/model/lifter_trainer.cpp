@@ -276,6 +276,15 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
   const size_t n_real =
       want_real ? static_cast<size_t>(std::lround(config.real_fraction * static_cast<double>(batch)))
                 : 0;
+  if (inputs.validation != nullptr && inputs.validation->size() > 0) {
+    // Where training starts (the mean pose, for a new lifter): the curve's first point.
+    const double mm = evaluate(lifter, *inputs.validation, nh, nj);
+    log->info("lifter step {}: validation MPJPE {:.2f} mm", start_step, mm);
+    loss_log << nlohmann::json{{"stage", "lifter"}, {"step", start_step}, {"elapsed_s", 0.0},
+                               {"validation_mpjpe_mm", mm}}
+                    .dump()
+             << "\n";
+  }
   const auto t0 = std::chrono::steady_clock::now();
   double window_loss = 0.0;
   int window_steps = 0;

@@ -2,6 +2,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -103,6 +104,27 @@ TEST(KeypointErrorModel, DrawsMeasuredErrorsWithTheirConfidence) {
   EXPECT_FLOAT_EQ(clean.uv[0][1] - clean.gt_uv[0][1], -1.5F);
   EXPECT_FLOAT_EQ(clean.uv[1][2] - clean.gt_uv[1][2], 4.0F);  // joint 1 of the right view
   EXPECT_FLOAT_EQ(clean.confidence[0][2], 0.7F);
+}
+
+TEST(KeypointErrorModel, BothViewsErrorsComeFromTheSameMeasuredFrame) {
+  // 25 frames, each with its own error, the same in both views (a joint mistaken for the same
+  // wrong point by both cameras). Independent draws per view would almost never agree.
+  std::vector<KeypointSample> measured;
+  for (int i = 0; i < 25; ++i)
+    measured.push_back(make_sample(0.5F * static_cast<float>(i), JointViewState::kVisible));
+  const KeypointErrorModel model = KeypointErrorModel::fit(KeypointSet(measured), 256);
+  std::mt19937_64 rng(7);
+  std::set<float> seen;
+  for (int trial = 0; trial < 50; ++trial) {
+    KeypointSample clean = make_sample(0.0F, JointViewState::kVisible);
+    model.simulate(clean, rng);
+    for (size_t k = 0; k < kHeatmaps; ++k) {
+      const float left = clean.uv[0][2 * k] - clean.gt_uv[0][2 * k];
+      EXPECT_FLOAT_EQ(clean.uv[1][2 * k] - clean.gt_uv[1][2 * k], left);
+      seen.insert(left);
+    }
+  }
+  EXPECT_GT(seen.size(), 10U);  // and still drawn from many frames
 }
 
 TEST(KeypointErrorModel, OutOfViewJointsTakeAMeasuredPixelInsideTheImage) {

@@ -69,9 +69,15 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size = nullpt
 
 // An empirical model of stage 1's 2D errors: for every heatmap joint and ground-truth state, the
 // measured (prediction − truth, peak value) pairs of a validation split (for joints out of view,
-// where the truth has no pixel, the predicted pixel itself). Simulating draws one measured pair
-// per joint and view, so outliers, per-joint accuracy and the confidence that goes with an error
-// come from stage 1 itself rather than from a fitted distribution.
+// where the truth has no pixel, the predicted pixel itself). Simulating draws, per joint, both
+// views' measured errors from one frame where the joint had the same pair of states, so that
+// outliers, per-joint accuracy, the confidence that goes with an error and the agreement of the
+// two views' errors (a joint mistaken for another in both views triangulates to a plausible
+// wrong point) come from stage 1 itself rather than from a fitted distribution. A pair of states
+// measured fewer than kMinPairs times falls back to independent draws per view. Errors of
+// different joints are correlated too (a leg mistaken for the other moves all its joints): each
+// simulated frame starts from one measured frame and keeps its errors for every joint whose pair
+// of states matches, drawing the others as above.
 class KeypointErrorModel {
  public:
   struct Entry {
@@ -82,6 +88,7 @@ class KeypointErrorModel {
   // (joint, state) pool a simulation may need is empty and no fallback exists.
   // Simulated pixels are kept inside the S×S image, as stage 1's always are.
   static KeypointErrorModel fit(const KeypointSource& measured, int image_size);
+  static constexpr size_t kMinPairs = 20;
 
   // Fills `sample.uv` and `sample.confidence` from its ground truth.
   void simulate(KeypointSample& sample, std::mt19937_64& rng) const;
@@ -93,6 +100,15 @@ class KeypointErrorModel {
 
  private:
   std::vector<std::array<std::vector<Entry>, 3>> pools_;  // [joint][state]
+  // [joint][3·left state + right state]: (left, right) entries of one frame.
+  std::vector<std::array<std::vector<std::array<Entry, 2>>, 9>> pair_pools_;
+  // Per measured frame: [joint] (left, right) entries and the pair-of-states index.
+  struct Frame {
+    std::vector<std::array<Entry, 2>> entries;
+    std::vector<uint8_t> pair;  // 3·left state + right state; 255 = unusable
+  };
+  std::vector<Frame> frames_;
+  void draw(size_t joint, JointViewState state, std::mt19937_64& rng, Entry& out) const;
   int image_size_ = 0;
 };
 

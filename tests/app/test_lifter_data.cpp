@@ -1,0 +1,183 @@
+// The geometric lifter's data path end to end on a tiny rendered dataset: the motion-only source
+// plans the same frames as `synth` and gives the same ground truth the dataset loader reads back
+// from the written files; `ego3dpose train` with train.stages: lifter caches stage 1's keypoints,
+// trains on simulated and real keypoints, and writes a model that PoseEstimator serves.
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <ego3dpose/data/loader.hpp>
+#include <ego3dpose/model/nn/checkpoint.hpp>
+#include <ego3dpose/model/pose_estimator.hpp>
+#include <ego3dpose/sim/motion_keypoints.hpp>
+
+#include "commands.hpp"
+#include "lifter_data.hpp"
+#include "support/cli.hpp"
+#include "support/temp_dir.hpp"
+#include "synth_setup.hpp"
+
+namespace ego3dpose::app {
+namespace {
+
+constexpr uint64_t kSeed = 5;
+
+std::string synth_config(const test::TempDir& dir) {
+  return dir.write("synth.yaml",
+                   "rig: " EGO3DPOSE_SOURCE_DIR "/config/rigs/glasses-kb-1024.yaml\n"
+                   "image_mode: direct256\nmotion_paths: []\nprocedural: true\n"
+                   "frames_per_sequence: 3\nframe_stride: 2\nsubjects: 6\nthreads: 2\n");
+}
+
+// A dataset of 10 sequences × 3 frames, rendered once for the whole test program.
+const test::TempDir& dataset_dir() {
+  static const test::TempDir dir;
+  static const bool rendered = [] {
+    test::run_subcommand(add_synth_command, {"synth", "--config", synth_config(dir), "--out",
+                                             dir.file("data"), "--frames", "30", "--seed",
+                                             std::to_string(kSeed)});
+    return true;
+  }();
+  (void)rendered;
+  return dir;
+}
+
+TEST(MotionKeypoints, EqualTheGroundTruthTheDatasetLoaderReadsBack) {
+  const test::TempDir& dir = dataset_dir();
+  SynthSetup setup = load_synth_setup(dir.file("synth.yaml"));
+  const std::unique_ptr<CameraModel> left = network_input_camera(*setup.render[0], 0, 256);
+  const std::unique_ptr<CameraModel> right = network_input_camera(*setup.render[1], 1, 256);
+  sim::SynthGenerator generator(setup.config, setup.rig, std::move(setup.render[0]),
+                                std::move(setup.render[1]), kSeed);
+  sim::MotionKeypointStream stream(generator, {left->clone(), right->clone()}, sim::Split::kTrain,
+                                   0);
+  size_t compared = 0;
+  for (const char* split : {"train", "validation", "test"}) {
+    const auto source = data::DatasetSource::open(dir.file("data"), split);
+    for (size_t i = 0; i < source->size(); ++i) {
+      const StereoSample sample = source->load(i);
+      // <...>/<motion>_<index>/frame_<f>
+      std::smatch m;
+      ASSERT_TRUE(std::regex_search(sample.id, m, std::regex("_(\\d{5})/frame_(\\d+)$")))
+          << sample.id;
+      const int index = std::stoi(m[1]);
+      const auto frame = static_cast<size_t>(std::stoi(m[2]));
+      const KeypointSample want =
+          stream.samples_of(generator.make_sequence(index)).at(frame);
+      const KeypointSample got = keypoint_sample(
+          sample, [&] {
+            model::PoseEstimate e;  // keypoint_sample needs predictions; any will do here
+            e.keypoints_uv.assign(60, 0.0F);
+            e.keypoint_confidence.assign(30, 0.0F);
+            return e;
+          }());
+      for (size_t v = 0; v < 2; ++v) {
+        ASSERT_EQ(got.gt_uv[v].size(), want.gt_uv[v].size());
+        for (size_t k = 0; k < got.gt_uv[v].size(); ++k)
+          EXPECT_NEAR(got.gt_uv[v][k], want.gt_uv[v][k], 1e-3) << sample.id;
+        EXPECT_EQ(got.gt_state[v], want.gt_state[v]) << sample.id;
+      }
+      for (size_t k = 0; k < want.pose_local_m.size(); ++k)
+        EXPECT_NEAR(got.pose_local_m[k], want.pose_local_m[k], 1e-5) << sample.id;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 30U);
+}
+
+TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
+  const test::TempDir& data = dataset_dir();
+  test::TempDir dir;
+  // An untrained stage 1 with tiny widths at the dataset's 256-px input.
+  model::ModelConfig base = model::ModelConfig::from_preset("lite");
+  base.heatmap.trunk_width = 8;
+  base.heatmap.lateral = {8, 8, 12, 16};
+  base.heatmap.up = {8, 8, 16};
+  base.normalisation.pose_unit_m = 1.0;
+  {
+    model::Ego3DPoseNet net(base);
+    model::CheckpointInfo info;
+    info.model = base;
+    info.stage = "stage1";
+    model::save_model(dir.file("base.ckpt"), info, net);
+  }
+  // The tiny set has few validation frames: choose on the training split's keypoints instead,
+  // made as a well-trained stage 1 would give them (1 px off, confident) so that the error
+  // model fitted on them simulates informative inputs and the lifter has something to learn.
+  test::run_subcommand(add_keypoints_command,
+                       {"keypoints", "--model", dir.file("base.ckpt"), "--data", data.file("data"),
+                        "--split", "train", "--out", dir.file("kp/validation.kpt"), "--threads", "1"});
+  {
+    KeypointSet set = read_keypoint_file(dir.file("kp/validation.kpt"));
+    for (KeypointSample& s : set.samples()) {
+      for (size_t v = 0; v < 2; ++v) {
+        for (size_t k = 0; k < s.uv[v].size(); ++k)
+          s.uv[v][k] = std::clamp(s.gt_uv[v][k] + 1.0F, 0.0F, 255.0F);
+        for (size_t k = 0; k < s.confidence[v].size(); ++k)
+          s.confidence[v][k] = s.gt_state[v][k] == JointViewState::kOutOfView ? 0.05F : 0.9F;
+      }
+    }
+    write_keypoint_file(dir.file("kp/validation.kpt"), set.samples(), 256);
+  }
+  const std::string config = dir.write(
+      "lifter.yaml",
+      "model:\n"
+      "  preset: lite\n"
+      "  normalisation: {pose_unit_m: 1.0}\n"
+      "  heatmap: {trunk_width: 8, lateral: [8, 8, 12, 16], up: [8, 8, 16]}\n"
+      "  lifter: {enabled: true, hidden: 64, blocks: 1}\n"
+      "train:\n"
+      "  stages: lifter\n"
+      "  init_checkpoint: base.ckpt\n"
+      "  lifter: {steps: 60, batch_size: 32, real_fraction: 0.25, validate_every: 30, log_every: 10,\n"
+      "           warmup_steps: 5, statistics_samples: 500, threads: 1}\n"
+      "data: {keypoints_dir: kp, keypoints_every: 2}\n"
+      "motion: {synth_config: synth.yaml, seed: 5, first_sequence: 1000, pool_size: 1000}\n");
+  std::filesystem::copy_file(data.file("synth.yaml"), dir.file("synth.yaml"));
+  test::run_subcommand(add_train_command, {"train", "--config", config, "--data",
+                                           data.file("data"), "--out", dir.file("run")});
+  // It cached the training split's keypoints (every 2nd frame) and logged its progress.
+  EXPECT_TRUE(std::filesystem::exists(dir.file("kp/train-every2.kpt")));
+  std::ifstream log(dir.file("run/loss_log.jsonl"));
+  std::vector<double> train_mm, validation_mm;
+  for (std::string line; std::getline(log, line);) {
+    const auto j = nlohmann::json::parse(line);
+    if (j.contains("mpjpe_mm")) train_mm.push_back(j["mpjpe_mm"].get<double>());
+    if (j.contains("validation_mpjpe_mm")) validation_mm.push_back(j["validation_mpjpe_mm"]);
+  }
+  EXPECT_EQ(train_mm.size(), 6U);
+  ASSERT_EQ(validation_mm.size(), 3U);  // at the mean pose, then every 30 steps
+  EXPECT_LT(validation_mm.back(), 0.8 * validation_mm.front());  // it learns
+
+  model::PoseEstimatorConfig ec;
+  ec.checkpoint = dir.file("run/model.ckpt");
+  ec.threads = 1;
+  ec.warmup_runs = 0;
+  model::PoseEstimator estimator(ec);
+  EXPECT_TRUE(estimator.model_config().lifter.enabled);
+  const std::vector<float> input(estimator.floats_per_pair(), 0.1F);
+  const model::PoseEstimate e = estimator.estimate(input.data());
+  ASSERT_EQ(e.joints_m.size(), 48U);
+  for (float v : e.joints_m) EXPECT_TRUE(std::isfinite(v));
+  EXPECT_EQ(e.keypoints_uv.size(), 60U);
+}
+
+TEST(LifterTraining, AConfigWithoutTheLifterOrDataIsRefusedNamingTheKey) {
+  test::TempDir dir;
+  const std::string config = dir.write(
+      "bad.yaml", "model: {preset: lite}\ntrain: {stages: lifter, init_checkpoint: x.ckpt}\n");
+  try {
+    test::run_subcommand(add_train_command,
+                         {"train", "--config", config, "--out", dir.file("run")});
+    FAIL() << "accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("lifter"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace ego3dpose::app
