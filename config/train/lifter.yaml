@@ -14,21 +14,23 @@ model:
   variant: full
   normalisation: {pose_unit_m: 1.0}
   heatmap: {decoder_batchnorm: true}
-  lifter: {enabled: true, hidden: 1024, blocks: 2, dropout: 0.1, peak_window: 2, ray_grid: 65}
+  lifter: {enabled: true, hidden: 512, blocks: 2, dropout: 0.1, peak_window: 2, ray_grid: 65}
 train:
   stages: lifter
   init_checkpoint: ../../models/ego3dpose-lite.ckpt   # relative to this file
   lifter:
-    steps: 30000
+    steps: 20000
     batch_size: 256
     lr: 1.0e-3
     final_lr_fraction: 0.01
     warmup_steps: 300
     real_fraction: 0.25
-    validate_every: 2000
-    log_every: 250
+    validate_every: 1000
+    log_every: 500
     seed: 1
     threads: 1
+data:
+  keypoints_every: 4       # training frames whose stage-1 keypoints are cached (validation: all)
 motion:
   seed: 2027               # the benchmark's synth seed: the same subjects and motion split
   first_sequence: 1000000  # the benchmark renders sequences 0..674

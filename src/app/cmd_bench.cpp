@@ -24,11 +24,13 @@ struct BenchModelArgs {
   int iterations = 0;  // 0: chosen by preset
   int warmup = 2;
   bool stage1_only = false;
+  bool lifter = false;
 };
 
 void run_bench_model(const BenchModelArgs& args) {
   model::ModelConfig config = model::ModelConfig::from_preset(args.preset);
   config.variant = model::variant_from_string(args.variant);
+  config.lifter.enabled = args.lifter;
   model::ForwardTimingOptions options;
   options.threads = args.threads;
   options.batch = args.batch;
@@ -37,8 +39,9 @@ void run_bench_model(const BenchModelArgs& args) {
   // The paper preset is ~55 GMAC per pair: a few iterations are enough for a stable median.
   options.iterations = args.iterations > 0 ? args.iterations : (args.preset == "paper" ? 5 : 50);
   const model::ForwardTiming t = model::time_forward(config, options);
-  std::cout << fmt::format("preset {} variant {}{}: {} parameters, {:.3f} GMAC per stereo pair\n",
-                           args.preset, args.variant, args.stage1_only ? " (stage 1 only)" : "",
+  std::cout << fmt::format("preset {} variant {}{}{}: {} parameters, {:.3f} GMAC per stereo pair\n",
+                           args.preset, args.variant, args.lifter ? " + geometric lifter" : "",
+                           args.stage1_only ? " (stage 1 only)" : "",
                            t.parameters, t.macs_per_pair / 1e9);
   std::cout << fmt::format("threads {} batch {} iterations {}: median {:.2f} ms per batch\n",
                            args.threads, args.batch, options.iterations, t.median_ms_per_batch);
@@ -68,6 +71,8 @@ void add_bench_command(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   model_cmd->add_flag("--stage1-only", args->stage1_only,
                       "Time only the heatmap networks (the released code's stage 1)");
+  model_cmd->add_flag("--lifter", args->lifter,
+                      "Stage 2 is the geometric lifter (model.lifter) instead of the autoencoder");
   model_cmd->callback([args] { run_bench_model(*args); });
 }
 

@@ -1,14 +1,20 @@
 // `ego3dpose keypoints --model FILE --data DIR --split S --out FILE`: stage 1's sub-pixel 2D
 // joints and peak values for every frame of a dataset split, with the ground truth, in a
 // keypoint file (core/keypoints.hpp): what the geometric lifter trains and is chosen on, cached
-// once instead of running stage 1 in every lifter experiment.
+// once instead of running stage 1 in every lifter experiment. With a lifter model it also reports
+// the lifter's error per joint and by what the cameras see of the joint; `--from FILE` reports on
+// an existing keypoint file without running stage 1.
 #include <filesystem>
+#include <algorithm>
 #include <iostream>
+#include <numeric>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/loader.hpp>
+#include <ego3dpose/model/checkpoint_format.hpp>
 #include <ego3dpose/model/lifter_trainer.hpp>
 
 #include "commands.hpp"
@@ -26,32 +32,82 @@ struct KeypointsArgs {
   int threads = 2;
   int batch = 16;
   int every = 1;
+  std::string from;  // an existing keypoint file: report on it instead of running stage 1
 };
 
-void run_keypoints(const KeypointsArgs& args) {
-  model::PoseEstimatorConfig ec;
-  ec.checkpoint = args.model;
-  ec.threads = args.threads;
-  model::PoseEstimator estimator(ec);
-  data::SourceOptions options;
-  options.preproc.output_size = estimator.image_size();
-  const auto source = data::DatasetSource::open(args.data, args.split, options);
-  if (source->size() == 0) {
-    throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
+// Where the lifter's error goes: per joint, split by what the ground truth says the cameras see
+// of the joint (visible in at least one view, in view but occluded in both, out of both views).
+void print_lifter_errors(const std::string& model, const KeypointSet& set, int threads) {
+  const std::vector<float> errors = model::lifter_joint_errors_mm(model, set, threads);
+  const Skeleton& skeleton = unrealego_skeleton();
+  const auto nj = static_cast<size_t>(skeleton.num_joints());
+  const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
+  std::cout << fmt::format("lifter MPJPE on these keypoints: {:.2f} mm\n",
+                           std::accumulate(errors.begin(), errors.end(), 0.0) /
+                               static_cast<double>(errors.size()));
+  std::cout << fmt::format("{:<14} {:>9} {:>20} {:>20} {:>20}\n", "joint", "all mm",
+                           "seen mm (share)", "occluded mm (share)", "out of view mm (share)");
+  for (size_t j = 0; j < nj; ++j) {
+    std::array<double, 3> sum{};
+    std::array<size_t, 3> count{};
+    double all = 0.0;
+    const auto k = std::find(heatmap_joints.begin(), heatmap_joints.end(), static_cast<int>(j));
+    for (size_t i = 0; i < set.size(); ++i) {
+      const double e = errors[i * nj + j];
+      all += e;
+      if (k == heatmap_joints.end()) continue;  // the head has no 2D label
+      const auto h = static_cast<size_t>(k - heatmap_joints.begin());
+      const auto& st = set.at(i).gt_state;
+      const size_t c = st[0][h] == JointViewState::kVisible || st[1][h] == JointViewState::kVisible ? 0
+                       : st[0][h] == JointViewState::kOccluded || st[1][h] == JointViewState::kOccluded
+                           ? 1
+                           : 2;
+      sum[c] += e;
+      ++count[c];
+    }
+    std::string line = fmt::format("{:<14} {:>9.1f}", skeleton.joint(static_cast<int>(j)).name,
+                                   all / static_cast<double>(set.size()));
+    for (size_t c = 0; c < 3; ++c) {
+      line += count[c] == 0 ? fmt::format(" {:>20}", "-")
+                            : fmt::format(" {:>12.1f} ({:>4.0f}%)", sum[c] / static_cast<double>(count[c]),
+                                          100.0 * static_cast<double>(count[c]) / static_cast<double>(set.size()));
+    }
+    std::cout << line << "\n";
   }
-  const std::vector<KeypointSample> samples = compute_keypoints(estimator, *source, args.batch, args.every);
-  const auto folder = std::filesystem::path(args.out).parent_path();
-  if (!folder.empty()) std::filesystem::create_directories(folder);
-  write_keypoint_file(args.out, samples, estimator.image_size());
-  std::cout << fmt::format("{}: {} frames\n", args.out, samples.size());
-  KeypointSet set(samples);
-  const KeypointErrorModel errors = KeypointErrorModel::fit(set, estimator.image_size());
+}
+
+void run_keypoints(const KeypointsArgs& args) {
+  KeypointSet set;
+  int image_size = 0;
+  if (!args.from.empty()) {
+    set = read_keypoint_file(args.from, &image_size);
+  } else {
+    if (args.data.empty() || args.out.empty()) {
+      throw std::invalid_argument("keypoints: pass --data and --out (or --from FILE)");
+    }
+    model::PoseEstimatorConfig ec;
+    ec.checkpoint = args.model;
+    ec.threads = args.threads;
+    model::PoseEstimator estimator(ec);
+    image_size = estimator.image_size();
+    data::SourceOptions options;
+    options.preproc.output_size = image_size;
+    const auto source = data::DatasetSource::open(args.data, args.split, options);
+    if (source->size() == 0) {
+      throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
+    }
+    set = KeypointSet(compute_keypoints(estimator, *source, args.batch, args.every));
+    const auto folder = std::filesystem::path(args.out).parent_path();
+    if (!folder.empty()) std::filesystem::create_directories(folder);
+    write_keypoint_file(args.out, set.samples(), image_size);
+    std::cout << fmt::format("{}: {} frames\n", args.out, set.size());
+  }
+  const KeypointErrorModel errors = KeypointErrorModel::fit(set, image_size);
   std::cout << fmt::format("median 2D error: {:.2f} px visible, {:.2f} px occluded\n",
                            errors.median_error_px(JointViewState::kVisible),
                            errors.median_error_px(JointViewState::kOccluded));
-  if (estimator.model_config().lifter.enabled) {
-    std::cout << fmt::format("lifter MPJPE on these keypoints: {:.2f} mm\n",
-                             model::lifter_mpjpe_mm(args.model, set, args.threads));
+  if (model::read_checkpoint(args.model).info.model.lifter.enabled) {
+    print_lifter_errors(args.model, set, args.threads);
   }
 }
 
@@ -65,11 +121,13 @@ void add_keypoints_command(CLI::App& app) {
       ->required()
       ->check(CLI::ExistingFile);
   cmd->add_option("--data", args->data, "Dataset folder (UnrealEgo layout)")
-      ->required()
       ->check(CLI::ExistingDirectory);
   cmd->add_option("--split", args->split, "train, validation or test")
       ->check(CLI::IsMember({"train", "validation", "test"}));
-  cmd->add_option("--out", args->out, "Keypoint file to write")->required();
+  cmd->add_option("--out", args->out, "Keypoint file to write");
+  cmd->add_option("--from", args->from,
+                  "Report on this keypoint file (and the model's lifter) instead of computing one")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--threads", args->threads, "libtorch threads")->check(CLI::PositiveNumber);
   cmd->add_option("--batch", args->batch, "Pairs per forward pass")->check(CLI::PositiveNumber);
   cmd->add_option("--every", args->every, "Only every N-th frame of the split")

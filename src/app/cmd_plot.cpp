@@ -1,5 +1,6 @@
 // `ego3dpose plot-loss --log RUN/loss_log.jsonl [--log ...] [--label NAME ...] --out PNG`: the
-// training loss of one or more runs (stage 1 then stage 2 on one step axis, log scale).
+// training loss of one or more runs (stage 1 then stage 2 on one step axis, log scale). With
+// `--validation`, the validation MPJPE the runs logged against their training time instead.
 #include <algorithm>
 #include <fstream>
 #include <iostream>
@@ -21,6 +22,7 @@ struct PlotLossArgs {
   std::vector<std::string> logs;
   std::vector<std::string> labels;
   std::string out;
+  bool validation = false;
 };
 
 void run(const PlotLossArgs& args) {
@@ -44,6 +46,14 @@ void run(const PlotLossArgs& args) {
       }
       const std::string stage = j.value("stage", "");
       const double step = j.value("step", 0.0);
+      if (args.validation) {
+        if (!j.contains("validation_mpjpe_mm")) continue;
+        Series& s = by_stage["validation"];
+        s.label = name;
+        s.x.push_back(j.value("elapsed_s", 0.0) / 60.0);
+        s.y.push_back(j["validation_mpjpe_mm"].get<double>());
+        continue;
+      }
       if (stage == "stage1") stage1_end = std::max(stage1_end, step);
       Series& s = by_stage[stage];
       s.label = name + " " + stage;
@@ -58,10 +68,11 @@ void run(const PlotLossArgs& args) {
     }
   }
   ChartOptions options;
-  options.title = "Training loss";
-  options.x_label = "optimiser step (stage 2 follows stage 1)";
-  options.y_label = "total loss (log scale)";
-  options.log_y = true;
+  options.title = args.validation ? "Validation MPJPE" : "Training loss";
+  options.x_label =
+      args.validation ? "training time (minutes)" : "optimiser step (stage 2 follows stage 1)";
+  options.y_label = args.validation ? "MPJPE (mm)" : "total loss (log scale)";
+  options.log_y = !args.validation;
   write_line_chart(args.out, series, options);
   std::cout << "loss curves: " << args.out << "\n";
 }
@@ -76,6 +87,8 @@ void add_plot_command(CLI::App& app) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--label", args->labels, "Name of each run, in --log order");
   cmd->add_option("--out", args->out, "PNG to write")->required();
+  cmd->add_flag("--validation", args->validation,
+                "Plot the logged validation MPJPE against training time instead");
   cmd->callback([args] { run(*args); });
 }
 

@@ -114,20 +114,31 @@ torch::Tensor mpjpe_m(const torch::Tensor& pred, const torch::Tensor& gt) {
   return (pred - gt).norm(2, 2).mean();
 }
 
-double evaluate(GeometricLifter& lifter, const KeypointSource& source, int64_t nh, int64_t nj) {
+// Each sample's per-joint errors (N×J, mm) of the lifter in eval mode.
+std::vector<float> joint_errors_mm(GeometricLifter& lifter, const KeypointSource& source,
+                                   int64_t nh, int64_t nj) {
   lifter->eval();
   torch::NoGradGuard no_grad;
-  double sum = 0.0;
+  std::vector<float> out;
   constexpr size_t kBatch = 1024;
   for (size_t first = 0; first < source.size(); first += kBatch) {
     std::vector<const KeypointSample*> samples;
     for (size_t i = first; i < std::min(source.size(), first + kBatch); ++i)
       samples.push_back(&source.at(i));
     const KeypointBatch b = to_batch(samples, nh, nj);
-    const torch::Tensor pose = lifter->forward(b.uv, b.confidence);
-    sum += (pose - b.pose_m).norm(2, 2).mean(1).sum().item<double>();
+    const torch::Tensor err =
+        ((lifter->forward(b.uv, b.confidence) - b.pose_m).norm(2, 2) * 1000.0).contiguous();
+    out.insert(out.end(), err.data_ptr<float>(), err.data_ptr<float>() + err.numel());
   }
-  return source.size() == 0 ? 0.0 : 1000.0 * sum / static_cast<double>(source.size());
+  return out;
+}
+
+double evaluate(GeometricLifter& lifter, const KeypointSource& source, int64_t nh, int64_t nj) {
+  const std::vector<float> errors = joint_errors_mm(lifter, source, nh, nj);
+  double sum = 0.0;
+  for (float e : errors)
+    sum += static_cast<double>(e);
+  return errors.empty() ? 0.0 : sum / static_cast<double>(errors.size());
 }
 
 // Copies stage 1 (the heatmap networks) of `base_path` into `net`.
@@ -172,6 +183,15 @@ double lifter_mpjpe_mm(const std::string& checkpoint, const KeypointSource& samp
   Ego3DPoseNet net = load_model(checkpoint, &info);
   if (!net->lifter) throw CheckpointError(checkpoint + ": the model has no geometric lifter");
   return evaluate(net->lifter, samples, info.model.num_heatmaps(), info.model.num_joints());
+}
+
+std::vector<float> lifter_joint_errors_mm(const std::string& checkpoint,
+                                          const KeypointSource& samples, int threads) {
+  torch::set_num_threads(threads);
+  CheckpointInfo info;
+  Ego3DPoseNet net = load_model(checkpoint, &info);
+  if (!net->lifter) throw CheckpointError(checkpoint + ": the model has no geometric lifter");
+  return joint_errors_mm(net->lifter, samples, info.model.num_heatmaps(), info.model.num_joints());
 }
 
 LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelConfig& model,

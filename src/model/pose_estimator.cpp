@@ -170,6 +170,11 @@ const ModelConfig& PoseEstimator::model_config() const {
 const Normalisation& PoseEstimator::normalisation() const {
   return impl_->info.model.normalisation;
 }
+std::optional<LifterGeometry> PoseEstimator::lifter_geometry() const {
+  if (!impl_->net->lifter) return std::nullopt;
+  return impl_->net->lifter->geometry();
+}
+
 int PoseEstimator::image_size() const {
   return impl_->info.model.image_size;
 }

@@ -69,6 +69,9 @@ struct LifterTrainSummary {
 
 // MPJPE (mm) of a model's lifter on keypoint samples (stage 1 not run).
 double lifter_mpjpe_mm(const std::string& checkpoint, const KeypointSource& samples, int threads);
+// Each sample's per-joint errors (N×J, mm, reference joint order) of a model's lifter.
+std::vector<float> lifter_joint_errors_mm(const std::string& checkpoint,
+                                          const KeypointSource& samples, int threads);
 
 // `model`: the architecture of the result; its lifter must be enabled and its stage-1 part must
 // match the base checkpoint's.

@@ -6,9 +6,11 @@
 // thread count is process-wide and is set from the config at construction.
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include <ego3dpose/model/lifter_geometry.hpp>
 #include <ego3dpose/model/model_config.hpp>
 
 namespace ego3dpose {
@@ -68,6 +70,9 @@ class PoseEstimator {
   // The input normalisation the network was trained with (check it against preprocessing).
   const Normalisation& normalisation() const;
   int image_size() const;
+  // The cameras the geometric lifter was trained for (none without a lifter): compare them with
+  // the serving rig's (LifterGeometry::max_ray_angle).
+  std::optional<LifterGeometry> lifter_geometry() const;
   // Floats of one stereo pair: 2×3×S×S (left view then right, RGB planes).
   size_t floats_per_pair() const;
 
