@@ -48,6 +48,8 @@ void run_bench_model(const BenchModelArgs& args) {
   std::cout << fmt::format("process CPU time {:.2f} ms per stereo pair (all threads)\n",
                            t.median_cpu_ms_per_pair);
   std::cout << fmt::format("median {:.2f} ms per stereo pair\n", t.median_ms_per_pair);
+  std::cout << fmt::format("this machine: 2048^2 fp32 GEMM {:.1f} GFLOP/s with {} threads\n",
+                           model::gemm_gflops(2048, args.threads), args.threads);
 }
 
 }  // namespace

@@ -78,4 +78,21 @@ ForwardTiming time_forward(const ModelConfig& config, const ForwardTimingOptions
   return timing;
 }
 
+double gemm_gflops(int n, int threads, int iterations) {
+  torch::set_num_threads(threads);
+  c10::InferenceMode inference;
+  const torch::Tensor a = torch::randn({n, n});
+  const torch::Tensor b = torch::randn({n, n});
+  (void)torch::mm(a, b);  // warm-up
+  std::vector<double> seconds;
+  for (int i = 0; i < iterations; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    torch::Tensor c = torch::mm(a, b);
+    (void)c.data_ptr<float>();
+    seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  const double flops = 2.0 * static_cast<double>(n) * static_cast<double>(n) * static_cast<double>(n);
+  return flops / median(seconds) / 1e9;
+}
+
 }  // namespace ego3dpose::model

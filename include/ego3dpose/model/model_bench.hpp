@@ -34,4 +34,8 @@ struct ForwardTiming {
 // Eval mode, c10::InferenceMode, the whole model (stage 1 + stage 2) on random input.
 ForwardTiming time_forward(const ModelConfig& config, const ForwardTimingOptions& options);
 
+// The machine's own yardstick: median GFLOP/s of an n×n fp32 matrix product through libtorch
+// with `threads` threads, to print beside a timing so that a reader can scale it.
+double gemm_gflops(int n = 2048, int threads = 1, int iterations = 10);
+
 }  // namespace ego3dpose::model
