@@ -4,8 +4,8 @@
 // once instead of running stage 1 in every lifter experiment. With a lifter model it also reports
 // the lifter's error per joint and by what the cameras see of the joint; `--from FILE` reports on
 // an existing keypoint file without running stage 1.
-#include <filesystem>
 #include <algorithm>
+#include <filesystem>
 #include <iostream>
 #include <numeric>
 
@@ -42,9 +42,9 @@ void print_lifter_errors(const std::string& model, const KeypointSet& set, int t
   const Skeleton& skeleton = unrealego_skeleton();
   const auto nj = static_cast<size_t>(skeleton.num_joints());
   const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
-  std::cout << fmt::format("lifter MPJPE on these keypoints: {:.2f} mm\n",
-                           std::accumulate(errors.begin(), errors.end(), 0.0) /
-                               static_cast<double>(errors.size()));
+  std::cout << fmt::format(
+      "lifter MPJPE on these keypoints: {:.2f} mm\n",
+      std::accumulate(errors.begin(), errors.end(), 0.0) / static_cast<double>(errors.size()));
   std::cout << fmt::format("{:<14} {:>9} {:>20} {:>20} {:>20}\n", "joint", "all mm",
                            "seen mm (share)", "occluded mm (share)", "out of view mm (share)");
   for (size_t j = 0; j < nj; ++j) {
@@ -58,19 +58,21 @@ void print_lifter_errors(const std::string& model, const KeypointSet& set, int t
       if (k == heatmap_joints.end()) continue;  // the head has no 2D label
       const auto h = static_cast<size_t>(k - heatmap_joints.begin());
       const auto& st = set.at(i).gt_state;
-      const size_t c = st[0][h] == JointViewState::kVisible || st[1][h] == JointViewState::kVisible ? 0
-                       : st[0][h] == JointViewState::kOccluded || st[1][h] == JointViewState::kOccluded
-                           ? 1
-                           : 2;
+      const size_t c =
+          st[0][h] == JointViewState::kVisible || st[1][h] == JointViewState::kVisible     ? 0
+          : st[0][h] == JointViewState::kOccluded || st[1][h] == JointViewState::kOccluded ? 1
+                                                                                           : 2;
       sum[c] += e;
       ++count[c];
     }
     std::string line = fmt::format("{:<14} {:>9.1f}", skeleton.joint(static_cast<int>(j)).name,
                                    all / static_cast<double>(set.size()));
     for (size_t c = 0; c < 3; ++c) {
-      line += count[c] == 0 ? fmt::format(" {:>20}", "-")
-                            : fmt::format(" {:>12.1f} ({:>4.0f}%)", sum[c] / static_cast<double>(count[c]),
-                                          100.0 * static_cast<double>(count[c]) / static_cast<double>(set.size()));
+      line += count[c] == 0
+                  ? fmt::format(" {:>20}", "-")
+                  : fmt::format(
+                        " {:>12.1f} ({:>4.0f}%)", sum[c] / static_cast<double>(count[c]),
+                        100.0 * static_cast<double>(count[c]) / static_cast<double>(set.size()));
     }
     std::cout << line << "\n";
   }

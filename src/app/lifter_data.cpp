@@ -1,3 +1,5 @@
+#include "lifter_data.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -13,7 +15,6 @@
 #include <ego3dpose/model/lifter_trainer.hpp>
 
 #include "app_config.hpp"
-#include "lifter_data.hpp"
 #include "synth_setup.hpp"
 
 namespace ego3dpose::app {
@@ -60,8 +61,9 @@ KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEsti
   const size_t nh = heatmap_joints.size();
   const auto nj = static_cast<size_t>(skeleton.num_joints());
   if (estimate.keypoints_uv.size() != 4 * nh || estimate.keypoint_confidence.size() != 2 * nh) {
-    throw std::invalid_argument("sample '" + sample.id +
-                                "': the model gives no 2D joints (a variant without joint heatmaps)");
+    throw std::invalid_argument(
+        "sample '" + sample.id +
+        "': the model gives no 2D joints (a variant without joint heatmaps)");
   }
   KeypointSample k;
   for (size_t v = 0; v < 2; ++v) {
@@ -77,7 +79,8 @@ KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEsti
       const auto i = static_cast<size_t>(j);
       k.gt_uv[v].push_back(sample.joints_2d_px[v][2 * i]);
       k.gt_uv[v].push_back(sample.joints_2d_px[v][2 * i + 1]);
-      k.gt_state[v].push_back(static_cast<JointViewState>(std::min<uint8_t>(2, sample.joint_states[v][i])));
+      k.gt_state[v].push_back(
+          static_cast<JointViewState>(std::min<uint8_t>(2, sample.joint_states[v][i])));
     }
   }
   k.pose_local_m = sample.pose_local_m;
@@ -182,8 +185,7 @@ std::vector<KeypointSample> SimulatedKeypointPool::draw(size_t n) {
 }
 
 double SimulatedKeypointPool::produced_per_second() const {
-  const double s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   return static_cast<double>(produced_.load()) / std::max(s, 1e-9);
 }
 
@@ -219,7 +221,8 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   ConfigReader m = root.child("model");
   model.load(m);
   model.validate();
-  if (!model.lifter.enabled) m.fail("lifter", "train.stages: lifter needs model.lifter.enabled: true");
+  if (!model.lifter.enabled)
+    m.fail("lifter", "train.stages: lifter needs model.lifter.enabled: true");
   ConfigReader t = root.child("train");
   std::string stages;
   t.get("stages", stages);
@@ -233,7 +236,8 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   ConfigReader d = root.child("data");
   std::string kind = "dataset";
   d.get("kind", kind);
-  d.check(kind == "dataset", "kind", "the lifter trains on a rendered dataset's keypoints: dataset");
+  d.check(kind == "dataset", "kind",
+          "the lifter trains on a rendered dataset's keypoints: dataset");
   std::string data_root;
   d.get("root", data_root);
   if (data_root.empty()) d.fail("root", "is not set: pass the dataset folder with --data DIR");
@@ -274,9 +278,9 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   inputs.geometry = model::LifterGeometry::from_cameras(*left, *right, rig.T_left_from_right(),
                                                         model.lifter.ray_grid);
 
-  const KeypointSet validation = cached_keypoints(
-      (fs::path(keypoints_dir) / "validation.kpt").string(), base, data_root, "validation",
-      config.threads, 1);
+  const KeypointSet validation =
+      cached_keypoints((fs::path(keypoints_dir) / "validation.kpt").string(), base, data_root,
+                       "validation", config.threads, 1);
   KeypointSet real_train;
   if (config.real_fraction > 0.0) {
     real_train = cached_keypoints(
@@ -320,8 +324,8 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   std::cout << fmt::format("lifter: {} steps, {:.0f} samples/s, best validation MPJPE {:.2f} mm\n",
                            summary.steps, summary.samples_per_second, summary.best_validation_mm);
   if (pool) {
-    std::cout << fmt::format("motion source: {} samples made, {:.0f} samples/s\n",
-                             pool->produced(), pool->produced_per_second());
+    std::cout << fmt::format("motion source: {} samples made, {:.0f} samples/s\n", pool->produced(),
+                             pool->produced_per_second());
   }
   std::cout << "model: " << summary.model_path << "\n";
 }

@@ -28,8 +28,9 @@ namespace ego3dpose::app {
 // Runs `estimator` over every sample of `source` in order (a prefetching loader, batches of
 // `batch`), calling `fn` for each sample with its estimate; progress on stderr. Returns the
 // number of samples that could not be read (logged and skipped).
-size_t for_each_estimate(model::PoseEstimator& estimator, const SampleSource& source, int batch,
-                         const std::function<void(const StereoSample&, const model::PoseEstimate&)>& fn);
+size_t for_each_estimate(
+    model::PoseEstimator& estimator, const SampleSource& source, int batch,
+    const std::function<void(const StereoSample&, const model::PoseEstimate&)>& fn);
 
 // One frame's keypoints: the estimate's sub-pixel 2D joints and peak values with the sample's
 // ground truth. Throws std::invalid_argument when either lacks them.
@@ -38,8 +39,7 @@ KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEsti
 // Stage 1's keypoints of every `every`-th frame of `source` (consecutive frames of a sequence
 // are nearly the same pose, so a subsample keeps most of the variety at a fraction of the time).
 std::vector<KeypointSample> compute_keypoints(model::PoseEstimator& estimator,
-                                              const SampleSource& source, int batch,
-                                              int every = 1);
+                                              const SampleSource& source, int batch, int every = 1);
 
 // Simulated stage-2 samples: producer threads plan sequences from motion capture
 // (MotionKeypointStream) into a bounded pool, newest replacing oldest; draw() picks samples

@@ -1,9 +1,9 @@
+#include "synth_setup.hpp"
+
 #include <filesystem>
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
-
-#include "synth_setup.hpp"
 
 namespace ego3dpose::app {
 

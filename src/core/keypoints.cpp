@@ -40,8 +40,10 @@ bool consistent(const KeypointSample& s, const Layout& l) {
 void write_keypoint_file(const std::string& path, const std::vector<KeypointSample>& samples,
                          int image_size) {
   const Layout l = samples.empty() ? Layout{} : layout_of(samples.front());
-  nlohmann::json header = {{"image_size", image_size}, {"heatmaps", l.heatmaps},
-                           {"joints", l.joints},       {"limbs", l.limbs},
+  nlohmann::json header = {{"image_size", image_size},
+                           {"heatmaps", l.heatmaps},
+                           {"joints", l.joints},
+                           {"limbs", l.limbs},
                            {"count", samples.size()}};
   std::vector<float> data;
   data.reserve(samples.size() * l.floats());
@@ -90,14 +92,16 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size) {
     l.limbs = header.at("limbs").get<size_t>();
     count = header.at("count").get<size_t>();
     if (image_size != nullptr) *image_size = header.at("image_size").get<int>();
-    if (count > 0 && (header.at("ids").size() != count || header.at("categories").size() != count)) {
+    if (count > 0 &&
+        (header.at("ids").size() != count || header.at("categories").size() != count)) {
       throw std::runtime_error("ids/categories do not match count");
     }
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": bad keypoint file header: " + e.what());
   }
   std::vector<float> data(count * l.floats());
-  in.read(reinterpret_cast<char*>(data.data()), static_cast<std::streamsize>(data.size() * sizeof(float)));
+  in.read(reinterpret_cast<char*>(data.data()),
+          static_cast<std::streamsize>(data.size() * sizeof(float)));
   if (static_cast<size_t>(in.gcount()) != data.size() * sizeof(float)) {
     throw std::runtime_error(path + ": truncated keypoint file (" + std::to_string(count) +
                              " samples announced)");

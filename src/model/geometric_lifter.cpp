@@ -87,8 +87,8 @@ GeometricLifterImpl::GeometricLifterImpl(const LifterConfig& cfg, int64_t heatma
   const int64_t g = config.ray_grid;
   // Until set_geometry: every ray along the optical axis (a model without geometry is useless
   // but well defined).
-  ray_table = register_buffer(
-      "ray_table", torch::tensor({0.0F, 0.0F, 1.0F}).repeat({2, g * g, 1}).contiguous());
+  ray_table = register_buffer("ray_table",
+                              torch::tensor({0.0F, 0.0F, 1.0F}).repeat({2, g * g, 1}).contiguous());
   right_origin = register_buffer("right_origin", torch::zeros({3}));
   pose_mean = register_buffer("pose_mean", torch::zeros({3 * joints}));
   pose_std = register_buffer("pose_std", torch::ones({3 * joints}));
@@ -155,7 +155,8 @@ torch::Tensor GeometricLifterImpl::pose_m(const torch::Tensor& standardised) con
   return (standardised * pose_std + pose_mean).view({standardised.size(0), num_joints, 3});
 }
 
-torch::Tensor GeometricLifterImpl::forward(const torch::Tensor& uv, const torch::Tensor& confidence) {
+torch::Tensor GeometricLifterImpl::forward(const torch::Tensor& uv,
+                                           const torch::Tensor& confidence) {
   return pose_m(forward_standardised(uv, confidence));
 }
 

@@ -26,9 +26,9 @@ Eigen::Vector3d ray_at(const CameraModel& camera, Eigen::Vector2d pixel) {
 
 LifterGeometry LifterGeometry::from_cameras(const CameraModel& left_input,
                                             const CameraModel& right_input,
-                                            const Eigen::Isometry3d& T_left_from_right,
-                                            int grid) {
-  if (grid < 2) throw std::invalid_argument("lifter geometry: the ray grid needs at least 2 samples");
+                                            const Eigen::Isometry3d& T_left_from_right, int grid) {
+  if (grid < 2)
+    throw std::invalid_argument("lifter geometry: the ray grid needs at least 2 samples");
   if (left_input.width() != left_input.height() || right_input.width() != left_input.width() ||
       right_input.height() != left_input.height()) {
     throw std::invalid_argument(
@@ -47,8 +47,8 @@ LifterGeometry LifterGeometry::from_cameras(const CameraModel& left_input,
       for (int u = 0; u < grid; ++u) {
         Eigen::Vector3d ray = ray_at(*cameras[view], {-0.5 + u * step, -0.5 + v * step});
         if (view == 1) ray = R_left_from_right * ray;
-        const size_t at = (static_cast<size_t>(v) * static_cast<size_t>(grid) +
-                           static_cast<size_t>(u)) * 3;
+        const size_t at =
+            (static_cast<size_t>(v) * static_cast<size_t>(grid) + static_cast<size_t>(u)) * 3;
         for (int k = 0; k < 3; ++k)
           table[at + static_cast<size_t>(k)] = static_cast<float>(ray[k]);
       }
@@ -61,7 +61,9 @@ LifterGeometry LifterGeometry::from_cameras(const CameraModel& left_input,
 Eigen::Vector3f LifterGeometry::ray(int view, const Eigen::Vector2f& pixel) const {
   const auto& table = rays.at(static_cast<size_t>(view));
   const float scale = static_cast<float>(grid - 1) / static_cast<float>(image_size);
-  const auto clamp_index = [&](float x) { return std::clamp(x, 0.0F, static_cast<float>(grid - 1)); };
+  const auto clamp_index = [&](float x) {
+    return std::clamp(x, 0.0F, static_cast<float>(grid - 1));
+  };
   const float x = clamp_index((pixel.x() + 0.5F) * scale);
   const float y = clamp_index((pixel.y() + 0.5F) * scale);
   const int x0 = std::min(static_cast<int>(x), grid - 2);
@@ -69,7 +71,8 @@ Eigen::Vector3f LifterGeometry::ray(int view, const Eigen::Vector2f& pixel) cons
   const float ax = x - static_cast<float>(x0);
   const float ay = y - static_cast<float>(y0);
   auto at = [&](int u, int v) {
-    const size_t i = (static_cast<size_t>(v) * static_cast<size_t>(grid) + static_cast<size_t>(u)) * 3;
+    const size_t i =
+        (static_cast<size_t>(v) * static_cast<size_t>(grid) + static_cast<size_t>(u)) * 3;
     return Eigen::Vector3f(table[i], table[i + 1], table[i + 2]);
   };
   const Eigen::Vector3f r = (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) +
@@ -83,7 +86,8 @@ double LifterGeometry::max_ray_angle(const LifterGeometry& other) const {
   for (size_t view = 0; view < 2; ++view) {
     for (size_t i = 0; i + 2 < rays[view].size(); i += 3) {
       const Eigen::Vector3f a(rays[view][i], rays[view][i + 1], rays[view][i + 2]);
-      const Eigen::Vector3f b(other.rays[view][i], other.rays[view][i + 1], other.rays[view][i + 2]);
+      const Eigen::Vector3f b(other.rays[view][i], other.rays[view][i + 1],
+                              other.rays[view][i + 2]);
       // 2·asin(‖a − b‖ / 2): exact for unit vectors, and precise for tiny angles (acos is not).
       const double chord = static_cast<double>((a - b).norm());
       worst = std::max(worst, 2.0 * std::asin(std::min(1.0, 0.5 * chord)));

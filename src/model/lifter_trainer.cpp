@@ -90,9 +90,9 @@ KeypointBatch to_batch(const std::vector<const KeypointSample*>& samples, int64_
     for (size_t v = 0; v < 2; ++v) {
       if (s->uv[v].size() != static_cast<size_t>(2 * nh) ||
           s->confidence[v].size() != static_cast<size_t>(nh)) {
-        throw std::invalid_argument(fmt::format(
-            "keypoint sample '{}': view {} has {} 2D joints, the model expects {}", s->id, v,
-            s->confidence[v].size(), nh));
+        throw std::invalid_argument(
+            fmt::format("keypoint sample '{}': view {} has {} 2D joints, the model expects {}",
+                        s->id, v, s->confidence[v].size(), nh));
       }
       uv.insert(uv.end(), s->uv[v].begin(), s->uv[v].end());
       conf.insert(conf.end(), s->confidence[v].begin(), s->confidence[v].end());
@@ -251,13 +251,15 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
         add(s);
     } else {
       for (size_t i = 0; i < std::min(n, inputs.real_train->size()); ++i)
-        add(inputs.real_train->at(i * inputs.real_train->size() / std::min(n, inputs.real_train->size())));
+        add(inputs.real_train->at(i * inputs.real_train->size() /
+                                  std::min(n, inputs.real_train->size())));
     }
     std::vector<float> mean(sum.size()), std(sum.size());
     for (size_t i = 0; i < sum.size(); ++i) {
       const double m = sum[i] / static_cast<double>(count);
       mean[i] = static_cast<float>(m);
-      std[i] = static_cast<float>(std::sqrt(std::max(0.0, sq[i] / static_cast<double>(count) - m * m)));
+      std[i] =
+          static_cast<float>(std::sqrt(std::max(0.0, sq[i] / static_cast<double>(count) - m * m)));
     }
     lifter->set_pose_statistics(mean, std);
     log->info("lifter: output standardisation from {} poses", count);
@@ -294,13 +296,16 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
 
   const auto batch = static_cast<size_t>(config.batch_size);
   const size_t n_real =
-      want_real ? static_cast<size_t>(std::lround(config.real_fraction * static_cast<double>(batch)))
-                : 0;
+      want_real
+          ? static_cast<size_t>(std::lround(config.real_fraction * static_cast<double>(batch)))
+          : 0;
   if (inputs.validation != nullptr && inputs.validation->size() > 0) {
     // Where training starts (the mean pose, for a new lifter): the curve's first point.
     const double mm = evaluate(lifter, *inputs.validation, nh, nj);
     log->info("lifter step {}: validation MPJPE {:.2f} mm", start_step, mm);
-    loss_log << nlohmann::json{{"stage", "lifter"}, {"step", start_step}, {"elapsed_s", 0.0},
+    loss_log << nlohmann::json{{"stage", "lifter"},
+                               {"step", start_step},
+                               {"elapsed_s", 0.0},
                                {"validation_mpjpe_mm", mm}}
                     .dump()
              << "\n";
@@ -343,9 +348,12 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
                 config.steps, summary.samples_per_second,
                 format_duration(static_cast<double>(config.steps - done) / steps_per_s), lr,
                 mean_mm);
-      loss_log << nlohmann::json{{"stage", "lifter"}, {"step", done}, {"lr", lr},
+      loss_log << nlohmann::json{{"stage", "lifter"},
+                                 {"step", done},
+                                 {"lr", lr},
                                  {"samples_per_s", summary.samples_per_second},
-                                 {"elapsed_s", elapsed}, {"mpjpe_mm", mean_mm}}
+                                 {"elapsed_s", elapsed},
+                                 {"mpjpe_mm", mean_mm}}
                       .dump()
                << "\n";
       loss_log.flush();
@@ -357,7 +365,9 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
         const double mm = evaluate(lifter, *inputs.validation, nh, nj);
         log->info("lifter step {}: validation MPJPE {:.2f} mm{}", done, mm,
                   mm < best_mm ? " (best)" : "");
-        loss_log << nlohmann::json{{"stage", "lifter"}, {"step", done}, {"elapsed_s", elapsed},
+        loss_log << nlohmann::json{{"stage", "lifter"},
+                                   {"step", done},
+                                   {"elapsed_s", elapsed},
                                    {"validation_mpjpe_mm", mm}}
                         .dump()
                  << "\n";

@@ -58,8 +58,8 @@ std::vector<KeypointSample> MotionKeypointStream::samples_of(const Sequence& seq
       views[eye] = compute_ground_truth(*cameras_[eye], T_world_from_cam, pose, capsules);
     }
     KeypointSample s = keypoint_sample_from_ground_truth(views);
-    s.category = seq.clip.unrealego_category.empty() ? seq.clip.category
-                                                     : seq.clip.unrealego_category;
+    s.category =
+        seq.clip.unrealego_category.empty() ? seq.clip.category : seq.clip.unrealego_category;
     s.id = "motion/" + seq.relative_path() + "/frame_" + std::to_string(f);
     out.push_back(std::move(s));
   }
@@ -71,7 +71,8 @@ std::vector<KeypointSample> MotionKeypointStream::next_sequence() {
   for (;;) {
     const int index = next_index_;
     next_index_ += stride_;
-    if (generator_.sequence_split(index) == split_) return samples_of(generator_.make_sequence(index));
+    if (generator_.sequence_split(index) == split_)
+      return samples_of(generator_.make_sequence(index));
   }
 }
 

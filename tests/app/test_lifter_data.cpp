@@ -28,7 +28,8 @@ constexpr uint64_t kSeed = 5;
 
 std::string synth_config(const test::TempDir& dir) {
   return dir.write("synth.yaml",
-                   "rig: " EGO3DPOSE_SOURCE_DIR "/config/rigs/glasses-kb-1024.yaml\n"
+                   "rig: " EGO3DPOSE_SOURCE_DIR
+                   "/config/rigs/glasses-kb-1024.yaml\n"
                    "image_mode: direct256\nmotion_paths: []\nprocedural: true\n"
                    "frames_per_sequence: 3\nframe_stride: 2\nsubjects: 6\nthreads: 2\n");
 }
@@ -37,9 +38,9 @@ std::string synth_config(const test::TempDir& dir) {
 const test::TempDir& dataset_dir() {
   static const test::TempDir dir;
   static const bool rendered = [] {
-    test::run_subcommand(add_synth_command, {"synth", "--config", synth_config(dir), "--out",
-                                             dir.file("data"), "--frames", "30", "--seed",
-                                             std::to_string(kSeed)});
+    test::run_subcommand(add_synth_command,
+                         {"synth", "--config", synth_config(dir), "--out", dir.file("data"),
+                          "--frames", "30", "--seed", std::to_string(kSeed)});
     return true;
   }();
   (void)rendered;
@@ -66,15 +67,13 @@ TEST(MotionKeypoints, EqualTheGroundTruthTheDatasetLoaderReadsBack) {
           << sample.id;
       const int index = std::stoi(m[1]);
       const auto frame = static_cast<size_t>(std::stoi(m[2]));
-      const KeypointSample want =
-          stream.samples_of(generator.make_sequence(index)).at(frame);
-      const KeypointSample got = keypoint_sample(
-          sample, [&] {
-            model::PoseEstimate e;  // keypoint_sample needs predictions; any will do here
-            e.keypoints_uv.assign(60, 0.0F);
-            e.keypoint_confidence.assign(30, 0.0F);
-            return e;
-          }());
+      const KeypointSample want = stream.samples_of(generator.make_sequence(index)).at(frame);
+      const KeypointSample got = keypoint_sample(sample, [&] {
+        model::PoseEstimate e;  // keypoint_sample needs predictions; any will do here
+        e.keypoints_uv.assign(60, 0.0F);
+        e.keypoint_confidence.assign(30, 0.0F);
+        return e;
+      }());
       for (size_t v = 0; v < 2; ++v) {
         ASSERT_EQ(got.gt_uv[v].size(), want.gt_uv[v].size());
         for (size_t k = 0; k < got.gt_uv[v].size(); ++k)
@@ -108,9 +107,10 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
   // The tiny set has few validation frames: choose on the training split's keypoints instead,
   // made as a well-trained stage 1 would give them (1 px off, confident) so that the error
   // model fitted on them simulates informative inputs and the lifter has something to learn.
-  test::run_subcommand(add_keypoints_command,
-                       {"keypoints", "--model", dir.file("base.ckpt"), "--data", data.file("data"),
-                        "--split", "train", "--out", dir.file("kp/validation.kpt"), "--threads", "1"});
+  test::run_subcommand(
+      add_keypoints_command,
+      {"keypoints", "--model", dir.file("base.ckpt"), "--data", data.file("data"), "--split",
+       "train", "--out", dir.file("kp/validation.kpt"), "--threads", "1"});
   {
     KeypointSet set = read_keypoint_file(dir.file("kp/validation.kpt"));
     for (KeypointSample& s : set.samples()) {
@@ -133,13 +133,14 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
       "train:\n"
       "  stages: lifter\n"
       "  init_checkpoint: base.ckpt\n"
-      "  lifter: {steps: 60, batch_size: 32, real_fraction: 0.25, validate_every: 30, log_every: 10,\n"
+      "  lifter: {steps: 60, batch_size: 32, real_fraction: 0.25, validate_every: 30, log_every: "
+      "10,\n"
       "           warmup_steps: 5, statistics_samples: 500, threads: 1}\n"
       "data: {keypoints_dir: kp, keypoints_every: 2}\n"
       "motion: {synth_config: synth.yaml, seed: 5, first_sequence: 1000, pool_size: 1000}\n");
   std::filesystem::copy_file(data.file("synth.yaml"), dir.file("synth.yaml"));
-  test::run_subcommand(add_train_command, {"train", "--config", config, "--data",
-                                           data.file("data"), "--out", dir.file("run")});
+  test::run_subcommand(add_train_command, {"train", "--config", config, "--data", data.file("data"),
+                                           "--out", dir.file("run")});
   // It cached the training split's keypoints (every 2nd frame) and logged its progress.
   EXPECT_TRUE(std::filesystem::exists(dir.file("kp/train-every2.kpt")));
   std::ifstream log(dir.file("run/loss_log.jsonl"));
@@ -162,7 +163,8 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
   const std::vector<float> input(estimator.floats_per_pair(), 0.1F);
   const model::PoseEstimate e = estimator.estimate(input.data());
   ASSERT_EQ(e.joints_m.size(), 48U);
-  for (float v : e.joints_m) EXPECT_TRUE(std::isfinite(v));
+  for (float v : e.joints_m)
+    EXPECT_TRUE(std::isfinite(v));
   EXPECT_EQ(e.keypoints_uv.size(), 60U);
 }
 

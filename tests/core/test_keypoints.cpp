@@ -140,8 +140,8 @@ TEST(KeypointErrorModel, OutOfViewJointsTakeAMeasuredPixelInsideTheImage) {
   EXPECT_THROW((void)KeypointErrorModel::fit(KeypointSet(measured), 256), std::invalid_argument);
   {
     // Nor can a model that never saw a joint out of view simulate one.
-    const KeypointErrorModel in_view_only = KeypointErrorModel::fit(
-        KeypointSet({make_sample(1.0F, JointViewState::kVisible)}), 256);
+    const KeypointErrorModel in_view_only =
+        KeypointErrorModel::fit(KeypointSet({make_sample(1.0F, JointViewState::kVisible)}), 256);
     KeypointSample out = make_sample(0.0F, JointViewState::kOutOfView);
     std::mt19937_64 rng(2);
     EXPECT_THROW(in_view_only.simulate(out, rng), std::invalid_argument);

@@ -88,7 +88,7 @@ TEST(GeometricLifter, RaysAndTriangulationRecoverAKnownPoint) {
   lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, T, config.ray_grid));
   // Points a hand or a knee can be at: 0.3–0.9 m below and in front of the glasses.
   for (const Eigen::Vector3d& p : {Eigen::Vector3d(0.2, 0.5, 0.3), Eigen::Vector3d(-0.3, 0.4, 0.5),
-                                  Eigen::Vector3d(0.05, 0.8, 0.2)}) {
+                                   Eigen::Vector3d(0.05, 0.8, 0.2)}) {
     const Eigen::Vector2d l = cam.project(p).pixel;
     const Eigen::Vector2d r = cam.project(T.inverse() * p).pixel;
     torch::Tensor uv = torch::tensor({static_cast<float>(l.x()), static_cast<float>(l.y()),
@@ -97,11 +97,13 @@ TEST(GeometricLifter, RaysAndTriangulationRecoverAKnownPoint) {
     const torch::Tensor rays = lifter->rays(uv);
     const torch::Tensor point =
         triangulate_midpoint(rays.select(1, 0), rays.select(1, 1), lifter->right_origin);
-    for (int k = 0; k < 3; ++k) EXPECT_NEAR(point[0][0][k].item<double>(), p[k], 0.01) << p.transpose();
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(point[0][0][k].item<double>(), p[k], 0.01) << p.transpose();
   }
   // Parallel rays (a point at infinity) stay finite, at the depth limit.
   const torch::Tensor ray = torch::tensor({0.0F, 0.0F, 1.0F}).view({1, 3});
-  const torch::Tensor far = triangulate_midpoint(ray, ray, torch::tensor({0.1F, 0.0F, 0.0F}), 0.05, 4.0);
+  const torch::Tensor far =
+      triangulate_midpoint(ray, ray, torch::tensor({0.1F, 0.0F, 0.0F}), 0.05, 4.0);
   EXPECT_NEAR(far[0][2].item<double>(), 4.0, 1e-4);
 }
 
@@ -118,7 +120,8 @@ TEST(GeometricLifter, StartsAtTheMeanPoseAndSurvivesACheckpoint) {
   net->lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, left_from_right(), 17));
   const int64_t nj = config.num_joints();
   std::vector<float> mean(static_cast<size_t>(3 * nj)), std(mean.size(), 0.2F);
-  for (size_t i = 0; i < mean.size(); ++i) mean[i] = 0.01F * static_cast<float>(i);
+  for (size_t i = 0; i < mean.size(); ++i)
+    mean[i] = 0.01F * static_cast<float>(i);
   net->lifter->set_pose_statistics(mean, std);
   net->eval();
   torch::NoGradGuard no_grad;

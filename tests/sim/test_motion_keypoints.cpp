@@ -8,18 +8,18 @@ namespace ego3dpose::sim {
 namespace {
 
 std::unique_ptr<CameraModel> input_camera(const CameraModel& c) {
-  return preproc::ViewPreprocessor(preproc::plan_egocap_crop(c, 64, false), preproc::PreprocConfig{})
+  return preproc::ViewPreprocessor(preproc::plan_egocap_crop(c, 64, false),
+                                   preproc::PreprocConfig{})
       .output_camera(c);
 }
 
 struct Fixture {
-  StereoRig rig =
-      load_rig(std::string(EGO3DPOSE_SOURCE_DIR) + "/config/rigs/glasses-kb-1024.yaml");
+  StereoRig rig = load_rig(std::string(EGO3DPOSE_SOURCE_DIR) + "/config/rigs/glasses-kb-1024.yaml");
   SynthConfig config = [] {
     SynthConfig c;
     c.motion_paths.clear();  // procedural motion: no files needed
     c.frames_per_sequence = 6;
-    c.baseline_m = 0.12;     // the generator's rig, not the file's, must be used
+    c.baseline_m = 0.12;  // the generator's rig, not the file's, must be used
     return c;
   }();
   SynthGenerator generator{config, rig, input_camera(*rig.left), input_camera(*rig.right), 11};
@@ -46,9 +46,11 @@ TEST(MotionKeypoints, EqualTheRenderersGroundTruthForTheSameFrames) {
     EXPECT_EQ(got.limb_directions, want.limb_directions);
     EXPECT_TRUE(got.uv[0].empty());  // stage-1-like 2D is the error model's job
     for (const auto& view : got.gt_state)
-      for (JointViewState s : view) (s == JointViewState::kVisible ? visible : hidden)++;
+      for (JointViewState s : view)
+        (s == JointViewState::kVisible ? visible : hidden)++;
     // The pose is pelvis-relative in the left camera's frame.
-    const Eigen::Vector3d head = rendered.views[0].p_joint_in_cam[0] - rendered.views[0].p_pelvis_in_cam;
+    const Eigen::Vector3d head =
+        rendered.views[0].p_joint_in_cam[0] - rendered.views[0].p_pelvis_in_cam;
     EXPECT_NEAR(got.pose_local_m[0], head.x(), 1e-6);
     EXPECT_NEAR(got.pose_local_m[2], head.z(), 1e-6);
   }
