@@ -41,8 +41,8 @@ void run_bench_model(const BenchModelArgs& args) {
   const model::ForwardTiming t = model::time_forward(config, options);
   std::cout << fmt::format("preset {} variant {}{}{}: {} parameters, {:.3f} GMAC per stereo pair\n",
                            args.preset, args.variant, args.lifter ? " + geometric lifter" : "",
-                           args.stage1_only ? " (stage 1 only)" : "",
-                           t.parameters, t.macs_per_pair / 1e9);
+                           args.stage1_only ? " (stage 1 only)" : "", t.parameters,
+                           t.macs_per_pair / 1e9);
   std::cout << fmt::format("threads {} batch {} iterations {}: median {:.2f} ms per batch\n",
                            args.threads, args.batch, options.iterations, t.median_ms_per_batch);
   std::cout << fmt::format("process CPU time {:.2f} ms per stereo pair (all threads)\n",

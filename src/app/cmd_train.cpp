@@ -6,9 +6,9 @@
 //   kind: dataset   a dataset in the UnrealEgo layout (our synthetic renders or real UnrealEgo):
 //                   root (folder), optional rig (camera models of the stored images)
 //   kind: blobs     the procedural smoke-test set of model/blob_samples.hpp
-// With train.stages: lifter the config trains the geometric lifter instead (config/train/lifter.yaml,
-// app/lifter_data.hpp).
-// Committed configs name no machine's folders: `--data DIR` sets data.root (and kind dataset);
+// With train.stages: lifter the config trains the geometric lifter instead
+// (config/train/lifter.yaml, app/lifter_data.hpp). Committed configs name no machine's folders:
+// `--data DIR` sets data.root (and kind dataset);
 // `--set` overrides any key after that.
 #include <iostream>
 #include <memory>

@@ -130,8 +130,8 @@ int run_daemon(const DaemonOptions& options) {
     if (const auto trained = estimator.lifter_geometry()) {
       // The lifter's rays are the trained rig's: another rig's images give wrong 3D, quietly.
       const model::LifterGeometry serving = model::LifterGeometry::from_cameras(
-          preprocessor.output_camera(0), preprocessor.output_camera(1), setup.rig.T_left_from_right(),
-          trained->grid);
+          preprocessor.output_camera(0), preprocessor.output_camera(1),
+          setup.rig.T_left_from_right(), trained->grid);
       const double degrees = trained->max_ray_angle(serving) * 180.0 / M_PI;
       const double offset_mm =
           1000.0 * static_cast<double>((trained->right_origin_m - serving.right_origin_m).norm());
@@ -142,8 +142,9 @@ int run_daemon(const DaemonOptions& options) {
             "poses will be off until it is trained for this rig (docs/model.md)",
             config.model.checkpoint, setup.rig.name, degrees, offset_mm);
       } else {
-        logger->info("the model's lifter was trained for these cameras (rays within {:.2f} degrees)",
-                     degrees);
+        logger->info(
+            "the model's lifter was trained for these cameras (rays within {:.2f} degrees)",
+            degrees);
       }
     }
 

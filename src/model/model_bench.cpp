@@ -91,7 +91,8 @@ double gemm_gflops(int n, int threads, int iterations) {
     (void)c.data_ptr<float>();
     seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
-  const double flops = 2.0 * static_cast<double>(n) * static_cast<double>(n) * static_cast<double>(n);
+  const double flops =
+      2.0 * static_cast<double>(n) * static_cast<double>(n) * static_cast<double>(n);
   return flops / median(seconds) / 1e9;
 }
 

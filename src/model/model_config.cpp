@@ -183,9 +183,9 @@ void ModelConfig::load(ConfigReader& reader) {
   g.check(lifter.peak_window >= 0 && lifter.peak_window <= 8, "peak_window", "must be in [0, 8]");
   g.get("ray_grid", lifter.ray_grid);
   g.check(lifter.ray_grid >= 2, "ray_grid", "must be at least 2");
-  g.check(!lifter.enabled || variant_parts(variant).joint_heatmaps, "enabled",
-          "the geometric lifter reads joint heatmaps; variant '" + to_string(variant) +
-              "' has none");
+  g.check(
+      !lifter.enabled || variant_parts(variant).joint_heatmaps, "enabled",
+      "the geometric lifter reads joint heatmaps; variant '" + to_string(variant) + "' has none");
 
   ConfigReader n = reader.child("normalisation");
   n.get("image_mean", normalisation.image_mean);
@@ -246,8 +246,8 @@ std::string ModelConfig::to_json() const {
                       {"matcher_latent", autoencoder.matcher_latent},
                       {"matcher_mlp", autoencoder.matcher_mlp},
                       {"pose_hidden", autoencoder.pose_hidden}};
-  j["lifter"] = {{"enabled", lifter.enabled},        {"hidden", lifter.hidden},
-                 {"blocks", lifter.blocks},          {"dropout", lifter.dropout},
+  j["lifter"] = {{"enabled", lifter.enabled},         {"hidden", lifter.hidden},
+                 {"blocks", lifter.blocks},           {"dropout", lifter.dropout},
                  {"peak_window", lifter.peak_window}, {"ray_grid", lifter.ray_grid}};
   j["normalisation"] = {{"image_mean", normalisation.image_mean},
                         {"image_std", normalisation.image_std},
@@ -343,8 +343,8 @@ double forward_macs(const ModelConfig& c, bool reconstruct) {
   double m = stage1_macs(c);
   if (c.lifter.enabled) {
     const double hidden = c.lifter.hidden;
-    return m + lifter_features_per_joint() * nh * hidden +
-           2.0 * c.lifter.blocks * hidden * hidden + hidden * 3 * c.num_joints();
+    return m + lifter_features_per_joint() * nh * hidden + 2.0 * c.lifter.blocks * hidden * hidden +
+           hidden * 3 * c.num_joints();
   }
   double pose_in = 0;
   if (p.heatmap_encoder) {

@@ -452,8 +452,8 @@ Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
     }
   }
   if (config.lifter.enabled) {
-    lifter = register_module("lifter", GeometricLifter(config.lifter, nh, config.num_joints(),
-                                                       config.image_size));
+    lifter = register_module(
+        "lifter", GeometricLifter(config.lifter, nh, config.num_joints(), config.image_size));
   } else {
     autoencoder = register_module("autoencoder", Ego3DAutoencoder(config));
   }
@@ -484,8 +484,8 @@ Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch
   if (lifter) {
     heatmap_keypoints(out.joint_heatmaps, config.image_size, config.lifter.peak_window,
                       out.keypoints_uv, out.keypoint_confidence);
-    out.stage2.pose =
-        lifter->forward(out.keypoints_uv, out.keypoint_confidence) / config.normalisation.pose_unit_m;
+    out.stage2.pose = lifter->forward(out.keypoints_uv, out.keypoint_confidence) /
+                      config.normalisation.pose_unit_m;
     return out;
   }
   out.stage2 = autoencoder->forward(out.joint_heatmaps, out.pe_heatmaps, reconstruct);
