@@ -28,7 +28,7 @@ namespace ego3dpose::model {
 
 // Loss weights; defaults are the released training scripts' values (reference §6, §7).
 struct LossWeights {
-  double mpjpe = 0.1;              // λ_mpjpe
+  double mpjpe = 0.1;  // λ_mpjpe
   // The cosine term's effective weight, applied alone: the reference's λ_cos·λ_mpjpe =
   // −0.01·0.1 (§6). Not scaled by `mpjpe`, which changes with the pose unit (λ_mpjpe = 10 on
   // metres) while the cosine term is unit-free.

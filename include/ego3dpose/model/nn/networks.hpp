@@ -252,9 +252,9 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
 
   ModelConfig config;
   VariantParts parts;
-  HeatmapNet joint_net{nullptr};   // Net_J ("heatmap_j")
-  HeatmapNet pe_net{nullptr};      // Net_P ("heatmap_p")
-  HeatmapNet shared_net{nullptr};  // both heads' channels ("heatmap_shared", lite)
+  HeatmapNet joint_net{nullptr};          // Net_J ("heatmap_j")
+  HeatmapNet pe_net{nullptr};             // Net_P ("heatmap_p")
+  HeatmapNet shared_net{nullptr};         // both heads' channels ("heatmap_shared", lite)
   Ego3DAutoencoder autoencoder{nullptr};  // the paper's stage 2; null with the lifter
   GeometricLifter lifter{nullptr};        // config.lifter.enabled
 };
