@@ -38,6 +38,14 @@ using Clock = std::chrono::steady_clock;
 constexpr int kBinary = 40, kJson = 30, kWebSocket = 30;
 constexpr int kReaders = kBinary + kJson + kWebSocket;
 constexpr uint64_t kPoses = 180;  // 3 s at 60 Hz
+// ThreadSanitizer slows every reader thread 5-15x; on 2 cores 100 of them then fall more than
+// the queue's second behind at 60 Hz and the test would measure the sanitizer, not the server.
+// Under TSan the poses come at 15 Hz: the same 180 poses, the same queue depth in poses.
+#if defined(__SANITIZE_THREAD__)
+constexpr auto kPosePeriod = std::chrono::nanoseconds(66'666'667);
+#else
+constexpr auto kPosePeriod = std::chrono::nanoseconds(16'666'667);
+#endif
 
 std::shared_ptr<const PoseFrame> pose(uint64_t seq) {
   auto p = std::make_shared<PoseFrame>();
@@ -54,12 +62,12 @@ size_t resident_bytes() {
   return resident * static_cast<size_t>(::sysconf(_SC_PAGESIZE));
 }
 
-// Publishes kPoses at 60 Hz from `first`; returns each publish() call's duration.
+// Publishes kPoses every kPosePeriod from `first`; returns each publish() call's duration.
 std::vector<double> publish_steadily(PoseServer& server, uint64_t first) {
   std::vector<double> cost_us;
   auto next = Clock::now();
   for (uint64_t i = 0; i < kPoses; ++i) {
-    next += 16'666'667ns;
+    next += kPosePeriod;
     std::this_thread::sleep_until(next);
     const auto p = pose(first + i);
     const auto t0 = Clock::now();
