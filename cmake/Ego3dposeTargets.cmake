@@ -41,12 +41,18 @@ function(ego3dpose_module name)
   target_compile_options(ego3dpose_${name} PRIVATE ${EGO3DPOSE_WARNINGS})
 endfunction()
 
+# Test executables at -O1 in Release builds: the work they check runs in the libraries (-O3),
+# and test code compiles 10-40 % faster at -O1 (half of a cold build is tests; CI's budget).
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  set(EGO3DPOSE_TEST_OPTIONS -O1)
+endif()
+
 # ego3dpose_test(NAME SOURCES... DEPS ... [LABELS ...])
 function(ego3dpose_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
-  target_compile_options(${name} PRIVATE ${EGO3DPOSE_WARNINGS})
+  target_compile_options(${name} PRIVATE ${EGO3DPOSE_WARNINGS} ${EGO3DPOSE_TEST_OPTIONS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE
     EGO3DPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

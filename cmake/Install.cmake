@@ -10,6 +10,11 @@ file(READ ${PROJECT_SOURCE_DIR}/config/ego3dpose.yaml config_text)
 string(REPLACE "rig: config/rigs/" "rig: rigs/" config_text "${config_text}")
 string(REPLACE "checkpoint: models/" "checkpoint: ${EGO3DPOSE_MODEL_DIR}/" config_text "${config_text}")
 string(REPLACE "  source: replay_euroc" "  source: v4l2_sbs" config_text "${config_text}")
+# The installed rig's cameras are 1024x1024, so the side-by-side frame is 2048x1024: a camera
+# mode the rig does not describe is refused at start-up (check_source_matches_rig), and
+# ctest installed_config checks that this file passes `ego3dpose config check`.
+string(REGEX REPLACE "\n  width: [0-9]+" "\n  width: 2048" config_text "${config_text}")
+string(REGEX REPLACE "\n  height: [0-9]+" "\n  height: 1024" config_text "${config_text}")
 string(REPLACE "This bundled config replays the held-out demo sequence instead."
                "(The repository's config replays a demo sequence instead.)" config_text "${config_text}")
 file(WRITE ${CMAKE_BINARY_DIR}/installed/ego3dpose.yaml "${config_text}")

@@ -99,3 +99,7 @@ pipeline:
   status_period_ms: 1000    # status to clients, STATUS= to systemd, a log line
   latency_window: 1024      # samples behind the p50/p99 latency figures
   pose_pool: 8              # PoseFrames in circulation
+  # Frames in a row whose processing may throw (network, preprocessing, a publisher) before the
+  # daemon gives up: state "failed", exit code 1, and systemd restarts it. One bad frame is
+  # skipped and counted (status drops.errors).
+  max_consecutive_errors: 30

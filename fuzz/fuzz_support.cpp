@@ -1,5 +1,7 @@
 #include "fuzz_support.hpp"
 
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -71,6 +73,20 @@ std::string join_parts(const std::vector<std::string>& parts) {
 
 void exercise_camera(const CameraModel& camera) {
   (void)camera.describe();
+  // Validation's promise: a camera that loads has finite, usable parameters. A NaN focal length
+  // or centre raises no exception, so it is checked here, where the fuzzer sees it as a crash.
+  const Eigen::Vector2d axis = camera.principal_point();
+  if (!std::isfinite(axis.x()) || !std::isfinite(axis.y()) || camera.width() < 1 ||
+      camera.height() < 1) {
+    std::fprintf(stderr, "a camera loaded with unusable parameters: %s\n", camera.describe().c_str());
+    std::abort();
+  }
+  const Projection on_axis = camera.project({0.0, 0.0, 1.0});
+  if (!std::isfinite(on_axis.pixel.x()) || !std::isfinite(on_axis.pixel.y())) {
+    std::fprintf(stderr, "a camera that loaded projects its optical axis to a non-finite pixel: %s\n",
+                 camera.describe().c_str());
+    std::abort();
+  }
   const Eigen::Vector2d centre(0.5 * (camera.width() - 1), 0.5 * (camera.height() - 1));
   const Eigen::Vector2d pixels[] = {centre, Eigen::Vector2d::Zero(),
                                     Eigen::Vector2d(camera.width() - 1, camera.height() - 1)};

@@ -71,6 +71,10 @@ void rig_seeds(const fs::path& source) {
        "  T_device_from_cam: {translation: [0.05, 0, 0]}\n" +
            std::string(fuzz::kPartSeparator) + unrealego_json);
   seed("calib_unrealego", "unrealego.json", unrealego_json);
+  seed("rig", "regression_nan_focal_length.yaml",
+       "name: nan\nleft:\n  camera: {model: kannala_brandt, width: 64, height: 64, fx: .nan, "
+       "fy: 30, cx: 32, cy: 32}\nright:\n  camera: {model: kannala_brandt, width: 64, height: 64, "
+       "fx: 30, fy: 30, cx: 32, cy: 32}\n");
 }
 
 void calibration_seeds() {
@@ -92,6 +96,17 @@ void calibration_seeds() {
        "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\nK: !!opencv-matrix\n   rows: 3\n"
        "   cols: 3\n   dt: d\n   data: [ 190., 0., 320., 0., 190., 240., 0., 0., 1. ]\n"
        "D: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n   data: [ 0., 0., 0., 0. ]\n");
+  // Values that parse but no camera has (each once got past validation): the loaders must
+  // refuse them with CalibrationError, and a camera that loads must have finite parameters.
+  seed("calib_opencv", "regression_nan_focal_length.yaml",
+       "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\nK: [ .nan, 0., 320., 0., 190., "
+       "240., 0., 0., 1. ]\nD: [ 0., 0., 0., 0. ]\n");
+  seed("calib_opencv", "regression_radius_not_a_number.yaml",
+       "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\nK: [ 190., 0., 320., 0., 190., "
+       "240., 0., 0., 1. ]\nD: [ 0., 0., 0., 0. ]\nimage_circle_radius: abc\n");
+  seed("calib_ocam", "regression_nan_affine.txt",
+       "#cam2world\n\n2 -30 0.01\n\n#world2cam\n\n2 30 10\n\n#center\n\n32 32\n\n"
+       "#affine\n\nnan 0 0\n\n#size\n\n64 64\n");
 }
 
 void mjpeg_seeds() {

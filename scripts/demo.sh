@@ -16,16 +16,18 @@ cd "$repo"
 
 # As the systemd unit does: OpenMP threads sleep at barriers rather than spin (docs/performance.md).
 export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
-"$build/bin/ego3dposed" --config config/ego3dpose.yaml &
+log=$(mktemp)
+# Its log goes to the terminal and to $log, where the wait below looks for this daemon's own
+# "serving on" line: a second daemon already on port 7450 must not pass for this one.
+"$build/bin/ego3dposed" --config config/ego3dpose.yaml > >(tee "$log") 2>&1 &
 daemon=$!
-trap 'kill -TERM $daemon 2>/dev/null; wait $daemon 2>/dev/null || true' EXIT
+trap 'kill -TERM $daemon 2>/dev/null; wait $daemon 2>/dev/null || true; rm -f "$log"' EXIT
 
-# The client waits for the daemon to come up (model load and warm-up take a few seconds).
-for _ in $(seq 1 100); do
-  if python3 - <<'PY' 2>/dev/null; then break; fi
-import socket; socket.create_connection(("127.0.0.1", 7450), timeout=0.2).close()
-PY
+# Model load and warm-up take a few seconds.
+for _ in $(seq 1 300); do
+  grep -q "serving on" "$log" && break
   kill -0 $daemon 2>/dev/null || { echo "demo: the daemon exited; see its log above"; exit 1; }
-  sleep 0.2
+  sleep 0.1
 done
+grep -q "serving on" "$log" || { echo "demo: the daemon did not start serving within 30 s"; exit 1; }
 python3 clients/python/ego3dpose_client.py --host 127.0.0.1 --port 7450 --count "$poses"

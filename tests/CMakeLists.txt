@@ -4,27 +4,35 @@ function(ego3dpose_test_dir module)
   file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/test_*.cpp)
   foreach(source IN LISTS test_sources)
     get_filename_component(stem ${source} NAME_WE)
-    ego3dpose_test(${module}_${stem} SOURCES ${source} DEPS ${ARGN} LABELS ${module})
+    if(NOT TARGET ${module}_${stem})  # not already added with other dependencies
+      ego3dpose_test(${module}_${stem} SOURCES ${source} DEPS ${ARGN} LABELS ${module})
+    endif()
   endforeach()
 endfunction()
 
 # Core's tests compare against OpenCV (cv::fisheye, FileStorage), which core itself does not use.
 ego3dpose_test_dir(core ego3dpose::core ego3dpose::opencv)
 foreach(module IN LISTS EGO3DPOSE_MODULES)
-  if(NOT module STREQUAL "core" AND TARGET ego3dpose_${module})
+  if(NOT module STREQUAL "core" AND NOT module STREQUAL "model" AND TARGET ego3dpose_${module})
     ego3dpose_test_dir(${module} ego3dpose::${module})
   endif()
 endforeach()
+# model's tests test training too; the checkpoint container's alone is torch-free.
+ego3dpose_test(model_test_checkpoint_format SOURCES model/test_checkpoint_format.cpp
+  DEPS ego3dpose::model_format LABELS model)
+if(TARGET ego3dpose_model_train)
+  ego3dpose_test_dir(model ego3dpose::model_train)
+endif()
 # The EgoCap reader's test writes its HDF5 fixtures with the HDF5 C API.
 if(TARGET data_test_egocap)
   target_link_libraries(data_test_egocap PRIVATE ego3dpose::hdf5)
 endif()
-# Sanitizer builds have only model's torch-free part: its tests alone.
-if(NOT TARGET ego3dpose_model)
-  ego3dpose_test(model_test_checkpoint_format SOURCES model/test_checkpoint_format.cpp
-    DEPS ego3dpose::model_format LABELS model)
-endif()
+# The daemon's tests need only the serving library (no training code: the ASan build makes
+# just these of the torch-linked tests); the CLI's need its commands.
 if(TARGET ego3dpose_cli_lib)
+  foreach(stem test_daemon test_daemon_faults test_serving)
+    ego3dpose_test(app_${stem} SOURCES app/${stem}.cpp DEPS ego3dpose_serving LABELS app)
+  endforeach()
   ego3dpose_test_dir(app ego3dpose_cli_lib)
 endif()
 
@@ -49,6 +57,23 @@ if(TARGET ego3dpose)
             ${PROJECT_SOURCE_DIR}/models/ego3dpose-lite.ckpt
             ${PROJECT_SOURCE_DIR}/models/ego3dpose-lite.card.json)
   set_tests_properties(shipped_model PROPERTIES LABELS model)
+endif()
+
+# The installed service's config, installed into a scratch folder: coherent, and the daemon
+# started on it reaches a clear start-up result.
+if(TARGET ego3dposed AND TARGET ego3dpose)
+  add_test(NAME installed_config
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/app/test_installed_config.sh ${CMAKE_COMMAND}
+            ${CMAKE_BINARY_DIR})
+  set_tests_properties(installed_config PROPERTIES LABELS app TIMEOUT 120)
+endif()
+
+# scripts/demo.sh waits for its own daemon, not for whatever listens on its port.
+if(TARGET ego3dposed)
+  add_test(NAME demo_script
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/app/test_demo.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+  set_tests_properties(demo_script PROPERTIES LABELS app SKIP_RETURN_CODE 77 TIMEOUT 90
+    RESOURCE_LOCK port_7450)
 endif()
 
 # A short soak: the daemon under every kind of injected fault (ego3dpose soak, docs/reliability.md).

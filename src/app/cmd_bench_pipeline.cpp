@@ -34,7 +34,8 @@ struct BenchPipelineArgs {
 
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0.0;
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(p / 100.0 * static_cast<double>(v.size())));
+  const size_t k =
+      std::min(v.size() - 1, static_cast<size_t>(p / 100.0 * static_cast<double>(v.size())));
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
   return v[k];
 }
@@ -67,7 +68,8 @@ void run(const BenchPipelineArgs& args) {
   pipeline::PipelineConfig config;
   pipeline::Pipeline pipeline(*replay.source, preprocessor, model, {&sink}, config);
 
-  auto client = publish::PoseClient::connect("127.0.0.1", server.tcp_port(), std::chrono::seconds(5));
+  auto client =
+      publish::PoseClient::connect("127.0.0.1", server.tcp_port(), std::chrono::seconds(5));
   const auto started = pipeline.start();
   if (!started.ok) throw std::runtime_error(started.message);
 
@@ -100,8 +102,10 @@ void run(const BenchPipelineArgs& args) {
   std::cout << fmt::format(
       "pipeline, {} at {} ({} threads): {} poses received in {:.2f} s\n"
       "  poses out {:.1f}/s, frames in {:.1f}/s, delivered {:.1f}% of frames\n"
-      "  capture -> client socket latency: p50 {:.1f} ms, p90 {:.1f} ms, p99 {:.1f} ms, max {:.1f} ms\n"
-      "  pipeline's own report: p50 {:.1f} ms p99 {:.1f} ms (capture -> handed to publishers), stale drops {}\n",
+      "  capture -> client socket latency: p50 {:.1f} ms, p90 {:.1f} ms, p99 {:.1f} ms, max {:.1f} "
+      "ms\n"
+      "  pipeline's own report: p50 {:.1f} ms p99 {:.1f} ms (capture -> handed to publishers), "
+      "stale drops {}\n",
       args.model, args.rate > 0 ? fmt::format("{} Hz", args.rate) : std::string("full speed"),
       args.threads, latency_ms.size(), seconds, static_cast<double>(latency_ms.size()) / seconds,
       frames_in / seconds, 100.0 * static_cast<double>(latency_ms.size()) / frames_in,

@@ -39,8 +39,10 @@ cv::Mat preview(const float* chw, int size, const preproc::PreprocConfig& config
     for (int x = 0; x < size; ++x) {
       const size_t i = static_cast<size_t>(y) * static_cast<size_t>(size) + static_cast<size_t>(x);
       for (int c = 0; c < 3; ++c) {
-        const float v = (chw[static_cast<size_t>(c) * plane + i] * config.std[static_cast<size_t>(c)] +
-                         config.mean[static_cast<size_t>(c)]) * 255.0f;
+        const float v =
+            (chw[static_cast<size_t>(c) * plane + i] * config.std[static_cast<size_t>(c)] +
+             config.mean[static_cast<size_t>(c)]) *
+            255.0f;
         out.at<cv::Vec3b>(y, x)[2 - c] = cv::saturate_cast<uint8_t>(v);
       }
     }
@@ -61,12 +63,11 @@ void run(const PreprocessArgs& args) {
   const cv::Mat right = read_image(args.right);
   std::vector<float> tensor(pre.output_floats());
   int failed_eye = -1;
-  const auto status =
-      pre.run(left, right, preproc::ChannelOrder::kBgr, tensor.data(), &failed_eye);
+  const auto status = pre.run(left, right, preproc::ChannelOrder::kBgr, tensor.data(), &failed_eye);
   if (status != preproc::Status::kOk) {
-    throw std::runtime_error((failed_eye == 0 ? args.left : args.right) + ": " +
-                             preproc::describe(status, failed_eye == 0 ? left : right,
-                                               pre.view(failed_eye).plan()));
+    throw std::runtime_error(
+        (failed_eye == 0 ? args.left : args.right) + ": " +
+        preproc::describe(status, failed_eye == 0 ? left : right, pre.view(failed_eye).plan()));
   }
   std::filesystem::create_directories(args.out);
   const std::filesystem::path out(args.out);
@@ -74,12 +75,14 @@ void run(const PreprocessArgs& args) {
   for (int eye = 0; eye < 2; ++eye) {
     const auto file = (out / (eye == 0 ? "left.png" : "right.png")).string();
     std::vector<uchar> png;
-    cv::imencode(".png", preview(tensor.data() + static_cast<size_t>(eye) * pre.floats_per_view(), s, config), png);
+    cv::imencode(
+        ".png",
+        preview(tensor.data() + static_cast<size_t>(eye) * pre.floats_per_view(), s, config), png);
     write_file_atomically(file, std::string(png.begin(), png.end()));
   }
-  write_file_atomically((out / "input.f32").string(),
-                        std::string(reinterpret_cast<const char*>(tensor.data()),
-                                    tensor.size() * sizeof(float)));
+  write_file_atomically(
+      (out / "input.f32").string(),
+      std::string(reinterpret_cast<const char*>(tensor.data()), tensor.size() * sizeof(float)));
   StereoRig adjusted;
   adjusted.name = rig.name + " (preprocessed " + std::to_string(s) + "x" + std::to_string(s) + ")";
   adjusted.left = pre.output_camera(0).clone();
@@ -87,9 +90,8 @@ void run(const PreprocessArgs& args) {
   adjusted.T_device_from_left = rig.T_device_from_left;
   adjusted.T_device_from_right = rig.T_device_from_right;
   save_rig(adjusted, (out / "rig_preprocessed.yaml").string());
-  std::cout << "wrote " << (out / "left.png").string() << ", right.png, input.f32 (2x3x" << s
-            << "x" << s << " float32, RGB, normalised) and rig_preprocessed.yaml to " << args.out
-            << "\n";
+  std::cout << "wrote " << (out / "left.png").string() << ", right.png, input.f32 (2x3x" << s << "x"
+            << s << " float32, RGB, normalised) and rig_preprocessed.yaml to " << args.out << "\n";
 }
 
 }  // namespace
@@ -97,7 +99,8 @@ void run(const PreprocessArgs& args) {
 void add_preprocess_command(CLI::App& app) {
   auto args = std::make_shared<PreprocessArgs>();
   auto* cmd = app.add_subcommand(
-      "preprocess", "Crop, resize and normalise one stereo pair exactly as training and serving do");
+      "preprocess",
+      "Crop, resize and normalise one stereo pair exactly as training and serving do");
   cmd->add_option("--rig", args->rig, "Rig file")->required()->check(CLI::ExistingFile);
   cmd->add_option("--left", args->left, "Left image")->required()->check(CLI::ExistingFile);
   cmd->add_option("--right", args->right, "Right image")->required()->check(CLI::ExistingFile);

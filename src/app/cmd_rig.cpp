@@ -18,9 +18,10 @@ void print_camera(const char* side, const CameraModel& camera, const Eigen::Isom
   std::cout << side << ": " << camera.describe() << "\n";
   const Eigen::Vector3d t = T.translation();
   const Eigen::Vector3d axis = T.linear().col(2);
-  std::cout << fmt::format("  position in device frame ({:+.4f}, {:+.4f}, {:+.4f}) m, optical axis "
-                           "({:+.3f}, {:+.3f}, {:+.3f})\n",
-                           t.x(), t.y(), t.z(), axis.x(), axis.y(), axis.z());
+  std::cout << fmt::format(
+      "  position in device frame ({:+.4f}, {:+.4f}, {:+.4f}) m, optical axis "
+      "({:+.3f}, {:+.3f}, {:+.3f})\n",
+      t.x(), t.y(), t.z(), axis.x(), axis.y(), axis.z());
   const auto plan = preproc::plan_egocap_crop(camera, config.output_size, flip);
   std::cout << fmt::format("  crop x [{}, {}) y [{}, {}) -> {}x{}{}\n", plan.crop.x,
                            plan.crop.x + plan.crop.width, plan.crop.y,
@@ -37,7 +38,9 @@ void add_rig_command(CLI::App& app) {
   rig_cmd->require_subcommand(1);
   auto* show = rig_cmd->add_subcommand("show", "Print a rig's cameras and the preprocessing crop");
   auto path = std::make_shared<std::string>();
-  show->add_option("--rig", *path, "Rig file (config/rigs/*.yaml)")->required()->check(CLI::ExistingFile);
+  show->add_option("--rig", *path, "Rig file (config/rigs/*.yaml)")
+      ->required()
+      ->check(CLI::ExistingFile);
   show->callback([path] {
     const StereoRig rig = load_rig(*path);
     const preproc::PreprocConfig config;

@@ -52,6 +52,16 @@ ConfigReader::Overrides overrides_of(const DaemonOptions& o) {
   if (o.json_port) add("publish.json_port", std::to_string(*o.json_port));
   if (o.websocket_port) add("publish.websocket_port", std::to_string(*o.websocket_port));
   if (o.log_level) add("logging.level", *o.log_level);
+  if (o.vmc) {
+    const size_t colon = o.vmc->rfind(':');
+    if (colon == std::string::npos || colon == 0 || colon + 1 == o.vmc->size()) {
+      throw ConfigError("--vmc '" + *o.vmc + "': expected HOST:PORT, e.g. 127.0.0.1:39539");
+    }
+    add("vmc.enabled", "true");
+    add("vmc.host", o.vmc->substr(0, colon));
+    add("vmc.port", o.vmc->substr(colon + 1));
+  }
+  if (o.no_vmc) add("vmc.enabled", "false");
   return out;
 }
 
@@ -112,6 +122,7 @@ int run_daemon(const DaemonOptions& options) {
 
   pipeline::SystemdNotifier notifier;
   try {
+    check_source_matches_rig(config, options.config);
     SourceSetup setup = make_source(
         config, options.system_calls ? *options.system_calls : capture::real_syscalls());
     logger->info("source: {}", setup.source->describe());
@@ -191,6 +202,14 @@ int run_daemon(const DaemonOptions& options) {
         reload(options, config);
         notifier.ready();
         continue;
+      }
+      if (pipeline.failed()) {
+        // Exit non-zero so that systemd restarts the service (Restart=on-failure).
+        logger->error("stopping: the pipeline failed: {}", pipeline.failure());
+        notifier.stopping();
+        pipeline.stop();
+        server.stop();
+        return 1;
       }
       if (options.max_poses && pipeline.poses_published() >= options.max_poses) break;
       if (options.exit_at_end && pipeline.status().state == "finished") {

@@ -26,6 +26,8 @@ struct DaemonOptions {
   std::optional<int> json_port;          // publish.json_port
   std::optional<int> websocket_port;     // publish.websocket_port
   std::optional<std::string> log_level;  // logging.level
+  std::optional<std::string> vmc;        // "HOST:PORT": vmc.enabled, vmc.host, vmc.port
+  bool no_vmc = false;                   // vmc.enabled false (tests: never the default port)
   // Exit after this many poses (tests, benchmarks); 0 = run until a signal or end of stream.
   uint64_t max_poses = 0;
   // Exit when a replay ends (default) or keep serving status until a signal.

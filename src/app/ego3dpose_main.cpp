@@ -4,6 +4,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include <ego3dpose/core/config_reader.hpp>
+
 #include "commands.hpp"
 
 int main(int argc, char** argv) {
@@ -30,6 +32,10 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const ego3dpose::ConfigError& e) {
+    // A bad config, rig or calibration file: exit 2, as ego3dposed does.
+    std::cerr << "ego3dpose: " << e.what() << "\n";
+    return 2;
   } catch (const std::exception& e) {
     std::cerr << "ego3dpose: " << e.what() << "\n";
     return 1;

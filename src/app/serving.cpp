@@ -3,7 +3,36 @@
 #include <algorithm>
 #include <cmath>
 
+#include <fmt/format.h>
+
+#include <ego3dpose/pipeline/pipeline.hpp>
+
 namespace ego3dpose::app {
+
+namespace {
+// Further from the pelvis than any joint of a standing, reaching or lying adult gets (a 2.1 m
+// person's raised fingertips are ~1.3 m away): beyond it the network output is not a body.
+constexpr float kMaxJointDistanceM = 2.5f;
+}  // namespace
+
+std::optional<std::string> implausible_pose(const PoseFrame& pose) {
+  for (size_t j = 0; j < pose.joints_m.size() / 3; ++j) {
+    const float x = pose.joints_m[3 * j], y = pose.joints_m[3 * j + 1],
+                z = pose.joints_m[3 * j + 2];
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) {
+      return fmt::format("joint {} is not finite", j);
+    }
+    const float distance = std::sqrt(x * x + y * y + z * z);
+    if (distance > kMaxJointDistanceM) {
+      return fmt::format("joint {} is {:.1f} m from the pelvis", j, distance);
+    }
+  }
+  for (float v : pose.limb_directions) {
+    if (!std::isfinite(v)) return std::string("a limb direction is not finite");
+  }
+  if (!std::isfinite(pose.confidence)) return std::string("the confidence is not finite");
+  return std::nullopt;
+}
 
 void EstimatorModel::estimate(const float* input, PoseFrame& out) {
   const model::PoseEstimate e = estimator_.estimate(input);
@@ -27,6 +56,15 @@ void EstimatorModel::estimate(const float* input, PoseFrame& out) {
     confidence = sum / static_cast<float>(e.limb_norms.size());
   }
   out.confidence = confidence;
+  if (const auto why = implausible_pose(out)) {
+    out.valid = false;
+    out.confidence = 0.0f;
+    std::string suffix;
+    if (invalid_log_.allow(pipeline::monotonic_now_ns(), suffix)) {
+      log::get("model")->warn("frame {}: the network's pose is not a body ({}); sent as invalid{}",
+                              out.sequence, *why, suffix);
+    }
+  }
   if (smoother_) smoother_->apply(out);
 }
 

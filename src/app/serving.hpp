@@ -3,7 +3,9 @@
 // daemon and `ego3dpose bench pipeline`.
 
 #include <optional>
+#include <string>
 
+#include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/one_euro.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
@@ -13,8 +15,13 @@
 
 namespace ego3dpose::app {
 
+// Why a network output cannot be a body (a non-finite value, a joint further from the pelvis
+// than any body reaches), or nullopt when it can. Such a pose goes out with valid = false.
+std::optional<std::string> implausible_pose(const PoseFrame& pose);
+
 // The network behind the pipeline's interface, with the temporal smoothing when enabled (every
-// publisher then sends smoothed joints).
+// publisher then sends smoothed joints). An implausible output is marked invalid (clients see
+// valid: false, VMC holds the last good pose, the smoother restarts) and logged, rate-limited.
 class EstimatorModel final : public pipeline::PoseModel {
  public:
   explicit EstimatorModel(model::PoseEstimator& estimator, const SmoothingConfig& smoothing = {})
@@ -26,6 +33,7 @@ class EstimatorModel final : public pipeline::PoseModel {
  private:
   model::PoseEstimator& estimator_;
   std::optional<PoseSmoother> smoother_;
+  log::Limiter invalid_log_;
 };
 
 class ServerSink final : public pipeline::PoseSink {

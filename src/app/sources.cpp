@@ -1,5 +1,7 @@
 #include "sources.hpp"
 
+#include <fmt/format.h>
+
 #include <ego3dpose/capture/replay.hpp>
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
@@ -8,6 +10,28 @@
 #include <ego3dpose/sim/synth.hpp>
 
 namespace ego3dpose::app {
+
+void check_source_matches_rig(const AppConfig& config, const std::string& config_file) {
+  const capture::CaptureConfig& c = config.capture;
+  const bool sbs = c.source == capture::SourceKind::kV4l2SideBySide;
+  if (!sbs && c.source != capture::SourceKind::kV4l2Pair) return;
+  const StereoRig rig = load_rig(config.rig);
+  const int eye_width = sbs ? c.width / 2 : c.width;
+  const std::string frames =
+      sbs ? fmt::format("capture.width x capture.height {}x{} (v4l2_sbs: two {}x{} eyes)", c.width,
+                        c.height, eye_width, c.height)
+          : fmt::format("capture.width x capture.height {}x{} (v4l2_pair: each camera's frame)",
+                        c.width, c.height);
+  for (const auto* camera : {rig.left.get(), rig.right.get()}) {
+    if (camera->width() == eye_width && camera->height() == c.height) continue;
+    throw ConfigError(fmt::format(
+        "{}: {} does not match rig '{}' ({}), whose {} camera is calibrated at {}x{}: no frame "
+        "could be used. Set capture.width/height to the mode the rig was calibrated in, or "
+        "point `rig` at your cameras' calibration (docs/cameras.md)",
+        config_file, frames, rig.name, config.rig, camera == rig.left.get() ? "left" : "right",
+        camera->width(), camera->height()));
+  }
+}
 
 SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys) {
   SourceSetup setup;

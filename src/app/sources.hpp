@@ -18,6 +18,12 @@ struct SourceSetup {
   StereoRig rig;
 };
 
+// For camera sources (v4l2_pair, v4l2_sbs): the size of one eye's image that capture.width and
+// capture.height give must be the size the rig's cameras were calibrated at, or no frame would
+// ever preprocess. Loads the rig and throws ConfigError naming both files, the keys and both
+// sizes (`config_file` is only for the message). Other sources bring their own image size.
+void check_source_matches_rig(const AppConfig& config, const std::string& config_file);
+
 // Throws ConfigError / std::runtime_error naming the file or device when it cannot be built.
 // V4L2 sources make their system calls through `sys` (the kernel's; tests pass an emulation).
 SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys);

@@ -21,17 +21,6 @@ int wait_ms(int64_t ns) {
 
 }  // namespace
 
-bool LogLimiter::allow(int64_t now_ns, uint64_t& suppressed) {
-  if (last_ns_ != INT64_MIN && now_ns - last_ns_ < interval_ns_) {
-    ++held_;
-    return false;
-  }
-  suppressed = held_;
-  held_ = 0;
-  last_ns_ = now_ns;
-  return true;
-}
-
 V4l2Source::V4l2Source(const CaptureConfig& config, Syscalls& sys)
     : config_(config),
       sys_(sys),
@@ -80,11 +69,7 @@ DropCounters V4l2Source::counters() const {
 }
 
 bool V4l2Source::may_log(LogKind kind, int64_t now_ns, std::string& suffix) {
-  uint64_t suppressed = 0;
-  if (!limiters_[static_cast<size_t>(kind)].allow(now_ns, suppressed)) return false;
-  suffix =
-      suppressed ? fmt::format(" ({} similar messages suppressed)", suppressed) : std::string();
-  return true;
+  return limiters_[static_cast<size_t>(kind)].allow(now_ns, suffix);
 }
 
 int64_t V4l2Source::pair_tolerance_ns() const {
@@ -306,18 +291,20 @@ std::optional<int64_t> V4l2Source::accept_timestamp(Eye& eye, int64_t raw_timest
       if (++eye.bad_timestamps_in_row < config_.timestamp_resync_frames) {
         std::string suffix;
         if (may_log(LogKind::kTimestamp, now_ns, suffix)) {
-          logger_->warn("'{}': timestamp {} ms before where the frame count puts it; frame "
-                        "dropped{}",
-                        eye.device->path(), -jump / 1'000'000, suffix);
+          logger_->warn(
+              "'{}': timestamp {} ms before where the frame count puts it; frame "
+              "dropped{}",
+              eye.device->path(), -jump / 1'000'000, suffix);
         }
         return std::nullopt;
       }
       // Re-anchor: the new timeline continues the old one where the frame count puts it.
       eye.clock_correction_ns -= jump;
       timestamp = predicted;
-      logger_->warn("'{}': timestamps off for {} frames in a row; moved the new timeline by {:+} ms "
-                    "onto the old one",
-                    eye.device->path(), eye.bad_timestamps_in_row, -jump / 1'000'000);
+      logger_->warn(
+          "'{}': timestamps off for {} frames in a row; moved the new timeline by {:+} ms "
+          "onto the old one",
+          eye.device->path(), eye.bad_timestamps_in_row, -jump / 1'000'000);
       if (timestamp <= eye.last_timestamp_ns) timestamp = eye.last_timestamp_ns + 1;
     } else if (driver_clock) {
       // Follow the device's real rate (auto-exposure lowers it in the dark), ignoring gaps.
@@ -388,9 +375,8 @@ void V4l2Source::handle_buffer(int eye_index, DriverBufferLease& buffer, int64_t
   // Only a MONOTONIC driver clock can be compared across devices; otherwise use arrival time.
   const bool monotonic =
       (buffer.flags() & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
-  const std::optional<int64_t> accepted =
-      accept_timestamp(eye, monotonic ? buffer.timestamp_ns() : now_ns, buffer.sequence(), monotonic,
-                       now_ns);
+  const std::optional<int64_t> accepted = accept_timestamp(
+      eye, monotonic ? buffer.timestamp_ns() : now_ns, buffer.sequence(), monotonic, now_ns);
   if (!accepted) {
     count(Counter::kBadTimestamp);
     return;
@@ -454,10 +440,10 @@ void V4l2Source::note_unpaired_head() {
   const int64_t lag_b = pb.arrival_ns - (pb.timestamp_ns + pair_shift_ns_[1]);
   const int64_t offset = lag_b - lag_a;  // add to b's time to put it on a's timeline
   if (std::llabs(offset) <= pair_tolerance_ns()) return;
-  logger_->warn("'{}' and '{}' have not paired for {} frames: their clocks differ by {:+} ms; "
-                "pairing with that offset",
-                a.device->path(), b.device->path(), config_.timestamp_resync_frames,
-                offset / 1'000'000);
+  logger_->warn(
+      "'{}' and '{}' have not paired for {} frames: their clocks differ by {:+} ms; "
+      "pairing with that offset",
+      a.device->path(), b.device->path(), config_.timestamp_resync_frames, offset / 1'000'000);
   // A correct clock stamps its frames a little before they arrive; keep the eye nearer to that.
   if (std::llabs(lag_a) <= std::llabs(lag_b)) {
     pair_shift_ns_[1] += offset;

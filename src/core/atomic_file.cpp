@@ -1,13 +1,13 @@
-#include <ego3dpose/core/atomic_file.hpp>
-
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <ego3dpose/core/atomic_file.hpp>
 
 namespace ego3dpose {
 namespace {

@@ -1,12 +1,13 @@
-#include <ego3dpose/core/calibration_io.hpp>
-
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
-#include <ego3dpose/core/atomic_file.hpp>
 #include <yaml-cpp/yaml.h>
+
+#include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/calibration_io.hpp>
 
 namespace ego3dpose {
 namespace {
@@ -23,6 +24,13 @@ std::string read_text(const std::string& path) {
   throw CalibrationError(path + ": " + field + " " + what);
 }
 
+// With the line: "file:line: field what" (line 0: unknown, left out).
+[[noreturn]] void bad(const std::string& path, int line, const std::string& field,
+                      const std::string& what) {
+  if (line <= 0) bad(path, field, what);
+  throw CalibrationError(path + ":" + std::to_string(line) + ": " + field + " " + what);
+}
+
 std::vector<double> json_numbers(const nlohmann::json& doc, const std::string& path,
                                  const char* field, size_t min_size, size_t exact_size = 0) {
   if (!doc.contains(field)) bad(path, field, "is missing");
@@ -35,12 +43,14 @@ std::vector<double> json_numbers(const nlohmann::json& doc, const std::string& p
     if (!std::isfinite(out.back())) bad(path, field, "contains a non-finite number");
   }
   if (exact_size && out.size() != exact_size) {
-    bad(path, field, "needs exactly " + std::to_string(exact_size) + " values, has " +
-                         std::to_string(out.size()));
+    bad(path, field,
+        "needs exactly " + std::to_string(exact_size) + " values, has " +
+            std::to_string(out.size()));
   }
   if (out.size() < min_size) {
-    bad(path, field, "needs at least " + std::to_string(min_size) + " values, has " +
-                         std::to_string(out.size()));
+    bad(path, field,
+        "needs at least " + std::to_string(min_size) + " values, has " +
+            std::to_string(out.size()));
   }
   return out;
 }
@@ -102,6 +112,17 @@ std::unique_ptr<OcamCamera> load_unrealego_calibration(const std::string& path,
   }
   p.convention = name == "unreal_ego_pose" ? OcamCamera::Convention::kUnrealEgo
                                            : OcamCamera::Convention::kOCamCalib;
+  if (const auto problem = camera_parameter_problem(p)) {
+    static const std::map<std::string, std::string> kJsonKey = {
+        {"width", "size"},
+        {"height", "size"},
+        {"center", "image_center"},
+        {"poly_world2cam", "polynomialW2C"},
+        {"poly_cam2world", "polynomialC2W"},
+        {"image_circle_radius", "imageCircleRadius"}};
+    const auto key = kJsonKey.find(problem->key);
+    bad(path, key == kJsonKey.end() ? problem->key : key->second, problem->problem);
+  }
   return make_ocam(p, path);
 }
 
@@ -170,22 +191,40 @@ std::unique_ptr<OcamCamera> load_ocamcalib_txt(const std::string& path) {
   }
   p.height = static_cast<int>(rows[4][0]);
   p.width = static_cast<int>(rows[4][1]);
+  if (const auto problem = camera_parameter_problem(p)) {  // std::stod reads "nan" and "inf"
+    static const std::map<std::string, size_t> kRow = {
+        {"poly_cam2world", 0}, {"poly_world2cam", 1}, {"center", 2}, {"affine", 3}};
+    const auto row = kRow.find(problem->key);
+    const size_t i = row == kRow.end() ? 4 : row->second;
+    throw CalibrationError(where(i) + kFields[i] + ": " + problem->key + " " + problem->problem);
+  }
   return make_ocam(p, path);
 }
 
 namespace {
 
+// The file line of a node of load_opencv_yaml() (yaml-cpp counts from 0); 0 when unknown.
+int line_of(const YAML::Node& node) {
+  return node && node.Mark().line >= 0 ? node.Mark().line + 1 : 0;
+}
+
+std::string scalar_text(const YAML::Node& node) {
+  if (!node.IsScalar())
+    return node.IsSequence() ? "a list" : node.IsMap() ? "a mapping" : "nothing";
+  return node.Scalar();
+}
+
 // FileStorage writes "%YAML:1.0", which YAML 1.2 parsers reject; the rest parses as YAML.
 YAML::Node load_opencv_yaml(const std::string& path) {
   std::string text = read_text(path);
   if (text.rfind("%YAML", 0) == 0) {
-    const auto eol = text.find('\n');
-    text = eol == std::string::npos ? std::string() : text.substr(eol + 1);
+    // Commented out rather than cut, so that yaml-cpp's line numbers stay the file's.
+    text.insert(0, "#");
   }
   try {
     return YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    throw CalibrationError(path + ":" + std::to_string(e.mark.line + 2) +
+    throw CalibrationError(path + ":" + std::to_string(e.mark.line + 1) +
                            ": not valid OpenCV YAML: " + e.msg);
   }
 }
@@ -208,13 +247,14 @@ std::vector<double> opencv_matrix(const YAML::Node& root, const std::string& pat
       }
     }
     if (out.size() != expected) {
-      bad(path, name, "must have " + std::to_string(expected) + " values, has " +
-                          std::to_string(out.size()));
+      bad(path, name,
+          "must have " + std::to_string(expected) + " values, has " + std::to_string(out.size()));
     }
     return out;
   }
   std::string list;
-  for (const char* name : names) list += std::string(list.empty() ? "" : " or ") + name;
+  for (const char* name : names)
+    list += std::string(list.empty() ? "" : " or ") + name;
   bad(path, list, "is missing");
 }
 
@@ -250,7 +290,23 @@ std::unique_ptr<KannalaBrandtCamera> load_opencv_fisheye_yaml(const std::string&
   p.k2 = D[1];
   p.k3 = D[2];
   p.k4 = D[3];
-  if (root["image_circle_radius"]) p.image_circle_radius = root["image_circle_radius"].as<double>();
+  if (const YAML::Node r = root["image_circle_radius"]) {
+    if (!r.IsScalar() || !YAML::convert<double>::decode(r, p.image_circle_radius)) {
+      bad(path, line_of(r), "image_circle_radius",
+          "must be a number, got '" + scalar_text(r) + "'");
+    }
+  }
+  if (const auto problem = camera_parameter_problem(p)) {
+    // The inline names (fx, k, width, ...) of camera_parameter_problem, as this file has them.
+    const std::string& key = problem->key;
+    const std::string field = key == "k"                     ? d_name
+                              : key == "width"               ? std::string("image_width")
+                              : key == "height"              ? std::string("image_height")
+                              : key == "image_circle_radius" ? key
+                                                             : k_name;
+    const std::string value = field == key ? "" : " (" + key + ")";
+    bad(path, line_of(root[field]), field + value, problem->problem);
+  }
   return std::make_unique<KannalaBrandtCamera>(p);
 }
 

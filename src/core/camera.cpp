@@ -1,10 +1,12 @@
-#include <ego3dpose/core/camera.hpp>
-
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include <Eigen/LU>
+
+#include <ego3dpose/core/camera.hpp>
 
 namespace ego3dpose {
 namespace {
@@ -17,7 +19,8 @@ constexpr int kNewtonIterations = 30;
 
 double horner(const std::vector<double>& coefficients, double x) {
   double value = 0.0;
-  for (auto it = coefficients.rbegin(); it != coefficients.rend(); ++it) value = value * x + *it;
+  for (auto it = coefficients.rbegin(); it != coefficients.rend(); ++it)
+    value = value * x + *it;
   return value;
 }
 
@@ -98,7 +101,9 @@ OcamCamera::OcamCamera(const Params& params)
   }
 }
 
-double OcamCamera::rho(double theta) const { return horner(params_.poly_world2cam, theta); }
+double OcamCamera::rho(double theta) const {
+  return horner(params_.poly_world2cam, theta);
+}
 double OcamCamera::drho(double theta) const {
   return horner_derivative(params_.poly_world2cam, theta);
 }
@@ -159,7 +164,9 @@ std::unique_ptr<CameraModel> OcamCamera::transformed(const PixelTransform& t, in
   return out;
 }
 
-std::unique_ptr<CameraModel> OcamCamera::clone() const { return std::make_unique<OcamCamera>(*this); }
+std::unique_ptr<CameraModel> OcamCamera::clone() const {
+  return std::make_unique<OcamCamera>(*this);
+}
 
 std::string OcamCamera::describe() const {
   std::ostringstream s;
@@ -209,7 +216,8 @@ double KannalaBrandtCamera::distort(double theta) const {
 
 double KannalaBrandtCamera::ddistort(double theta) const {
   const double t2 = theta * theta;
-  return 1.0 + t2 * (3 * params_.k1 + t2 * (5 * params_.k2 + t2 * (7 * params_.k3 + 9 * t2 * params_.k4)));
+  return 1.0 + t2 * (3 * params_.k1 +
+                     t2 * (5 * params_.k2 + t2 * (7 * params_.k3 + 9 * t2 * params_.k4)));
 }
 
 Projection KannalaBrandtCamera::project(const Eigen::Vector3d& p_in_cam) const {
@@ -261,11 +269,102 @@ std::unique_ptr<CameraModel> KannalaBrandtCamera::clone() const {
 
 std::string KannalaBrandtCamera::describe() const {
   std::ostringstream s;
-  s << "kannala_brandt " << width_ << "x" << height_ << ", f (" << params_.fx << ", "
-    << params_.fy << ") px, centre (" << params_.cx << ", " << params_.cy << ") px, k ("
-    << params_.k1 << ", " << params_.k2 << ", " << params_.k3 << ", " << params_.k4
-    << "), field of view " << 2 * max_incidence_angle_ * 180 / kPi << " deg";
+  s << "kannala_brandt " << width_ << "x" << height_ << ", f (" << params_.fx << ", " << params_.fy
+    << ") px, centre (" << params_.cx << ", " << params_.cy << ") px, k (" << params_.k1 << ", "
+    << params_.k2 << ", " << params_.k3 << ", " << params_.k4 << "), field of view "
+    << 2 * max_incidence_angle_ * 180 / kPi << " deg";
   return s.str();
+}
+
+namespace {
+
+constexpr int kMaxImageSide = 65536;
+
+std::optional<CameraParameterProblem> size_problem(int width, int height) {
+  if (width < 1 || width > kMaxImageSide)
+    return {{"width", "must be 1.." + std::to_string(kMaxImageSide) + " pixels"}};
+  if (height < 1 || height > kMaxImageSide)
+    return {{"height", "must be 1.." + std::to_string(kMaxImageSide) + " pixels"}};
+  return std::nullopt;
+}
+
+std::string number_text(double v) {
+  std::ostringstream out;
+  out << v;
+  return out.str();
+}
+
+// A principal point or distortion centre may sit off the image, but not by more than the image.
+std::optional<CameraParameterProblem> centre_problem(const char* key, double value, int side) {
+  if (!std::isfinite(value)) return {{key, "is not a finite number (" + number_text(value) + ")"}};
+  if (value < -side || value > 2.0 * side) {
+    return {{key, "is " + number_text(value) + " pixels, outside -" + std::to_string(side) + ".." +
+                      std::to_string(2 * side) + " for a " + std::to_string(side) +
+                      "-pixel image side"}};
+  }
+  return std::nullopt;
+}
+
+std::optional<CameraParameterProblem> finite_problem(const char* key, double value) {
+  if (std::isfinite(value)) return std::nullopt;
+  return {{key, "is not a finite number (" + number_text(value) + ")"}};
+}
+
+std::optional<CameraParameterProblem> shared_problem(int width, int height, double circle,
+                                                     double max_angle) {
+  if (auto s = finite_problem("image_circle_radius", circle)) return s;
+  const double diagonal = std::hypot(width, height);
+  if (circle < 0.0 || circle > diagonal) {
+    return {{"image_circle_radius",
+             "is " + number_text(circle) + " pixels; it must be 0 (none) up to " +
+                 number_text(std::round(diagonal)) + " (the image diagonal)"}};
+  }
+  if (auto s = finite_problem("max_incidence_angle_deg", max_angle)) return s;
+  if (max_angle < 0.0 || max_angle > kPi) {
+    return {{"max_incidence_angle_deg", "is " + number_text(max_angle * 180.0 / kPi) +
+                                            " degrees; it must be 0 (derived) up to 180"}};
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::optional<CameraParameterProblem> camera_parameter_problem(
+    const KannalaBrandtCamera::Params& p) {
+  if (auto s = size_problem(p.width, p.height)) return s;
+  const int largest = std::max(p.width, p.height);
+  for (const auto& [key, f] : {std::pair<const char*, double>{"fx", p.fx}, {"fy", p.fy}}) {
+    if (auto s = finite_problem(key, f)) return s;
+    if (f <= 0.0 || f > 100.0 * largest) {
+      return {{key, "is " + number_text(f) +
+                        " pixels; a focal length must be above 0 and at most " +
+                        std::to_string(100 * largest) + " (100 image sides)"}};
+    }
+  }
+  if (auto s = centre_problem("cx", p.cx, p.width)) return s;
+  if (auto s = centre_problem("cy", p.cy, p.height)) return s;
+  if (auto s = finite_problem("skew", p.skew)) return s;
+  for (double k : {p.k1, p.k2, p.k3, p.k4}) {
+    if (auto s = finite_problem("k", k)) return s;
+  }
+  return shared_problem(p.width, p.height, p.image_circle_radius, p.max_incidence_angle);
+}
+
+std::optional<CameraParameterProblem> camera_parameter_problem(const OcamCamera::Params& p) {
+  if (auto s = size_problem(p.width, p.height)) return s;
+  if (p.poly_world2cam.empty()) return {{"poly_world2cam", "must not be empty"}};
+  for (double v : p.poly_world2cam) {
+    if (auto s = finite_problem("poly_world2cam", v)) return s;
+  }
+  for (double v : p.poly_cam2world) {
+    if (auto s = finite_problem("poly_cam2world", v)) return s;
+  }
+  if (auto s = centre_problem("center", p.center_u, p.width)) return s;
+  if (auto s = centre_problem("center", p.center_v, p.height)) return s;
+  for (double v : {p.c, p.d, p.e}) {
+    if (auto s = finite_problem("affine", v)) return s;
+  }
+  return shared_problem(p.width, p.height, p.image_circle_radius, p.max_incidence_angle);
 }
 
 }  // namespace ego3dpose

@@ -1,21 +1,25 @@
-#include <ego3dpose/core/config_reader.hpp>
-
 #include <cstdint>
 #include <fstream>
 #include <sstream>
 
 #include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
 
 namespace ego3dpose {
 
 std::string yaml_type_name(const YAML::Node& node) {
   switch (node.Type()) {
-    case YAML::NodeType::Null: return "null";
-    case YAML::NodeType::Scalar: return "'" + node.Scalar() + "'";
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Map: return "a mapping";
-    case YAML::NodeType::Undefined: break;
+    case YAML::NodeType::Null:
+      return "null";
+    case YAML::NodeType::Scalar:
+      return "'" + node.Scalar() + "'";
+    case YAML::NodeType::Sequence:
+      return "a list";
+    case YAML::NodeType::Map:
+      return "a mapping";
+    case YAML::NodeType::Undefined:
+      break;
   }
   return "nothing";
 }
@@ -77,7 +81,8 @@ void ConfigReader::apply(const Overrides& overrides) {
       const std::string part = key.substr(start, dot == std::string::npos ? dot : dot - start);
       if (part.empty()) throw ConfigError("command line: '" + key + "' is not a key path");
       if (nodes.back().IsDefined() && !nodes.back().IsMap() && !nodes.back().IsNull()) {
-        throw ConfigError("command line: " + key + ": '" + part + "' is inside a value that is not a mapping");
+        throw ConfigError("command line: " + key + ": '" + part +
+                          "' is inside a value that is not a mapping");
       }
       if (dot == std::string::npos) {
         nodes.back()[part] = parsed;
@@ -131,7 +136,8 @@ bool ConfigReader::has(const std::string& key) const {
 std::vector<std::string> ConfigReader::keys() const {
   std::vector<std::string> out;
   if (!node_.IsMap()) return out;
-  for (const auto& kv : node_) out.push_back(key_text(kv.first, state_->source));
+  for (const auto& kv : node_)
+    out.push_back(key_text(kv.first, state_->source));
   return out;
 }
 
@@ -147,7 +153,8 @@ ConfigReader ConfigReader::child(const std::string& key) {
 void ConfigReader::accept_all() {
   std::vector<std::string> below;
   collect_unknown(node_, path_, below);
-  for (auto& k : below) state_->used.insert(k);
+  for (auto& k : below)
+    state_->used.insert(k);
 }
 
 void ConfigReader::check(bool ok, const std::string& key, const std::string& problem) const {
@@ -198,12 +205,30 @@ namespace {
 
 template <typename T>
 const char* type_word();
-template <> const char* type_word<bool>() { return "true or false"; }
-template <> const char* type_word<int>() { return "an integer"; }
-template <> const char* type_word<int64_t>() { return "an integer"; }
-template <> const char* type_word<double>() { return "a number"; }
-template <> const char* type_word<float>() { return "a number"; }
-template <> const char* type_word<std::string>() { return "a string"; }
+template <>
+const char* type_word<bool>() {
+  return "true or false";
+}
+template <>
+const char* type_word<int>() {
+  return "an integer";
+}
+template <>
+const char* type_word<int64_t>() {
+  return "an integer";
+}
+template <>
+const char* type_word<double>() {
+  return "a number";
+}
+template <>
+const char* type_word<float>() {
+  return "a number";
+}
+template <>
+const char* type_word<std::string>() {
+  return "a string";
+}
 
 template <typename T>
 bool scalar_as(const YAML::Node& value, T& out) {
@@ -218,13 +243,12 @@ bool scalar_as(const YAML::Node& value, T& out) {
 
 }  // namespace
 
-#define EGO3DPOSE_SCALAR_CONVERT(T)                                                           \
-  template <>                                                                                 \
-  void ConfigReader::convert<T>(const std::string& key, const YAML::Node& value, T& out)      \
-      const {                                                                                 \
-    if (!scalar_as(value, out)) {                                                             \
-      fail(key, std::string("must be ") + type_word<T>() + ", got " + yaml_type_name(value)); \
-    }                                                                                         \
+#define EGO3DPOSE_SCALAR_CONVERT(T)                                                              \
+  template <>                                                                                    \
+  void ConfigReader::convert<T>(const std::string& key, const YAML::Node& value, T& out) const { \
+    if (!scalar_as(value, out)) {                                                                \
+      fail(key, std::string("must be ") + type_word<T>() + ", got " + yaml_type_name(value));    \
+    }                                                                                            \
   }
 EGO3DPOSE_SCALAR_CONVERT(bool)
 EGO3DPOSE_SCALAR_CONVERT(int)
@@ -242,8 +266,8 @@ void ConfigReader::convert<std::vector<double>>(const std::string& key, const YA
   for (size_t i = 0; i < value.size(); ++i) {
     double x = 0.0;
     if (!scalar_as(value[i], x)) {
-      fail(key, "element " + std::to_string(i) + " must be a number, got " +
-                    yaml_type_name(value[i]));
+      fail(key,
+           "element " + std::to_string(i) + " must be a number, got " + yaml_type_name(value[i]));
     }
     result.push_back(x);
   }
@@ -259,8 +283,8 @@ void ConfigReader::convert<std::vector<std::string>>(const std::string& key,
   for (size_t i = 0; i < value.size(); ++i) {
     std::string x;
     if (!scalar_as(value[i], x)) {
-      fail(key, "element " + std::to_string(i) + " must be a string, got " +
-                    yaml_type_name(value[i]));
+      fail(key,
+           "element " + std::to_string(i) + " must be a string, got " + yaml_type_name(value[i]));
     }
     result.push_back(x);
   }
@@ -273,7 +297,8 @@ void ConfigReader::convert<Float3>(const std::string& key, const YAML::Node& val
   std::vector<double> v;
   convert(key, value, v);
   if (v.size() != 3) fail(key, "must have 3 elements, got " + std::to_string(v.size()));
-  for (size_t i = 0; i < 3; ++i) out[i] = static_cast<float>(v[i]);
+  for (size_t i = 0; i < 3; ++i)
+    out[i] = static_cast<float>(v[i]);
 }
 
 template <>

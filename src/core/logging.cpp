@@ -1,12 +1,12 @@
-#include <ego3dpose/core/logging.hpp>
-
 #include <mutex>
 
+#include <fmt/format.h>
 #include <spdlog/cfg/env.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/logging.hpp>
 
 namespace ego3dpose {
 
@@ -28,7 +28,8 @@ void LoggingConfig::load(ConfigReader& reader) {
 YAML::Node LoggingConfig::to_yaml() const {
   YAML::Node node;
   node["level"] = level;
-  for (const auto& [module, value] : modules) node["modules"][module] = value;
+  for (const auto& [module, value] : modules)
+    node["modules"][module] = value;
   return node;
 }
 
@@ -72,6 +73,25 @@ void configure(const LoggingConfig& config) {
     logger->set_level(level_for(config, logger->name()));
   });
   spdlog::cfg::load_env_levels();
+}
+
+bool Limiter::allow(int64_t now_ns, uint64_t& suppressed) {
+  if (last_ns_ != INT64_MIN && now_ns - last_ns_ < interval_ns_) {
+    ++held_;
+    return false;
+  }
+  suppressed = held_;
+  held_ = 0;
+  last_ns_ = now_ns;
+  return true;
+}
+
+bool Limiter::allow(int64_t now_ns, std::string& suffix) {
+  uint64_t suppressed = 0;
+  if (!allow(now_ns, suppressed)) return false;
+  suffix =
+      suppressed ? fmt::format(" ({} similar messages suppressed)", suppressed) : std::string();
+  return true;
 }
 
 }  // namespace log

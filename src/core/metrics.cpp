@@ -1,9 +1,9 @@
-#include <ego3dpose/core/metrics.hpp>
-
 #include <stdexcept>
 
 #include <Eigen/LU>
 #include <Eigen/SVD>
+
+#include <ego3dpose/core/metrics.hpp>
 
 namespace ego3dpose::metrics {
 namespace {
@@ -17,7 +17,9 @@ void require_same_shape(const Pose& a, const Pose& b) {
   }
 }
 
-double sign(double x) { return static_cast<double>((x > 0.0) - (x < 0.0)); }
+double sign(double x) {
+  return static_cast<double>((x > 0.0) - (x < 0.0));
+}
 
 }  // namespace
 
@@ -106,16 +108,21 @@ ErrorSummary MetricAccumulator::summarise(const Sums& sums) {
   const double n = static_cast<double>(sums.frames);
   out.mpjpe_mm = sums.mpjpe / n;
   out.pa_mpjpe_mm = sums.pa_mpjpe / n;
-  for (double v : sums.per_joint) out.per_joint_mm.push_back(v / n);
-  for (double v : sums.per_joint_pa) out.per_joint_pa_mm.push_back(v / n);
+  for (double v : sums.per_joint)
+    out.per_joint_mm.push_back(v / n);
+  for (double v : sums.per_joint_pa)
+    out.per_joint_pa_mm.push_back(v / n);
   return out;
 }
 
-ErrorSummary MetricAccumulator::overall() const { return summarise(overall_); }
+ErrorSummary MetricAccumulator::overall() const {
+  return summarise(overall_);
+}
 
 std::map<std::string, ErrorSummary> MetricAccumulator::per_category() const {
   std::map<std::string, ErrorSummary> out;
-  for (const auto& [name, sums] : categories_) out[name] = summarise(sums);
+  for (const auto& [name, sums] : categories_)
+    out[name] = summarise(sums);
   return out;
 }
 

@@ -1,5 +1,3 @@
-#include <ego3dpose/core/rig.hpp>
-
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +8,7 @@
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/core/calibration_io.hpp>
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/rig.hpp>
 
 namespace ego3dpose {
 namespace {
@@ -39,8 +38,7 @@ std::unique_ptr<CameraModel> load_camera_inline(ConfigReader& cam) {
     double max_deg = 0.0;
     cam.get("max_incidence_angle_deg", max_deg);
     p.max_incidence_angle = max_deg * kDegToRad;
-    cam.check(p.width > 0 && p.height > 0, "width", "and height must be positive");
-    cam.check(p.fx != 0.0 && p.fy != 0.0, "fx", "and fy must be non-zero");
+    if (const auto problem = camera_parameter_problem(p)) cam.fail(problem->key, problem->problem);
     return std::make_unique<KannalaBrandtCamera>(p);
   }
   if (model == "ocam") {
@@ -73,8 +71,7 @@ std::unique_ptr<CameraModel> load_camera_inline(ConfigReader& cam) {
     double max_deg = 0.0;
     cam.get("max_incidence_angle_deg", max_deg);
     p.max_incidence_angle = max_deg * kDegToRad;
-    cam.check(p.width > 0 && p.height > 0, "width", "and height must be positive");
-    cam.check(!p.poly_world2cam.empty(), "poly_world2cam", "must not be empty");
+    if (const auto problem = camera_parameter_problem(p)) cam.fail(problem->key, problem->problem);
     std::unique_ptr<CameraModel> out = std::make_unique<OcamCamera>(p);
     if (cam.has("pixel_transform")) {
       ConfigReader t = cam.child("pixel_transform");
@@ -127,6 +124,10 @@ Eigen::Isometry3d load_pose(ConfigReader& pose) {
   std::vector<double> t{0, 0, 0};
   pose.get("translation", t);
   pose.check(t.size() == 3, "translation", "must be [x, y, z] in metres");
+  for (double v : t) {
+    pose.check(std::isfinite(v) && std::abs(v) <= 10.0, "translation",
+               "must be finite and within 10 m of the device frame's origin");
+  }
   T.translation() = Eigen::Vector3d(t[0], t[1], t[2]);
   const bool has_q = pose.has("rotation_wxyz");
   const bool has_m = pose.has("rotation_matrix");
@@ -153,9 +154,9 @@ Eigen::Isometry3d load_pose(ConfigReader& pose) {
         R(r, c) = value;
       }
     }
-    pose.check((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-4 &&
-                   R.determinant() > 0,
-               "rotation_matrix", "must be a rotation (orthonormal, determinant +1)");
+    pose.check(
+        (R * R.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-4 && R.determinant() > 0,
+        "rotation_matrix", "must be a rotation (orthonormal, determinant +1)");
     T.linear() = R;
   }
   return T;
@@ -187,8 +188,7 @@ void emit_camera(YAML::Emitter& out, const CameraModel& camera) {
     out << YAML::Key << "poly_world2cam" << YAML::Value << YAML::Flow << p.poly_world2cam;
     out << YAML::Key << "center" << YAML::Value << YAML::Flow
         << std::vector<double>{p.center_u, p.center_v};
-    out << YAML::Key << "affine" << YAML::Value << YAML::Flow
-        << std::vector<double>{p.c, p.d, p.e};
+    out << YAML::Key << "affine" << YAML::Value << YAML::Flow << std::vector<double>{p.c, p.d, p.e};
     out << YAML::Key << "image_circle_radius" << YAML::Value << p.image_circle_radius;
     out << YAML::Key << "max_incidence_angle_deg" << YAML::Value
         << oc->max_incidence_angle() / kDegToRad;

@@ -1,6 +1,6 @@
-#include <ego3dpose/core/skeleton.hpp>
-
 #include <stdexcept>
+
+#include <ego3dpose/core/skeleton.hpp>
 
 namespace ego3dpose {
 
@@ -15,7 +15,8 @@ Skeleton::Skeleton(std::string name, std::vector<Joint> joints, int first_heatma
                                   "; parents must come before their children");
     }
   }
-  for (int j = first_heatmap_joint; j < num_joints(); ++j) heatmap_joints_.push_back(j);
+  for (int j = first_heatmap_joint; j < num_joints(); ++j)
+    heatmap_joints_.push_back(j);
   for (int j = first_limb_child; j < num_joints(); ++j) {
     limbs_.push_back(Limb{joints_[static_cast<size_t>(j)].parent, j});
   }
@@ -24,7 +25,8 @@ Skeleton::Skeleton(std::string name, std::vector<Joint> joints, int first_heatma
 std::vector<int> Skeleton::parents() const {
   std::vector<int> out;
   out.reserve(joints_.size());
-  for (const auto& j : joints_) out.push_back(j.parent);
+  for (const auto& j : joints_)
+    out.push_back(j.parent);
   return out;
 }
 

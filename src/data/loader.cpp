@@ -3,6 +3,7 @@
 #include <numeric>
 #include <random>
 
+#include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include <ego3dpose/core/logging.hpp>
@@ -79,6 +80,7 @@ DatasetSource::DatasetSource(std::string root, std::vector<FrameRef> frames, Sou
     const StereoRig rig = load_rig(rig_path);
     cameras_[0] = rig.left->clone();
     cameras_[1] = rig.right->clone();
+    rig_path_ = rig_path;
   }
 }
 
@@ -104,7 +106,21 @@ StereoSample DatasetSource::load(size_t index) const {
     if (image.empty()) throw DatasetError(path + ": missing or not a decodable image");
     std::unique_ptr<CameraModel> fallback;
     const CameraModel* camera = cameras_[i].get();
-    if (!camera || camera->width() != image.cols || camera->height() != image.rows) {
+    if (camera && (camera->width() != image.cols || camera->height() != image.rows)) {
+      // Serving crops with the rig's camera; a stand-in here would train on other crops.
+      throw DatasetError(fmt::format(
+          "{}: the image is {}x{} but the {} camera of rig {} is {}x{}: it is not the rig these "
+          "images were taken with (give the right rig, or fix the dataset's rig.yaml)",
+          path, image.cols, image.rows, v == 0 ? "left" : "right", rig_path_, camera->width(),
+          camera->height()));
+    }
+    if (!camera) {
+      if (!told_uncalibrated_.exchange(true)) {
+        log::get("data")->warn(
+            "{}: no rig.yaml and no rig given: crops are centred on each image, not on a "
+            "calibrated principal point",
+            root_);
+      }
       fallback = centred_model(image.cols, image.rows);
       camera = fallback.get();
     }

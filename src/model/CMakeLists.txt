@@ -1,8 +1,12 @@
 # src/model uses libtorch and core only (no OpenCV), so it also builds against a CUDA libtorch.
-# Two libraries: model_format (the torch-free model config and checkpoint container, built in
-# every build, the sanitizer and fuzz builds included) and model (the networks, training,
-# inference; left out of those builds unless EGO3DPOSE_SANITIZE_TORCH, since Debian's libtorch
-# is not built with sanitizers).
+# Three libraries:
+# - model_format: the torch-free model config and checkpoint container, built in every build,
+#   the sanitizer and fuzz builds included;
+# - model: what serving needs (the networks, checkpoints, the estimator, the lifter);
+# - model_train: what the tools add (training, losses, the optimiser, the benchmark).
+# The last two are left out of the sanitizer builds unless EGO3DPOSE_SANITIZE_TORCH (Debian's
+# libtorch is not built with sanitizers), and that build makes only the daemon's, so the split
+# keeps training code out of the daemon and out of the sanitizer build's compile time.
 set(model_format_sources ${CMAKE_CURRENT_SOURCE_DIR}/model_config.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp)
 ego3dpose_module(model_format
@@ -22,9 +26,16 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp PR
 if(NOT EGO3DPOSE_WITH_TORCH)
   return()
 endif()
-file(GLOB model_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(REMOVE_ITEM model_sources ${model_format_sources})
+set(model_serving_sources checkpoint.cpp networks.cpp pose_estimator.cpp geometric_lifter.cpp
+    lifter_geometry.cpp)
+list(TRANSFORM model_serving_sources PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
+file(GLOB model_train_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+list(REMOVE_ITEM model_train_sources ${model_format_sources} ${model_serving_sources})
 ego3dpose_module(model
-  SOURCES ${model_sources}
+  SOURCES ${model_serving_sources}
   PUBLIC_DEPS ego3dpose::model_format ego3dpose::core ego3dpose::torch
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+ego3dpose_module(model_train
+  SOURCES ${model_train_sources}
+  PUBLIC_DEPS ego3dpose::model
   PRIVATE_DEPS nlohmann_json::nlohmann_json)

@@ -10,7 +10,6 @@
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 
-
 namespace ego3dpose::model {
 
 namespace {

@@ -69,7 +69,8 @@ const json& field(const json& object, const char* key, const std::string& what) 
 
 std::string string_field(const json& object, const char* key, const std::string& what) {
   const json& v = field(object, key, what);
-  if (!v.is_string()) throw CheckpointError(what + ": checkpoint field '" + key + "' is not a string");
+  if (!v.is_string())
+    throw CheckpointError(what + ": checkpoint field '" + key + "' is not a string");
   return v.get<std::string>();
 }
 
@@ -115,8 +116,9 @@ std::string encode_header(const CheckpointInfo& info,
   meta["training_config"] = info.training_config;
   json list = json::array();
   for (const auto& [name, bytes] : sections) {
-    list.push_back(
-        {{"name", name}, {"bytes", bytes.size()}, {"fnv1a64", fnv1a64(bytes.data(), bytes.size())}});
+    list.push_back({{"name", name},
+                    {"bytes", bytes.size()},
+                    {"fnv1a64", fnv1a64(bytes.data(), bytes.size())}});
   }
   meta["sections"] = list;
   const std::string meta_text = meta.dump(2);

@@ -1,15 +1,15 @@
-#include <ego3dpose/pipeline/euroc_replay.hpp>
-
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/data/euroc.hpp>
+#include <ego3dpose/pipeline/euroc_replay.hpp>
 
 namespace ego3dpose::pipeline {
 
 EurocReplay make_euroc_replay(const capture::CaptureConfig& config, capture::Clock& clock) {
   data::EurocSequence sequence = data::read_euroc(config.replay_path);
   if (sequence.unpaired > 0) {
-    log::get("pipeline")->warn("{}: {} images have no partner in the other camera; skipped",
-                               config.replay_path, sequence.unpaired);
+    log::get("pipeline")
+        ->warn("{}: {} images have no partner in the other camera; skipped", config.replay_path,
+               sequence.unpaired);
   }
   capture::FolderReplaySource::Options options;
   options.folder = config.replay_path;

@@ -1,13 +1,11 @@
-#include <ego3dpose/pipeline/pipeline.hpp>
-
-#include <time.h>
-
 #include <fmt/format.h>
+#include <time.h>
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/capture/mjpeg.hpp>
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/pipeline/pipeline.hpp>
 #include <ego3dpose/pipeline/systemd_notify.hpp>
 
 namespace ego3dpose::pipeline {
@@ -34,6 +32,9 @@ void PipelineConfig::load(ConfigReader& reader) {
                "must be between 16 and 1000000 samples");
   reader.get("pose_pool", pose_pool);
   reader.check(pose_pool >= 2 && pose_pool <= 1024, "pose_pool", "must be between 2 and 1024");
+  reader.get("max_consecutive_errors", max_consecutive_errors);
+  reader.check(max_consecutive_errors >= 1 && max_consecutive_errors <= 1000000,
+               "max_consecutive_errors", "must be between 1 and 1000000");
 }
 
 YAML::Node PipelineConfig::to_yaml() const {
@@ -42,6 +43,7 @@ YAML::Node PipelineConfig::to_yaml() const {
   node["status_period_ms"] = status_period_ms;
   node["latency_window"] = latency_window;
   node["pose_pool"] = pose_pool;
+  node["max_consecutive_errors"] = max_consecutive_errors;
   return node;
 }
 
@@ -57,21 +59,27 @@ Pipeline::Pipeline(capture::FrameSource& source, preproc::StereoPreprocessor& pr
       input_(preprocessor.output_floats()),
       latency_(static_cast<size_t>(config.latency_window)) {
   poses_.reserve(static_cast<size_t>(config.pose_pool));
-  for (int i = 0; i < config.pose_pool; ++i) poses_.push_back(std::make_shared<PoseFrame>());
+  for (int i = 0; i < config.pose_pool; ++i)
+    poses_.push_back(std::make_shared<PoseFrame>());
   status_.source = source_.describe();
 }
 
-Pipeline::~Pipeline() { stop(); }
+Pipeline::~Pipeline() {
+  stop();
+}
 
 capture::StartResult Pipeline::start() {
   auto started = source_.start();
   if (!started.ok) return started;
   stop_requested_ = false;
   end_of_stream_ = false;
+  failed_ = false;
+  consecutive_errors_ = 0;
   running_ = true;
   {
     std::lock_guard<std::mutex> lock(status_mutex_);
     status_.state = "running";
+    failure_.clear();
   }
   capture_thread_ = std::thread([this] { capture_loop(); });
   inference_thread_ = std::thread([this] { inference_loop(); });
@@ -92,7 +100,36 @@ void Pipeline::stop() {
 
 void Pipeline::wait_until_finished() {
   std::unique_lock<std::mutex> lock(finished_mutex_);
-  finished_cv_.wait(lock, [this] { return end_of_stream_.load() || !running_.load(); });
+  finished_cv_.wait(lock,
+                    [this] { return end_of_stream_.load() || failed_.load() || !running_.load(); });
+}
+
+std::string Pipeline::failure() const {
+  std::lock_guard<std::mutex> lock(status_mutex_);
+  return failure_;
+}
+
+void Pipeline::fail(const std::string& why) {
+  {
+    std::lock_guard<std::mutex> lock(status_mutex_);
+    if (failure_.empty()) failure_ = why;
+  }
+  if (!failed_.exchange(true)) log::get("pipeline")->error("pipeline failed: {}", why);
+  stop_requested_ = true;  // the capture thread ends; inference finishes with state "failed"
+  std::lock_guard<std::mutex> lock(finished_mutex_);
+  finished_cv_.notify_all();
+}
+
+void Pipeline::note_frame_error(uint64_t sequence, const char* what) {
+  errors_.fetch_add(1, std::memory_order_relaxed);
+  ++consecutive_errors_;
+  std::string suffix;
+  if (error_log_.allow(monotonic_now_ns(), suffix)) {
+    log::get("pipeline")->error("frame {} failed: {}; skipped{}", sequence, what, suffix);
+  }
+  if (consecutive_errors_ >= config_.max_consecutive_errors) {
+    fail(fmt::format("{} frames in a row failed, the last with: {}", consecutive_errors_, what));
+  }
 }
 
 void Pipeline::note_capture_status(const capture::NextResult& result) {
@@ -102,7 +139,8 @@ void Pipeline::note_capture_status(const capture::NextResult& result) {
       log::get("pipeline")->warn("no signal from {}: {}", source_.describe(), result.message);
     }
   } else if (result.status == capture::FrameStatus::kOk) {
-    if (no_signal_.exchange(false)) log::get("pipeline")->info("signal back from {}", source_.describe());
+    if (no_signal_.exchange(false))
+      log::get("pipeline")->info("signal back from {}", source_.describe());
   }
 }
 
@@ -110,7 +148,13 @@ void Pipeline::capture_loop() {
   const auto timeout = std::chrono::milliseconds(config_.frame_timeout_ms);
   while (!stop_requested_.load()) {
     capture_heartbeat_ns_ = monotonic_now_ns();
-    capture::NextResult result = source_.next(timeout);
+    capture::NextResult result;
+    try {
+      result = source_.next(timeout);
+    } catch (const std::exception& e) {
+      fail(fmt::format("{} threw: {}", source_.describe(), e.what()));
+      break;
+    }
     note_capture_status(result);
     if (result.status == capture::FrameStatus::kOk) {
       frames_in_.fetch_add(1, std::memory_order_relaxed);
@@ -118,7 +162,7 @@ void Pipeline::capture_loop() {
     } else if (result.status == capture::FrameStatus::kEndOfStream) {
       break;
     } else if (result.status == capture::FrameStatus::kError) {
-      log::get("pipeline")->error("{} failed: {}", source_.describe(), result.message);
+      fail(fmt::format("{} failed: {}", source_.describe(), result.message));
       break;
     }
   }
@@ -136,6 +180,7 @@ void Pipeline::inference_loop() {
     } else if (slot_.closed()) {
       break;
     }
+    if (failed_.load()) break;
     maybe_report(monotonic_now_ns());
     // Ping the watchdog only while both threads are making progress: a capture thread stuck in
     // an ioctl (it always returns within its timeout otherwise) stops the pings.
@@ -150,7 +195,7 @@ void Pipeline::inference_loop() {
   maybe_report(monotonic_now_ns(), true);
   {
     std::lock_guard<std::mutex> lock(status_mutex_);
-    status_.state = stop_requested_.load() ? "stopping" : "finished";
+    status_.state = failed_.load() ? "failed" : stop_requested_.load() ? "stopping" : "finished";
   }
   std::lock_guard<std::mutex> lock(finished_mutex_);
   finished_cv_.notify_all();
@@ -167,22 +212,43 @@ std::shared_ptr<PoseFrame> Pipeline::free_pose() {
   }
   // Every pose is still held (a sink keeps them too long): grow rather than overwrite one a
   // client is reading. Rare, and logged.
-  log::get("pipeline")->warn("all {} pose frames are held by publishers; adding one", poses_.size());
+  log::get("pipeline")
+      ->warn("all {} pose frames are held by publishers; adding one", poses_.size());
   poses_.push_back(std::make_shared<PoseFrame>());
   return poses_.back();
 }
 
 bool Pipeline::process(capture::StereoFrame&& frame) {
+  // Any stage may throw (libtorch, OpenCV, a sink): the frame is skipped and counted, and the
+  // thread lives on; only a run of failures ends the pipeline (note_frame_error).
+  const uint64_t sequence = frame.sequence;
+  try {
+    const bool published = process_frame(std::move(frame));
+    if (published) consecutive_errors_ = 0;
+    return published;
+  } catch (const std::exception& e) {
+    note_frame_error(sequence, e.what());
+  } catch (...) {
+    note_frame_error(sequence, "unknown exception");
+  }
+  return false;
+}
+
+bool Pipeline::process_frame(capture::StereoFrame&& frame) {
   const int64_t dequeued = monotonic_now_ns();
   int failed_eye = -1;
   const auto status = preprocessor_.run(frame.left, frame.right, preproc::ChannelOrder::kBgr,
                                         input_.data(), &failed_eye);
   if (status != preproc::Status::kOk) {
     rejected_.fetch_add(1, std::memory_order_relaxed);
-    const cv::Mat& bad = failed_eye == 0 ? frame.left : frame.right;
-    log::get("pipeline")->warn("frame {} rejected ({} eye): {}", frame.sequence,
-                               failed_eye == 0 ? "left" : "right",
-                               preproc::describe(status, bad, preprocessor_.view(failed_eye).plan()));
+    std::string suffix;
+    if (reject_log_.allow(dequeued, suffix)) {
+      const cv::Mat& bad = failed_eye == 0 ? frame.left : frame.right;
+      log::get("pipeline")
+          ->warn("frame {} rejected ({} eye): {}{}", frame.sequence,
+                 failed_eye == 0 ? "left" : "right",
+                 preproc::describe(status, bad, preprocessor_.view(failed_eye).plan()), suffix);
+    }
     return false;
   }
   const int64_t preprocessed = monotonic_now_ns();
@@ -200,7 +266,8 @@ bool Pipeline::process(capture::StereoFrame&& frame) {
   pose->times.inferred_ns = monotonic_now_ns();
   pose->times.published_ns = monotonic_now_ns();
   std::shared_ptr<const PoseFrame> shared = pose;
-  for (PoseSink* sink : sinks_) sink->publish(shared);
+  for (PoseSink* sink : sinks_)
+    sink->publish(shared);
   latency_.add(pose->times.published_ns - capture_ns);
   rate_out_.tick();
   published_.fetch_add(1, std::memory_order_relaxed);
@@ -243,7 +310,8 @@ void Pipeline::maybe_preview(const PoseFrame& pose) {
 
 void Pipeline::maybe_report(int64_t now_ns, bool force) {
   const bool missed_no_signal = no_signal_unreported_.exchange(false);
-  const char* state = stop_requested_.load()                  ? "stopping"
+  const char* state = failed_.load()                          ? "failed"
+                      : stop_requested_.load()                ? "stopping"
                       : end_of_stream_.load()                 ? "finished"
                       : no_signal_.load() || missed_no_signal ? "no_signal"
                                                               : "running";
@@ -277,18 +345,20 @@ void Pipeline::maybe_report(int64_t now_ns, bool force) {
   s.drops["driver"] = c.driver;
   s.drops["pool_exhausted"] = c.pool_exhausted;
   s.drops["reconnects"] = c.reconnects;
+  s.drops["errors"] = errors_.load(std::memory_order_relaxed);
   {
     std::lock_guard<std::mutex> lock(status_mutex_);
     s.clients = status_.clients;
     status_ = s;
   }
-  for (PoseSink* sink : sinks_) sink->publish_status(s);
+  for (PoseSink* sink : sinks_)
+    sink->publish_status(s);
   if (first && !force) return;  // the first report only starts the rate intervals
-  const std::string line =
-      fmt::format("{}: {:.1f} fps in, {:.1f} fps out, latency p50 {:.1f} ms p99 {:.1f} ms, "
-                  "drops: stale {}, unpaired {}, corrupt {}",
-                  s.state, s.frames_in_per_s, s.frames_out_per_s, s.latency_p50_ms,
-                  s.latency_p99_ms, s.drops["stale"], s.drops["unpaired"], s.drops["corrupt"]);
+  const std::string line = fmt::format(
+      "{}: {:.1f} fps in, {:.1f} fps out, latency p50 {:.1f} ms p99 {:.1f} ms, "
+      "drops: stale {}, unpaired {}, corrupt {}",
+      s.state, s.frames_in_per_s, s.frames_out_per_s, s.latency_p50_ms, s.latency_p99_ms,
+      s.drops["stale"], s.drops["unpaired"], s.drops["corrupt"]);
   log::get("pipeline")->info("{}", line);
   if (notifier_) notifier_->status(line);
 }
@@ -304,14 +374,18 @@ Pipeline::StepResult Pipeline::step(std::chrono::nanoseconds timeout) {
   switch (result.status) {
     case capture::FrameStatus::kOk:
       frames_in_.fetch_add(1, std::memory_order_relaxed);
-      return process(std::move(result.frame)) ? StepResult::kPose : StepResult::kRejected;
-    case capture::FrameStatus::kTimeout: return StepResult::kTimeout;
-    case capture::FrameStatus::kNoSignal: return StepResult::kNoSignal;
+      if (process(std::move(result.frame))) return StepResult::kPose;
+      return failed_.load() ? StepResult::kError : StepResult::kRejected;
+    case capture::FrameStatus::kTimeout:
+      return StepResult::kTimeout;
+    case capture::FrameStatus::kNoSignal:
+      return StepResult::kNoSignal;
     case capture::FrameStatus::kEndOfStream:
       end_of_stream_ = true;
       maybe_report(monotonic_now_ns(), true);
       return StepResult::kEndOfStream;
-    case capture::FrameStatus::kError: return StepResult::kError;
+    case capture::FrameStatus::kError:
+      return StepResult::kError;
   }
   return StepResult::kError;
 }

@@ -1,8 +1,8 @@
-#include <ego3dpose/pipeline/stage_stats.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+
+#include <ego3dpose/pipeline/stage_stats.hpp>
 
 namespace ego3dpose::pipeline {
 

@@ -1,8 +1,7 @@
-#include <ego3dpose/pipeline/synthetic_source.hpp>
-
 #include <fmt/format.h>
 #include <opencv2/core.hpp>
 
+#include <ego3dpose/pipeline/synthetic_source.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
 
 namespace ego3dpose::pipeline {
@@ -39,7 +38,9 @@ SyntheticSource::SyntheticSource(const sim::SynthConfig& config, const StereoRig
   render_rig_.T_device_from_right = generator_->rig().T_device_from_right;
 }
 
-SyntheticSource::~SyntheticSource() { stop(); }
+SyntheticSource::~SyntheticSource() {
+  stop();
+}
 
 capture::StartResult SyntheticSource::start() {
   const int s = options_.image_size;
@@ -101,8 +102,8 @@ capture::DropCounters SyntheticSource::counters() const {
 }
 
 std::string SyntheticSource::describe() const {
-  return fmt::format("synthetic {}x{} at {} Hz (seed {})", options_.image_size,
-                     options_.image_size, options_.rate_hz, options_.seed);
+  return fmt::format("synthetic {}x{} at {} Hz (seed {})", options_.image_size, options_.image_size,
+                     options_.rate_hz, options_.seed);
 }
 
 }  // namespace ego3dpose::pipeline

@@ -1,15 +1,14 @@
-#include <ego3dpose/preproc/preprocess.hpp>
-
 #include <cmath>
 #include <stdexcept>
 
+#include <fmt/format.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
-#include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/preproc/preprocess.hpp>
 
 namespace ego3dpose::preproc {
 
@@ -28,7 +27,8 @@ void PreprocConfig::load(ConfigReader& reader) {
   }
   reader.get("mean", mean);
   reader.get("std", std);
-  for (float s : std) reader.check(s > 0.0f, "std", "must be positive");
+  for (float s : std)
+    reader.check(s > 0.0f, "std", "must be positive");
   reader.get("flip_left", flip_left);
   reader.get("flip_right", flip_right);
 }
@@ -82,9 +82,12 @@ std::string describe(Status status, const cv::Mat& image, const CropPlan& plan) 
   const std::string want =
       std::to_string(plan.source_width) + "x" + std::to_string(plan.source_height);
   switch (status) {
-    case Status::kOk: return "ok";
-    case Status::kEmpty: return "empty image";
-    case Status::kWrongSize: return "frame is " + got + ", the calibration is for " + want;
+    case Status::kOk:
+      return "ok";
+    case Status::kEmpty:
+      return "empty image";
+    case Status::kWrongSize:
+      return "frame is " + got + ", the calibration is for " + want;
     case Status::kWrongType:
       return "frame has " + std::to_string(image.channels()) + " channels of depth " +
              std::to_string(image.depth()) + "; expected 8-bit colour or grey";
@@ -113,10 +116,12 @@ void ViewPreprocessor::box_downsample(const cv::Mat& square, int factor, const i
   for (int y = 0; y < s; ++y) {
     // Vertical sums of the k source rows (uint16: k ≤ 16 keeps k²·255 in range).
     const uint8_t* first = square.ptr<uint8_t>(y * factor);
-    for (size_t i = 0; i < row_values; ++i) row_sums_[i] = first[i];
+    for (size_t i = 0; i < row_values; ++i)
+      row_sums_[i] = first[i];
     for (int dy = 1; dy < factor; ++dy) {
       const uint8_t* row = square.ptr<uint8_t>(y * factor + dy);
-      for (size_t i = 0; i < row_values; ++i) row_sums_[i] = static_cast<uint16_t>(row_sums_[i] + row[i]);
+      for (size_t i = 0; i < row_values; ++i)
+        row_sums_[i] = static_cast<uint16_t>(row_sums_[i] + row[i]);
     }
     const size_t base = static_cast<size_t>(y) * static_cast<size_t>(s);
     for (int c = 0; c < 3; ++c) {
@@ -127,7 +132,8 @@ void ViewPreprocessor::box_downsample(const cv::Mat& square, int factor, const i
       for (int x = 0; x < s; ++x) {
         const uint16_t* px = in + static_cast<size_t>(x) * static_cast<size_t>(factor * channels);
         int sum = 0;
-        for (int dx = 0; dx < factor; ++dx) sum += px[dx * channels];
+        for (int dx = 0; dx < factor; ++dx)
+          sum += px[dx * channels];
         out[plan_.flip ? s - 1 - x : x] = static_cast<float>(sum) * scale + bias;
       }
     }

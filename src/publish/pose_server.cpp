@@ -165,6 +165,7 @@ Session::Session(ServerCore& core, std::string peer, Transport transport, Format
 ClientStats Session::stats() const {
   ClientStats s = stats_;
   s.format = format_;
+  s.queued = queue_.size();
   return s;
 }
 
@@ -314,6 +315,7 @@ void Session::on_read_error(const error_code& ec) {
 }
 
 void Session::handle(const ClientMessage& message) {
+  ++stats_.messages_received;
   if (const auto* ping = std::get_if<PingMessage>(&message)) {
     auto pong = make_outgoing(PongMessage{ping->token, monotonic_now_ns()}, true, true);
     for (Queued& queued : queue_) {
@@ -343,7 +345,12 @@ void Session::handle(const ClientMessage& message) {
   if (subscribe.format && *subscribe.format != format_) {
     format_ = *subscribe.format;
     // The hello in the new encoding marks the switch; it goes before anything still queued.
-    queue_.push_front({core_.hello(), MessageType::kHello});
+    // Messages are encoded at write time, so one unsent hello serves any number of switches
+    // (a client that flips formats without reading must not grow the queue).
+    const bool hello_queued = std::any_of(queue_.begin(), queue_.end(), [](const Queued& q) {
+      return q.type == MessageType::kHello;
+    });
+    if (!hello_queued) queue_.push_front({core_.hello(), MessageType::kHello});
   }
   log_->debug("client {} ({}): subscribe format={} max_rate_hz={} status={} frames={}", peer_,
               transport_name(transport_), format_name(format_), max_rate_hz_, status_enabled_,

@@ -3,11 +3,15 @@
 // order, equal to running the PoseEstimator directly on the same frames.
 #include <algorithm>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <signal.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <torch/torch.h>
 #include <unistd.h>
@@ -105,8 +109,38 @@ struct Fixture {
                                              ", json_port: " + std::to_string(json_port) +
                                              ", websocket_port: " + std::to_string(ws_port) +
                                              ", queue_depth: 64}\n"
-                                             "pipeline: {status_period_ms: 200}\n");
+                                             "pipeline: {status_period_ms: 200}\n"
+                                             // No test sends to the avatar apps' default port.
+                                             "vmc: {enabled: false}\n");
   }
+};
+
+// A VMC receiver on a free loopback UDP port: what an avatar app would get.
+class UdpReceiver {
+ public:
+  UdpReceiver() : fd_(::socket(AF_INET, SOCK_DGRAM, 0)) {
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    socklen_t len = sizeof a;
+    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
+    port = ntohs(a.sin_port);
+    timeval timeout{5, 0};
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  }
+  ~UdpReceiver() { ::close(fd_); }
+  // One datagram, or "" after 5 s of silence.
+  std::string receive() {
+    std::string buffer(65536, '\0');
+    const ssize_t n = ::recv(fd_, buffer.data(), buffer.size(), 0);
+    buffer.resize(n > 0 ? static_cast<size_t>(n) : 0);
+    return buffer;
+  }
+  uint16_t port = 0;
+
+ private:
+  int fd_;
 };
 
 // The daemon as a child process, told where "systemd" listens.
@@ -159,8 +193,12 @@ class Daemon {
 TEST(Daemon, ReplaysASequenceToTcpAndWebSocketClientsInOrder) {
   Fixture f;
   test::FakeSystemd systemd(f.dir.file("notify.sock"));
-  Daemon daemon({"--config", f.config}, systemd.path());
+  UdpReceiver vmc;
+  Daemon daemon({"--config", f.config, "--vmc", "127.0.0.1:" + std::to_string(vmc.port)},
+                systemd.path());
   ASSERT_TRUE(systemd.wait_for("READY=1", 60s)) << "the daemon never became ready";
+  // --vmc turns VMC on at the address given (the config has it off).
+  EXPECT_NE(vmc.receive().find("/VMC/Ext/"), std::string::npos) << "no VMC datagram arrived";
 
   auto tcp = publish::PoseClient::connect("127.0.0.1", f.tcp_port, 5s);
   test::WsClient ws(f.ws_port);
@@ -238,6 +276,27 @@ TEST(Daemon, BadConfigExitsWithAMessageNamingTheKey) {
   const std::string text = read_file(out);
   EXPECT_NE(text.find("publish.tcp_port must be an integer, got 'many'"), std::string::npos)
       << text;
+}
+
+TEST(Daemon, ACameraModeTheRigDoesNotDescribeIsRefusedAtStartupNamingBoth) {
+  // The installed config once paired a 2560x960 side-by-side camera with the 1024x1024 rig:
+  // every frame was rejected, forever. Now the daemon refuses to start, and says why.
+  test::TempDir dir;
+  const auto config = dir.write("ego3dpose.yaml", "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
+                                                      "/config/rigs/glasses-kb-1024.yaml\n"
+                                                      "model: {checkpoint: any.ckpt}\n"
+                                                      "capture: {source: v4l2_sbs, width: 2560, "
+                                                      "height: 960}\nvmc: {enabled: false}\n");
+  const std::string out = dir.file("stderr.txt");
+  const std::string command = std::string(EGO3DPOSED_BIN) + " --config " + config + " 2> " + out;
+  const int status = std::system(command.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  const std::string text = read_file(out);
+  for (const char* part : {"2560x960", "two 1280x960 eyes", "rig 'glasses-kb-1024'",
+                           "calibrated at 1024x1024", "ego3dpose.yaml"}) {
+    EXPECT_NE(text.find(part), std::string::npos) << part << " not in: " << text;
+  }
 }
 
 TEST(Daemon, MissingModelFailsStartupWithTheFileName) {

@@ -88,7 +88,8 @@ struct DaemonUnderTest {
                       std::to_string(tcp_port) + ", json_port: " + std::to_string(json_port) +
                       ", websocket_port: " + std::to_string(ws_port) + ", " + publish_extra +
                       "}\n"
-                      "pipeline: {status_period_ms: 100}\n");
+                      "pipeline: {status_period_ms: 100}\n"
+                      "vmc: {enabled: false}\n");
     options.system_calls = &kernel;
     options.exit_at_end = false;
 

@@ -17,6 +17,10 @@ namespace {
 std::atomic<uint64_t> g_allocations{0};
 }
 
+// GCC at -O1 reports the free() in these replacements as a new/free mismatch: they are the
+// replacement allocation functions themselves, which pair malloc with free.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 void* operator new(std::size_t size) {
   g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(size ? size : 1)) return p;
@@ -37,6 +41,7 @@ void operator delete(void* p, std::size_t) noexcept {
 void operator delete[](void* p, std::size_t) noexcept {
   std::free(p);
 }
+#pragma GCC diagnostic pop
 
 using namespace ego3dpose::capture;
 using namespace std::chrono_literals;

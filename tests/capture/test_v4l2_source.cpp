@@ -552,17 +552,6 @@ TEST(V4l2Source, AZeroTimeoutTakesAFrameThatIsReady) {
   EXPECT_EQ(source.next(0ns).status, FrameStatus::kOk);
 }
 
-TEST(LogLimiter, AllowsOneMessagePerIntervalAndCountsTheRest) {
-  LogLimiter limiter(1'000);
-  uint64_t suppressed = 99;
-  EXPECT_TRUE(limiter.allow(0, suppressed));
-  EXPECT_EQ(suppressed, 0u);
-  EXPECT_FALSE(limiter.allow(10, suppressed));
-  EXPECT_FALSE(limiter.allow(999, suppressed));
-  EXPECT_TRUE(limiter.allow(1'000, suppressed));
-  EXPECT_EQ(suppressed, 2u);
-}
-
 TEST(V4l2Source, StopsAndStartsAgain) {
   V4l2Emulator emu;
   emu.add_camera("/dev/video0", sbs_camera());

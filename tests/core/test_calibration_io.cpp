@@ -164,5 +164,65 @@ TEST(OpenCvFisheyeYaml, MalformedFilesNameTheField) {
   EXPECT_NE(msg.find("K must have 9 values, has 2"), std::string::npos) << msg;
 }
 
+// Every numeric value of every format must be a number a camera can have: NaN, infinities,
+// zero or negative focal lengths, centres far off the image are refused naming file and field.
+TEST(OpenCvFisheyeYaml, NonNumbersAndImpossibleValuesNameFileLineAndKey) {
+  test::TempDir dir;
+  const std::string head = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n";
+  const std::string d = "distortion_coefficients: [0.01, 0, 0, 0]\n";
+  auto k = [](const std::string& fx) {
+    return "camera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n  data: [" + fx +
+           ", 0, 320, 0, 300, 240, 0, 0, 1]\n";
+  };
+  const auto abc = dir.write("abc.yaml", head + k("300") + d + "image_circle_radius: abc\n");
+  std::string msg = calibration_error([&] { load_opencv_fisheye_yaml(abc); });
+  EXPECT_NE(msg.find(abc + ":11: image_circle_radius must be a number, got 'abc'"), std::string::npos)
+      << msg;
+  const auto nan = dir.write("nan.yaml", head + k(".nan") + d);
+  msg = calibration_error([&] { load_opencv_fisheye_yaml(nan); });
+  EXPECT_NE(msg.find(nan + ":5: camera_matrix (fx) is not a finite number"), std::string::npos) << msg;
+  const auto negative = dir.write("neg.yaml", head + k("-300") + d);
+  msg = calibration_error([&] { load_opencv_fisheye_yaml(negative); });
+  EXPECT_NE(msg.find("camera_matrix (fx) is -300 pixels; a focal length must be above 0"),
+            std::string::npos)
+      << msg;
+  const auto inf_k = dir.write("inf.yaml", head + k("300") + "D: [0.01, .inf, 0, 0]\n");
+  msg = calibration_error([&] { load_opencv_fisheye_yaml(inf_k); });
+  EXPECT_NE(msg.find(inf_k + ":10: D (k) is not a finite number"), std::string::npos) << msg;
+  const auto circle = dir.write("circle.yaml", head + k("300") + d + "image_circle_radius: 5000\n");
+  msg = calibration_error([&] { load_opencv_fisheye_yaml(circle); });
+  EXPECT_NE(msg.find("image_circle_radius is 5000 pixels; it must be 0 (none) up to 800"),
+            std::string::npos)
+      << msg;
+}
+
+TEST(OcamCalibText, NanAndInfinityAreRefusedOnTheirLine) {
+  test::TempDir dir;
+  std::string text = ocamcalib_text();
+  const auto nan = dir.write("nan.txt", text.replace(text.find("1.0002"), 6, "nan"));
+  std::string msg = calibration_error([&] { load_ocamcalib_txt(nan); });
+  EXPECT_NE(msg.find(nan + ":15: affine (c, d, e): affine is not a finite number"), std::string::npos)
+      << msg;
+  std::string t2 = ocamcalib_text();
+  const auto far = dir.write("far.txt", t2.replace(t2.find("500.25 640.75"), 13, "500.25 1e9"));
+  msg = calibration_error([&] { load_ocamcalib_txt(far); });
+  EXPECT_NE(msg.find(far + ":11: centre (row, column): center is 1e+09 pixels"), std::string::npos)
+      << msg;
+}
+
+TEST(UnrealEgoCalibration, AnImpossibleValueNamesTheJsonKey) {
+  test::TempDir dir;
+  std::string json = test::unrealego_calibration_json();
+  const auto radius = json.find("\"imageCircleRadius\"");
+  ASSERT_NE(radius, std::string::npos) << json;
+  const auto value = json.find(':', radius) + 1;
+  json.replace(value, json.find_first_of(",}\n", value) - value, " 5000");
+  const auto path = dir.write("big.json", json);
+  const std::string msg = calibration_error([&] { load_unrealego_calibration(path); });
+  EXPECT_NE(msg.find(path + ": imageCircleRadius is 5000 pixels; it must be 0 (none) up to 1448"),
+            std::string::npos)
+      << msg;
+}
+
 }  // namespace
 }  // namespace ego3dpose

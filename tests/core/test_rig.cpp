@@ -1,6 +1,8 @@
 #include <ego3dpose/core/rig.hpp>
 
 #include <cmath>
+#include <map>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -103,6 +105,40 @@ TEST(Rig, BadRigFilesGetMessagesNamingTheKey) {
       "right:\n  camera: {model: kannala_brandt, width: 10, height: 10, fy: 1, cx: 5, cy: 5}\n");
   EXPECT_NE(missing_fx.find("left.camera.fx is required but missing"), std::string::npos)
       << missing_fx;
+}
+
+TEST(Rig, InlineCameraValuesMustBeNumbersACameraCanHave) {
+  // The left camera with one value replaced.
+  auto rig_with = [](const std::string& key, const std::string& value) {
+    std::map<std::string, std::string> left = {{"width", "640"}, {"height", "480"}, {"fx", "300"},
+                                               {"fy", "300"},    {"cx", "320"},     {"cy", "240"}};
+    left[key] = value;
+    std::string camera = "model: kannala_brandt";
+    for (const auto& [k, v] : left) camera += ", " + k + ": " + v;
+    return rig_error("name: x\nleft:\n  camera: {" + camera + "}\n"
+                     "right:\n  camera: {model: kannala_brandt, width: 640, height: 480, fx: 300, "
+                     "fy: 300, cx: 320, cy: 240}\n");
+  };
+  // `rig show` once printed "f (nan, ...)" for this.
+  std::string msg = rig_with("fx", ".nan");
+  EXPECT_NE(msg.find("left.camera.fx is not a finite number"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("bad.yaml:3"), std::string::npos) << "file and line: " << msg;
+  msg = rig_with("k", "[0, .inf, 0, 0]");
+  EXPECT_NE(msg.find("left.camera.k is not a finite number"), std::string::npos) << msg;
+  msg = rig_with("cy", "-5000");
+  EXPECT_NE(msg.find("left.camera.cy is -5000 pixels, outside -480..960"), std::string::npos) << msg;
+  msg = rig_with("max_incidence_angle_deg", "270");
+  EXPECT_NE(msg.find("left.camera.max_incidence_angle_deg is 270 degrees"), std::string::npos)
+      << msg;
+  msg = rig_error("left:\n  camera: {model: ocam, width: 64, height: 64, poly_world2cam: [30, .nan], "
+                  "center: [32, 32]}\nright:\n  camera: {model: ocam, width: 64, height: 64, "
+                  "poly_world2cam: [30, 1], center: [32, 32]}\n");
+  EXPECT_NE(msg.find("left.camera.poly_world2cam is not a finite number"), std::string::npos) << msg;
+  msg = rig_error("left:\n  camera: {model: kannala_brandt, width: 10, height: 10, fx: 1, fy: 1, "
+                  "cx: 5, cy: 5}\n  T_device_from_cam: {translation: [.nan, 0, 0]}\n"
+                  "right:\n  camera: {model: kannala_brandt, width: 10, height: 10, fx: 1, fy: 1, "
+                  "cx: 5, cy: 5}\n");
+  EXPECT_NE(msg.find("left.T_device_from_cam.translation must be finite"), std::string::npos) << msg;
 }
 
 }  // namespace

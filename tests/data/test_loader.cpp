@@ -208,6 +208,21 @@ TEST(DatasetSource, ReadsOurLayoutWithItsRigFile) {
   const auto peak = std::max_element(begin, begin + 64 * 64) - begin;
   EXPECT_EQ(peak % 64, static_cast<long>((40.0 + 50 - 8) / 4));
   EXPECT_EQ(peak / 64, static_cast<long>((60.0 + 25) / 4));
+
+  // An image the rig does not describe is an error naming both sizes, not a made-up camera
+  // (training would see other crops than serving).
+  const cv::Mat wide(256, 320, CV_8UC3, cv::Scalar(0, 0, 0));
+  cv::imwrite((seq / "fisheye_final_image" / "camera_right" / "frame_0.png").string(), wide);
+  try {
+    (void)source->load(0);
+    ADD_FAILURE() << "a 320x256 image loaded with a 256x256 rig";
+  } catch (const DatasetError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("camera_right/frame_0.png: the image is 320x256 but the right camera of rig"),
+              std::string::npos)
+        << what;
+    EXPECT_NE(what.find("rig.yaml is 256x256"), std::string::npos) << what;
+  }
   fs::remove_all(root);
 }
 

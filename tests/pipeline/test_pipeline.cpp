@@ -6,6 +6,8 @@
 #include <deque>
 #include <functional>
 #include <mutex>
+#include <new>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -186,6 +188,146 @@ TEST(Pipeline, BadFramesAreRejectedAndCountedWithoutStoppingTheStream) {
   EXPECT_EQ(results, (std::vector<R>{R::kPose, R::kRejected, R::kNoSignal, R::kPose, R::kEndOfStream}));
   EXPECT_EQ(sink.poses.size(), 2u);
   EXPECT_EQ(pipeline.status().drops.at("wrong_size"), 1u);
+}
+
+// A network that throws on chosen calls (a libtorch error, say); echoes the input otherwise.
+class ThrowingModel final : public PoseModel {
+ public:
+  explicit ThrowingModel(std::function<bool(int)> throws_on_call) : throws_(std::move(throws_on_call)) {}
+  void estimate(const float* input, PoseFrame& out) override {
+    if (throws_(calls_++)) throw std::runtime_error("simulated libtorch error");
+    echo_.estimate(input, out);
+  }
+
+ private:
+  std::function<bool(int)> throws_;
+  InputEchoModel echo_;
+  int calls_ = 0;
+};
+
+// A publisher whose enqueue throws on chosen calls (out of memory, say).
+class ThrowingSink final : public PoseSink {
+ public:
+  void publish(const std::shared_ptr<const PoseFrame>& pose) override {
+    if (pose->sequence == 1) throw std::bad_alloc();
+    ++published;
+  }
+  void publish_status(const PipelineStatus&) override {}
+  int published = 0;
+};
+
+// Frames for as long as asked (one per millisecond), then whatever `after` says.
+class EndlessSource final : public capture::FrameSource {
+ public:
+  explicit EndlessSource(std::function<capture::NextResult(uint64_t)> at) : at_(std::move(at)) {}
+  capture::StartResult start() override { return {}; }
+  capture::NextResult next(std::chrono::nanoseconds) override {
+    std::this_thread::sleep_for(1ms);
+    return at_(sequence_++);
+  }
+  void stop() override {}
+  capture::DropCounters counters() const override { return {}; }
+  std::string describe() const override { return "endless"; }
+
+  static capture::NextResult frame(uint64_t sequence) {
+    capture::NextResult r;
+    r.status = capture::FrameStatus::kOk;
+    r.frame.left = cv::Mat(64, 64, CV_8UC3, cv::Scalar::all(40));
+    r.frame.right = cv::Mat(64, 64, CV_8UC3, cv::Scalar::all(80));
+    r.frame.timestamp_ns = 1000 + static_cast<int64_t>(sequence);
+    r.frame.sequence = sequence;
+    return r;
+  }
+
+ private:
+  std::function<capture::NextResult(uint64_t)> at_;
+  uint64_t sequence_ = 0;
+};
+
+TEST(Pipeline, AFrameWhoseNetworkThrowsIsSkippedAndCountedAndServingGoesOn) {
+  std::vector<ScriptedSource::Item> items;
+  for (int i = 0; i < 6; ++i) items.push_back({capture::FrameStatus::kOk, 10 * i, 1 + i, {64, 64}});
+  ScriptedSource source(items);
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  ThrowingModel model([](int call) { return call == 1 || call == 2; });
+  RecordingSink sink;
+  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+  using R = Pipeline::StepResult;
+  std::vector<R> results;
+  for (R r = R::kPose; r != R::kEndOfStream;) results.push_back(r = pipeline.step(10ms));
+  EXPECT_EQ(results, (std::vector<R>{R::kPose, R::kRejected, R::kRejected, R::kPose, R::kPose,
+                                     R::kPose, R::kEndOfStream}));
+  EXPECT_EQ(sink.poses.size(), 4u);
+  EXPECT_FALSE(pipeline.failed());
+  EXPECT_EQ(pipeline.status().drops.at("errors"), 2u);
+  EXPECT_EQ(pipeline.status().state, "finished");
+}
+
+TEST(Pipeline, AThrowingSinkCostsOneFrameNotTheProcess) {
+  std::vector<ScriptedSource::Item> items;
+  for (int i = 0; i < 3; ++i) items.push_back({capture::FrameStatus::kOk, 10, 1 + i, {64, 64}});
+  ScriptedSource source(items);
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  InputEchoModel model;
+  ThrowingSink sink;
+  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+  while (pipeline.step(10ms) != Pipeline::StepResult::kEndOfStream) {
+  }
+  EXPECT_FALSE(pipeline.failed());
+  EXPECT_EQ(sink.published, 2);
+  EXPECT_EQ(pipeline.status().drops.at("errors"), 1u);
+}
+
+TEST(Pipeline, ANetworkThatKeepsThrowingFailsThePipelineWithTheReasonInsteadOfAborting) {
+  EndlessSource source(EndlessSource::frame);
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  ThrowingModel model([](int) { return true; });
+  RecordingSink sink;
+  PipelineConfig config;
+  config.max_consecutive_errors = 5;
+  Pipeline pipeline(source, pre, model, {&sink}, config);
+  ASSERT_TRUE(pipeline.start().ok);
+  pipeline.wait_until_finished();
+  pipeline.stop();
+  EXPECT_TRUE(pipeline.failed());
+  EXPECT_NE(pipeline.failure().find("5 frames in a row failed"), std::string::npos)
+      << pipeline.failure();
+  EXPECT_NE(pipeline.failure().find("simulated libtorch error"), std::string::npos);
+  EXPECT_EQ(pipeline.status().state, "failed");
+  EXPECT_TRUE(sink.poses.empty());
+  ASSERT_FALSE(sink.statuses.empty());
+  EXPECT_EQ(sink.statuses.back().state, "failed");  // clients are told too
+  EXPECT_GE(sink.statuses.back().drops.at("errors"), 5u);
+}
+
+TEST(Pipeline, ASourceThatThrowsOrFailsEndsThePipelineAsFailedNamingTheSource) {
+  for (const bool throws : {true, false}) {
+    EndlessSource source([throws](uint64_t sequence) {
+      if (sequence < 3) return EndlessSource::frame(sequence);
+      if (throws) throw std::runtime_error("VIDIOC_DQBUF: No such device");
+      capture::NextResult r;
+      r.status = capture::FrameStatus::kError;
+      r.message = "device gone";
+      return r;
+    });
+    const StereoRig rig = small_rig();
+    preproc::StereoPreprocessor pre(rig, small_preproc());
+    InputEchoModel model;
+    RecordingSink sink;
+    Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+    ASSERT_TRUE(pipeline.start().ok);
+    pipeline.wait_until_finished();
+    pipeline.stop();
+    EXPECT_TRUE(pipeline.failed());
+    EXPECT_NE(pipeline.failure().find("endless"), std::string::npos) << pipeline.failure();
+    EXPECT_NE(pipeline.failure().find(throws ? "No such device" : "device gone"),
+              std::string::npos)
+        << pipeline.failure();
+    EXPECT_EQ(pipeline.status().state, "failed");
+  }
 }
 
 TEST(Pipeline, ABriefLossOfSignalIsReportedBeforeTheNextPeriodicStatus) {

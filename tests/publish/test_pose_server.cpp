@@ -3,6 +3,7 @@
 #include <chrono>
 #include <memory>
 #include <stdexcept>
+#include <string>
 #include <thread>
 
 #include <ego3dpose/publish/pose_server.hpp>
@@ -11,6 +12,7 @@
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 #include <boost/asio/connect.hpp>
+#include <boost/asio/write.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #pragma GCC diagnostic pop
@@ -210,6 +212,40 @@ TEST(PoseServer, StalledClientDoesNotBlockThePublisherOrAnotherClient) {
   EXPECT_LE(slow.poses_sent + slow.poses_dropped, kPoses);
   EXPECT_GE(slow.poses_sent + slow.poses_dropped + config.queue_depth + 1, kPoses)
       << "every pose is sent, dropped, queued or in flight";
+}
+
+TEST(PoseServer, AClientThatFlipsFormatsWithoutReadingCannotGrowItsQueue) {
+  // Each format change queues a hello; a client that never reads once made the server's memory
+  // grow with every subscribe (2,000,000 of them: 5 MB to 54 MB).
+  PublishConfig config = test_config();
+  config.queue_depth = 8;
+  PoseServer server(config, test_hello());
+  server.start();
+  StalledClient stalled(server.tcp_port());
+  ASSERT_TRUE(server.wait_for_clients(1, kTimeout));
+  constexpr int kSubscribes = 20000;
+  std::string burst;
+  for (int i = 0; i < kSubscribes / 2; ++i) {
+    burst += "{\"type\":\"subscribe\",\"format\":\"json\"}\n"
+             "{\"type\":\"subscribe\",\"format\":\"binary\"}\n"
+             "{\"type\":\"ping\",\"token\":1}\n";
+  }
+  asio::write(stalled.socket, asio::buffer(burst));
+  for (uint64_t i = 0; i < 100; ++i) server.publish(make_pose(i));
+  ClientStats client;
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  do {
+    std::this_thread::sleep_for(10ms);
+    const ServerStats stats = server.stats();
+    ASSERT_EQ(stats.per_client.size(), 1u);
+    client = stats.per_client[0];
+    // At most queue_depth poses and one each of hello, status, frame, pong, error.
+    ASSERT_LE(client.queued, config.queue_depth + 5u)
+        << "after " << client.messages_received << " messages";
+  } while ((client.messages_received < 3u * kSubscribes / 2 || client.poses_dropped == 0) &&
+           std::chrono::steady_clock::now() < deadline);
+  EXPECT_EQ(client.messages_received, 3u * kSubscribes / 2);
+  EXPECT_EQ(client.format, Format::kBinary);
 }
 
 TEST(PoseServer, ClientsOverTheLimitAreRefusedWithAMessage) {

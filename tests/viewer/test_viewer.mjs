@@ -134,7 +134,7 @@ async function startDaemon(opts) {
   }
   const port = await freePort();
   const args = ['--config', opts.config, '--websocket-port', String(port), '--tcp-port', '0',
-    '--json-port', '0', '--keep-serving', '--loop', 'true', '--log-level', 'warn'];
+    '--json-port', '0', '--no-vmc', '--keep-serving', '--loop', 'true', '--log-level', 'warn'];
   log(`starting ${opts.daemon} ${args.join(' ')}`);
   const daemon = new Daemon(opts.daemon, args);
   state.daemon = daemon;

@@ -21,23 +21,9 @@
 #include <ego3dpose/capture/frame_source.hpp>
 #include <ego3dpose/capture/mjpeg.hpp>
 #include <ego3dpose/capture/v4l2_device.hpp>
+#include <ego3dpose/core/logging.hpp>
 
 namespace ego3dpose::capture {
-
-// Allows one message per interval and counts the rest, for errors that repeat every frame.
-// Thread contract: thread-bound.
-class LogLimiter {
- public:
-  LogLimiter() = default;
-  explicit LogLimiter(int64_t interval_ns) : interval_ns_(interval_ns) {}
-  // True when a message may be logged now; `suppressed` gets the count held back since the last.
-  bool allow(int64_t now_ns, uint64_t& suppressed);
-
- private:
-  int64_t interval_ns_ = 5'000'000'000;
-  int64_t last_ns_ = INT64_MIN;
-  uint64_t held_ = 0;
-};
 
 // Thread contract: see FrameSource (one consumer thread).
 class V4l2Source : public FrameSource {
@@ -142,7 +128,7 @@ class V4l2Source : public FrameSource {
   bool have_ready_ = false;
   uint64_t next_sequence_ = 0;
   std::array<std::atomic<uint64_t>, static_cast<size_t>(Counter::kCount)> counters_{};
-  std::array<LogLimiter, static_cast<size_t>(LogKind::kCount)> limiters_{};
+  std::array<log::Limiter, static_cast<size_t>(LogKind::kCount)> limiters_{};
   std::shared_ptr<spdlog::logger> logger_;
 };
 

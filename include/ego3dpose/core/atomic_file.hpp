@@ -1,6 +1,6 @@
 #pragma once
-// Reading whole files, and writing them so that a crash never leaves one half-written: write a temporary file beside the
-// target, fsync it, rename it over the target, fsync the folder.
+// Reading whole files, and writing them so that a crash never leaves one half-written: write a
+// temporary file beside the target, fsync it, rename it over the target, fsync the folder.
 
 #include <functional>
 #include <ostream>

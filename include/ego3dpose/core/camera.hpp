@@ -9,6 +9,7 @@
 // from any number of threads.
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -106,7 +107,7 @@ class OcamCamera final : public CameraModel {
     std::vector<double> poly_world2cam;  // b0..bM in powers of θ
     double center_u = 0.0;               // pixel centre of the distortion, already resolved
     double center_v = 0.0;
-    double c = 1.0, d = 0.0, e = 0.0;    // OCam affine parameters
+    double c = 1.0, d = 0.0, e = 0.0;  // OCam affine parameters
     Convention convention = Convention::kUnrealEgo;
     double image_circle_radius = 0.0;
     // Off-axis angle limit (radians); 0 derives it from the image circle, else π/2.
@@ -178,5 +179,17 @@ class KannalaBrandtCamera final : public CameraModel {
   Eigen::Vector2d offset_;
   Eigen::Matrix2d normalized_from_pixel_;
 };
+
+// A calibration value no real camera has: a non-finite number, a non-positive size or focal
+// length, a principal point or image circle far outside the image, an angle beyond 180°. `key`
+// is the inline rig file's name for the value (fx, cx, k, image_circle_radius, ...); every
+// calibration reader maps it to its own field and names file, line and key.
+struct CameraParameterProblem {
+  std::string key;
+  std::string problem;
+};
+std::optional<CameraParameterProblem> camera_parameter_problem(
+    const KannalaBrandtCamera::Params& p);
+std::optional<CameraParameterProblem> camera_parameter_problem(const OcamCamera::Params& p);
 
 }  // namespace ego3dpose

@@ -5,6 +5,8 @@
 // environment variable (spdlog's syntax: "debug" or "info,capture=debug").
 // Thread contract: thread-safe (spdlog's registry and loggers are).
 
+#include <climits>
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <string>
@@ -20,7 +22,7 @@ namespace ego3dpose {
 class ConfigReader;
 
 struct LoggingConfig {
-  std::string level = "info";                 // default for every module
+  std::string level = "info";                  // default for every module
   std::map<std::string, std::string> modules;  // per-module overrides
 
   void load(ConfigReader& reader);
@@ -35,6 +37,25 @@ std::shared_ptr<spdlog::logger> get(const std::string& module);
 // Applies a logging config to existing and future loggers, then SPDLOG_LEVEL on top.
 // Throws ConfigError for an unknown level name.
 void configure(const LoggingConfig& config);
+
+// Allows one message per interval and counts the rest, for conditions that can repeat every
+// frame (a rejected frame, a failing stage): the journal gets a line every few seconds with the
+// count held back, not 30 lines a second.
+// Thread contract: thread-bound (one per logging thread and kind of message).
+class Limiter {
+ public:
+  Limiter() = default;
+  explicit Limiter(int64_t interval_ns) : interval_ns_(interval_ns) {}
+  // True when a message may be logged now; `suppressed` gets the count held back since the last.
+  bool allow(int64_t now_ns, uint64_t& suppressed);
+  // The same, with `suffix` set to " (N similar messages suppressed)" or "" for the line.
+  bool allow(int64_t now_ns, std::string& suffix);
+
+ private:
+  int64_t interval_ns_ = 5'000'000'000;
+  int64_t last_ns_ = INT64_MIN;
+  uint64_t held_ = 0;
+};
 
 }  // namespace log
 }  // namespace ego3dpose

@@ -34,11 +34,12 @@ struct PoseFrame {
   // The network's 2D joints: left eye's 16 × (u, v), then the right eye's, in pixels of its
   // S×S input images (centre of the top-left pixel = (0, 0)). NaN where the network has no 2D
   // estimate (the head has no heatmap; variants without joint heatmaps have none at all).
-  std::array<float, 2 * unrealego::kNumJoints * 2> joints_2d_px = nan_joints_2d();
+  std::array<float, 2 * unrealego::kNumJoints* 2> joints_2d_px = nan_joints_2d();
 
   static constexpr std::array<float, 2 * unrealego::kNumJoints * 2> nan_joints_2d() {
     std::array<float, 2 * unrealego::kNumJoints * 2> a{};
-    for (float& v : a) v = std::numeric_limits<float>::quiet_NaN();
+    for (float& v : a)
+      v = std::numeric_limits<float>::quiet_NaN();
     return a;
   }
 };
@@ -52,7 +53,7 @@ struct PreviewFrame {
   int height = 0;
   std::string left_jpeg;
   std::string right_jpeg;
-  std::array<float, 2 * unrealego::kNumJoints * 2> joints_2d_px = PoseFrame::nan_joints_2d();
+  std::array<float, 2 * unrealego::kNumJoints* 2> joints_2d_px = PoseFrame::nan_joints_2d();
 };
 
 // Periodic health report the pipeline sends to clients and logs.
@@ -62,7 +63,7 @@ struct PipelineStatus {
   std::string source;              // e.g. "v4l2 /dev/video0+/dev/video2", "replay DIR"
   double frames_in_per_s = 0.0;
   double frames_out_per_s = 0.0;
-  double latency_p50_ms = 0.0;     // capture timestamp → publish
+  double latency_p50_ms = 0.0;  // capture timestamp → publish
   double latency_p99_ms = 0.0;
   std::map<std::string, uint64_t> drops;  // by reason: stale, unpaired, corrupt, ...
   uint32_t clients = 0;

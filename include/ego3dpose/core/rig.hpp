@@ -21,7 +21,9 @@ struct StereoRig {
   Eigen::Isometry3d T_device_from_left = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d T_device_from_right = Eigen::Isometry3d::Identity();
 
-  Eigen::Isometry3d T_left_from_right() const { return T_device_from_left.inverse() * T_device_from_right; }
+  Eigen::Isometry3d T_left_from_right() const {
+    return T_device_from_left.inverse() * T_device_from_right;
+  }
   double baseline_m() const { return T_left_from_right().translation().norm(); }
 
   StereoRig() = default;

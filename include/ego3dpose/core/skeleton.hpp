@@ -22,9 +22,9 @@ class Skeleton {
  public:
   struct Joint {
     std::string name;
-    int parent = 0;          // the root is its own parent, as in the reference code
-    bool estimated = true;   // predicted by the network
-    bool evaluated = true;   // counted in MPJPE / PA-MPJPE
+    int parent = 0;         // the root is its own parent, as in the reference code
+    bool estimated = true;  // predicted by the network
+    bool evaluated = true;  // counted in MPJPE / PA-MPJPE
   };
 
   Skeleton(std::string name, std::vector<Joint> joints, int first_heatmap_joint,

@@ -48,7 +48,9 @@ class DatasetSource final : public SampleSource {
                                              SourceOptions options = {});
 
   size_t size() const override { return frames_.size(); }
-  // Throws DatasetError naming the file that is missing or bad.
+  // Throws DatasetError naming the file that is missing or bad, or an image whose size is not
+  // the rig's (the dataset's rig.yaml or SourceOptions::rig_path): its crop would be wrong.
+  // Without any rig the crop is centred on the image (logged once).
   StereoSample load(size_t index) const override;
   // The pose alone, from the frame's JSON (the images are not read).
   std::vector<float> pose_local_m(size_t index) const override;
@@ -58,7 +60,9 @@ class DatasetSource final : public SampleSource {
   std::string root_;
   std::vector<FrameRef> frames_;
   SourceOptions options_;
+  std::string rig_path_;                     // "" without a rig
   std::unique_ptr<CameraModel> cameras_[2];  // of the stored images, when known
+  mutable std::atomic<bool> told_uncalibrated_{false};
 };
 
 struct LoaderOptions {

@@ -1,7 +1,8 @@
 #pragma once
 // The checkpoint container: header, JSON metadata and checksummed sections (docs/model.md
 // "Checkpoints"). Torch-free, so the parser also builds in the sanitizer and fuzz builds, where
-// libtorch (not built with ASan) is left out; the tensors inside the sections are nn/checkpoint.hpp's.
+// libtorch (not built with ASan) is left out; the tensors inside the sections are
+// nn/checkpoint.hpp's.
 //
 // File layout (little-endian), version 1:
 //   16 bytes  magic "EGO3DPOSE-CKPT\n\0"

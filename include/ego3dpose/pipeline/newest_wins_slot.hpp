@@ -8,8 +8,6 @@
 // Thread contract: put() from one producer thread, take() from one consumer thread; close(),
 // dropped() and published() from any thread. No allocation after construction.
 
-#include <semaphore.h>
-
 #include <atomic>
 #include <cerrno>
 #include <chrono>
@@ -17,6 +15,8 @@
 #include <ctime>
 #include <optional>
 #include <utility>
+
+#include <semaphore.h>
 
 namespace ego3dpose::pipeline {
 
@@ -97,9 +97,8 @@ class NewestWinsSlot {
 
   void wait_until(std::chrono::steady_clock::time_point deadline) {
     // steady_clock is CLOCK_MONOTONIC on Linux; sem_clockwait takes an absolute time on it.
-    const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                        deadline.time_since_epoch())
-                        .count();
+    const auto ns =
+        std::chrono::duration_cast<std::chrono::nanoseconds>(deadline.time_since_epoch()).count();
     timespec ts{};
     ts.tv_sec = static_cast<time_t>(ns / 1000000000);
     ts.tv_nsec = static_cast<long>(ns % 1000000000);

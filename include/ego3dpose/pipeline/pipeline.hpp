@@ -19,6 +19,7 @@
 #include <vector>
 
 #include <ego3dpose/capture/frame_source.hpp>
+#include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/pose_frame.hpp>
 #include <ego3dpose/pipeline/newest_wins_slot.hpp>
 #include <ego3dpose/pipeline/stage_stats.hpp>
@@ -68,10 +69,13 @@ class PoseSink {
 };
 
 struct PipelineConfig {
-  int frame_timeout_ms = 100;    // how long a stage waits before checking for stop/status
-  int status_period_ms = 1000;   // status messages to sinks, STATUS= to systemd, log line
-  int latency_window = 1024;     // samples for the p50/p99 latency
-  int pose_pool = 8;             // PoseFrames in circulation (publishers hold a few)
+  int frame_timeout_ms = 100;   // how long a stage waits before checking for stop/status
+  int status_period_ms = 1000;  // status messages to sinks, STATUS= to systemd, log line
+  int latency_window = 1024;    // samples for the p50/p99 latency
+  int pose_pool = 8;            // PoseFrames in circulation (publishers hold a few)
+  // Frames in a row whose processing may throw (the network, preprocessing, a sink) before the
+  // pipeline gives up with state "failed"; a single bad frame is counted and skipped.
+  int max_consecutive_errors = 30;
 
   void load(ConfigReader& reader);
   YAML::Node to_yaml() const;
@@ -91,8 +95,13 @@ class Pipeline {
   capture::StartResult start();
   void stop();
   bool running() const { return running_.load(); }
-  // Returns when the source reports end of stream (replay) or stop() is called elsewhere.
+  // Returns when the source reports end of stream (replay), the pipeline fails, or stop() is
+  // called elsewhere.
   void wait_until_finished();
+  // True once a stage has failed for good (state "failed"): the source threw or reported an
+  // error, or max_consecutive_errors frames in a row failed. failure() says why.
+  bool failed() const { return failed_.load(); }
+  std::string failure() const;
 
   // Stepped mode: one frame through every stage in the caller's thread.
   enum class StepResult { kPose, kTimeout, kNoSignal, kEndOfStream, kError, kRejected };
@@ -105,11 +114,16 @@ class Pipeline {
   void capture_loop();
   void inference_loop();
   // The stages, shared by both modes.
-  bool process(capture::StereoFrame&& frame);  // false: frame rejected (counted)
+  bool process(capture::StereoFrame&& frame);        // false: frame rejected or failed (counted)
+  bool process_frame(capture::StereoFrame&& frame);  // process() without the exception guard
   void maybe_report(int64_t now_ns, bool force = false);
   void maybe_preview(const PoseFrame& pose);
   std::shared_ptr<PoseFrame> free_pose();
   void note_capture_status(const capture::NextResult& result);
+  // A frame whose processing threw: counted, logged (rate-limited), and after
+  // max_consecutive_errors in a row the pipeline fails.
+  void note_frame_error(uint64_t sequence, const char* what);
+  void fail(const std::string& why);
 
   capture::FrameSource& source_;
   preproc::StereoPreprocessor& preprocessor_;
@@ -119,10 +133,10 @@ class Pipeline {
   SystemdNotifier* notifier_;
 
   NewestWinsSlot<capture::StereoFrame> slot_;
-  std::vector<float> input_;                        // 2×3×S×S, reused every frame
-  std::vector<std::shared_ptr<PoseFrame>> poses_;   // pool: reused when only we hold one
-  std::vector<char> preview_wanted_;                // per sink, for the current frame
-  cv::Mat preview_image_;                           // scratch of maybe_preview()
+  std::vector<float> input_;                                // 2×3×S×S, reused every frame
+  std::vector<std::shared_ptr<PoseFrame>> poses_;           // pool: reused when only we hold one
+  std::vector<char> preview_wanted_;                        // per sink, for the current frame
+  cv::Mat preview_image_;                                   // scratch of maybe_preview()
   std::unique_ptr<capture::MjpegEncoder> preview_encoder_;  // made on the first preview
   std::vector<uint8_t> preview_jpeg_;
   size_t next_pose_ = 0;
@@ -140,6 +154,11 @@ class Pipeline {
   std::atomic<uint64_t> frames_in_{0};
   std::atomic<uint64_t> published_{0};
   std::atomic<uint64_t> rejected_{0};
+  std::atomic<uint64_t> errors_{0};  // frames whose processing threw
+  std::atomic<bool> failed_{false};
+  int consecutive_errors_ = 0;  // inference thread
+  log::Limiter reject_log_;     // inference thread
+  log::Limiter error_log_;      // inference thread
 
   // Inference-thread state for reports.
   LatencyWindow latency_;
@@ -151,6 +170,7 @@ class Pipeline {
 
   mutable std::mutex status_mutex_;
   PipelineStatus status_;
+  std::string failure_;  // under status_mutex_
   std::mutex finished_mutex_;
   std::condition_variable finished_cv_;
 };

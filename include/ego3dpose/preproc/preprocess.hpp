@@ -40,7 +40,7 @@ struct PreprocConfig {
   Interpolation interpolation = Interpolation::kArea;
   std::array<float, 3> mean{0.485f, 0.456f, 0.406f};  // ImageNet, RGB
   std::array<float, 3> std{0.229f, 0.224f, 0.225f};
-  bool flip_left = false;   // mirror an eye horizontally (a camera mounted mirrored)
+  bool flip_left = false;  // mirror an eye horizontally (a camera mounted mirrored)
   bool flip_right = false;
 
   void load(ConfigReader& reader);

@@ -34,6 +34,10 @@ struct ClientStats {
   uint64_t poses_dropped = 0;       // queue full: the oldest queued pose was discarded
   uint64_t poses_rate_limited = 0;  // skipped by the client's max_rate_hz
   uint64_t bytes_sent = 0;
+  uint64_t messages_received = 0;  // pings and subscribes handled
+  // Messages waiting to be written: at most queue_depth poses plus one of each other kind
+  // (hello, status, preview frame, pong, error), whatever the client sends or fails to read.
+  uint64_t queued = 0;
 };
 
 struct ServerStats {

@@ -1,0 +1,7 @@
+%YAML:1.0
+---
+image_width: 640
+image_height: 480
+K: [ 190., 0., 320., 0., 190., 240., 0., 0., 1. ]
+D: [ 0., 0., 0., 0. ]
+image_circle_radius: abc

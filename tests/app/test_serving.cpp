@@ -1,0 +1,95 @@
+// The network adapter of the daemon: a network output that cannot be a body goes out marked
+// invalid (clients see valid: false; VMC holds the last good pose), never as a pose.
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <ego3dpose/model/nn/checkpoint.hpp>
+#include <ego3dpose/model/nn/networks.hpp>
+#include <ego3dpose/model/pose_estimator.hpp>
+
+#include "model/model_test_util.hpp"
+#include "serving.hpp"
+#include "support/temp_dir.hpp"
+
+namespace ego3dpose::app {
+namespace {
+
+PoseFrame standing_pose() {
+  PoseFrame pose;
+  for (size_t j = 0; j < pose.joints_m.size() / 3; ++j) {
+    pose.joints_m[3 * j + 1] = -0.9f + 0.1f * static_cast<float>(j);  // head down to the feet
+  }
+  pose.limb_directions.fill(0.5f);
+  pose.confidence = 0.9f;
+  pose.valid = true;
+  return pose;
+}
+
+TEST(ImplausiblePose, ABodyPassesAndNonFiniteOrFarJointsAreNamed) {
+  EXPECT_EQ(implausible_pose(standing_pose()), std::nullopt);
+
+  PoseFrame nan = standing_pose();
+  nan.joints_m[3 * 6 + 2] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(implausible_pose(nan), "joint 6 is not finite");
+
+  PoseFrame far = standing_pose();
+  far.joints_m[3 * 12] = 3.0f;  // a foot 3 m to the side
+  ASSERT_TRUE(implausible_pose(far).has_value());
+  EXPECT_NE(implausible_pose(far)->find("joint 12 is 3."), std::string::npos) << *implausible_pose(far);
+
+  PoseFrame limb = standing_pose();
+  limb.limb_directions[4] = std::numeric_limits<float>::infinity();
+  EXPECT_EQ(implausible_pose(limb), "a limb direction is not finite");
+}
+
+// A checkpoint whose pose decoder outputs `bias` times each coordinate's index, whatever the input
+// (the network's units are centimetres: 100 puts the joints metres apart).
+std::string checkpoint_with_pose_bias(test::TempDir& dir, float bias) {
+  torch::manual_seed(5);
+  const model::ModelConfig config = model::test_util::tiny_config();
+  model::Ego3DPoseNet net(config);
+  {
+    torch::NoGradGuard no_grad;
+    net->autoencoder->pose_decoder->out->weight.zero_();
+    auto& out = net->autoencoder->pose_decoder->out->bias;
+    out.copy_(torch::arange(out.numel(), torch::kFloat) * bias);
+  }
+  model::CheckpointInfo info;
+  info.model = config;
+  info.stage = "untrained";
+  const std::string path = dir.file("bias.ckpt");
+  model::save_model(path, info, net);
+  return path;
+}
+
+bool estimate_is_valid(const std::string& checkpoint, bool smoothing) {
+  model::PoseEstimatorConfig config;
+  config.checkpoint = checkpoint;
+  config.threads = 1;
+  model::PoseEstimator estimator(config);
+  SmoothingConfig smooth;
+  smooth.enabled = smoothing;
+  EstimatorModel model(estimator, smooth);
+  const std::vector<float> input(2 * 3 * 64 * 64, 0.1f);
+  PoseFrame out;
+  out.sequence = 7;
+  model.estimate(input.data(), out);
+  return out.valid;
+}
+
+TEST(EstimatorModel, ANetworkThatOutputsNaNOrAFarAwayBodyIsSentAsInvalid) {
+  test::TempDir dir;
+  EXPECT_TRUE(estimate_is_valid(checkpoint_with_pose_bias(dir, 1.0f), false));
+  EXPECT_FALSE(estimate_is_valid(checkpoint_with_pose_bias(dir, std::nanf("")), false));
+  EXPECT_FALSE(estimate_is_valid(checkpoint_with_pose_bias(dir, 100.0f), false));
+  // The smoother must not turn an invalid pose back into a valid one.
+  EXPECT_FALSE(estimate_is_valid(checkpoint_with_pose_bias(dir, std::nanf("")), true));
+}
+
+}  // namespace
+}  // namespace ego3dpose::app
