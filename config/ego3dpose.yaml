@@ -79,6 +79,9 @@ publish:
   viewer_enabled: true      # the viewer page at http://127.0.0.1:7452/ (docs/clients.md)
   viewer_root: ""           # its files; "" = <bin>/../share/ego3dpose/viewer beside the daemon
   preview_rate_hz: 10       # input images + 2D joints sent to viewers per second (0 = none)
+  # Web pages (by Origin, "http://host:port") that may open the WebSocket stream besides the
+  # viewer page this port serves; "*" = any page. Clients without an Origin are not affected.
+  allowed_origins: []
 
 smoothing:                # One Euro filter per joint, timed by capture timestamps (docs/clients.md)
   enabled: true

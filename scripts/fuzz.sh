@@ -30,7 +30,8 @@ fi
 if [ -z "${SKIP_BUILD:-}" ]; then
   # libFuzzer's runtime comes with Debian's libclang-rt-14-dev (scripts/setup.sh installs it).
   CC=${CC:-clang} CXX=${CXX:-clang++} cmake -S "$repo" -B "$build_dir" -G Ninja \
-    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEGO3DPOSE_FUZZ=ON -DEGO3DPOSE_BUILD_TESTS=OFF >/dev/null
+    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
+    -DEGO3DPOSE_FUZZ=ON -DEGO3DPOSE_BUILD_TESTS=OFF >/dev/null
   cmake --build "$build_dir" -j "$jobs"
 fi
 

@@ -13,7 +13,9 @@ endfunction()
 # Core's tests compare against OpenCV (cv::fisheye, FileStorage), which core itself does not use.
 ego3dpose_test_dir(core ego3dpose::core ego3dpose::opencv)
 foreach(module IN LISTS EGO3DPOSE_MODULES)
-  if(NOT module STREQUAL "core" AND NOT module STREQUAL "model" AND TARGET ego3dpose_${module})
+  if(module STREQUAL "capture")
+    ego3dpose_test_dir(capture ego3dpose::capture_emulator)  # tested on the emulated kernel
+  elseif(NOT module STREQUAL "core" AND NOT module STREQUAL "model" AND TARGET ego3dpose_${module})
     ego3dpose_test_dir(${module} ego3dpose::${module})
   endif()
 endforeach()
@@ -22,6 +24,10 @@ ego3dpose_test(model_test_checkpoint_format SOURCES model/test_checkpoint_format
   DEPS ego3dpose::model_format LABELS model)
 if(TARGET ego3dpose_model_train)
   ego3dpose_test_dir(model ego3dpose::model_train)
+endif()
+# The pipeline and the pose server together: the daemon's threads (ThreadSanitizer in CI).
+if(TARGET pipeline_test_pipeline_with_server)
+  target_link_libraries(pipeline_test_pipeline_with_server PRIVATE ego3dpose::publish)
 endif()
 # The EgoCap reader's test writes its HDF5 fixtures with the HDF5 C API.
 if(TARGET data_test_egocap)
@@ -33,6 +39,7 @@ if(TARGET ego3dpose_cli_lib)
   foreach(stem test_daemon test_daemon_faults test_serving)
     ego3dpose_test(app_${stem} SOURCES app/${stem}.cpp DEPS ego3dpose_serving LABELS app)
   endforeach()
+  target_link_libraries(app_test_daemon_faults PRIVATE ego3dpose::capture_emulator)
   ego3dpose_test_dir(app ego3dpose_cli_lib)
 endif()
 

@@ -10,6 +10,7 @@
 #include <time.h>
 
 #include <ego3dpose/capture/replay.hpp>
+#include <ego3dpose/core/clock.hpp>
 #include <ego3dpose/core/logging.hpp>
 
 namespace fs = std::filesystem;
@@ -19,11 +20,7 @@ namespace {
 
 class MonotonicClock final : public Clock {
  public:
-  int64_t now_ns() override {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-  }
+  int64_t now_ns() override { return monotonic_now_ns(); }
   void sleep_until_ns(int64_t t_ns) override {
     timespec ts{};
     ts.tv_sec = static_cast<time_t>(t_ns / 1'000'000'000);

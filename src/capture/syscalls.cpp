@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <ego3dpose/capture/syscalls.hpp>
+#include <ego3dpose/core/clock.hpp>
 
 namespace ego3dpose::capture {
 
@@ -27,11 +28,7 @@ class RealSyscalls final : public Syscalls {
   int poll(struct pollfd* fds, nfds_t nfds, int timeout_ms) override {
     return ::poll(fds, nfds, timeout_ms);
   }
-  int64_t monotonic_ns() override {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-  }
+  int64_t monotonic_ns() override { return monotonic_now_ns(); }
   std::vector<std::string> list_video_devices() override {
     std::vector<std::pair<long, std::string>> found;
     if (DIR* dir = ::opendir("/dev")) {

@@ -12,6 +12,7 @@
 
 #include <ego3dpose/capture/mjpeg.hpp>
 #include <ego3dpose/capture/v4l2_emulator.hpp>
+#include <ego3dpose/core/clock.hpp>
 
 namespace ego3dpose::capture {
 namespace {
@@ -255,14 +256,6 @@ struct V4l2Emulator::Device {
   uint64_t frames_lost = 0;
 };
 
-namespace {
-int64_t real_monotonic_ns() {
-  timespec ts{};
-  ::clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-}  // namespace
-
 struct V4l2Emulator::Node {
   EmulatedCameraSpec spec;
   std::shared_ptr<Device> current;  // null while unplugged
@@ -272,7 +265,7 @@ struct V4l2Emulator::Node {
 
 V4l2Emulator::V4l2Emulator(int64_t start_ns) : now_ns_(start_ns) {}
 V4l2Emulator::V4l2Emulator(EmulatorClock clock)
-    : real_clock_(clock == EmulatorClock::kReal), now_ns_(real_clock_ ? real_monotonic_ns() : 0) {}
+    : real_clock_(clock == EmulatorClock::kReal), now_ns_(real_clock_ ? monotonic_now_ns() : 0) {}
 V4l2Emulator::~V4l2Emulator() = default;
 
 void V4l2Emulator::add_camera(const std::string& path, EmulatedCameraSpec spec) {
@@ -490,7 +483,7 @@ int V4l2Emulator::munmap(void* addr, size_t length) {
 }
 
 void V4l2Emulator::sync_clock_locked() const {
-  if (real_clock_) now_ns_ = std::max(now_ns_, real_monotonic_ns());
+  if (real_clock_) now_ns_ = std::max(now_ns_, monotonic_now_ns());
 }
 
 int V4l2Emulator::poll(struct pollfd* fds, nfds_t nfds, int timeout_ms) {

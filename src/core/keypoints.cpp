@@ -264,7 +264,7 @@ double KeypointErrorModel::median_error_px(JointViewState state) const {
   std::vector<double> errors;
   for (const auto& joint : pools_) {
     for (const Entry& e : joint[static_cast<size_t>(state)])
-      errors.push_back(std::hypot(e.du, e.dv));
+      errors.push_back(std::hypot(static_cast<double>(e.du), static_cast<double>(e.dv)));
   }
   if (errors.empty()) return 0.0;
   auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);

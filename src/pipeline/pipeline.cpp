@@ -14,12 +14,6 @@ namespace {
 constexpr int kPreviewJpegQuality = 80;
 }  // namespace
 
-int64_t monotonic_now_ns() {
-  timespec ts{};
-  ::clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
-
 void PipelineConfig::load(ConfigReader& reader) {
   reader.get("frame_timeout_ms", frame_timeout_ms);
   reader.check(frame_timeout_ms >= 1 && frame_timeout_ms <= 10000, "frame_timeout_ms",
@@ -57,10 +51,8 @@ Pipeline::Pipeline(capture::FrameSource& source, preproc::StereoPreprocessor& pr
       config_(config),
       notifier_(notifier),
       input_(preprocessor.output_floats()),
+      poses_(static_cast<size_t>(config.pose_pool)),
       latency_(static_cast<size_t>(config.latency_window)) {
-  poses_.reserve(static_cast<size_t>(config.pose_pool));
-  for (int i = 0; i < config.pose_pool; ++i)
-    poses_.push_back(std::make_shared<PoseFrame>());
   status_.source = source_.describe();
 }
 
@@ -201,23 +193,6 @@ void Pipeline::inference_loop() {
   finished_cv_.notify_all();
 }
 
-std::shared_ptr<PoseFrame> Pipeline::free_pose() {
-  // A PoseFrame is reused once every publisher has let go of it (only the pool holds it).
-  for (size_t i = 0; i < poses_.size(); ++i) {
-    auto& candidate = poses_[(next_pose_ + i) % poses_.size()];
-    if (candidate.use_count() == 1) {
-      next_pose_ = (next_pose_ + i + 1) % poses_.size();
-      return candidate;
-    }
-  }
-  // Every pose is still held (a sink keeps them too long): grow rather than overwrite one a
-  // client is reading. Rare, and logged.
-  log::get("pipeline")
-      ->warn("all {} pose frames are held by publishers; adding one", poses_.size());
-  poses_.push_back(std::make_shared<PoseFrame>());
-  return poses_.back();
-}
-
 bool Pipeline::process(capture::StereoFrame&& frame) {
   // Any stage may throw (libtorch, OpenCV, a sink): the frame is skipped and counted, and the
   // thread lives on; only a run of failures ends the pipeline (note_frame_error).
@@ -256,7 +231,7 @@ bool Pipeline::process_frame(capture::StereoFrame&& frame) {
   const int64_t capture_ns = frame.timestamp_ns;
   frame = capture::StereoFrame{};  // give the buffers back before the (slow) network runs
 
-  std::shared_ptr<PoseFrame> pose = free_pose();
+  std::shared_ptr<PoseFrame> pose = poses_.acquire();
   pose->sequence = sequence;
   pose->times = StageTimes{};
   pose->times.capture_ns = capture_ns;

@@ -111,13 +111,6 @@ bool too_soon_for_rate(int64_t since_ns, float rate_hz) {
   return since_ns >= 0 && static_cast<double>(since_ns) < min_gap_ns;
 }
 
-int64_t monotonic_now_ns() {
-  // std::chrono::steady_clock is CLOCK_MONOTONIC on Linux, the clock of our frame timestamps.
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-
 const char* transport_name(Transport transport) {
   switch (transport) {
     case Transport::kTcp:

@@ -45,6 +45,13 @@ void PublishConfig::load(ConfigReader& reader) {
       "send_buffer_bytes", "must be 0 (system default) or 4096..67108864 bytes");
   reader.get("viewer_enabled", viewer_enabled);
   reader.get("viewer_root", viewer_root);
+  reader.get("allowed_origins", allowed_origins);
+  for (const std::string& origin : allowed_origins) {
+    reader.check(
+        origin == "*" || origin.rfind("http://", 0) == 0 || origin.rfind("https://", 0) == 0,
+        "allowed_origins",
+        "entries must be \"*\" or origins like http://host:port, got '" + origin + "'");
+  }
   reader.get("preview_rate_hz", preview_rate_hz);
   reader.check(preview_rate_hz >= 0.0f && preview_rate_hz <= 60.0f, "preview_rate_hz",
                "must be 0..60 frames per second (0 = no preview frames)");
@@ -75,6 +82,7 @@ YAML::Node PublishConfig::to_yaml() const {
   node["viewer_enabled"] = viewer_enabled;
   node["viewer_root"] = viewer_root;
   node["preview_rate_hz"] = preview_rate_hz;
+  node["allowed_origins"] = allowed_origins;
   return node;
 }
 

@@ -24,6 +24,7 @@
 #include <boost/asio/steady_timer.hpp>
 #include <spdlog/spdlog.h>
 
+#include <ego3dpose/core/clock.hpp>
 #include <ego3dpose/publish/pose_server.hpp>
 
 namespace ego3dpose::publish {
@@ -51,7 +52,7 @@ class ServerCore;
 // Why a session closes once its queue is written.
 enum class CloseKind { kRefused, kBadMessage, kShutdown };
 
-int64_t monotonic_now_ns();
+using ego3dpose::monotonic_now_ns;  // core's clock
 // Whether a message `since_ns` after the last one sent comes too soon for `rate_hz` (max_rate_hz,
 // preview_rate_hz).
 bool too_soon_for_rate(int64_t since_ns, float rate_hz);

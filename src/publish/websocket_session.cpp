@@ -2,11 +2,14 @@
 // subscribe to the binary format. The same port answers plain HTTP GETs with the viewer page's
 // files (publish.viewer_root). Kept in its own file so only it compiles Beast.
 
+#include <array>
+#include <cctype>
 #include <chrono>
 #include <fstream>
 #include <optional>
 #include <sstream>
 
+#include <boost/asio/ip/address.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
@@ -57,6 +60,46 @@ bool safe_file_name(std::string_view name) {
     if (!ok) return false;
   }
   return true;
+}
+
+// RFC 6455 §4.2.1: the key is 16 bytes in base64, 24 characters ending in "==".
+bool valid_websocket_key(std::string_view key) {
+  static constexpr std::string_view kBase64 =
+      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  if (key.size() != 24 || key.substr(22) != "==") return false;
+  for (char c : key.substr(0, 22)) {
+    if (kBase64.find(c) == std::string_view::npos) return false;
+  }
+  return std::string_view("AQgw").find(key[21]) != std::string_view::npos;  // 2 spare bits 0
+}
+
+std::string lowercase(std::string_view text) {
+  std::string out(text);
+  for (char& c : out)
+    c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
+
+// Whether a browser page from `origin` may open the stream (PublishConfig::allowed_origins):
+// listed, or the page this port served itself, reached by an IP address or "localhost" (a
+// DNS-rebound name would make Origin and Host agree for a hostile page).
+bool origin_allowed(const PublishConfig& config, std::string_view origin, std::string_view host) {
+  const std::string o = lowercase(origin);
+  for (const std::string& allowed : config.allowed_origins) {
+    if (allowed == "*" || lowercase(allowed) == o) return true;
+  }
+  const std::string h = lowercase(host);
+  if (o != "http://" + h) return false;
+  std::string name = h;
+  if (!name.empty() && name.front() == '[') {
+    name = name.substr(1, name.find(']') - 1);
+  } else if (const size_t colon = name.rfind(':'); colon != std::string::npos) {
+    name = name.substr(0, colon);
+  }
+  if (name == "localhost") return true;
+  error_code ec;
+  (void)asio::ip::make_address(name, ec);
+  return !ec;
 }
 
 HttpReply viewer_reply(const PublishConfig& config, std::string_view target) {
@@ -118,11 +161,41 @@ class WebSocketSession final : public Session {
   void on_request(const error_code& ec) {
     if (finished()) return;
     if (ec) {
-      on_handshake(ec);
+      if (!answer_bad_request(ec)) on_handshake(ec);
       return;
     }
     buffer_.consume(buffer_.size());
     if (websocket::is_upgrade(parser_->get())) {
+      const auto& request = parser_->get();
+      const auto target = request.target();
+      const std::string_view path(
+          target.data(), target.find('?') == target.npos ? target.size() : target.find('?'));
+      if (path != "/") {
+        refuse_http(
+            request, http::status::not_found,
+            "ego3dpose: the pose stream is at ws://HOST:PORT/, not " + std::string(path) + "\n");
+        return;
+      }
+      const auto key = request[http::field::sec_websocket_key];
+      if (!valid_websocket_key(std::string_view(key.data(), key.size()))) {
+        core_.count_bad_client();
+        refuse_http(request, http::status::bad_request,
+                    "ego3dpose: Sec-WebSocket-Key must be 16 bytes in base64 (RFC 6455 4.2.1)\n");
+        return;
+      }
+      const auto origin = request[http::field::origin];
+      const auto host = request[http::field::host];
+      if (!origin.empty() &&
+          !origin_allowed(core_.config(), std::string_view(origin.data(), origin.size()),
+                          std::string_view(host.data(), host.size()))) {
+        log_->warn(
+            "client {} (websocket): refused a page from origin '{}' (publish.allowed_origins)",
+            peer(), std::string(origin));
+        refuse_http(request, http::status::forbidden,
+                    "ego3dpose: pages from " + std::string(origin) +
+                        " may not read poses; add the origin to publish.allowed_origins\n");
+        return;
+      }
       ws_.read_message_max(kMaxClientJsonBytes);
       ws_.set_option(websocket::stream_base::decorator([](websocket::response_type& response) {
         response.set(http::field::server, "ego3dpose");
@@ -132,6 +205,47 @@ class WebSocketSession final : public Session {
       return;
     }
     serve_http(parser_->release());
+  }
+
+  void refuse_http(const http::request<http::empty_body>& request, http::status status,
+                   std::string why) {
+    mark_http();
+    send_reply(request, text_reply(status, std::move(why)), false);
+  }
+
+  // A request that did not parse but deserves an answer rather than a dropped connection: a
+  // header over the limit (431), a body where none is taken (405 for POST and the like, 413
+  // for a GET), or what is not HTTP at all (400). False for the rest (timeouts, a closed
+  // connection), which on_handshake() handles.
+  bool answer_bad_request(const error_code& ec) {
+    if (ec.category() != http::make_error_code(http::error::end_of_stream).category() ||
+        ec == http::error::end_of_stream || ec == http::error::partial_message) {
+      return false;
+    }
+    http::request<http::empty_body> request;
+    request.version(11);
+    HttpReply reply;
+    if (ec == http::error::header_limit) {
+      reply = text_reply(
+          http::status::request_header_fields_too_large,
+          "ego3dpose: request headers over " + std::to_string(kMaxRequestHeaderBytes) + " bytes\n");
+    } else if (ec == http::error::body_limit) {  // (found with Content-Length, before the body)
+      request = parser_->release();
+      const bool get_or_head =
+          request.method() == http::verb::get || request.method() == http::verb::head;
+      reply = get_or_head ? text_reply(http::status::payload_too_large,
+                                       "ego3dpose: a request body is not accepted\n")
+                          : text_reply(http::status::method_not_allowed, "only GET and HEAD\n");
+    } else {
+      reply = text_reply(http::status::bad_request,
+                         "ego3dpose: not an HTTP request (" + ec.message() + ")\n");
+    }
+    log_->warn("client {} (websocket): bad HTTP request ({}), answered {}", peer(), ec.message(),
+               static_cast<unsigned>(reply.status));
+    core_.count_bad_client();
+    mark_http();
+    send_reply(request, std::move(reply), false);
+    return true;
   }
 
   void serve_http(const http::request<http::empty_body>& request) {
@@ -144,6 +258,10 @@ class WebSocketSession final : public Session {
       const auto target = request.target();
       reply = viewer_reply(core_.config(), std::string_view(target.data(), target.size()));
     }
+    send_reply(request, std::move(reply), head);
+  }
+
+  void send_reply(const http::request<http::empty_body>& request, HttpReply reply, bool head) {
     log_->debug("client {} (http): {} {} -> {} ({} bytes)", peer(),
                 std::string(request.method_string()), std::string(request.target()),
                 static_cast<unsigned>(reply.status), reply.body.size());
@@ -160,10 +278,29 @@ class WebSocketSession final : public Session {
     if (!head) response_->body() = std::move(reply.body);
     http::async_write(
         ws_.next_layer(), *response_, [self = shared_this()](const error_code& e, size_t) {
+          if (e) {
+            self->finish("http reply failed (" + e.message() + ")");
+            return;
+          }
           error_code ignored;
           beast::get_lowest_layer(self->ws_).socket().shutdown(tcp::socket::shutdown_send, ignored);
-          self->finish(e ? "http reply failed (" + e.message() + ")"
-                         : std::string("http request served"));
+          self->discard_until_closed();
+        });
+  }
+
+  // After a reply: read and drop what the client still sends (a refused request's body) until
+  // it closes, for at most a second, so that closing with unread input (a TCP reset) cannot
+  // destroy the reply before the client has read it.
+  void discard_until_closed() {
+    beast::get_lowest_layer(ws_).expires_after(std::chrono::seconds(1));
+    beast::get_lowest_layer(ws_).async_read_some(
+        asio::buffer(discard_), [self = shared_this()](const error_code& e, size_t) {
+          if (self->finished()) return;
+          if (e) {
+            self->finish("http request served");
+            return;
+          }
+          self->discard_until_closed();
         });
   }
 
@@ -243,6 +380,7 @@ class WebSocketSession final : public Session {
   }
 
   websocket::stream<beast::tcp_stream> ws_;
+  std::array<char, 4096> discard_{};
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::empty_body>> parser_;
   std::optional<http::response<http::string_body>> response_;

@@ -311,6 +311,8 @@ bool read_vec3_array(const Json& object, const char* key, std::array<float, N>& 
 }
 
 Json parse_json(std::string_view text) {
+  // nlohmann's lexer ends the input at a NUL byte: `{"type":"ping"}\0garbage` would parse.
+  if (text.find('\0') != std::string_view::npos) return Json(Json::value_t::discarded);
   return Json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
 }
 

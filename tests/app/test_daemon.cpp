@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -262,18 +263,23 @@ TEST(Daemon, ReplaysASequenceToTcpAndWebSocketClientsInOrder) {
   EXPECT_EQ(daemon.terminate(15s), 0) << "SIGTERM must stop the daemon cleanly";
 }
 
-TEST(Daemon, BadConfigExitsWithAMessageNamingTheKey) {
+// ego3dposed on the bundled rig and `config_text`, run to its exit: the exit code (-1 if it did
+// not exit normally) and what it wrote to stderr.
+std::pair<int, std::string> run_to_exit(const std::string& config_text) {
   test::TempDir dir;
-  const auto config = dir.write("bad.yaml", "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
-                                                "/config/rigs/glasses-kb-1024.yaml\n"
-                                                "model: {checkpoint: any.ckpt}\n"
-                                                "publish:\n  tcp_port: many\n");
+  const auto config =
+      dir.write("ego3dpose.yaml", "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
+                                      "/config/rigs/glasses-kb-1024.yaml\n" + config_text);
   const std::string out = dir.file("stderr.txt");
   const std::string command = std::string(EGO3DPOSED_BIN) + " --config " + config + " 2> " + out;
   const int status = std::system(command.c_str());
-  ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 2);
-  const std::string text = read_file(out);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, read_file(out)};
+}
+
+TEST(Daemon, BadConfigExitsWithAMessageNamingTheKey) {
+  const auto [code, text] =
+      run_to_exit("model: {checkpoint: any.ckpt}\npublish:\n  tcp_port: many\n");
+  EXPECT_EQ(code, 2);
   EXPECT_NE(text.find("publish.tcp_port must be an integer, got 'many'"), std::string::npos)
       << text;
 }
@@ -281,18 +287,10 @@ TEST(Daemon, BadConfigExitsWithAMessageNamingTheKey) {
 TEST(Daemon, ACameraModeTheRigDoesNotDescribeIsRefusedAtStartupNamingBoth) {
   // The installed config once paired a 2560x960 side-by-side camera with the 1024x1024 rig:
   // every frame was rejected, forever. Now the daemon refuses to start, and says why.
-  test::TempDir dir;
-  const auto config = dir.write("ego3dpose.yaml", "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
-                                                      "/config/rigs/glasses-kb-1024.yaml\n"
-                                                      "model: {checkpoint: any.ckpt}\n"
-                                                      "capture: {source: v4l2_sbs, width: 2560, "
-                                                      "height: 960}\nvmc: {enabled: false}\n");
-  const std::string out = dir.file("stderr.txt");
-  const std::string command = std::string(EGO3DPOSED_BIN) + " --config " + config + " 2> " + out;
-  const int status = std::system(command.c_str());
-  ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 2);
-  const std::string text = read_file(out);
+  const auto [code, text] = run_to_exit(
+      "model: {checkpoint: any.ckpt}\ncapture: {source: v4l2_sbs, width: 2560, height: 960}\n"
+      "vmc: {enabled: false}\n");
+  EXPECT_EQ(code, 2);
   for (const char* part : {"2560x960", "two 1280x960 eyes", "rig 'glasses-kb-1024'",
                            "calibrated at 1024x1024", "ego3dpose.yaml"}) {
     EXPECT_NE(text.find(part), std::string::npos) << part << " not in: " << text;

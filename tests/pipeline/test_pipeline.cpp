@@ -138,6 +138,20 @@ preproc::PreprocConfig small_preproc() {
   return c;
 }
 
+// The threaded pipeline on the small rig, run until the source ends or the pipeline fails.
+struct ThreadedRun {
+  ThreadedRun(capture::FrameSource& source, PoseModel& model, PoseSink& sink,
+              const PipelineConfig& config = {})
+      : pre(rig, small_preproc()), pipeline(source, pre, model, {&sink}, config) {
+    EXPECT_TRUE(pipeline.start().ok);
+    pipeline.wait_until_finished();
+    pipeline.stop();
+  }
+  StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre;
+  Pipeline pipeline;
+};
+
 float expected_echo(int brightness) {
   return (static_cast<float>(brightness) / 255.0f - 0.485f) / 0.229f;
 }
@@ -282,16 +296,12 @@ TEST(Pipeline, AThrowingSinkCostsOneFrameNotTheProcess) {
 
 TEST(Pipeline, ANetworkThatKeepsThrowingFailsThePipelineWithTheReasonInsteadOfAborting) {
   EndlessSource source(EndlessSource::frame);
-  const StereoRig rig = small_rig();
-  preproc::StereoPreprocessor pre(rig, small_preproc());
   ThrowingModel model([](int) { return true; });
   RecordingSink sink;
   PipelineConfig config;
   config.max_consecutive_errors = 5;
-  Pipeline pipeline(source, pre, model, {&sink}, config);
-  ASSERT_TRUE(pipeline.start().ok);
-  pipeline.wait_until_finished();
-  pipeline.stop();
+  const ThreadedRun run(source, model, sink, config);
+  const Pipeline& pipeline = run.pipeline;
   EXPECT_TRUE(pipeline.failed());
   EXPECT_NE(pipeline.failure().find("5 frames in a row failed"), std::string::npos)
       << pipeline.failure();
@@ -313,14 +323,10 @@ TEST(Pipeline, ASourceThatThrowsOrFailsEndsThePipelineAsFailedNamingTheSource) {
       r.message = "device gone";
       return r;
     });
-    const StereoRig rig = small_rig();
-    preproc::StereoPreprocessor pre(rig, small_preproc());
     InputEchoModel model;
     RecordingSink sink;
-    Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
-    ASSERT_TRUE(pipeline.start().ok);
-    pipeline.wait_until_finished();
-    pipeline.stop();
+    const ThreadedRun run(source, model, sink);
+    const Pipeline& pipeline = run.pipeline;
     EXPECT_TRUE(pipeline.failed());
     EXPECT_NE(pipeline.failure().find("endless"), std::string::npos) << pipeline.failure();
     EXPECT_NE(pipeline.failure().find(throws ? "No such device" : "device gone"),
@@ -369,21 +375,16 @@ TEST(Pipeline, ThreadedModeDeliversTheNewestFramesAndEndsWithTheStream) {
   std::vector<ScriptedSource::Item> items;
   for (int i = 0; i < 200; ++i) items.push_back({capture::FrameStatus::kOk, i % 256, 1000 + i, {64, 64}});
   ScriptedSource source(items);
-  const StereoRig rig = small_rig();
-  preproc::StereoPreprocessor pre(rig, small_preproc());
   InputEchoModel model;
   RecordingSink sink;
-  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
-  ASSERT_TRUE(pipeline.start().ok);
-  pipeline.wait_until_finished();
-  pipeline.stop();
+  const ThreadedRun run(source, model, sink);
   ASSERT_FALSE(sink.poses.empty());
   // Newest wins: whatever was dropped, poses never go back in time and the last frame arrives.
   for (size_t i = 1; i < sink.poses.size(); ++i) {
     EXPECT_GT(sink.poses[i].sequence, sink.poses[i - 1].sequence);
   }
   EXPECT_EQ(sink.poses.back().sequence, 199u);
-  const auto status = pipeline.status();
+  const auto status = run.pipeline.status();
   EXPECT_EQ(status.drops.at("stale") + sink.poses.size(), 200u);
 }
 

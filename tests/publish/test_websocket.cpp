@@ -183,6 +183,54 @@ TEST(WebSocketServer, ANonWebSocketConnectionIsDroppedAtTheHandshake) {
   EXPECT_EQ(server.client_count(), 0u);
 }
 
+// Sends `request` as it is on a new connection; the first line of the answer ("" if none).
+std::string first_reply_line(uint16_t port, const std::string& request) {
+  asio::io_context io;
+  tcp::socket raw(io);
+  raw.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
+  const timeval limit{5, 0};
+  setsockopt(raw.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &limit, sizeof limit);
+  beast::error_code ec;
+  asio::write(raw, asio::buffer(request), ec);
+  std::string reply;
+  char buffer[1024];
+  while (!ec && reply.find("\r\n") == std::string::npos) {
+    const size_t n = raw.read_some(asio::buffer(buffer), ec);
+    reply.append(buffer, n);
+  }
+  return reply.substr(0, reply.find("\r\n"));
+}
+
+TEST(WebSocketServer, BadRequestsGetTheHttpStatusThatSaysWhyInsteadOfADroppedConnection) {
+  PoseServer server(test_config(), test_hello());
+  server.start();
+  const uint16_t port = server.websocket_port();
+  const std::string upgrade =
+      "Host: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+      "Sec-WebSocket-Version: 13\r\n";
+  EXPECT_EQ(first_reply_line(port, "GET / HTTP/1.1\r\n" + upgrade +
+                                       "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n"),
+            "HTTP/1.1 101 Switching Protocols");
+  for (const char* key : {"short", "dGhlIHNhbXBsZSBub25jZQ=", "dGhlIHNhbXBsZSBub25jZR==",
+                          "dGhlIHNhbXBsZS!ub25jZQ=="}) {
+    EXPECT_EQ(first_reply_line(port, "GET / HTTP/1.1\r\n" + upgrade + "Sec-WebSocket-Key: " +
+                                         key + "\r\n\r\n"),
+              "HTTP/1.1 400 Bad Request")
+        << "key " << key;
+  }
+  EXPECT_EQ(first_reply_line(port, "GET /admin HTTP/1.1\r\n" + upgrade +
+                                       "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n"),
+            "HTTP/1.1 404 Not Found");
+  EXPECT_EQ(first_reply_line(port, "POST / HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                                   "Content-Length: 11\r\n\r\nhello world"),
+            "HTTP/1.1 405 Method Not Allowed");
+  EXPECT_EQ(first_reply_line(port, "GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Big: " +
+                                       std::string(20000, 'a') + "\r\n\r\n"),
+            "HTTP/1.1 431 Request Header Fields Too Large");
+  EXPECT_EQ(first_reply_line(port, "\x16\x03\x01 not http at all\r\n\r\n"),
+            "HTTP/1.1 400 Bad Request");
+}
+
 TEST(WebSocketServer, ClientOverTheLimitIsToldAndClosedWithTryAgainLater) {
   PublishConfig config = test_config();
   config.max_clients = 1;
@@ -238,6 +286,53 @@ http::response<http::string_body> http_request(uint16_t port, http::verb method,
   parser.skip(method == http::verb::head);  // a HEAD reply has a length but no body
   http::read(stream, buffer, parser);
   return parser.release();
+}
+
+// A WebSocket upgrade as a browser sends it, with its Host and (when not empty) Origin; the
+// HTTP status of the answer (101: accepted).
+unsigned upgrade_status(uint16_t port, const std::string& host, const std::string& origin) {
+  asio::io_context io;
+  beast::tcp_stream stream(io);
+  stream.expires_after(kTimeout);
+  stream.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
+  http::request<http::empty_body> request(http::verb::get, "/", 11);
+  request.set(http::field::host, host);
+  request.set(http::field::upgrade, "websocket");
+  request.set(http::field::connection, "Upgrade");
+  request.set(http::field::sec_websocket_key, "dGhlIHNhbXBsZSBub25jZQ==");
+  request.set(http::field::sec_websocket_version, "13");
+  if (!origin.empty()) request.set(http::field::origin, origin);
+  http::write(stream, request);
+  beast::flat_buffer buffer;
+  http::response_parser<http::string_body> parser;
+  http::read_header(stream, buffer, parser);
+  return parser.get().result_int();
+}
+
+TEST(WebSocketServer, OnlyTheViewersOwnPageAndListedOriginsMayOpenTheStream) {
+  // A web page in the user's own browser could otherwise read their body's poses (and camera
+  // images) from ws://127.0.0.1:7452/.
+  PublishConfig config = test_config();
+  config.allowed_origins = {"https://studio.example.org"};
+  PoseServer server(config, test_hello());
+  server.start();
+  const uint16_t port = server.websocket_port();
+  const std::string self = "127.0.0.1:" + std::to_string(port);
+  EXPECT_EQ(upgrade_status(port, self, ""), 101u) << "non-browser clients send no Origin";
+  EXPECT_EQ(upgrade_status(port, self, "http://" + self), 101u) << "the viewer page itself";
+  const std::string local = "localhost:" + std::to_string(port);
+  EXPECT_EQ(upgrade_status(port, local, "http://" + local), 101u);
+  EXPECT_EQ(upgrade_status(port, self, "https://studio.example.org"), 101u) << "listed";
+  EXPECT_EQ(upgrade_status(port, self, "http://evil.example"), 403u);
+  EXPECT_EQ(upgrade_status(port, self, "null"), 403u) << "a sandboxed or file:// page";
+  // DNS rebinding: evil.example resolved to 127.0.0.1, so Host and Origin agree.
+  const std::string rebound = "evil.example:" + std::to_string(port);
+  EXPECT_EQ(upgrade_status(port, rebound, "http://" + rebound), 403u);
+
+  config.allowed_origins = {"*"};
+  PoseServer open_server(config, test_hello());
+  open_server.start();
+  EXPECT_EQ(upgrade_status(open_server.websocket_port(), self, "http://evil.example"), 101u);
 }
 
 class ViewerFiles : public ::testing::Test {

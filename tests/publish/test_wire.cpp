@@ -261,6 +261,11 @@ TEST(Wire, GarbageIsRejectedWithAReasonAsSoonAsItIsRecognisable) {
   EXPECT_EQ(scan_text("{" + std::string(kMaxClientJsonBytes - 10, ' ')).status,
             ScanStatus::kNeedMore);
   EXPECT_EQ(scan_text("{not json}\n").error, "not valid JSON");
+  // A NUL ends nlohmann's input: what follows it must not be ignored.
+  EXPECT_EQ(scan_text(std::string("{\"type\":\"ping\",\"token\":1}\0x\n", 28)).error,
+            "not valid JSON");
+  EXPECT_EQ(parse_client_message(std::string("{\"type\":\"ping\",\"token\":1}\0", 26)).error,
+            "not valid JSON");
   EXPECT_EQ(scan_text("{\"format\":\"json\"}\n").status, ScanStatus::kError);  // no type
   EXPECT_NE(scan_text("{\"type\":\"subscribe\",\"format\":\"xml\"}\n").error.find("binary or json"),
             std::string::npos);

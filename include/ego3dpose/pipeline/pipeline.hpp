@@ -19,9 +19,11 @@
 #include <vector>
 
 #include <ego3dpose/capture/frame_source.hpp>
+#include <ego3dpose/core/clock.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/pose_frame.hpp>
 #include <ego3dpose/pipeline/newest_wins_slot.hpp>
+#include <ego3dpose/pipeline/pose_pool.hpp>
 #include <ego3dpose/pipeline/stage_stats.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
 
@@ -118,7 +120,6 @@ class Pipeline {
   bool process_frame(capture::StereoFrame&& frame);  // process() without the exception guard
   void maybe_report(int64_t now_ns, bool force = false);
   void maybe_preview(const PoseFrame& pose);
-  std::shared_ptr<PoseFrame> free_pose();
   void note_capture_status(const capture::NextResult& result);
   // A frame whose processing threw: counted, logged (rate-limited), and after
   // max_consecutive_errors in a row the pipeline fails.
@@ -134,12 +135,11 @@ class Pipeline {
 
   NewestWinsSlot<capture::StereoFrame> slot_;
   std::vector<float> input_;                                // 2×3×S×S, reused every frame
-  std::vector<std::shared_ptr<PoseFrame>> poses_;           // pool: reused when only we hold one
+  PoseFramePool poses_;                                     // handed back by the last holder
   std::vector<char> preview_wanted_;                        // per sink, for the current frame
   cv::Mat preview_image_;                                   // scratch of maybe_preview()
   std::unique_ptr<capture::MjpegEncoder> preview_encoder_;  // made on the first preview
   std::vector<uint8_t> preview_jpeg_;
-  size_t next_pose_ = 0;
 
   std::thread capture_thread_;
   std::thread inference_thread_;
@@ -175,7 +175,7 @@ class Pipeline {
   std::condition_variable finished_cv_;
 };
 
-// CLOCK_MONOTONIC now, in nanoseconds (the clock of V4L2 timestamps).
-int64_t monotonic_now_ns();
+// CLOCK_MONOTONIC now, in nanoseconds (the clock of V4L2 timestamps): core's.
+using ego3dpose::monotonic_now_ns;
 
 }  // namespace ego3dpose::pipeline

@@ -2,6 +2,7 @@
 // Settings of the pose publishers (the `publish` section of config/ego3dpose.yaml).
 
 #include <string>
+#include <vector>
 
 namespace YAML {
 class Node;
@@ -38,6 +39,11 @@ struct PublishConfig {
   // At most this many preview frames (both input images as JPEG, with the 2D joints) per second
   // to each viewer that subscribes to them; 0 = none.
   float preview_rate_hz = 10.0f;
+  // Browser pages allowed to open the WebSocket stream, by their Origin ("http://host:port"),
+  // besides the viewer page this port serves itself (an Origin equal to the request's Host, when
+  // that host is an IP address or "localhost", so DNS rebinding cannot pass for it). Clients
+  // that send no Origin (every non-browser client) are not affected. "*" allows any page.
+  std::vector<std::string> allowed_origins;
 
   void load(ConfigReader& reader);
   YAML::Node to_yaml() const;
