@@ -78,12 +78,14 @@ void exercise_camera(const CameraModel& camera) {
   const Eigen::Vector2d axis = camera.principal_point();
   if (!std::isfinite(axis.x()) || !std::isfinite(axis.y()) || camera.width() < 1 ||
       camera.height() < 1) {
-    std::fprintf(stderr, "a camera loaded with unusable parameters: %s\n", camera.describe().c_str());
+    std::fprintf(stderr, "a camera loaded with unusable parameters: %s\n",
+                 camera.describe().c_str());
     std::abort();
   }
   const Projection on_axis = camera.project({0.0, 0.0, 1.0});
   if (!std::isfinite(on_axis.pixel.x()) || !std::isfinite(on_axis.pixel.y())) {
-    std::fprintf(stderr, "a camera that loaded projects its optical axis to a non-finite pixel: %s\n",
+    std::fprintf(stderr,
+                 "a camera that loaded projects its optical axis to a non-finite pixel: %s\n",
                  camera.describe().c_str());
     std::abort();
   }

@@ -246,7 +246,8 @@ void euroc_seeds(const fs::path& source) {
        fuzz::join_parts({"#timestamp [ns],filename\r\n100,100.png\r\n200, 200.png\r\n", parts[1]}));
 }
 
-// BVH seeds are hand-written, not mocap data; ".bvh.txt" keeps them apart from third-party .bvh takes.
+// BVH seeds are hand-written, not mocap data; ".bvh.txt" keeps them apart from third-party .bvh
+// takes.
 void motion_seeds() {
   seed("bvh", "two_joints.bvh.txt",
        "HIERARCHY\nROOT Hips\n{\n  OFFSET 0.0 0.0 0.0\n"

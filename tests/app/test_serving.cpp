@@ -40,7 +40,8 @@ TEST(ImplausiblePose, ABodyPassesAndNonFiniteOrFarJointsAreNamed) {
   PoseFrame far = standing_pose();
   far.joints_m[3 * 12] = 3.0f;  // a foot 3 m to the side
   ASSERT_TRUE(implausible_pose(far).has_value());
-  EXPECT_NE(implausible_pose(far)->find("joint 12 is 3."), std::string::npos) << *implausible_pose(far);
+  EXPECT_NE(implausible_pose(far)->find("joint 12 is 3."), std::string::npos)
+      << *implausible_pose(far);
 
   PoseFrame limb = standing_pose();
   limb.limb_directions[4] = std::numeric_limits<float>::infinity();

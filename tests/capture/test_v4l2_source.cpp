@@ -395,8 +395,9 @@ TEST(V4l2Source, PairingResumesAfterOneEyesClockJumpsBack) {
 // The soak run's second finding: after a reconnect both eyes start afresh, so an offset one
 // eye's clock already had shows no jump; it is the pairing that must find it.
 TEST(V4l2Source, EyesWhoseClocksDifferFromTheStartArePairedWithTheOffset) {
-  const std::vector<std::pair<const char*, int64_t>> cases = {
-      {"/dev/video2", -1'000'000'000}, {"/dev/video2", 250'000'000}, {"/dev/video0", -1'000'000'000}};
+  const std::vector<std::pair<const char*, int64_t>> cases = {{"/dev/video2", -1'000'000'000},
+                                                              {"/dev/video2", 250'000'000},
+                                                              {"/dev/video0", -1'000'000'000}};
   for (const auto& [off_eye, offset] : cases) {
     SCOPED_TRACE(std::string(off_eye) + " off by " + std::to_string(offset / 1'000'000) + " ms");
     V4l2Emulator emu;

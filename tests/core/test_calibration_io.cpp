@@ -1,7 +1,7 @@
-#include <ego3dpose/core/calibration_io.hpp>
-
 #include <gtest/gtest.h>
 #include <opencv2/core/persistence.hpp>
+
+#include <ego3dpose/core/calibration_io.hpp>
 
 #include "support/temp_dir.hpp"
 #include "support/unrealego_fixture.hpp"
@@ -42,8 +42,8 @@ TEST(UnrealEgoCalibration, ReadmeCentreOrderSwapsTheCentre) {
 TEST(UnrealEgoCalibration, MalformedFilesNameFileAndField) {
   test::TempDir dir;
   std::string json = test::unrealego_calibration_json();
-  const auto no_affine = dir.write(
-      "a.json", json.replace(json.find("\"affine\""), 8, "\"affinity\""));
+  const auto no_affine =
+      dir.write("a.json", json.replace(json.find("\"affine\""), 8, "\"affinity\""));
   std::string msg = calibration_error([&] { load_unrealego_calibration(no_affine); });
   EXPECT_NE(msg.find(no_affine + ": affine is missing"), std::string::npos) << msg;
 
@@ -69,7 +69,8 @@ std::string ocamcalib_text() {
   const auto p = test::unrealego_params();
   std::string s = "#polynomial coefficients for the DIRECT mapping function\n\n";
   s += std::to_string(p.poly_cam2world.size());
-  for (double a : p.poly_cam2world) s += " " + std::to_string(a);
+  for (double a : p.poly_cam2world)
+    s += " " + std::to_string(a);
   s += "\n\n#polynomial coefficients for the inverse mapping function\n\n";
   char buf[64];
   s += std::to_string(p.poly_world2cam.size());
@@ -107,11 +108,9 @@ TEST(OcamCalibText, MalformedFilesNameLineAndField) {
       << msg;
 
   std::string t2 = ocamcalib_text();
-  const auto bad_count = dir.write("b.txt", t2.replace(0, t2.find('\n') + 2,
-                                                       "#direct\n\n9"));
+  const auto bad_count = dir.write("b.txt", t2.replace(0, t2.find('\n') + 2, "#direct\n\n9"));
   msg = calibration_error([&] { load_ocamcalib_txt(bad_count); });
-  EXPECT_NE(msg.find("cam2world polynomial: the first number must be the count"),
-            std::string::npos)
+  EXPECT_NE(msg.find("cam2world polynomial: the first number must be the count"), std::string::npos)
       << msg;
 
   // Found by fuzz_calib_ocam: a huge count was cast to an integer (undefined behaviour).
@@ -156,8 +155,7 @@ TEST(OpenCvFisheyeYaml, MalformedFilesNameTheField) {
                               "!!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n  data: [1, 0, 5, "
                               "0, 1, 5, 0, 0, 1]\n");
   std::string msg = calibration_error([&] { load_opencv_fisheye_yaml(no_d); });
-  EXPECT_NE(msg.find(no_d + ": distortion_coefficients or D is missing"), std::string::npos)
-      << msg;
+  EXPECT_NE(msg.find(no_d + ": distortion_coefficients or D is missing"), std::string::npos) << msg;
   const auto short_k =
       dir.write("b.yaml", "image_width: 10\nimage_height: 10\nK: [1, 2]\nD: [0, 0, 0, 0]\n");
   msg = calibration_error([&] { load_opencv_fisheye_yaml(short_k); });
@@ -176,11 +174,13 @@ TEST(OpenCvFisheyeYaml, NonNumbersAndImpossibleValuesNameFileLineAndKey) {
   };
   const auto abc = dir.write("abc.yaml", head + k("300") + d + "image_circle_radius: abc\n");
   std::string msg = calibration_error([&] { load_opencv_fisheye_yaml(abc); });
-  EXPECT_NE(msg.find(abc + ":11: image_circle_radius must be a number, got 'abc'"), std::string::npos)
+  EXPECT_NE(msg.find(abc + ":11: image_circle_radius must be a number, got 'abc'"),
+            std::string::npos)
       << msg;
   const auto nan = dir.write("nan.yaml", head + k(".nan") + d);
   msg = calibration_error([&] { load_opencv_fisheye_yaml(nan); });
-  EXPECT_NE(msg.find(nan + ":5: camera_matrix (fx) is not a finite number"), std::string::npos) << msg;
+  EXPECT_NE(msg.find(nan + ":5: camera_matrix (fx) is not a finite number"), std::string::npos)
+      << msg;
   const auto negative = dir.write("neg.yaml", head + k("-300") + d);
   msg = calibration_error([&] { load_opencv_fisheye_yaml(negative); });
   EXPECT_NE(msg.find("camera_matrix (fx) is -300 pixels; a focal length must be above 0"),
@@ -201,7 +201,8 @@ TEST(OcamCalibText, NanAndInfinityAreRefusedOnTheirLine) {
   std::string text = ocamcalib_text();
   const auto nan = dir.write("nan.txt", text.replace(text.find("1.0002"), 6, "nan"));
   std::string msg = calibration_error([&] { load_ocamcalib_txt(nan); });
-  EXPECT_NE(msg.find(nan + ":15: affine (c, d, e): affine is not a finite number"), std::string::npos)
+  EXPECT_NE(msg.find(nan + ":15: affine (c, d, e): affine is not a finite number"),
+            std::string::npos)
       << msg;
   std::string t2 = ocamcalib_text();
   const auto far = dir.write("far.txt", t2.replace(t2.find("500.25 640.75"), 13, "500.25 1e9"));

@@ -25,7 +25,8 @@ TEST(LogLimiter, SuffixNamesHowManyWereSuppressed) {
   std::string suffix = "stale";
   EXPECT_TRUE(limiter.allow(5, suffix));
   EXPECT_EQ(suffix, "");
-  for (int i = 0; i < 30; ++i) EXPECT_FALSE(limiter.allow(6 + i, suffix));
+  for (int i = 0; i < 30; ++i)
+    EXPECT_FALSE(limiter.allow(6 + i, suffix));
   EXPECT_TRUE(limiter.allow(2'000, suffix));
   EXPECT_EQ(suffix, " (30 similar messages suppressed)");
 }

@@ -218,8 +218,9 @@ TEST(DatasetSource, ReadsOurLayoutWithItsRigFile) {
     ADD_FAILURE() << "a 320x256 image loaded with a 256x256 rig";
   } catch (const DatasetError& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("camera_right/frame_0.png: the image is 320x256 but the right camera of rig"),
-              std::string::npos)
+    EXPECT_NE(
+        what.find("camera_right/frame_0.png: the image is 320x256 but the right camera of rig"),
+        std::string::npos)
         << what;
     EXPECT_NE(what.find("rig.yaml is 256x256"), std::string::npos) << what;
   }

@@ -1,8 +1,6 @@
-#include <ego3dpose/pipeline/pipeline.hpp>
-
 #include <algorithm>
-#include <condition_variable>
 #include <cmath>
+#include <condition_variable>
 #include <deque>
 #include <functional>
 #include <mutex>
@@ -17,6 +15,7 @@
 
 #include <ego3dpose/capture/mjpeg.hpp>
 #include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/pipeline/pipeline.hpp>
 
 #include "support/frame_sources.hpp"
 
@@ -130,7 +129,9 @@ class TwoDJointModel final : public PoseModel {
   }
 };
 
-StereoRig small_rig() { return test::square_rig(64); }
+StereoRig small_rig() {
+  return test::square_rig(64);
+}
 
 preproc::PreprocConfig small_preproc() {
   preproc::PreprocConfig c;
@@ -158,7 +159,8 @@ float expected_echo(int brightness) {
 
 TEST(Pipeline, SteppedModeRunsEveryFrameThroughEveryStageInOrder) {
   std::vector<ScriptedSource::Item> items;
-  for (int i = 0; i < 5; ++i) items.push_back({capture::FrameStatus::kOk, 40 * i, 1000 + i * 33, {64, 64}});
+  for (int i = 0; i < 5; ++i)
+    items.push_back({capture::FrameStatus::kOk, 40 * i, 1000 + i * 33, {64, 64}});
   ScriptedSource source(items);
   const StereoRig rig = small_rig();
   preproc::StereoPreprocessor pre(rig, small_preproc());
@@ -166,7 +168,8 @@ TEST(Pipeline, SteppedModeRunsEveryFrameThroughEveryStageInOrder) {
   RecordingSink sink;
   Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
   int poses = 0;
-  while (pipeline.step(10ms) == Pipeline::StepResult::kPose) ++poses;
+  while (pipeline.step(10ms) == Pipeline::StepResult::kPose)
+    ++poses;
   EXPECT_EQ(poses, 5);
   ASSERT_EQ(sink.poses.size(), 5u);
   for (size_t i = 0; i < 5; ++i) {
@@ -199,7 +202,8 @@ TEST(Pipeline, BadFramesAreRejectedAndCountedWithoutStoppingTheStream) {
     if (r == Pipeline::StepResult::kEndOfStream) break;
   }
   using R = Pipeline::StepResult;
-  EXPECT_EQ(results, (std::vector<R>{R::kPose, R::kRejected, R::kNoSignal, R::kPose, R::kEndOfStream}));
+  EXPECT_EQ(results,
+            (std::vector<R>{R::kPose, R::kRejected, R::kNoSignal, R::kPose, R::kEndOfStream}));
   EXPECT_EQ(sink.poses.size(), 2u);
   EXPECT_EQ(pipeline.status().drops.at("wrong_size"), 1u);
 }
@@ -207,7 +211,8 @@ TEST(Pipeline, BadFramesAreRejectedAndCountedWithoutStoppingTheStream) {
 // A network that throws on chosen calls (a libtorch error, say); echoes the input otherwise.
 class ThrowingModel final : public PoseModel {
  public:
-  explicit ThrowingModel(std::function<bool(int)> throws_on_call) : throws_(std::move(throws_on_call)) {}
+  explicit ThrowingModel(std::function<bool(int)> throws_on_call)
+      : throws_(std::move(throws_on_call)) {}
   void estimate(const float* input, PoseFrame& out) override {
     if (throws_(calls_++)) throw std::runtime_error("simulated libtorch error");
     echo_.estimate(input, out);
@@ -260,7 +265,8 @@ class EndlessSource final : public capture::FrameSource {
 
 TEST(Pipeline, AFrameWhoseNetworkThrowsIsSkippedAndCountedAndServingGoesOn) {
   std::vector<ScriptedSource::Item> items;
-  for (int i = 0; i < 6; ++i) items.push_back({capture::FrameStatus::kOk, 10 * i, 1 + i, {64, 64}});
+  for (int i = 0; i < 6; ++i)
+    items.push_back({capture::FrameStatus::kOk, 10 * i, 1 + i, {64, 64}});
   ScriptedSource source(items);
   const StereoRig rig = small_rig();
   preproc::StereoPreprocessor pre(rig, small_preproc());
@@ -269,7 +275,8 @@ TEST(Pipeline, AFrameWhoseNetworkThrowsIsSkippedAndCountedAndServingGoesOn) {
   Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
   using R = Pipeline::StepResult;
   std::vector<R> results;
-  for (R r = R::kPose; r != R::kEndOfStream;) results.push_back(r = pipeline.step(10ms));
+  for (R r = R::kPose; r != R::kEndOfStream;)
+    results.push_back(r = pipeline.step(10ms));
   EXPECT_EQ(results, (std::vector<R>{R::kPose, R::kRejected, R::kRejected, R::kPose, R::kPose,
                                      R::kPose, R::kEndOfStream}));
   EXPECT_EQ(sink.poses.size(), 4u);
@@ -280,7 +287,8 @@ TEST(Pipeline, AFrameWhoseNetworkThrowsIsSkippedAndCountedAndServingGoesOn) {
 
 TEST(Pipeline, AThrowingSinkCostsOneFrameNotTheProcess) {
   std::vector<ScriptedSource::Item> items;
-  for (int i = 0; i < 3; ++i) items.push_back({capture::FrameStatus::kOk, 10, 1 + i, {64, 64}});
+  for (int i = 0; i < 3; ++i)
+    items.push_back({capture::FrameStatus::kOk, 10, 1 + i, {64, 64}});
   ScriptedSource source(items);
   const StereoRig rig = small_rig();
   preproc::StereoPreprocessor pre(rig, small_preproc());
@@ -329,8 +337,7 @@ TEST(Pipeline, ASourceThatThrowsOrFailsEndsThePipelineAsFailedNamingTheSource) {
     const Pipeline& pipeline = run.pipeline;
     EXPECT_TRUE(pipeline.failed());
     EXPECT_NE(pipeline.failure().find("endless"), std::string::npos) << pipeline.failure();
-    EXPECT_NE(pipeline.failure().find(throws ? "No such device" : "device gone"),
-              std::string::npos)
+    EXPECT_NE(pipeline.failure().find(throws ? "No such device" : "device gone"), std::string::npos)
         << pipeline.failure();
     EXPECT_EQ(pipeline.status().state, "failed");
   }
@@ -373,7 +380,8 @@ TEST(Pipeline, ABriefLossOfSignalIsReportedBeforeTheNextPeriodicStatus) {
 
 TEST(Pipeline, ThreadedModeDeliversTheNewestFramesAndEndsWithTheStream) {
   std::vector<ScriptedSource::Item> items;
-  for (int i = 0; i < 200; ++i) items.push_back({capture::FrameStatus::kOk, i % 256, 1000 + i, {64, 64}});
+  for (int i = 0; i < 200; ++i)
+    items.push_back({capture::FrameStatus::kOk, i % 256, 1000 + i, {64, 64}});
   ScriptedSource source(items);
   InputEchoModel model;
   RecordingSink sink;
@@ -396,7 +404,8 @@ namespace {
 
 TEST(Pipeline, PreviewsShowWhatTheNetworkSawOnlyForFramesASinkAsksFor) {
   std::vector<ScriptedSource::Item> items;
-  for (int i = 0; i < 4; ++i) items.push_back({capture::FrameStatus::kOk, 60, 5000 + i * 33, {64, 64}});
+  for (int i = 0; i < 4; ++i)
+    items.push_back({capture::FrameStatus::kOk, 60, 5000 + i * 33, {64, 64}});
   ScriptedSource source(items);
   const StereoRig rig = small_rig();
   preproc::StereoPreprocessor pre(rig, small_preproc());
@@ -417,7 +426,8 @@ TEST(Pipeline, PreviewsShowWhatTheNetworkSawOnlyForFramesASinkAsksFor) {
   EXPECT_EQ(first.joints_2d_px[2], 3.5f);
   EXPECT_TRUE(std::isnan(first.joints_2d_px[0]));
   // The JPEGs decode to the preprocessed images: grey 60 on the left, 195 on the right.
-  for (const auto& [jpeg, grey] : {std::pair{&first.left_jpeg, 60}, std::pair{&first.right_jpeg, 195}}) {
+  for (const auto& [jpeg, grey] :
+       {std::pair{&first.left_jpeg, 60}, std::pair{&first.right_jpeg, 195}}) {
     // libjpeg-turbo, as the encoder (cv::imdecode's codec lookup locks GDAL's mutexes in an
     // order ThreadSanitizer reports).
     capture::MjpegDecoder decoder;
@@ -425,7 +435,8 @@ TEST(Pipeline, PreviewsShowWhatTheNetworkSawOnlyForFramesASinkAsksFor) {
     ASSERT_EQ(decoder.decode(reinterpret_cast<const uint8_t*>(jpeg->data()), jpeg->size(), image),
               capture::MjpegStatus::kOk);
     const cv::Scalar mean = cv::mean(image);
-    for (int c = 0; c < 3; ++c) EXPECT_NEAR(mean[c], grey, 3.0) << "channel " << c;
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(mean[c], grey, 3.0) << "channel " << c;
   }
 }
 

@@ -1,13 +1,13 @@
 // The pose pool: frames come back when their last holder lets go, on any thread, and are
 // reused; it grows (never overwrites) when publishers hold every frame; frames may outlive it.
-#include <ego3dpose/pipeline/pose_pool.hpp>
-
 #include <memory>
 #include <set>
 #include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
+
+#include <ego3dpose/pipeline/pose_pool.hpp>
 
 namespace ego3dpose::pipeline {
 namespace {

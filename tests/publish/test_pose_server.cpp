@@ -12,9 +12,9 @@
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 #include <boost/asio/connect.hpp>
-#include <boost/asio/write.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/write.hpp>
 #pragma GCC diagnostic pop
 #include <gtest/gtest.h>
 
@@ -226,12 +226,14 @@ TEST(PoseServer, AClientThatFlipsFormatsWithoutReadingCannotGrowItsQueue) {
   constexpr int kSubscribes = 20000;
   std::string burst;
   for (int i = 0; i < kSubscribes / 2; ++i) {
-    burst += "{\"type\":\"subscribe\",\"format\":\"json\"}\n"
-             "{\"type\":\"subscribe\",\"format\":\"binary\"}\n"
-             "{\"type\":\"ping\",\"token\":1}\n";
+    burst +=
+        "{\"type\":\"subscribe\",\"format\":\"json\"}\n"
+        "{\"type\":\"subscribe\",\"format\":\"binary\"}\n"
+        "{\"type\":\"ping\",\"token\":1}\n";
   }
   asio::write(stalled.socket, asio::buffer(burst));
-  for (uint64_t i = 0; i < 100; ++i) server.publish(make_pose(i));
+  for (uint64_t i = 0; i < 100; ++i)
+    server.publish(make_pose(i));
   ClientStats client;
   const auto deadline = std::chrono::steady_clock::now() + 20s;
   do {

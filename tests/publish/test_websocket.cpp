@@ -213,16 +213,17 @@ TEST(WebSocketServer, BadRequestsGetTheHttpStatusThatSaysWhyInsteadOfADroppedCon
             "HTTP/1.1 101 Switching Protocols");
   for (const char* key : {"short", "dGhlIHNhbXBsZSBub25jZQ=", "dGhlIHNhbXBsZSBub25jZR==",
                           "dGhlIHNhbXBsZS!ub25jZQ=="}) {
-    EXPECT_EQ(first_reply_line(port, "GET / HTTP/1.1\r\n" + upgrade + "Sec-WebSocket-Key: " +
-                                         key + "\r\n\r\n"),
+    EXPECT_EQ(first_reply_line(
+                  port, "GET / HTTP/1.1\r\n" + upgrade + "Sec-WebSocket-Key: " + key + "\r\n\r\n"),
               "HTTP/1.1 400 Bad Request")
         << "key " << key;
   }
   EXPECT_EQ(first_reply_line(port, "GET /admin HTTP/1.1\r\n" + upgrade +
                                        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n"),
             "HTTP/1.1 404 Not Found");
-  EXPECT_EQ(first_reply_line(port, "POST / HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                                   "Content-Length: 11\r\n\r\nhello world"),
+  EXPECT_EQ(first_reply_line(port,
+                             "POST / HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                             "Content-Length: 11\r\n\r\nhello world"),
             "HTTP/1.1 405 Method Not Allowed");
   EXPECT_EQ(first_reply_line(port, "GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Big: " +
                                        std::string(20000, 'a') + "\r\n\r\n"),
