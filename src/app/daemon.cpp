@@ -190,6 +190,7 @@ int run_daemon(const DaemonOptions& options) {
     }
     notifier.ready(fmt::format("serving on {}:{}", config.publish.bind_address, server.tcp_port()));
 
+    int exit_code = 0;
     for (;;) {
       timespec wait{0, 100'000'000};
       const int sig = sigtimedwait(&signals, nullptr, &wait);
@@ -206,10 +207,8 @@ int run_daemon(const DaemonOptions& options) {
       if (pipeline.failed()) {
         // Exit non-zero so that systemd restarts the service (Restart=on-failure).
         logger->error("stopping: the pipeline failed: {}", pipeline.failure());
-        notifier.stopping();
-        pipeline.stop();
-        server.stop();
-        return 1;
+        exit_code = 1;
+        break;
       }
       if (options.max_poses && pipeline.poses_published() >= options.max_poses) break;
       if (options.exit_at_end && pipeline.status().state == "finished") {
@@ -221,7 +220,7 @@ int run_daemon(const DaemonOptions& options) {
     pipeline.stop();
     server.stop();
     logger->info("stopped after {} poses", pipeline.poses_published());
-    return 0;
+    return exit_code;
   } catch (const ConfigError& e) {
     logger->error("{}", e.what());
     std::cerr << "ego3dposed: " << e.what() << "\n";

@@ -5,7 +5,7 @@
 
 #include <fmt/format.h>
 
-#include <ego3dpose/pipeline/pipeline.hpp>
+#include <ego3dpose/core/clock.hpp>
 
 namespace ego3dpose::app {
 
@@ -60,7 +60,7 @@ void EstimatorModel::estimate(const float* input, PoseFrame& out) {
     out.valid = false;
     out.confidence = 0.0f;
     std::string suffix;
-    if (invalid_log_.allow(pipeline::monotonic_now_ns(), suffix)) {
+    if (invalid_log_.allow(monotonic_now_ns(), suffix)) {
       log::get("model")->warn("frame {}: the network's pose is not a body ({}); sent as invalid{}",
                               out.sequence, *why, suffix);
     }
