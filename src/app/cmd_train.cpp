@@ -53,6 +53,7 @@ std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string&
     data::SourceOptions options;
     options.preproc.output_size = image_size;
     options.pe_representation = model.pe_representation;
+    options.subpixel_joint_targets = model.heatmap.subpixel_targets;
     data.get("rig", options.rig_path);
     auto source = data::DatasetSource::open(root, split, options);
     if (source->size() == 0) return nullptr;
@@ -65,6 +66,7 @@ std::unique_ptr<SampleSource> make_source(ConfigReader& data, const std::string&
   model::BlobSamplesConfig b;
   b.image_size = image_size;
   b.pe_representation = model.pe_representation;
+  b.subpixel_joint_targets = model.heatmap.subpixel_targets;
   int64_t count = split == "train" ? 64 : 0;
   part.get("count", count);
   part.check(count >= 0, "count", "must not be negative");

@@ -79,6 +79,24 @@ void check_finite_3d(const std::vector<Eigen::Vector3d>& pts3d, const char* what
   }
 }
 
+// exp(−d²/2) at every cell of a size×size map within kKernelRadius cells of `centre` (in cell
+// units), d the distance to it: the continuous counterpart of the quantised joint map.
+void subpixel_gaussian(float* map, int size, const Eigen::Vector2d& centre) {
+  const double radius = static_cast<double>(kKernelRadius);
+  const int r0 = std::max(0, static_cast<int>(std::ceil(centre.y() - radius)));
+  const int r1 = std::min(size - 1, static_cast<int>(std::floor(centre.y() + radius)));
+  const int c0 = std::max(0, static_cast<int>(std::ceil(centre.x() - radius)));
+  const int c1 = std::min(size - 1, static_cast<int>(std::floor(centre.x() + radius)));
+  for (int r = r0; r <= r1; ++r) {
+    const double dy = static_cast<double>(r) - centre.y();
+    for (int c = c0; c <= c1; ++c) {
+      const double dx = static_cast<double>(c) - centre.x();
+      map[static_cast<size_t>(r) * static_cast<size_t>(size) + static_cast<size_t>(c)] =
+          static_cast<float>(std::exp(-0.5 * (dx * dx + dy * dy)));
+    }
+  }
+}
+
 double stride_of(const TargetOptions& options) {
   return static_cast<double>(options.image_size) / static_cast<double>(options.heatmap_size);
 }
@@ -241,6 +259,13 @@ std::vector<float> joint_heatmaps(const Skeleton& skeleton,
     const double lo = -static_cast<double>(kKernelRadius);
     const double hi = static_cast<double>(size + kKernelRadius);
     if (q.x() < lo || q.x() >= hi || q.y() < lo || q.y() >= hi) continue;
+    if (options.subpixel_joints) {
+      const Eigen::Vector2d centre =
+          (pts2d[static_cast<size_t>(joints[k])] + Eigen::Vector2d::Constant(0.5)) / stride -
+          Eigen::Vector2d::Constant(0.5);
+      subpixel_gaussian(maps.data() + k * plane, size, centre);
+      continue;
+    }
     const int col = static_cast<int>(std::floor(q.x()));
     const int row = static_cast<int>(std::floor(q.y()));
     float* map = maps.data() + k * plane;

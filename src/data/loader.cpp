@@ -153,6 +153,7 @@ StereoSample DatasetSource::load(size_t index) const {
   targets::TargetOptions target_options;
   target_options.image_size = S;
   target_options.pe_representation = options_.pe_representation;
+  target_options.subpixel_joints = options_.subpixel_joint_targets;
   const std::vector<float> left_theta = targets::limb_theta(skeleton, pts3d[0]);
   for (int v = 0; v < 2; ++v) {
     const auto i = static_cast<size_t>(v);

@@ -137,6 +137,7 @@ StereoSample BlobSampleSource::load(size_t index) const {
   options.image_size = config_.image_size;
   options.heatmap_size = config_.image_size / 4;
   options.pe_representation = config_.pe_representation;
+  options.subpixel_joints = config_.subpixel_joint_targets;
   sample.targets = targets::make_stereo_targets(sk, pts2d, pts3d, options);
   std::vector<Eigen::Vector3d> local;
   for (const auto& p : left)

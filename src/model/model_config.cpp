@@ -155,6 +155,7 @@ void ModelConfig::load(ConfigReader& reader) {
   get_int_array(h, "lateral", heatmap.lateral);
   get_int_array(h, "up", heatmap.up);
   h.get("decoder_batchnorm", heatmap.decoder_batchnorm);
+  h.get("subpixel_targets", heatmap.subpixel_targets);
 
   ConfigReader a = reader.child("autoencoder");
   get_int_array(a, "conv", autoencoder.conv);
@@ -237,7 +238,8 @@ std::string ModelConfig::to_json() const {
                   {"keep_unused_fc", heatmap.keep_unused_fc},
                   {"lateral", heatmap.lateral},
                   {"up", heatmap.up},
-                  {"decoder_batchnorm", heatmap.decoder_batchnorm}};
+                  {"decoder_batchnorm", heatmap.decoder_batchnorm},
+                  {"subpixel_targets", heatmap.subpixel_targets}};
   j["autoencoder"] = {{"conv", autoencoder.conv},
                       {"fc", autoencoder.fc},
                       {"latent", autoencoder.latent},

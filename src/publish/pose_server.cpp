@@ -379,7 +379,11 @@ void Session::drop_queued_poses() {
   queued_poses_ = 0;
 }
 
-void Session::reject(const std::string& why) {
+void Session::reject_oversized() {
+  reject(fmt::format("message longer than {} bytes", kMaxClientJsonBytes), CloseKind::kTooBig);
+}
+
+void Session::reject(const std::string& why, CloseKind kind) {
   log_->warn("client {} ({}) sent a bad message, disconnecting it: {}", peer_,
              transport_name(transport_), why);
   core_.count_bad_client();
@@ -388,7 +392,7 @@ void Session::reject(const std::string& why) {
   drop_queued_poses();
   queue_.push_back(
       {make_outgoing(ErrorMessage{ErrorCode::kBadMessage, why}, true, true), MessageType::kError});
-  close_after_queue(CloseKind::kBadMessage);
+  close_after_queue(kind);
 }
 
 void Session::drain_and_close() {

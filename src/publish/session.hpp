@@ -50,7 +50,7 @@ OutgoingPtr make_outgoing(const ServerMessage& message, bool binary, bool json);
 class ServerCore;
 
 // Why a session closes once its queue is written.
-enum class CloseKind { kRefused, kBadMessage, kShutdown };
+enum class CloseKind { kRefused, kBadMessage, kTooBig, kShutdown };
 
 using ego3dpose::monotonic_now_ns;  // core's clock
 // Whether a message `since_ns` after the last one sent comes too soon for `rate_hz` (max_rate_hz,
@@ -94,6 +94,9 @@ class Session : public std::enable_shared_from_this<Session> {
   void on_stream_bytes(const uint8_t* data, size_t size);  // TCP: framing + parse
   void on_message(std::string_view bytes);                 // WebSocket: one whole message
   void on_read_error(const error_code& ec);
+  // A message longer than kMaxClientJsonBytes (WebSocket: seen before it is all read): the
+  // bad_message error, then close (WebSocket code 1009).
+  void reject_oversized();
   // The connection was a plain HTTP request (the viewer's files), not a client: logged quietly.
   void mark_http() { http_request_ = true; }
   bool discarding_input() const { return state_ != State::kOpen; }
@@ -111,7 +114,8 @@ class Session : public std::enable_shared_from_this<Session> {
   };
 
   void handle(const ClientMessage& message);
-  void reject(const std::string& why);  // bad input: error message, then close
+  // Bad input: error message, then close.
+  void reject(const std::string& why, CloseKind kind = CloseKind::kBadMessage);
   void leave_open();
   void close_after_queue(CloseKind kind);
   void drop_queued_poses();

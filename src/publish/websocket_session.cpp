@@ -196,7 +196,7 @@ class WebSocketSession final : public Session {
                         " may not read poses; add the origin to publish.allowed_origins\n");
         return;
       }
-      ws_.read_message_max(kMaxClientJsonBytes);
+      ws_.read_message_max(0);  // no limit in Beast: read() enforces kMaxClientJsonBytes itself
       ws_.set_option(websocket::stream_base::decorator([](websocket::response_type& response) {
         response.set(http::field::server, "ego3dpose");
       }));
@@ -328,21 +328,34 @@ class WebSocketSession final : public Session {
     read();
   }
 
+  // Messages are read piecewise so that an oversized one is answered like any bad message
+  // (error, then close 1009) instead of Beast closing before we can say why: at most one byte
+  // over the limit is ever buffered.
   void read() {
-    ws_.async_read(buffer_, [self = shared_this()](const error_code& ec, size_t) {
+    const size_t room = kMaxClientJsonBytes + 1 - std::min(buffer_.size(), kMaxClientJsonBytes);
+    ws_.async_read_some(buffer_, room, [self = shared_this()](const error_code& ec, size_t) {
       if (self->finished()) return;
       if (ec) {
-        if (ec == websocket::error::message_too_big) {
-          self->log_->warn("client {} (websocket) sent a message over {} bytes, disconnecting it",
-                           self->peer(), kMaxClientJsonBytes);
+        // Invalid UTF-8 in a text message (1007), a bad frame (1002): RFC 6455 fails the
+        // connection, and Beast has already sent the close frame, so no error message can go out.
+        if (ec == websocket::condition::protocol_violation) {
+          self->log_->warn("client {} (websocket) broke the WebSocket protocol, disconnecting it: {}",
+                           self->peer(), ec.message());
           self->core_.count_bad_client();
         }
         self->on_read_error(ec);
         return;
       }
-      const auto data = self->buffer_.data();
-      self->on_message(std::string_view(static_cast<const char*>(data.data()), data.size()));
-      self->buffer_.consume(self->buffer_.size());
+      if (self->discarding_input()) {
+        self->buffer_.consume(self->buffer_.size());
+      } else if (self->buffer_.size() > kMaxClientJsonBytes) {
+        self->buffer_.consume(self->buffer_.size());
+        self->reject_oversized();  // the rest of the message is read and discarded
+      } else if (self->ws_.is_message_done()) {
+        const auto data = self->buffer_.data();
+        self->on_message(std::string_view(static_cast<const char*>(data.data()), data.size()));
+        self->buffer_.consume(self->buffer_.size());
+      }
       if (!self->finished()) self->read();
     });
   }
@@ -363,6 +376,9 @@ class WebSocketSession final : public Session {
         break;
       case CloseKind::kBadMessage:
         reason = websocket::close_reason(websocket::close_code::policy_error, "bad message");
+        break;
+      case CloseKind::kTooBig:
+        reason = websocket::close_reason(websocket::close_code::too_big, "message too big");
         break;
       case CloseKind::kShutdown:
         reason = websocket::close_reason(websocket::close_code::going_away, "server stopping");

@@ -455,6 +455,61 @@ TEST(JointHeatmaps, OffMapJointGivesZeroChannelAndEdgeJointItsTail) {
   EXPECT_FLOAT_EQ(at(maps, 5, 32, 32), 1.0f);
 }
 
+TEST(JointHeatmaps, SubpixelTargetsCentreOnTheExactPosition) {
+  const Skeleton& sk = unrealego_skeleton();
+  TargetOptions subpixel;
+  subpixel.subpixel_joints = true;
+  // At a cell's centre (input pixel 16c + 7.5) the map is the quantised one exactly.
+  std::vector<Eigen::Vector2d> centred(16);
+  for (int j = 0; j < 16; ++j) {
+    centred[static_cast<size_t>(j)] = {16.0 * (3 * j + 5) + 7.5, 16.0 * (60 - 3 * j) + 7.5};
+  }
+  const std::vector<float> quantised = joint_heatmaps(sk, centred);
+  const std::vector<float> exact = joint_heatmaps(sk, centred, subpixel);
+  ASSERT_EQ(exact.size(), quantised.size());
+  for (size_t i = 0; i < exact.size(); ++i)
+    ASSERT_NEAR(exact[i], quantised[i], 1e-6) << i;
+
+  // Elsewhere the map's centroid is the joint's continuous position (p + ½) / 16 − ½ in cells,
+  // where the quantised map's stays on the cell: what a keypoint read from the maps can recover.
+  std::vector<Eigen::Vector2d> pts = grid_joints(sk, {32.0, 32.0});
+  const std::array<Eigen::Vector2d, 3> cases = {{{300.3, 411.9}, {512.0, 100.25}, {73.6, 900.1}}};
+  for (size_t i = 0; i < cases.size(); ++i)
+    pts[i + 1] = cases[i];
+  const std::vector<float> maps = joint_heatmaps(sk, pts, subpixel);
+  const std::vector<float> snapped = joint_heatmaps(sk, pts);
+  for (size_t i = 0; i < cases.size(); ++i) {
+    SCOPED_TRACE(i);
+    auto centroid = [](const std::vector<float>& m, size_t channel) {
+      double total = 0.0, x = 0.0, y = 0.0;
+      for (int r = 0; r < kSize; ++r) {
+        for (int c = 0; c < kSize; ++c) {
+          const double v = at(m, channel, r, c);
+          total += v;
+          x += v * c;
+          y += v * r;
+        }
+      }
+      return Eigen::Vector2d(x / total, y / total);
+    };
+    const Eigen::Vector2d want = (cases[i] + Eigen::Vector2d::Constant(0.5)) / 16.0 -
+                                 Eigen::Vector2d::Constant(0.5);
+    const Eigen::Vector2d got = centroid(maps, i);
+    EXPECT_NEAR(got.x(), want.x(), 2e-3);
+    EXPECT_NEAR(got.y(), want.y(), 2e-3);
+    EXPECT_GT((centroid(snapped, i) - want).norm(), 0.1);
+    EXPECT_LE(plane_max(maps, i), 1.0);
+    EXPECT_GT(plane_max(maps, i), std::exp(-0.5 * 0.5));  // at most half a cell per axis away
+  }
+
+  // Off the map or without a position: an empty channel, as for quantised targets.
+  pts[1] = {-200.0, 500.0};
+  pts[2] = {std::nan(""), 500.0};
+  const std::vector<float> off = joint_heatmaps(sk, pts, subpixel);
+  EXPECT_EQ(plane_max(off, 0), 0.0);
+  EXPECT_EQ(plane_max(off, 1), 0.0);
+}
+
 TEST(JointHeatmaps, EqualsPaddedCanvasBlurWithReflectBorders) {
   // The EgoTAP recipe literally: a single pixel on a canvas padded by 4, scipy's reflect blur,
   // crop, divide by the discrete peak 0.15915589174187972.

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <ego3dpose/core/camera.hpp>
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/core/targets.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/nn/geometric_lifter.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
@@ -56,6 +58,43 @@ TEST(HeatmapKeypoints, FindsTheSubPixelCentreOfABlob) {
   EXPECT_FLOAT_EQ(uv[0][1][1][0].item<float>(), 4 * 5 + 1.5F);
   EXPECT_TRUE(torch::isfinite(uv).all().item<bool>());
   EXPECT_FLOAT_EQ(conf[0][0][0].item<float>(), 0.0F);
+}
+
+TEST(HeatmapKeypoints, ReadsSubpixelTargetsBackAtTheirJoints) {
+  // The targets' pixel convention and the keypoint reader's must agree: a joint drawn into a
+  // sub-pixel target map is read back where it was, while the reference's cell-snapped maps
+  // lose up to a cell (4 input pixels) per axis.
+  const Skeleton& sk = unrealego_skeleton();
+  targets::TargetOptions options;
+  options.image_size = 256;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(12.0, 243.0);
+  std::vector<Eigen::Vector2d> pts(static_cast<size_t>(sk.num_joints()));
+  for (auto& p : pts)
+    p = {u(rng), u(rng)};
+  auto read_back = [&](bool subpixel) {
+    options.subpixel_joints = subpixel;
+    const std::vector<float> maps = targets::joint_heatmaps(sk, pts, options);
+    const int64_t c = static_cast<int64_t>(sk.heatmap_joints().size());
+    // Both views show the same maps (the reader wants [B, 2·C, H, W]).
+    torch::Tensor one = torch::from_blob(const_cast<float*>(maps.data()), {1, c, 64, 64}).clone();
+    torch::Tensor uv, conf;
+    heatmap_keypoints(torch::cat({one, one}, 1), 256, 2, uv, conf);
+    double worst = 0.0, mean = 0.0;
+    for (int64_t k = 0; k < c; ++k) {
+      const Eigen::Vector2d want = pts[static_cast<size_t>(sk.heatmap_joints()[static_cast<size_t>(k)])];
+      const Eigen::Vector2d got(uv[0][0][k][0].item<double>(), uv[0][0][k][1].item<double>());
+      worst = std::max(worst, (got - want).norm());
+      mean += (got - want).norm() / static_cast<double>(c);
+    }
+    return std::make_pair(worst, mean);
+  };
+  const auto [subpixel_worst, subpixel_mean] = read_back(true);
+  const auto [snapped_worst, snapped_mean] = read_back(false);
+  // The window's truncation of an off-centre blob leaves a bias of < 0.05 cells per axis.
+  EXPECT_LT(subpixel_worst, 0.3);
+  EXPECT_GT(snapped_mean, 1.0);  // uniform over a 4-px cell: ~1.5 px on average
+  EXPECT_GT(snapped_worst, 2.0);
 }
 
 TEST(LifterGeometry, RaysMatchTheCameraModel) {

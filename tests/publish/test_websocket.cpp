@@ -164,6 +164,53 @@ TEST(WebSocketServer, GarbageDropsThatClientWithAReasonAndAPolicyClose) {
   EXPECT_EQ(pose.value().sequence, 3u);
 }
 
+TEST(WebSocketServer, AnOversizedMessageGetsTheErrorThenClose1009) {
+  PoseServer server(test_config(), test_hello());
+  server.start();
+  auto other = PoseClient::connect("127.0.0.1", server.tcp_port(), kTimeout);
+  WsClient client(server.websocket_port());
+  std::string text;
+  ASSERT_FALSE(client.read(text));
+  ASSERT_TRUE(server.wait_for_clients(2, kTimeout));
+  // 64 KiB: far over the 1024-byte limit, so the server answers before it has read it all.
+  ASSERT_FALSE(client.write_text("{\"type\":\"ping\",\"token\":\"" + std::string(65536, 'x') +
+                                 "\"}"));
+  ASSERT_FALSE(client.read(text));
+  const ServerMessage error = decode_json_or_fail(text);
+  ASSERT_TRUE(std::holds_alternative<ErrorMessage>(error)) << text;
+  EXPECT_EQ(std::get<ErrorMessage>(error).code, ErrorCode::kBadMessage);
+  EXPECT_NE(std::get<ErrorMessage>(error).message.find("longer than 1024 bytes"),
+            std::string::npos);
+  EXPECT_EQ(client.read(text), websocket::error::closed);
+  EXPECT_EQ(client.reason().code, websocket::close_code::too_big);
+  EXPECT_EQ(server.stats().bad_clients, 1u);
+
+  // A message of exactly the limit is still a message (a ping padded with spaces).
+  WsClient second(server.websocket_port());
+  ASSERT_FALSE(second.read(text));
+  const std::string ping = "{\"type\":\"ping\",\"token\":7";
+  ASSERT_FALSE(second.write_text(ping + std::string(1024 - ping.size() - 1, ' ') + "}"));
+  ASSERT_FALSE(second.read(text));
+  EXPECT_TRUE(std::holds_alternative<PongMessage>(decode_json_or_fail(text))) << text;
+
+  server.publish(make_pose(4));
+  const auto pose = other->read_pose(kTimeout);
+  ASSERT_TRUE(pose.ok()) << pose.error();
+  EXPECT_EQ(pose.value().sequence, 4u);
+}
+
+TEST(WebSocketServer, TextThatIsNotUtf8FailsTheConnectionWith1007) {
+  PoseServer server(test_config(), test_hello());
+  server.start();
+  WsClient client(server.websocket_port());
+  std::string text;
+  ASSERT_FALSE(client.read(text));
+  ASSERT_FALSE(client.write_text("{\"type\":\"ping\",\"token\":\"\xff\xfe\"}"));
+  EXPECT_EQ(client.read(text), websocket::error::closed);
+  EXPECT_EQ(client.reason().code, websocket::close_code::bad_payload);
+  EXPECT_EQ(server.stats().bad_clients, 1u);
+}
+
 TEST(WebSocketServer, ANonWebSocketConnectionIsDroppedAtTheHandshake) {
   PoseServer server(test_config(), test_hello());
   server.start();

@@ -46,6 +46,10 @@ struct TargetOptions {
   double pe_amplitude = 2.0;                         // the loader's ×2 (reference §4.4 step 6)
   ThetaSource theta_source = ThetaSource::kPerView;  // used by make_stereo_targets
   PeRepresentation pe_representation = PeRepresentation::kTrig;
+  // Joint heatmaps centred on the joint's exact position instead of its heatmap cell (not in the
+  // reference, which snaps to ⌊p / stride⌋: up to a whole cell, 4 input pixels, of target error
+  // that a keypoint read from the maps inherits). See joint_heatmaps.
+  bool subpixel_joints = false;
 };
 
 // One view's targets. Maps are row-major [channel][row][col].
@@ -63,6 +67,11 @@ struct ViewTargets {
 // Joint heatmaps for skeleton.heatmap_joints(): a single pixel at ⌊p / stride⌋ blurred with
 // σ = 1 and normalised to peak 1. A joint within 4 px (the kernel radius) outside the map still
 // shows its tail; one farther off, or non-finite, gives an all-zero channel.
+//
+// With options.subpixel_joints, each cell holds exp(−d²/2) of its distance d (in cells) to the
+// joint's continuous heatmap position (p + ½) / stride − ½ (input pixel centres at integer p,
+// cell i covering input pixels [stride·i, stride·(i+1)), as heatmap_keypoints reads them back),
+// out to the same 4-cell radius. A joint at a cell centre gives exactly the quantised map.
 std::vector<float> joint_heatmaps(const Skeleton& skeleton,
                                   const std::vector<Eigen::Vector2d>& pts2d,
                                   const TargetOptions& options = {});

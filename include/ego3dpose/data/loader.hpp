@@ -33,6 +33,7 @@ struct SourceOptions {
   targets::ThetaSource theta = targets::ThetaSource::kPerView;
   // The model's (ModelConfig::pe_representation): the PE targets' layout depends on it.
   targets::PeRepresentation pe_representation = targets::PeRepresentation::kTrig;
+  bool subpixel_joint_targets = false;  // the model's (HeatmapConfig::subpixel_targets)
   // Camera models of the stored images (for the crop). Empty: our dataset's rig.yaml at the
   // root, else a centred square crop of the image as found.
   std::string rig_path;

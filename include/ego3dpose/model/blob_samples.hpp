@@ -22,6 +22,7 @@ struct BlobSamplesConfig {
   double baseline_m = 0.12;      // right camera = left camera moved +x by this
   double blob_sigma_px = 0.0;    // 0: image_size / 64
   targets::PeRepresentation pe_representation = targets::PeRepresentation::kTrig;
+  bool subpixel_joint_targets = false;
 };
 
 class BlobSampleSource : public SampleSource {

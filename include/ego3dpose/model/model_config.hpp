@@ -56,6 +56,9 @@ struct HeatmapNetConfig {
   // plain decoder's ReLUs die within a few hundred Adam steps — conv_up1's pre-activations end
   // at a mean of −8 with < 0.01 % above zero — and every map becomes constant (docs/results.md).
   bool decoder_batchnorm = false;
+  // Not in the reference: joint heatmap targets at the joint's sub-pixel position
+  // (targets::TargetOptions::subpixel_joints) instead of its 64×64 cell.
+  bool subpixel_targets = false;
 };
 
 // Stage-2 network (reference §5.3, §5.4).
