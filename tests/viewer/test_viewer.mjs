@@ -20,7 +20,7 @@ import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 
 const CHROMIUM = '/usr/bin/chromium';
-const NODE_MIN_MAJOR = 20;             // playwright-core 1.66's engines field
+const NODE_MIN_MAJOR = 18;             // playwright-core 1.61.1 (the last for Node 18, Debian 12 has 18.19)
 const CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
   '--disable-background-networking', '--disable-component-update', '--disable-sync'];
 const TOTAL_BUDGET_MS = 55_000;        // the whole test, under ctest's 60 s
