@@ -57,6 +57,11 @@ class TcpSession final : public Session {
     socket_.async_read_some(asio::buffer(buffer_),
                             [self = shared_this()](const error_code& ec, size_t n) {
                               if (self->finished()) return;
+                              if (ec == asio::error::eof) {
+                                self->on_input_ended();
+                                if (self->open()) self->watch_for_reset();
+                                return;
+                              }
                               if (ec) {
                                 self->on_read_error(ec);
                                 return;
@@ -64,6 +69,14 @@ class TcpSession final : public Session {
                               self->on_stream_bytes(self->buffer_.data(), n);
                               if (!self->finished()) self->read();
                             });
+  }
+
+  // After the client's FIN: a client that has closed altogether answers our next write with a
+  // reset, which ends the session at once instead of at the write after it.
+  void watch_for_reset() {
+    socket_.async_wait(tcp::socket::wait_error, [self = shared_this()](const error_code& ec) {
+      if (!ec && !self->finished()) self->finish("disconnected (connection reset)");
+    });
   }
 
   void write_message(std::string_view bytes, bool /*binary*/) override {
@@ -296,6 +309,19 @@ void Session::on_message(std::string_view bytes) {
     log_->debug("client {} ({}): ignored a message of an unknown type", peer_,
                 transport_name(transport_));
   }
+}
+
+void Session::on_input_ended() {
+  if (state_ != State::kOpen) {
+    finish("closed");  // a refused or rejected client closing after our error message
+    return;
+  }
+  if (!pending_input_.empty()) {
+    reject("message cut off by the end of the input");
+    return;
+  }
+  log_->debug("client {} ({}) closed its sending side; serving it until it closes", peer_,
+              transport_name(transport_));
 }
 
 void Session::on_read_error(const error_code& ec) {

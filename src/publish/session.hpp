@@ -94,6 +94,11 @@ class Session : public std::enable_shared_from_this<Session> {
   void on_stream_bytes(const uint8_t* data, size_t size);  // TCP: framing + parse
   void on_message(std::string_view bytes);                 // WebSocket: one whole message
   void on_read_error(const error_code& ec);
+  // TCP: the client sent FIN. It may have only half-closed (`nc -N`, a script that writes its
+  // subscribe and then just reads), so it keeps being served until a write fails or it resets;
+  // a message cut off by the end of the input is refused. Nothing on the wire tells a half close
+  // from a full one: a closed client is noticed at the next pose or status written to it.
+  void on_input_ended();
   // A message longer than kMaxClientJsonBytes (WebSocket: seen before it is all read): the
   // bad_message error, then close (WebSocket code 1009).
   void reject_oversized();

@@ -102,6 +102,7 @@ TEST(PoseServerLoad, HundredMixedClientsGetEveryPoseNextToAStalledOneAndAFloodIs
     cost_alone = publish_steadily(server, 1);
     reader.join();
   }
+  server.publish_status(PipelineStatus{});  // the closed client's reset frees its slot
   ASSERT_TRUE(server.wait_for_clients_at_most(0, 5s));
 
   // Phase 2: a stalled client, then 100 readers of all three kinds, each on its own thread.

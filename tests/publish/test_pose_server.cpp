@@ -1,10 +1,14 @@
 // PoseServer over real loopback sockets (ephemeral ports), read with PoseClient.
 
 #include <chrono>
+#include <istream>
 #include <memory>
 #include <stdexcept>
 #include <string>
 #include <thread>
+
+#include <sys/socket.h>
+#include <sys/time.h>
 
 #include <ego3dpose/publish/pose_server.hpp>
 
@@ -14,6 +18,8 @@
 #include <boost/asio/connect.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/read_until.hpp>
+#include <boost/asio/streambuf.hpp>
 #include <boost/asio/write.hpp>
 #pragma GCC diagnostic pop
 #include <gtest/gtest.h>
@@ -272,10 +278,13 @@ TEST(PoseServer, ClientsOverTheLimitAreRefusedWithAMessage) {
   expect_pose(first->read_pose(kTimeout), *make_pose(1));
   expect_pose(second->read_pose(kTimeout), *make_pose(1));
   second->close();
+  // A FIN may be a half close: the slot is freed when the next pose meets the reset.
+  server.publish(make_pose(2));
+  expect_pose(first->read_pose(kTimeout), *make_pose(2));
   ASSERT_TRUE(server.wait_for_clients_at_most(1, kTimeout));
   auto third = PoseClient::connect("127.0.0.1", server.json_port(), kTimeout);
-  server.publish(make_pose(2));
-  expect_pose(third->read_pose(kTimeout), *make_pose(2));
+  server.publish(make_pose(3));
+  expect_pose(third->read_pose(kTimeout), *make_pose(3));
 }
 
 TEST(PoseServer, GarbageFromAClientDropsThatClientOnly) {
@@ -304,6 +313,71 @@ TEST(PoseServer, GarbageFromAClientDropsThatClientOnly) {
   EXPECT_EQ(server.stats().bad_clients, 3u);
   server.publish(make_pose(9));
   expect_pose(good->read_pose(kTimeout), *make_pose(9));
+}
+
+// A client that writes its subscribe and then half-closes, as `printf ... | nc -N` does.
+struct OneShotClient {
+  asio::io_context io;
+  tcp::socket socket{io};
+  asio::streambuf input;
+  OneShotClient(uint16_t port, const std::string& send) {
+    socket.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
+    asio::write(socket, asio::buffer(send));
+    socket.shutdown(tcp::socket::shutdown_send);
+    const timeval limit{5, 0};
+    ::setsockopt(socket.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &limit, sizeof limit);
+  }
+  // The next JSON line, or "" when the server closed (or nothing came within 5 s).
+  std::string line() {
+    boost::system::error_code ec;
+    asio::read_until(socket, input, '\n', ec);
+    if (ec) return "";
+    std::istream in(&input);
+    std::string text;
+    std::getline(in, text);
+    return text;
+  }
+};
+
+TEST(PoseServer, AHalfClosedClientIsServedUntilItCloses) {
+  PoseServer server(test_config(), test_hello());
+  server.start();
+  OneShotClient client(server.json_port(), "{\"type\":\"subscribe\",\"format\":\"json\"}\n");
+  ASSERT_NE(client.line().find("\"hello\""), std::string::npos);
+  ASSERT_TRUE(server.wait_for_clients(1, kTimeout));
+  for (uint64_t seq = 1; seq <= 3; ++seq) {
+    server.publish(make_pose(seq));
+    const std::string line = client.line();
+    ASSERT_NE(line.find("\"pose\""), std::string::npos) << line;
+    EXPECT_NE(line.find("\"seq\":" + std::to_string(seq)), std::string::npos) << line;
+  }
+  EXPECT_EQ(server.client_count(), 1u);
+  EXPECT_EQ(server.stats().per_client.at(0).messages_received, 1u);  // its subscribe counted
+}
+
+TEST(PoseServer, AClosedClientIsReclaimedAtTheNextMessageItWouldGet) {
+  PoseServer server(test_config(), test_hello());
+  server.start();
+  auto gone = PoseClient::connect("127.0.0.1", server.tcp_port(), kTimeout);
+  auto stays = PoseClient::connect("127.0.0.1", server.tcp_port(), kTimeout);
+  ASSERT_TRUE(server.wait_for_clients(2, kTimeout));
+  gone->close();
+  // Its FIN alone could be a half close; the reset that answers the next pose is not.
+  server.publish(make_pose(1));
+  ASSERT_TRUE(server.wait_for_clients_at_most(1, kTimeout)) << server.client_count();
+  expect_pose(stays->read_pose(kTimeout), *make_pose(1));
+}
+
+TEST(PoseServer, AMessageCutOffByTheEndOfTheInputIsRefused) {
+  PoseServer server(test_config(), test_hello());
+  server.start();
+  OneShotClient client(server.json_port(), "{\"type\":\"subscribe\",\"form");
+  ASSERT_NE(client.line().find("\"hello\""), std::string::npos);
+  const std::string error = client.line();
+  EXPECT_NE(error.find("\"bad_message\""), std::string::npos) << error;
+  EXPECT_NE(error.find("cut off"), std::string::npos) << error;
+  EXPECT_EQ(client.line(), "");  // then closed
+  EXPECT_EQ(server.stats().bad_clients, 1u);
 }
 
 TEST(PoseServer, StopWithConnectedClientsReturnsPromptlyAndSaysGoodbye) {

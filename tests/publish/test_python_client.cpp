@@ -57,6 +57,8 @@ std::vector<nlohmann::json> run_client(PoseServer& server, const std::string& ar
   }
   while (fgets(buffer, sizeof buffer, pipe.get()) != nullptr)
     lines.push_back(nlohmann::json::parse(buffer));
+  pipe.reset();                             // the client has exited
+  server.publish_status(PipelineStatus{});  // its reset frees the slot for the next run
   server.wait_for_clients_at_most(0, 10s);
   return lines;
 }

@@ -208,6 +208,10 @@ TEST(WebSocketServer, TextThatIsNotUtf8FailsTheConnectionWith1007) {
   ASSERT_FALSE(client.write_text("{\"type\":\"ping\",\"token\":\"\xff\xfe\"}"));
   EXPECT_EQ(client.read(text), websocket::error::closed);
   EXPECT_EQ(client.reason().code, websocket::close_code::bad_payload);
+  // Beast sends the close frame before the server's read completes with the error.
+  const auto deadline = std::chrono::steady_clock::now() + kTimeout;
+  while (server.stats().bad_clients == 0 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(1ms);
   EXPECT_EQ(server.stats().bad_clients, 1u);
 }
 
