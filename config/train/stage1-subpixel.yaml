@@ -14,7 +14,7 @@ model:
   lifter: {enabled: true, hidden: 512, blocks: 2, dropout: 0.1, peak_window: 2, ray_grid: 65}
 train:
   stages: stage1
-  init_checkpoint: models/ego3dpose-lite.ckpt   # relative to the working folder (the repository)
+  init_checkpoint: ../../models/ego3dpose-lite.ckpt   # relative to this file
   batch_size: 16
   seed: 3
   threads: 2

@@ -54,8 +54,13 @@ std::string resolve_config_path(const std::string& config_file, const std::strin
   const auto dir = fs::path(config_file).parent_path();
   const auto beside = dir / path;
   const auto above = dir.parent_path() / path;
-  // Beside the config file, else beside its folder (config/x.yaml naming "config/rigs/..").
-  return (fs::exists(beside) || !fs::exists(above) ? beside : above).lexically_normal().string();
+  // Beside the config file, else beside its folder (config/x.yaml naming "config/rigs/.."), else
+  // the working folder (a --set override typed relative to it); beside when none exists, so an
+  // error names the place the config file implies.
+  if (fs::exists(beside)) return beside.lexically_normal().string();
+  if (fs::exists(above)) return above.lexically_normal().string();
+  if (fs::exists(path)) return path;
+  return beside.lexically_normal().string();
 }
 
 AppConfig load_app_config(const std::string& path,

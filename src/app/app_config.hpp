@@ -57,7 +57,8 @@ struct AppConfig {
 AppConfig load_app_config(const std::string& path,
                           const std::vector<std::pair<std::string, std::string>>& overrides = {});
 
-// A path from the config resolved as load_app_config does.
+// A path from the config resolved as load_app_config does: beside the config file, else beside
+// its folder, else relative to the working folder; absolute paths as they are.
 std::string resolve_config_path(const std::string& config_file, const std::string& path);
 
 // --- `--set KEY=VALUE` overrides of a YAML config (`ego3dpose train`, `eval`) -----------------

@@ -101,6 +101,9 @@ void run_train(const TrainArgs& args) {
   }
   model::TrainerConfig config;
   config.load(root);
+  // As the lifter's stage does (lifter_data.cpp): weights named relative to the config file.
+  config.init_checkpoint = resolve_config_path(args.config, config.init_checkpoint);
+  config.resnet_weights = resolve_config_path(args.config, config.resnet_weights);
   ConfigReader data = root.child("data");
   std::unique_ptr<SampleSource> train = make_source(data, "train", config.model);
   std::unique_ptr<SampleSource> validation = make_source(data, "validation", config.model);
@@ -111,7 +114,9 @@ void run_train(const TrainArgs& args) {
   const model::TrainSummary summary = trainer.run();
   std::cout << fmt::format("stage 1: {} steps, stage 2: {} steps, final loss {:.5g}\n",
                            summary.stage1_steps, summary.stage2_steps, summary.final_loss);
-  if (validation) {
+  // After stage 1 alone there is no trained pose path to score (and a lifter variant's stage 2
+  // is not even built): the heatmap validation is in the log.
+  if (validation && summary.stage2_steps > 0) {
     std::cout << fmt::format("validation MPJPE {:.2f} mm\n",
                              trainer.evaluate_mpjpe_mm(*validation));
   }

@@ -1,5 +1,7 @@
 #include "app_config.hpp"
 
+#include <filesystem>
+
 #include <gtest/gtest.h>
 
 #include <ego3dpose/core/config_reader.hpp>
@@ -44,6 +46,24 @@ TEST(AppConfig, BadValuesNameTheKey) {
   EXPECT_NE(load_error("rig: nowhere.yaml\n").find("rig names a rig file that does not exist"),
             std::string::npos);
   EXPECT_NE(load_error("logging: [1, 2]\n").find("logging must be a mapping"), std::string::npos);
+}
+
+TEST(AppConfig, RelativePathsResolveBesideTheConfigThenItsFolderThenTheWorkingFolder) {
+  test::TempDir dir;
+  std::filesystem::create_directories(dir.path() / "config" / "train");
+  const std::string config = dir.write("config/train/x.yaml", "");
+  dir.write("config/train/beside.ckpt", "");
+  dir.write("config/above.ckpt", "");
+  dir.write("cwd.ckpt", "");
+  EXPECT_EQ(resolve_config_path(config, "beside.ckpt"), dir.file("config/train/beside.ckpt"));
+  EXPECT_EQ(resolve_config_path(config, "above.ckpt"), dir.file("config/above.ckpt"));
+  EXPECT_EQ(resolve_config_path(config, "/abs/olute.ckpt"), "/abs/olute.ckpt");
+  // Neither beside nor above: relative to the working folder if it is there (a --set override).
+  const auto cwd = std::filesystem::current_path();
+  std::filesystem::current_path(dir.path());
+  EXPECT_EQ(resolve_config_path(config, "cwd.ckpt"), "cwd.ckpt");
+  EXPECT_EQ(resolve_config_path(config, "missing.ckpt"), dir.file("config/train/missing.ckpt"));
+  std::filesystem::current_path(cwd);
 }
 
 }  // namespace

@@ -76,5 +76,33 @@ TEST(Train, DataNamesTheDatasetFolder) {
   EXPECT_NE(bad.find("KEY=VALUE"), std::string::npos) << bad;
 }
 
+TEST(Train, Stage1AloneOfALifterModelContinuesFromWeightsNamedBesideTheConfig) {
+  // The shipped recipe's stage-1 continuation (config/train/stage1-subpixel.yaml): a lifter
+  // variant trained in stage 1 only, from a checkpoint named relative to the config file. It
+  // once crashed after training ("Accessing empty ModuleHolder") scoring a pose path that a
+  // stage-1 run does not have.
+  test::TempDir dir;
+  const std::string stage1_only =
+      "model: {preset: lite, image_size: 64, heatmap: {subpixel_targets: true},\n"
+      "        lifter: {enabled: true}}\n"
+      "train:\n"
+      "  stages: stage1\n"
+      "  batch_size: 2\n"
+      "  threads: 1\n"
+      "  stage1: {niter: 1, niter_decay: 0, max_steps: 1, auto_restart: false}\n"
+      "data: {kind: blobs, train: {count: 4}, validation: {count: 2}}\n";
+  ASSERT_NO_THROW(run_cli(
+      {"train", "--config", dir.write("first.yaml", stage1_only), "--out", dir.file("first")}));
+  ASSERT_TRUE(std::filesystem::exists(dir.path() / "first" / "stage1.ckpt"));
+  std::filesystem::create_directories(dir.path() / "configs");
+  const std::string again = dir.write("configs/again.yaml", stage1_only);
+  ASSERT_NO_THROW(run_cli({"train", "--config", again, "--out", dir.file("again"), "--set",
+                           "train.init_checkpoint=../first/stage1.ckpt"}));
+  std::ifstream in(dir.path() / "again" / "config.json");
+  const nlohmann::json written = nlohmann::json::parse(in);
+  EXPECT_EQ(written["train"]["init_checkpoint"], dir.file("first/stage1.ckpt"));
+  EXPECT_EQ(written["model"]["heatmap"]["subpixel_targets"], true);
+}
+
 }  // namespace
 }  // namespace ego3dpose::app
