@@ -249,6 +249,12 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   int train_every = 4;  // training frames whose keypoints are cached (validation: all)
   d.get("keypoints_every", train_every);
   d.check(train_every >= 1, "keypoints_every", "must be at least 1");
+  // Stage 1's keypoints on further renders of training motions (`ego3dpose keypoints`), e.g.
+  // frames stage 1 never trained on, whose errors are those it makes on new images.
+  std::vector<std::string> extra_train_keypoints;
+  d.get("extra_train_keypoints", extra_train_keypoints);
+  for (std::string& file : extra_train_keypoints)
+    file = resolve_config_path(config_file, file);
 
   ConfigReader mo = root.child("motion");
   std::string synth_config;  // default: the benchmark's (config/synth/benchmark.yaml)
@@ -267,6 +273,11 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   int producers = 1;
   mo.get("threads", producers);
   mo.check(producers >= 1, "threads", "must be at least 1");
+  // Stage 1's keypoints the error model is fitted on (default: the validation split's). Frames
+  // stage 1 never trained on, from training motions, leave validation to choosing alone.
+  std::string error_keypoints;
+  mo.get("error_keypoints", error_keypoints);
+  if (!error_keypoints.empty()) error_keypoints = resolve_config_path(config_file, error_keypoints);
   root.warn_unknown_keys();
 
   // The cameras of the network inputs, from the dataset's own rig file (what the loader crops).
@@ -286,17 +297,48 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
     real_train = cached_keypoints(
         (fs::path(keypoints_dir) / fmt::format("train-every{}.kpt", train_every)).string(), base,
         data_root, "train", config.threads, train_every);
+    for (const std::string& file : extra_train_keypoints) {
+      int image_size = 0;
+      KeypointSet extra = read_keypoint_file(file, &image_size);
+      if (image_size != model.image_size) {
+        d.fail("extra_train_keypoints", fmt::format("'{}' holds keypoints of {} px images, the "
+                                                    "model's are {} px",
+                                                    file, image_size, model.image_size));
+      }
+      if (!extra.samples().empty() && !real_train.samples().empty() &&
+          (extra.samples().front().uv[0].size() != real_train.samples().front().uv[0].size() ||
+           extra.samples().front().pose_local_m.size() !=
+               real_train.samples().front().pose_local_m.size())) {
+        d.fail("extra_train_keypoints",
+               fmt::format("'{}' has other joints than the dataset's keypoints", file));
+      }
+      log->info("{} more training frames of stage 1's keypoints from '{}'", extra.size(), file);
+      real_train.samples().insert(real_train.samples().end(), extra.samples().begin(),
+                                  extra.samples().end());
+    }
     inputs.real_train = &real_train;
   }
   inputs.validation = &validation;
 
   std::unique_ptr<SimulatedKeypointPool> pool;
   if (config.real_fraction < 1.0) {
-    KeypointErrorModel errors = KeypointErrorModel::fit(validation, model.image_size);
+    KeypointSet error_source;
+    if (!error_keypoints.empty()) {
+      int image_size = 0;
+      error_source = read_keypoint_file(error_keypoints, &image_size);
+      if (image_size != model.image_size) {
+        mo.fail("error_keypoints", fmt::format("'{}' holds keypoints of {} px images, the "
+                                               "model's are {} px",
+                                               error_keypoints, image_size, model.image_size));
+      }
+    }
+    const KeypointSet& fitted_on = error_keypoints.empty() ? validation : error_source;
+    KeypointErrorModel errors = KeypointErrorModel::fit(fitted_on, model.image_size);
     log->info(
-        "stage-1 error model from {} validation frames: median error {:.1f} px visible, {:.1f} "
-        "px occluded",
-        validation.size(), errors.median_error_px(JointViewState::kVisible),
+        "stage-1 error model from {} frames of '{}': median error {:.1f} px visible, {:.1f} px "
+        "occluded",
+        fitted_on.size(), error_keypoints.empty() ? "the validation split" : error_keypoints,
+        errors.median_error_px(JointViewState::kVisible),
         errors.median_error_px(JointViewState::kOccluded));
     SynthSetup setup = load_synth_setup(synth_config);
     const std::unique_ptr<CameraModel> sim_left =

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/data/loader.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
@@ -122,6 +123,8 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
       }
     }
     write_keypoint_file(dir.file("kp/validation.kpt"), set.samples(), 256);
+    // Keypoints of further rendered frames (data.extra_train_keypoints) join the real ones.
+    write_keypoint_file(dir.file("kp/extra.kpt"), set.samples(), 256);
   }
   const std::string config = dir.write(
       "lifter.yaml",
@@ -136,7 +139,7 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
       "  lifter: {steps: 60, batch_size: 32, real_fraction: 0.25, validate_every: 30, log_every: "
       "10,\n"
       "           warmup_steps: 5, statistics_samples: 500, threads: 1}\n"
-      "data: {keypoints_dir: kp, keypoints_every: 2}\n"
+      "data: {keypoints_dir: kp, keypoints_every: 2, extra_train_keypoints: [kp/extra.kpt]}\n"
       "motion: {synth_config: synth.yaml, seed: 5, first_sequence: 1000, pool_size: 1000}\n");
   std::filesystem::copy_file(data.file("synth.yaml"), dir.file("synth.yaml"));
   test::run_subcommand(add_train_command, {"train", "--config", config, "--data", data.file("data"),
@@ -166,6 +169,20 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
   for (float v : e.joints_m)
     EXPECT_TRUE(std::isfinite(v));
   EXPECT_EQ(e.keypoints_uv.size(), 60U);
+
+  // Extra keypoints of other images than the model's are refused, naming the key and the file.
+  write_keypoint_file(dir.file("kp/extra.kpt"),
+                      read_keypoint_file(dir.file("kp/validation.kpt")).samples(), 128);
+  try {
+    test::run_subcommand(add_train_command, {"train", "--config", config, "--data",
+                                             data.file("data"), "--out", dir.file("again")});
+    FAIL() << "keypoints of 128-px images accepted";
+  } catch (const ConfigError& error) {
+    const std::string what = error.what();
+    EXPECT_NE(what.find("extra_train_keypoints"), std::string::npos) << what;
+    EXPECT_NE(what.find(dir.file("kp/extra.kpt")), std::string::npos) << what;
+    EXPECT_NE(what.find("128 px"), std::string::npos) << what;
+  }
 }
 
 TEST(LifterTraining, AConfigWithoutTheLifterOrDataIsRefusedNamingTheKey) {
