@@ -339,8 +339,9 @@ class WebSocketSession final : public Session {
         // Invalid UTF-8 in a text message (1007), a bad frame (1002): RFC 6455 fails the
         // connection, and Beast has already sent the close frame, so no error message can go out.
         if (ec == websocket::condition::protocol_violation) {
-          self->log_->warn("client {} (websocket) broke the WebSocket protocol, disconnecting it: {}",
-                           self->peer(), ec.message());
+          self->log_->warn(
+              "client {} (websocket) broke the WebSocket protocol, disconnecting it: {}",
+              self->peer(), ec.message());
           self->core_.count_bad_client();
         }
         self->on_read_error(ec);
