@@ -96,8 +96,11 @@ if(NOT EGO3DPOSE_FUZZ)
     COMMAND fuzz_replay_selftest --seconds 60 --artifact ${CMAKE_BINARY_DIR}/fuzz/artifacts/selftest-mutation-
       ${selftest_seeds}/clean_seed)
   # Passing means: ASan reported the overflow and the driver saved the input (exit status aside).
+  # abort_on_error=0: ASan then exits with a status instead of SIGABRT, which CTest would count
+  # as a failure whatever the output says.
   set_tests_properties(fuzz_replay_reports_a_failing_seed fuzz_replay_finds_a_failure_by_mutation
     PROPERTIES LABELS fuzz TIMEOUT 120
+      ENVIRONMENT "ASAN_OPTIONS=abort_on_error=0:detect_leaks=0;UBSAN_OPTIONS=print_stacktrace=1"
       PASS_REGULAR_EXPRESSION "heap-buffer-overflow.*failing input \\([0-9]+ bytes\\) written to")
 endif()
 
