@@ -82,6 +82,31 @@ ServerMessage decode_json_or_fail(const std::string& text) {
   return decoded.value();
 }
 
+// Reads an `error` message and then the close, in the order protocol.md promises; returns the
+// error's text.
+std::string expect_error_then_close(WsClient& client, ErrorCode code, websocket::close_code close) {
+  std::string text;
+  EXPECT_FALSE(client.read(text));
+  const ServerMessage message = decode_json_or_fail(text);
+  if (!std::holds_alternative<ErrorMessage>(message)) {
+    ADD_FAILURE() << "not an error message: " << text;
+    return "";
+  }
+  const ErrorMessage& error = std::get<ErrorMessage>(message);
+  EXPECT_EQ(error.code, code) << text;
+  EXPECT_EQ(client.read(text), websocket::error::closed);
+  EXPECT_EQ(client.reason().code, close);
+  return error.message;
+}
+
+// A well-behaved client still gets the next pose after another client was thrown out.
+void expect_next_pose_reaches(PoseServer& server, PoseClient& other, uint64_t sequence) {
+  server.publish(make_pose(sequence));
+  const auto pose = other.read_pose(kTimeout);
+  ASSERT_TRUE(pose.ok()) << pose.error();
+  EXPECT_EQ(pose.value().sequence, sequence);
+}
+
 TEST(WebSocketServer, ClientGetsHelloThenEveryPoseInOrderAsJsonText) {
   PoseServer server(test_config(), test_hello());
   server.start();
@@ -150,18 +175,9 @@ TEST(WebSocketServer, GarbageDropsThatClientWithAReasonAndAPolicyClose) {
   ASSERT_FALSE(client.read(text));
   ASSERT_TRUE(server.wait_for_clients(2, kTimeout));
   ASSERT_FALSE(client.write_text("hello, is this thing on?"));
-  ASSERT_FALSE(client.read(text));
-  const ServerMessage error = decode_json_or_fail(text);
-  ASSERT_TRUE(std::holds_alternative<ErrorMessage>(error)) << text;
-  EXPECT_EQ(std::get<ErrorMessage>(error).code, ErrorCode::kBadMessage);
-  EXPECT_EQ(client.read(text), websocket::error::closed);
-  EXPECT_EQ(client.reason().code, websocket::close_code::policy_error);
+  expect_error_then_close(client, ErrorCode::kBadMessage, websocket::close_code::policy_error);
   EXPECT_EQ(server.stats().bad_clients, 1u);
-
-  server.publish(make_pose(3));
-  const auto pose = other->read_pose(kTimeout);
-  ASSERT_TRUE(pose.ok()) << pose.error();
-  EXPECT_EQ(pose.value().sequence, 3u);
+  expect_next_pose_reaches(server, *other, 3);
 }
 
 TEST(WebSocketServer, AnOversizedMessageGetsTheErrorThenClose1009) {
@@ -173,16 +189,11 @@ TEST(WebSocketServer, AnOversizedMessageGetsTheErrorThenClose1009) {
   ASSERT_FALSE(client.read(text));
   ASSERT_TRUE(server.wait_for_clients(2, kTimeout));
   // 64 KiB: far over the 1024-byte limit, so the server answers before it has read it all.
-  ASSERT_FALSE(client.write_text("{\"type\":\"ping\",\"token\":\"" + std::string(65536, 'x') +
-                                 "\"}"));
-  ASSERT_FALSE(client.read(text));
-  const ServerMessage error = decode_json_or_fail(text);
-  ASSERT_TRUE(std::holds_alternative<ErrorMessage>(error)) << text;
-  EXPECT_EQ(std::get<ErrorMessage>(error).code, ErrorCode::kBadMessage);
-  EXPECT_NE(std::get<ErrorMessage>(error).message.find("longer than 1024 bytes"),
-            std::string::npos);
-  EXPECT_EQ(client.read(text), websocket::error::closed);
-  EXPECT_EQ(client.reason().code, websocket::close_code::too_big);
+  ASSERT_FALSE(
+      client.write_text("{\"type\":\"ping\",\"token\":\"" + std::string(65536, 'x') + "\"}"));
+  const std::string why =
+      expect_error_then_close(client, ErrorCode::kBadMessage, websocket::close_code::too_big);
+  EXPECT_NE(why.find("longer than 1024 bytes"), std::string::npos) << why;
   EXPECT_EQ(server.stats().bad_clients, 1u);
 
   // A message of exactly the limit is still a message (a ping padded with spaces).
@@ -193,10 +204,7 @@ TEST(WebSocketServer, AnOversizedMessageGetsTheErrorThenClose1009) {
   ASSERT_FALSE(second.read(text));
   EXPECT_TRUE(std::holds_alternative<PongMessage>(decode_json_or_fail(text))) << text;
 
-  server.publish(make_pose(4));
-  const auto pose = other->read_pose(kTimeout);
-  ASSERT_TRUE(pose.ok()) << pose.error();
-  EXPECT_EQ(pose.value().sequence, 4u);
+  expect_next_pose_reaches(server, *other, 4);
 }
 
 TEST(WebSocketServer, TextThatIsNotUtf8FailsTheConnectionWith1007) {
@@ -290,13 +298,7 @@ TEST(WebSocketServer, ClientOverTheLimitIsToldAndClosedWithTryAgainLater) {
   server.start();
   auto first = PoseClient::connect("127.0.0.1", server.tcp_port(), kTimeout);
   WsClient client(server.websocket_port());
-  std::string text;
-  ASSERT_FALSE(client.read(text));
-  const ServerMessage error = decode_json_or_fail(text);
-  ASSERT_TRUE(std::holds_alternative<ErrorMessage>(error)) << text;
-  EXPECT_EQ(std::get<ErrorMessage>(error).code, ErrorCode::kClientLimit);
-  EXPECT_EQ(client.read(text), websocket::error::closed);
-  EXPECT_EQ(client.reason().code, websocket::close_code::try_again_later);
+  expect_error_then_close(client, ErrorCode::kClientLimit, websocket::close_code::try_again_later);
 }
 
 TEST(WebSocketServer, StopClosesWithGoingAway) {
@@ -308,12 +310,7 @@ TEST(WebSocketServer, StopClosesWithGoingAway) {
   ASSERT_TRUE(server.wait_for_clients(1, kTimeout));
   // stop() waits for the close handshake, which needs this client to read: stop elsewhere.
   auto stopped = std::async(std::launch::async, [&] { server.stop(); });
-  ASSERT_FALSE(client.read(text));
-  const ServerMessage bye = decode_json_or_fail(text);
-  ASSERT_TRUE(std::holds_alternative<ErrorMessage>(bye)) << text;
-  EXPECT_EQ(std::get<ErrorMessage>(bye).code, ErrorCode::kShuttingDown);
-  EXPECT_EQ(client.read(text), websocket::error::closed);
-  EXPECT_EQ(client.reason().code, websocket::close_code::going_away);
+  expect_error_then_close(client, ErrorCode::kShuttingDown, websocket::close_code::going_away);
   EXPECT_EQ(stopped.wait_for(kTimeout), std::future_status::ready);
 }
 
