@@ -212,6 +212,19 @@ KeypointSet cached_keypoints(const std::string& file, const std::string& model_p
   return read_keypoint_file(file);
 }
 
+// A keypoint file named by config `key`, refused (naming the key) unless it holds keypoints of
+// `image_size`-pixel network inputs.
+KeypointSet read_keypoints_of_size(const ConfigReader& section, const std::string& key,
+                                   const std::string& file, int image_size) {
+  int file_image_size = 0;
+  KeypointSet set = read_keypoint_file(file, &file_image_size);
+  if (file_image_size != image_size) {
+    section.fail(key, fmt::format("'{}' holds keypoints of {} px images, the model's are {} px",
+                                  file, file_image_size, image_size));
+  }
+  return set;
+}
+
 }  // namespace
 
 void run_lifter_training(ConfigReader& root, const std::string& config_file,
@@ -298,13 +311,8 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
         (fs::path(keypoints_dir) / fmt::format("train-every{}.kpt", train_every)).string(), base,
         data_root, "train", config.threads, train_every);
     for (const std::string& file : extra_train_keypoints) {
-      int image_size = 0;
-      KeypointSet extra = read_keypoint_file(file, &image_size);
-      if (image_size != model.image_size) {
-        d.fail("extra_train_keypoints", fmt::format("'{}' holds keypoints of {} px images, the "
-                                                    "model's are {} px",
-                                                    file, image_size, model.image_size));
-      }
+      KeypointSet extra =
+          read_keypoints_of_size(d, "extra_train_keypoints", file, model.image_size);
       if (!extra.samples().empty() && !real_train.samples().empty() &&
           (extra.samples().front().uv[0].size() != real_train.samples().front().uv[0].size() ||
            extra.samples().front().pose_local_m.size() !=
@@ -323,15 +331,9 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   std::unique_ptr<SimulatedKeypointPool> pool;
   if (config.real_fraction < 1.0) {
     KeypointSet error_source;
-    if (!error_keypoints.empty()) {
-      int image_size = 0;
-      error_source = read_keypoint_file(error_keypoints, &image_size);
-      if (image_size != model.image_size) {
-        mo.fail("error_keypoints", fmt::format("'{}' holds keypoints of {} px images, the "
-                                               "model's are {} px",
-                                               error_keypoints, image_size, model.image_size));
-      }
-    }
+    if (!error_keypoints.empty())
+      error_source =
+          read_keypoints_of_size(mo, "error_keypoints", error_keypoints, model.image_size);
     const KeypointSet& fitted_on = error_keypoints.empty() ? validation : error_source;
     KeypointErrorModel errors = KeypointErrorModel::fit(fitted_on, model.image_size);
     log->info(
