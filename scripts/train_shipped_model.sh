@@ -10,7 +10,7 @@
 #    holds only the benchmark's training motions and subjects;
 # 2. DATASETS/stage1-images: both training splits side by side (symlinks and split files), with
 #    the benchmark's validation and test splits;
-# 3. stage 1 from models/ego3dpose-lite.ckpt's weights (the 2026-12-12 benchmark run) with
+# 3. stage 1 from the 2026-12-17 model's stage-1 weights (INIT, below) with
 #    config/train/stage1-subpixel.yaml, 2,400 steps;
 # 4. the lifter (config/train/lifter.yaml) on the new stage 1; 5. eval on validation and test.
 # The starting weights are the 2026-12-17 model's (stage 1 of the benchmark's `full` run), taken
