@@ -7,11 +7,15 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include <ego3dpose/core/heap.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/model/nn/losses.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
 
 namespace {
+
+// As our executables do (core/heap.hpp), before the first tensor.
+const ego3dpose::HeapPolicy kHeap = ego3dpose::keep_large_blocks();
 
 using ego3dpose::model::Ego3DPoseNet;
 using ego3dpose::model::Ego3DPoseOutput;

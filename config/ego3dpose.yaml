@@ -61,6 +61,7 @@ model:
   warmup_runs: 2          # forward passes at load; READY=1 is sent after them
   device: cpu             # cpu, or cuda / cuda:N with a CUDA build of libtorch
   channels_last: true     # NHWC memory layout (faster on CPU, same results)
+  fold_batchnorm: true    # BatchNorm folded into the layer before it (faster, same results)
 
 # Pose streaming (docs/protocol.md).
 publish:

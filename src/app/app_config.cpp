@@ -41,6 +41,7 @@ YAML::Node AppConfig::to_yaml() const {
   m["warmup_runs"] = model.warmup_runs;
   m["device"] = model.device;
   m["channels_last"] = model.channels_last;
+  m["fold_batchnorm"] = model.fold_batchnorm;
   node["model"] = m;
   node["smoothing"] = smoothing.to_yaml();
   node["publish"] = publish.to_yaml();

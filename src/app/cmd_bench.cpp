@@ -13,6 +13,7 @@
 #include <fmt/ranges.h>
 
 #include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/heap.hpp>
 #include <ego3dpose/model/model_bench.hpp>
 #include <ego3dpose/model/model_config.hpp>
 
@@ -43,13 +44,14 @@ std::string profile_table(const BenchModelArgs& args, const model::ForwardTiming
   out << fmt::format(
       "# Forward profile: preset {} variant {}{}{}\n\n"
       "threads {}, batch {}, {} profiled passes after {} warm-up; median {:.2f} ms per stereo "
-      "pair unprofiled; this machine: 2048^2 fp32 GEMM {:.1f} GFLOP/s with {} threads.\n"
+      "pair unprofiled; this machine: 2048^2 fp32 GEMM {:.1f} GFLOP/s with {} threads; heap: "
+      "{}.\n"
       "Self: the operator's own time, nested operators excluded (self times add up to the "
       "time the pass spends in operators); total: with them. Per stereo pair.\n\n"
       "| operator | calls | self ms | self % | total ms |\n|---|---:|---:|---:|---:|\n",
       args.preset, args.variant, args.lifter ? " + geometric lifter" : "",
       args.stage1_only ? " (stage 1 only)" : "", args.threads, args.batch, options.iterations,
-      options.warmup, timing.median_ms_per_pair, gemm, args.threads);
+      options.warmup, timing.median_ms_per_pair, gemm, args.threads, heap_policy().reason);
   double self_sum = 0.0;
   for (const auto& r : rows)
     self_sum += r.self_ms_per_pair;
@@ -94,6 +96,7 @@ void run_bench_model(const BenchModelArgs& args) {
   const double gemm = model::gemm_gflops(2048, args.threads);
   std::cout << fmt::format("this machine: 2048^2 fp32 GEMM {:.1f} GFLOP/s with {} threads\n", gemm,
                            args.threads);
+  std::cout << "heap: " << heap_policy().reason << "\n";
   if (!args.profile.empty()) {
     const model::ForwardProfile profile = model::profile_forward(config, options);
     write_file_atomically(args.profile, profile_table(args, options, t, gemm, profile));

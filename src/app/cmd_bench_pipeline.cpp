@@ -12,6 +12,7 @@
 
 #include <ego3dpose/capture/replay.hpp>
 #include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/core/threads.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 #include <ego3dpose/pipeline/euroc_replay.hpp>
 #include <ego3dpose/pipeline/pipeline.hpp>
@@ -79,6 +80,7 @@ void run(const BenchPipelineArgs& args) {
   latency_ms.reserve(static_cast<size_t>(args.poses));
   uint64_t first_sequence = 0, last_sequence = 0;
   int64_t first_ns = 0, last_ns = 0;
+  std::vector<ThreadCpu> threads_at_start;
   for (int received = 0; received < kWarmup + args.poses;) {
     auto pose = client->read_pose(std::chrono::seconds(10));
     if (!pose.ok()) throw std::runtime_error("client: " + pose.error());
@@ -88,11 +90,13 @@ void run(const BenchPipelineArgs& args) {
     if (latency_ms.empty()) {
       first_sequence = pose.value().sequence;
       first_ns = now;
+      threads_at_start = thread_cpu_times();
     }
     last_sequence = pose.value().sequence;
     last_ns = now;
     latency_ms.push_back(static_cast<double>(now - pose.value().times.capture_ns) / 1e6);
   }
+  const std::vector<NamedCpu> thread_cpu = cpu_by_name(threads_at_start, thread_cpu_times());
   const auto status = pipeline.status();
   pipeline.stop();
   server.stop();
@@ -112,6 +116,18 @@ void run(const BenchPipelineArgs& args) {
       percentile(latency_ms, 50), percentile(latency_ms, 90), percentile(latency_ms, 99),
       *std::max_element(latency_ms.begin(), latency_ms.end()), status.latency_p50_ms,
       status.latency_p99_ms, status.drops.count("stale") ? status.drops.at("stale") : 0);
+  // Which threads the cores went to (e3p-inference includes libtorch's OpenMP workers it
+  // started; this process's main thread is the benchmark's client).
+  const double poses = static_cast<double>(latency_ms.size());
+  std::cout
+      << "  CPU by thread (from /proc, in clock ticks): name, threads, ms per pose, share of one "
+         "core\n";
+  for (const NamedCpu& t : thread_cpu) {
+    if (t.cpu_ns == 0) continue;
+    const double ms = static_cast<double>(t.cpu_ns) / 1e6;
+    std::cout << fmt::format("    {:<16} {:>2} {:>7.2f} ms {:>5.1f} %\n", t.name, t.threads,
+                             ms / poses, 100.0 * ms / 1e3 / seconds);
+  }
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/heap.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
@@ -95,6 +96,7 @@ void reload(const DaemonOptions& options, AppConfig& running) {
 }  // namespace
 
 int run_daemon(const DaemonOptions& options) {
+  const HeapPolicy heap = keep_large_blocks();  // before any thread or tensor (core/heap.hpp)
   // Signals are taken synchronously by the main thread; every thread started later inherits
   // the mask, so no capture or inference thread is interrupted by them.
   sigset_t signals;
@@ -118,6 +120,7 @@ int run_daemon(const DaemonOptions& options) {
   log::configure(config.logging);
   if (config.publish.viewer_root.empty()) config.publish.viewer_root = default_viewer_root();
   logger->info("ego3dposed {} starting with {}", EGO3DPOSE_VERSION, options.config);
+  logger->info("heap: {}", heap.reason);
   logger->info("effective config:\n{}", yaml_text(config.to_yaml()));
 
   pipeline::SystemdNotifier notifier;

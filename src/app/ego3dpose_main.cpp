@@ -5,10 +5,12 @@
 #include <CLI/CLI.hpp>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/heap.hpp>
 
 #include "commands.hpp"
 
 int main(int argc, char** argv) {
+  (void)ego3dpose::keep_large_blocks();  // before libtorch allocates (core/heap.hpp)
   CLI::App app{"ego3dpose: egocentric 3D body pose from head-mounted stereo fisheye cameras"};
   app.set_version_flag("--version", std::string("ego3dpose ") + EGO3DPOSE_VERSION);
   app.require_subcommand(1);

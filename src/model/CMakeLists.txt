@@ -26,7 +26,7 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp PR
 if(NOT EGO3DPOSE_WITH_TORCH)
   return()
 endif()
-set(model_serving_sources checkpoint.cpp networks.cpp pose_estimator.cpp geometric_lifter.cpp
+set(model_serving_sources checkpoint.cpp networks.cpp folded.cpp pose_estimator.cpp geometric_lifter.cpp
     lifter_geometry.cpp)
 list(TRANSFORM model_serving_sources PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
 file(GLOB model_train_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)

@@ -16,6 +16,7 @@ struct ResidualBlockImpl : torch::nn::Module {
         bn2(register_module("bn2", torch::nn::BatchNorm1d(width))),
         drop(register_module("drop", torch::nn::Dropout(dropout))) {}
   torch::Tensor forward(const torch::Tensor& x) {
+    if (folded1.defined() && !is_training()) return x + folded2(folded1(x).relu_()).relu_();
     torch::Tensor h = drop(torch::relu(bn1(fc1(x))));
     h = drop(torch::relu(bn2(fc2(h))));
     return x + h;
@@ -25,6 +26,7 @@ struct ResidualBlockImpl : torch::nn::Module {
   torch::nn::Linear fc2{nullptr};
   torch::nn::BatchNorm1d bn2{nullptr};
   torch::nn::Dropout drop{nullptr};
+  FoldedLinear folded1, folded2;  // fc + bn, GeometricLifterImpl::fold_batchnorm()
 };
 TORCH_MODULE(ResidualBlock);
 
@@ -142,13 +144,24 @@ torch::Tensor GeometricLifterImpl::features(const torch::Tensor& uv,
 
 torch::Tensor GeometricLifterImpl::forward_standardised(const torch::Tensor& uv,
                                                         const torch::Tensor& confidence) {
-  torch::Tensor h = torch::relu(input_bn(input(features(uv, confidence))));
+  const torch::Tensor x = features(uv, confidence);
+  torch::Tensor h = folded_input.defined() && !is_training() ? folded_input(x).relu_()
+                                                             : torch::relu(input_bn(input(x)));
   if (config.dropout > 0.0 && is_training()) {
     h = torch::dropout(h, config.dropout, true);
   }
   for (const auto& block : *blocks)
     h = block->as<ResidualBlock>()->forward(h);
   return output(h);
+}
+
+void GeometricLifterImpl::fold_batchnorm() {
+  folded_input = fold(input, input_bn);
+  for (const auto& block : *blocks) {
+    auto* b = block->as<ResidualBlock>();
+    b->folded1 = fold(b->fc1, b->bn1);
+    b->folded2 = fold(b->fc2, b->bn2);
+  }
 }
 
 torch::Tensor GeometricLifterImpl::pose_m(const torch::Tensor& standardised) const {

@@ -39,6 +39,7 @@ struct ForwardBench {
     torch::set_num_threads(options.threads);
     net->eval();
     to_channels_last(*net);
+    fold_batchnorm(*net);  // the inference form PoseEstimator runs
     const int64_t s = config.image_size;
     c10::InferenceMode inference;
     left = torch::randn({options.batch, 3, s, s}).contiguous(at::MemoryFormat::ChannelsLast);

@@ -80,6 +80,7 @@ ConvBlockImpl::ConvBlockImpl(int64_t in_channels, int64_t out_channels)
       bn(register_module("bn", torch::nn::BatchNorm2d(out_channels))) {}
 
 torch::Tensor ConvBlockImpl::forward(const torch::Tensor& x) {
+  if (folded.defined() && !is_training()) return leaky(folded(x));
   return leaky(bn(conv(x)));
 }
 
@@ -91,6 +92,7 @@ DeconvBlockImpl::DeconvBlockImpl(int64_t in_channels, int64_t out_channels)
       bn(register_module("bn", torch::nn::BatchNorm2d(out_channels))) {}
 
 torch::Tensor DeconvBlockImpl::forward(const torch::Tensor& x) {
+  if (folded.defined() && !is_training()) return leaky(folded(x));
   return leaky(bn(deconv(x)));
 }
 
@@ -99,6 +101,7 @@ FcBlockImpl::FcBlockImpl(int64_t in_features, int64_t out_features)
       bn(register_module("bn", torch::nn::BatchNorm1d(out_features))) {}
 
 torch::Tensor FcBlockImpl::forward(const torch::Tensor& x) {
+  if (folded.defined() && !is_training()) return leaky(folded(x));
   return leaky(bn(fc(x)));
 }
 
@@ -117,6 +120,12 @@ BasicBlockImpl::BasicBlockImpl(int64_t in_channels, int64_t out_channels, int64_
 }
 
 torch::Tensor BasicBlockImpl::forward(const torch::Tensor& x) {
+  if (folded1.defined() && !is_training()) {
+    // In place where the operand is this block's own fresh output (no autograd in eval use).
+    torch::Tensor out = folded2(folded1(x).relu_());
+    out.add_(folded_downsample.defined() ? folded_downsample(x) : x);
+    return out.relu_();
+  }
   torch::Tensor out = torch::relu(bn1(conv1(x)));
   out = bn2(conv2(out));
   out = out + (downsample ? downsample->forward(x) : x);
@@ -146,7 +155,8 @@ ResNet18EncoderImpl::ResNet18EncoderImpl(const ResNet18Options& opts) : options(
 }
 
 ResNetFeatures ResNet18EncoderImpl::forward(const torch::Tensor& image) {
-  torch::Tensor x = torch::relu(bn1(conv1(image)));
+  torch::Tensor x =
+      folded1.defined() && !is_training() ? folded1(image).relu_() : torch::relu(bn1(conv1(image)));
   x = F::max_pool2d(x, F::MaxPool2dFuncOptions(3).stride(2).padding(1));
   ResNetFeatures f;
   f.layer1 = layer1->forward(x);
@@ -179,19 +189,23 @@ StereoDecoderImpl::StereoDecoderImpl(const StereoDecoderOptions& opts) : options
 
 torch::Tensor StereoDecoderImpl::forward(const ResNetFeatures& left, const ResNetFeatures& right) {
   // Concatenation order is always [upsampled decoder feature, skip] (reference §5.2).
-  const auto norm = [](torch::nn::BatchNorm2d& bn, const torch::Tensor& t) {
-    return bn ? bn->forward(t) : t;
+  const bool use_folded = folded_up3.defined() && !is_training();
+  // conv_upK then bn_upK (where the decoder has them), or their folded form.
+  const auto up = [use_folded](torch::nn::Conv2d& conv, torch::nn::BatchNorm2d& bn,
+                               const FoldedConv& folded, const torch::Tensor& t) {
+    if (use_folded) return folded(t);
+    return bn ? bn->forward(conv(t)) : conv(t);
   };
   torch::Tensor x = torch::relu(layer4_1x1(torch::cat({left.layer4, right.layer4}, 1)));
   x = up2(x);
   torch::Tensor skip = torch::relu(layer3_1x1(torch::cat({left.layer3, right.layer3}, 1)));
-  x = torch::relu(norm(bn_up3, conv_up3(torch::cat({x, skip}, 1))));
+  x = torch::relu(up(conv_up3, bn_up3, folded_up3, torch::cat({x, skip}, 1)));
   x = up2(x);
   skip = torch::relu(layer2_1x1(torch::cat({left.layer2, right.layer2}, 1)));
-  x = torch::relu(norm(bn_up2, conv_up2(torch::cat({x, skip}, 1))));
+  x = torch::relu(up(conv_up2, bn_up2, folded_up2, torch::cat({x, skip}, 1)));
   x = up2(x);
   skip = torch::relu(layer1_1x1(torch::cat({left.layer1, right.layer1}, 1)));
-  x = torch::relu(norm(bn_up1, conv_up1(torch::cat({x, skip}, 1))));
+  x = torch::relu(up(conv_up1, bn_up1, folded_up1, torch::cat({x, skip}, 1)));
   return conv_last(x);
 }
 
@@ -210,8 +224,23 @@ HeatmapNetImpl::HeatmapNetImpl(const HeatmapNetOptions& opts) : options(opts) {
 }
 
 torch::Tensor HeatmapNetImpl::forward(const torch::Tensor& left, const torch::Tensor& right) {
-  // Two calls, not one 2B batch: BatchNorm statistics per view, as the released code (§5.1).
-  // (In eval mode one 2B call would be the same function, but on CPU it measured 2× slower.)
+  // Training: two calls, not one 2B batch: BatchNorm statistics per view, as the released code
+  // (§5.1). Eval: one 2B batch, the same function, and libtorch sends a batch-1 3×3
+  // convolution on a small map to its slow generic kernel but a batch of two to oneDNN
+  // (docs/performance.md).
+  if (!is_training()) {
+    ResNetFeatures both = encoder->forward(torch::cat({left, right}, 0));
+    const int64_t b = left.size(0);
+    auto half = [b](const ResNetFeatures& f, int64_t first) {
+      ResNetFeatures h;
+      h.layer1 = f.layer1.narrow(0, first, b);
+      h.layer2 = f.layer2.narrow(0, first, b);
+      h.layer3 = f.layer3.narrow(0, first, b);
+      h.layer4 = f.layer4.narrow(0, first, b);
+      return h;
+    };
+    return decoder->forward(half(both, 0), half(both, b));
+  }
   ResNetFeatures fl = encoder->forward(left);
   ResNetFeatures fr = encoder->forward(right);
   return decoder->forward(fl, fr);
@@ -512,6 +541,36 @@ void init_heatmap_decoder(torch::nn::Module& decoder) {
 }
 void init_autoencoder(torch::nn::Module& autoencoder) {
   kaiming_fan_in(autoencoder, true);
+}
+
+void fold_batchnorm(torch::nn::Module& root) {
+  for (const auto& m : root.modules(/*include_self=*/true)) {
+    if (auto* b = m->as<BasicBlockImpl>()) {
+      b->folded1 = fold(b->conv1, b->bn1);
+      b->folded2 = fold(b->conv2, b->bn2);
+      if (b->downsample) {
+        const auto& d = b->downsample;  // Sequential(conv 1×1, BatchNorm2d)
+        b->folded_downsample =
+            fold(torch::nn::Conv2d(std::dynamic_pointer_cast<torch::nn::Conv2dImpl>(d->ptr(0))),
+                 torch::nn::BatchNorm2d(
+                     std::dynamic_pointer_cast<torch::nn::BatchNorm2dImpl>(d->ptr(1))));
+      }
+    } else if (auto* e = m->as<ResNet18EncoderImpl>()) {
+      e->folded1 = fold(e->conv1, e->bn1);
+    } else if (auto* d = m->as<StereoDecoderImpl>()) {
+      d->folded_up3 = fold(d->conv_up3, d->bn_up3);
+      d->folded_up2 = fold(d->conv_up2, d->bn_up2);
+      d->folded_up1 = fold(d->conv_up1, d->bn_up1);
+    } else if (auto* c = m->as<ConvBlockImpl>()) {
+      c->folded = fold(c->conv, c->bn);
+    } else if (auto* t = m->as<DeconvBlockImpl>()) {
+      t->folded = fold(t->deconv, t->bn);
+    } else if (auto* f = m->as<FcBlockImpl>()) {
+      f->folded = fold(f->fc, f->bn);
+    } else if (auto* l = m->as<GeometricLifterImpl>()) {
+      l->fold_batchnorm();
+    }
+  }
 }
 
 void to_channels_last(torch::nn::Module& module) {

@@ -25,6 +25,7 @@ void PoseEstimatorConfig::load(ConfigReader& reader) {
     reader.fail("device", "must be 'cpu', 'cuda' or 'cuda:N', got '" + device + "'");
   }
   reader.get("channels_last", channels_last);
+  reader.get("fold_batchnorm", fold_batchnorm);
 }
 
 struct PoseEstimator::Impl {
@@ -149,6 +150,7 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
   impl_->net->eval();
   impl_->net->to(impl_->device);
   if (config.channels_last) to_channels_last(*impl_->net);
+  if (config.fold_batchnorm) fold_batchnorm(*impl_->net);
   impl_->limbs = impl_->info.model.skeleton().limbs();
   std::vector<float> zeros(floats_per_pair(), 0.0F);
   for (int i = 0; i < config.warmup_runs; ++i)

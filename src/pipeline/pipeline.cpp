@@ -5,6 +5,7 @@
 #include <ego3dpose/capture/mjpeg.hpp>
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/core/threads.hpp>
 #include <ego3dpose/pipeline/pipeline.hpp>
 #include <ego3dpose/pipeline/systemd_notify.hpp>
 
@@ -73,8 +74,16 @@ capture::StartResult Pipeline::start() {
     status_.state = "running";
     failure_.clear();
   }
-  capture_thread_ = std::thread([this] { capture_loop(); });
-  inference_thread_ = std::thread([this] { inference_loop(); });
+  // Named for top -H and the pipeline benchmark's threading picture; libtorch's OpenMP workers,
+  // started from the inference thread, inherit its name.
+  capture_thread_ = std::thread([this] {
+    set_thread_name("e3p-capture");
+    capture_loop();
+  });
+  inference_thread_ = std::thread([this] {
+    set_thread_name("e3p-inference");
+    inference_loop();
+  });
   return started;
 }
 

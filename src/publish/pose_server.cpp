@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/core/threads.hpp>
 #include <ego3dpose/publish/pose_server.hpp>
 
 #include "session.hpp"
@@ -525,6 +526,7 @@ void ServerCore::start() {
   }
   work_.emplace(asio::make_work_guard(io_));
   thread_ = std::thread([this] {
+    set_thread_name("e3p-server");
     for (;;) {
       try {
         io_.run();

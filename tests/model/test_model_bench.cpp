@@ -39,7 +39,9 @@ TEST(ModelBench, ProfileGivesEachOperatorsTimePerStereoPair) {
   }
   const auto ops = by_name(one);
   ASSERT_TRUE(ops.count("aten::conv2d"));
-  ASSERT_TRUE(ops.count("aten::batch_norm"));
+  ASSERT_TRUE(ops.count("aten::max_pool2d"));
+  // The benchmark times the inference form: every BatchNorm folded into its layer.
+  EXPECT_FALSE(ops.count("aten::batch_norm"));
   // A conv2d's total holds the convolution kernels it calls: more than its own time.
   EXPECT_GT(ops.at("aten::conv2d").total_ms_per_pair, ops.at("aten::conv2d").self_ms_per_pair);
   // Every conv2d call is in the per-shape table, with its 4-d shapes and the kernel it ran.
@@ -57,8 +59,8 @@ TEST(ModelBench, ProfileGivesEachOperatorsTimePerStereoPair) {
   const auto two = by_name(profile_forward(config, options).operators);
   EXPECT_DOUBLE_EQ(two.at("aten::conv2d").calls_per_pair,
                    ops.at("aten::conv2d").calls_per_pair / 2.0);
-  EXPECT_DOUBLE_EQ(two.at("aten::batch_norm").calls_per_pair,
-                   ops.at("aten::batch_norm").calls_per_pair / 2.0);
+  EXPECT_DOUBLE_EQ(two.at("aten::max_pool2d").calls_per_pair,
+                   ops.at("aten::max_pool2d").calls_per_pair / 2.0);
 }
 
 }  // namespace

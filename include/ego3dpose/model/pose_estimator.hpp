@@ -25,8 +25,9 @@ struct PoseEstimatorConfig {
   int warmup_runs = 2;         // forward passes at load, so the first real frame is not slow
   std::string device = "cpu";  // "cpu" or "cuda" / "cuda:N" with a CUDA libtorch
   bool channels_last = true;   // NHWC memory (oneDNN's fast path on CPU); same results
+  bool fold_batchnorm = true;  // BatchNorm folded into the layers before it; same results
 
-  // Keys: checkpoint (required), threads, warmup_runs, device, channels_last.
+  // Keys: checkpoint (required), threads, warmup_runs, device, channels_last, fold_batchnorm.
   void load(ConfigReader& reader);
 };
 

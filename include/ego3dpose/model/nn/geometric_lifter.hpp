@@ -10,6 +10,7 @@
 
 #include <ego3dpose/model/lifter_geometry.hpp>
 #include <ego3dpose/model/model_config.hpp>
+#include <ego3dpose/model/nn/folded.hpp>
 
 namespace ego3dpose::model {
 
@@ -40,6 +41,9 @@ struct GeometricLifterImpl : torch::nn::Module {
   // Pelvis-relative joints (B, J, 3) in metres, in the left camera's orientation.
   torch::Tensor forward(const torch::Tensor& uv, const torch::Tensor& confidence);
 
+  // The inference form (networks.hpp, fold_batchnorm): every Linear + BatchNorm1d folded.
+  void fold_batchnorm();
+
   void set_geometry(const LifterGeometry& geometry);
   LifterGeometry geometry() const;
   // Per-coordinate mean and std (J·3 each, metres) of the training poses.
@@ -55,6 +59,7 @@ struct GeometricLifterImpl : torch::nn::Module {
   torch::nn::BatchNorm1d input_bn{nullptr};
   torch::nn::ModuleList blocks{nullptr};
   torch::nn::Linear output{nullptr};
+  FoldedLinear folded_input;  // input + input_bn
 };
 TORCH_MODULE(GeometricLifter);
 

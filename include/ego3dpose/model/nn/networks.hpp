@@ -9,6 +9,7 @@
 #include <torch/torch.h>
 
 #include <ego3dpose/model/model_config.hpp>
+#include <ego3dpose/model/nn/folded.hpp>
 #include <ego3dpose/model/nn/geometric_lifter.hpp>
 
 namespace ego3dpose::model {
@@ -21,6 +22,7 @@ struct ConvBlockImpl : torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
   torch::nn::Conv2d conv{nullptr};
   torch::nn::BatchNorm2d bn{nullptr};
+  FoldedConv folded;  // fold_batchnorm(); used in eval mode when set
 };
 TORCH_MODULE(ConvBlock);
 
@@ -30,6 +32,7 @@ struct DeconvBlockImpl : torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
   torch::nn::ConvTranspose2d deconv{nullptr};
   torch::nn::BatchNorm2d bn{nullptr};
+  FoldedConv folded;
 };
 TORCH_MODULE(DeconvBlock);
 
@@ -39,6 +42,7 @@ struct FcBlockImpl : torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
   torch::nn::Linear fc{nullptr};
   torch::nn::BatchNorm1d bn{nullptr};
+  FoldedLinear folded;
 };
 TORCH_MODULE(FcBlock);
 
@@ -51,6 +55,7 @@ struct BasicBlockImpl : torch::nn::Module {
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};
   torch::nn::BatchNorm2d bn1{nullptr}, bn2{nullptr};
   torch::nn::Sequential downsample{nullptr};
+  FoldedConv folded1, folded2, folded_downsample;
 };
 TORCH_MODULE(BasicBlock);
 
@@ -76,6 +81,7 @@ struct ResNet18EncoderImpl : torch::nn::Module {
   torch::nn::BatchNorm2d bn1{nullptr};
   torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr}, layer4{nullptr};
   torch::nn::Linear fc{nullptr};
+  FoldedConv folded1;  // conv1 + bn1
 };
 TORCH_MODULE(ResNet18Encoder);
 
@@ -98,6 +104,7 @@ struct StereoDecoderImpl : torch::nn::Module {
   torch::nn::Conv2d conv_up3{nullptr}, conv_up2{nullptr}, conv_up1{nullptr};
   torch::nn::Conv2d conv_last{nullptr};
   torch::nn::BatchNorm2d bn_up3{nullptr}, bn_up2{nullptr}, bn_up1{nullptr};  // options.batchnorm
+  FoldedConv folded_up3, folded_up2, folded_up1;                             // conv_upK + bn_upK
 };
 TORCH_MODULE(StereoDecoder);
 
@@ -106,8 +113,10 @@ struct HeatmapNetOptions {
   int64_t channels_per_view = 0;  // K
 };
 
-// ResNet-18 encoder run once per view (two calls: per-view BatchNorm statistics, §5.1), then the
-// stereo decoder. forward: (B,3,S,S) ×2 → (B, 2K, S/4, S/4).
+// ResNet-18 encoder run once per view in training (two calls: per-view BatchNorm statistics,
+// §5.1), on both views as one batch in eval mode (the same function there, and a batch of two
+// keeps small convolutions on oneDNN's path); then the stereo decoder.
+// forward: (B,3,S,S) ×2 → (B, 2K, S/4, S/4).
 struct HeatmapNetImpl : torch::nn::Module {
   explicit HeatmapNetImpl(const HeatmapNetOptions& options);
   torch::Tensor forward(const torch::Tensor& left, const torch::Tensor& right);
@@ -264,6 +273,14 @@ TORCH_MODULE(Ego3DPoseNet);
 // initialisation, i.e. ImageNet weights when loaded), whole-network init for the autoencoder.
 void init_heatmap_decoder(torch::nn::Module& decoder);
 void init_autoencoder(torch::nn::Module& autoencoder);
+
+// Inference form: folds every eval-mode BatchNorm into the convolution or linear layer before it
+// (folded.hpp), and the modules' forwards use the folded layers while in eval mode. For a model
+// that is not trained further (PoseEstimator, benchmarks): a later change of the weights is not
+// seen by the folded copies, and train() goes back to the unfolded layers. Results equal the
+// unfolded forward's to float rounding (tests/model/test_folded.cpp). Call after to() and
+// to_channels_last().
+void fold_batchnorm(torch::nn::Module& root);
 
 // Converts 4-d parameters and buffers to channels-last (NHWC) memory: oneDNN's fast layout on
 // CPU. Inputs should then be channels-last too. Values and results are unchanged.

@@ -1,0 +1,35 @@
+#pragma once
+// Inference form of Conv/Linear + BatchNorm pairs: the eval-mode BatchNorm folded into the layer
+// before it, so one operator runs instead of two (issue 18; docs/performance.md). For eval:
+// y = (Wx + b − μ)·γ/√(σ²+ε) + β = W'x + b' with W' = W·s, b' = (b − μ)·s + β, s = γ/√(σ²+ε).
+// The module's own parameters stay as they are (checkpoints never see folded weights); a
+// folded copy is a snapshot, valid until the weights or running statistics change.
+// Internal to src/model; includes torch.
+
+#include <torch/torch.h>
+
+namespace ego3dpose::model {
+
+// A 2-d convolution, or transposed convolution (output_padding 0, the only form our networks
+// use), with its weight and bias final (the bias always defined).
+struct FoldedConv {
+  torch::Tensor weight, bias;
+  std::vector<int64_t> stride, padding;
+  bool transposed = false;
+  bool defined() const { return weight.defined(); }
+  torch::Tensor operator()(const torch::Tensor& x) const;
+};
+
+struct FoldedLinear {
+  torch::Tensor weight, bias;
+  bool defined() const { return weight.defined(); }
+  torch::Tensor operator()(const torch::Tensor& x) const;
+};
+
+// `bn` may be empty (the layer as it is, with a zero bias where it has none). The weights keep
+// the layer's memory format (channels-last when to_channels_last ran first).
+FoldedConv fold(const torch::nn::Conv2d& conv, const torch::nn::BatchNorm2d& bn);
+FoldedConv fold(const torch::nn::ConvTranspose2d& deconv, const torch::nn::BatchNorm2d& bn);
+FoldedLinear fold(const torch::nn::Linear& linear, const torch::nn::BatchNorm1d& bn);
+
+}  // namespace ego3dpose::model
