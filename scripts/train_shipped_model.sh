@@ -1,23 +1,18 @@
 #!/usr/bin/env bash
-# Reproduces the shipped model (docs/model-card.md, "training"): the benchmark's stage 1 is
-# continued with sub-pixel joint targets on twice the training images, then on a never-repeating
-# stream of rendered frames, then the geometric lifter is trained on top of it, and the result is
-# scored on validation and test.
-#   scripts/train_shipped_model.sh               (about 1 h 25 min of both cores, ~11 GB of renders)
+# Reproduces the shipped model (docs/model-card.md, "training"): the 2026-12-17 model's stage 1
+# is continued on a never-repeating stream of rendered frames, then the geometric lifter is
+# trained on top of it, and the result is scored on validation and test.
+#   scripts/train_shipped_model.sh               (about 1 h 20 min of both cores, ~5 GB of renders)
 #   DATASETS=/big/disk RUNS=runs/shipped scripts/train_shipped_model.sh
 # Steps (each skipped when its output exists, so a run that stopped picks up where it was):
-# 1. the fixed benchmark (config/synth/benchmark.yaml, seed 2027) and a second render of the same
-#    config with another seed (4049): other sequences of the same split, so its training split
-#    holds only the benchmark's training motions and subjects;
-# 2. DATASETS/stage1-images: both training splits side by side (symlinks and split files), with
-#    the benchmark's validation and test splits;
-# 3. stage 1 from the 2026-12-17 model's stage-1 weights (INIT, below) with
-#    config/train/stage1-subpixel.yaml, 2,400 steps on those images;
-# 4. stage 1 continued with config/train/stage1-stream.yaml, 3,200 steps on frames rendered as it
-#    trains (the benchmark's config and seed, sequences beyond the rendered ones);
-# 5. the lifter (config/train/lifter.yaml) on the new stage 1; 6. eval on validation and test.
-# The starting weights are the 2026-12-17 model's (stage 1 of the benchmark's `full` run), taken
-# from git history (commit 759336b), or INIT=FILE.
+# 1. the fixed benchmark (config/synth/benchmark.yaml, seed 2027), for validation, the lifter's
+#    real keypoints and the scores;
+# 2. stage 1 from the 2026-12-17 model's stage-1 weights (INIT, below) with
+#    config/train/stage1-stream.yaml, 6,400 steps on frames rendered as it trains (the
+#    benchmark's config and seed, sequences beyond the rendered ones);
+# 3. the lifter (config/train/lifter.yaml) on the new stage 1; 4. eval on validation and test.
+# The starting weights are the 2026-12-17 model's (stage 1 of the benchmark's `full` run of
+# 2026-12-12), taken from git history (commit 759336b), or INIT=FILE.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=${BIN:-$repo/build/bin/ego3dpose}
@@ -25,8 +20,6 @@ datasets=${DATASETS:-/work/datasets}
 runs=${RUNS:-$repo/runs/shipped}
 init=${INIT:-}
 bench=$datasets/bench-27k
-second=$datasets/bench-27k-seed4049
-images=$datasets/stage1-images
 mkdir -p "$runs"
 if [ -z "$init" ]; then
   init=$runs/ego3dpose-lite-2026-12-17.ckpt
@@ -35,33 +28,14 @@ if [ -z "$init" ]; then
   fi
 fi
 
-render() {  # render DIR SEED
-  if [ ! -f "$1/test.txt" ]; then
-    "$bin" synth --config "$repo/config/synth/benchmark.yaml" --out "$1" --frames 27000 --seed "$2"
-  fi
-}
-render "$bench" 2027
-render "$second" 4049
-
-if [ ! -f "$images/train.txt" ]; then
-  mkdir -p "$images"
-  ln -sfn "$bench" "$images/bench"
-  ln -sfn "$second" "$images/second"
-  cp "$bench/rig.yaml" "$bench/manifest.json" "$images/"
-  { sed 's#^\./#./bench/#' "$bench/train.txt"; sed 's#^\./#./second/#' "$second/train.txt"; } \
-    > "$images/train.txt.tmp"
-  for split in validation test; do sed 's#^\./#./bench/#' "$bench/$split.txt" > "$images/$split.txt"; done
-  mv "$images/train.txt.tmp" "$images/train.txt"
+if [ ! -f "$bench/test.txt" ]; then
+  "$bin" synth --config "$repo/config/synth/benchmark.yaml" --out "$bench" --frames 27000 --seed 2027
 fi
 
-if [ ! -f "$runs/stage1/stage1.ckpt" ]; then
-  "$bin" train --config "$repo/config/train/stage1-subpixel.yaml" --data "$images" \
-    --out "$runs/stage1" --set train.init_checkpoint="$init" > "$runs/stage1.log" 2>&1
-fi
 stage1=$runs/stage1-stream/stage1.ckpt
 if [ ! -f "$stage1" ]; then
   "$bin" train --config "$repo/config/train/stage1-stream.yaml" --data "$bench" \
-    --out "$runs/stage1-stream" --set train.init_checkpoint="$runs/stage1/stage1.ckpt" \
+    --out "$runs/stage1-stream" --set train.init_checkpoint="$init" \
     > "$runs/stage1-stream.log" 2>&1
 fi
 

@@ -1,9 +1,10 @@
 # Stage 1 continued on a never-repeating stream of rendered frames (data.stream,
 # app/rendered_stream.hpp): every training sample is a new frame of a new training-split sequence
 # of the benchmark's synth config and seed, planned beyond the rendered dataset's sequences, so
-# stage 1 never sees an image twice. Otherwise as config/train/stage1-subpixel.yaml (sub-pixel
-# targets, Adam with a fresh state, warm-up then cosine decay to 1 %). Validation (and the rig
-# check) use the dataset given with --data.
+# stage 1 never sees an image twice. Sub-pixel targets, Adam with a fresh state, warm-up then
+# cosine decay to 1 %. Validation (and the rig check) use the dataset given with --data.
+# The shipped model's recipe (scripts/train_shipped_model.sh) starts it from the 2026-12-17
+# model's stage 1:
 #   build/bin/ego3dpose train --config config/train/stage1-stream.yaml --data BENCHMARK --out RUN \
 #     --set train.init_checkpoint=STAGE1.ckpt
 model:
@@ -20,7 +21,7 @@ train:
   threads: 2
   loader_threads: 1        # renders the next batches while a step runs
   log_every: 25
-  stage1: {niter: 4, niter_decay: 0, lr: 5.0e-4, auto_restart: false,
+  stage1: {niter: 8, niter_decay: 0, lr: 5.0e-4, auto_restart: false,
            schedule: cosine, warmup_steps: 100, final_lr_fraction: 0.01}
 data:
   kind: dataset
@@ -28,4 +29,4 @@ data:
     synth_config: ../synth/benchmark.yaml
     seed: 2027               # the benchmark's: its subjects and motion split
     first_sequence: 1000000  # the benchmark renders sequences 0..674
-    samples_per_epoch: 12800 # 800 steps (4 epochs, 3,200 steps): validation and a resume point after each
+    samples_per_epoch: 12800 # 800 steps (8 epochs, 6,400 steps): validation and a resume point after each
