@@ -62,6 +62,8 @@ model:
   device: cpu             # cpu, or cuda / cuda:N with a CUDA build of libtorch
   channels_last: true     # NHWC memory layout (faster on CPU, same results)
   fold_batchnorm: true    # BatchNorm folded into the layer before it (faster, same results)
+  # mirror_average: false # the checkpoint's setting unless given: false halves stage 1's cost
+                          # for a model trained with it, at some accuracy (docs/model.md)
 
 # Pose streaming (docs/protocol.md).
 publish:

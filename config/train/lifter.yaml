@@ -14,7 +14,8 @@ model:
   variant: full
   normalisation: {pose_unit_m: 1.0}
   heatmap: {decoder_batchnorm: true}
-  lifter: {enabled: true, hidden: 512, blocks: 2, dropout: 0.1, peak_window: 2, ray_grid: 65}
+  lifter: {enabled: true, hidden: 512, blocks: 2, dropout: 0.1, peak_window: 2, ray_grid: 65,
+           mirror_average: true}
 train:
   stages: lifter
   init_checkpoint: ../../models/ego3dpose-lite.ckpt   # relative to this file

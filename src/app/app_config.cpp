@@ -42,6 +42,7 @@ YAML::Node AppConfig::to_yaml() const {
   m["device"] = model.device;
   m["channels_last"] = model.channels_last;
   m["fold_batchnorm"] = model.fold_batchnorm;
+  if (model.mirror_average) m["mirror_average"] = *model.mirror_average;
   node["model"] = m;
   node["smoothing"] = smoothing.to_yaml();
   node["publish"] = publish.to_yaml();

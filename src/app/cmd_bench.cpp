@@ -32,6 +32,7 @@ struct BenchModelArgs {
   int warmup = 2;
   bool stage1_only = false;
   bool lifter = false;
+  bool mirror_average = false;
   std::string profile;  // Markdown file of the time per operator
 };
 
@@ -42,7 +43,7 @@ std::string profile_table(const BenchModelArgs& args, const model::ForwardTiming
   const std::vector<model::OperatorTime>& rows = profile.operators;
   std::ostringstream out;
   out << fmt::format(
-      "# Forward profile: preset {} variant {}{}{}\n\n"
+      "# Forward profile: preset {} variant {}{}{}{}\n\n"
       "threads {}, batch {}, {} profiled passes after {} warm-up; median {:.2f} ms per stereo "
       "pair unprofiled; this machine: 2048^2 fp32 GEMM {:.1f} GFLOP/s with {} threads; heap: "
       "{}.\n"
@@ -50,8 +51,9 @@ std::string profile_table(const BenchModelArgs& args, const model::ForwardTiming
       "time the pass spends in operators); total: with them. Per stereo pair.\n\n"
       "| operator | calls | self ms | self % | total ms |\n|---|---:|---:|---:|---:|\n",
       args.preset, args.variant, args.lifter ? " + geometric lifter" : "",
-      args.stage1_only ? " (stage 1 only)" : "", args.threads, args.batch, options.iterations,
-      options.warmup, timing.median_ms_per_pair, gemm, args.threads, heap_policy().reason);
+      args.mirror_average ? ", mirror-averaged" : "", args.stage1_only ? " (stage 1 only)" : "",
+      args.threads, args.batch, options.iterations, options.warmup, timing.median_ms_per_pair, gemm,
+      args.threads, heap_policy().reason);
   double self_sum = 0.0;
   for (const auto& r : rows)
     self_sum += r.self_ms_per_pair;
@@ -76,6 +78,7 @@ void run_bench_model(const BenchModelArgs& args) {
   model::ModelConfig config = model::ModelConfig::from_preset(args.preset);
   config.variant = model::variant_from_string(args.variant);
   config.lifter.enabled = args.lifter;
+  config.lifter.mirror_average = args.mirror_average;
   model::ForwardTimingOptions options;
   options.threads = args.threads;
   options.batch = args.batch;
@@ -84,10 +87,11 @@ void run_bench_model(const BenchModelArgs& args) {
   // The paper preset is ~55 GMAC per pair: a few iterations are enough for a stable median.
   options.iterations = args.iterations > 0 ? args.iterations : (args.preset == "paper" ? 5 : 50);
   const model::ForwardTiming t = model::time_forward(config, options);
-  std::cout << fmt::format("preset {} variant {}{}{}: {} parameters, {:.3f} GMAC per stereo pair\n",
-                           args.preset, args.variant, args.lifter ? " + geometric lifter" : "",
-                           args.stage1_only ? " (stage 1 only)" : "", t.parameters,
-                           t.macs_per_pair / 1e9);
+  std::cout << fmt::format(
+      "preset {} variant {}{}{}{}: {} parameters, {:.3f} GMAC per stereo pair\n", args.preset,
+      args.variant, args.lifter ? " + geometric lifter" : "",
+      args.mirror_average ? ", mirror-averaged" : "", args.stage1_only ? " (stage 1 only)" : "",
+      t.parameters, t.macs_per_pair / 1e9);
   std::cout << fmt::format("threads {} batch {} iterations {}: median {:.2f} ms per batch\n",
                            args.threads, args.batch, options.iterations, t.median_ms_per_batch);
   std::cout << fmt::format("process CPU time {:.2f} ms per stereo pair (all threads)\n",
@@ -132,6 +136,9 @@ void add_bench_command(CLI::App& app) {
                       "Time only the heatmap networks (the released code's stage 1)");
   model_cmd->add_flag("--lifter", args->lifter,
                       "Stage 2 is the geometric lifter (model.lifter) instead of the autoencoder");
+  model_cmd->add_flag(
+      "--mirror-average", args->mirror_average,
+      "Stage 1 also on the mirrored pair, maps averaged (model.lifter.mirror_average)");
   model_cmd->add_option("--profile", args->profile,
                         "Also write the time per libtorch operator to this Markdown file");
   model_cmd->callback([args] { run_bench_model(*args); });

@@ -6,7 +6,7 @@
 //   data: {root: --data, split: --split, rig: camera models of the stored images ("" = the
 //          dataset's rig.yaml)}
 //   estimator: PoseEstimatorConfig's keys (checkpoint: --model, threads: --threads, device,
-//              channels_last, fold_batchnorm, warmup_runs)
+//              channels_last, fold_batchnorm, mirror_average, warmup_runs)
 //   batch: --batch
 #include <algorithm>
 #include <cmath>

@@ -33,6 +33,12 @@ struct KeypointsArgs {
   int batch = 16;
   int every = 1;
   std::string from;  // an existing keypoint file: report on it instead of running stage 1
+  // Replace stage 1's outputs by errors drawn from this keypoint file's error model (the
+  // lifter's simulated training inputs) before reporting: real against simulated errors on the
+  // same frames and poses.
+  std::string simulate_errors_from;
+  uint64_t seed = 1;
+  bool mirror_average = false;  // on even if the checkpoint's model has it off
 };
 
 // Where the lifter's error goes: per joint, split by what the ground truth says the cameras see
@@ -90,6 +96,7 @@ void run_keypoints(const KeypointsArgs& args) {
     model::PoseEstimatorConfig ec;
     ec.checkpoint = args.model;
     ec.threads = args.threads;
+    if (args.mirror_average) ec.mirror_average = true;
     model::PoseEstimator estimator(ec);
     image_size = estimator.image_size();
     data::SourceOptions options;
@@ -108,6 +115,21 @@ void run_keypoints(const KeypointsArgs& args) {
   std::cout << fmt::format("median 2D error: {:.2f} px visible, {:.2f} px occluded\n",
                            errors.median_error_px(JointViewState::kVisible),
                            errors.median_error_px(JointViewState::kOccluded));
+  if (!args.simulate_errors_from.empty()) {
+    int measured_size = 0;
+    const KeypointSet measured = read_keypoint_file(args.simulate_errors_from, &measured_size);
+    if (measured_size != image_size) {
+      throw std::invalid_argument(fmt::format("{}: keypoints of {} px inputs, the frames are {} px",
+                                              args.simulate_errors_from, measured_size,
+                                              image_size));
+    }
+    const KeypointErrorModel simulated = KeypointErrorModel::fit(measured, image_size);
+    std::mt19937_64 rng(args.seed);
+    for (KeypointSample& s : set.samples())
+      simulated.simulate(s, rng);
+    std::cout << fmt::format("stage 1's outputs replaced by errors simulated from '{}' (seed {})\n",
+                             args.simulate_errors_from, args.seed);
+  }
   if (model::read_checkpoint(args.model).info.model.lifter.enabled) {
     print_lifter_errors(args.model, set, args.threads);
   }
@@ -130,6 +152,14 @@ void add_keypoints_command(CLI::App& app) {
   cmd->add_option("--from", args->from,
                   "Report on this keypoint file (and the model's lifter) instead of computing one")
       ->check(CLI::ExistingFile);
+  cmd->add_option("--simulate-errors", args->simulate_errors_from,
+                  "Before reporting, replace stage 1's outputs by errors simulated from this "
+                  "keypoint file's error model (real against simulated errors, same frames)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--seed", args->seed, "Seed of --simulate-errors");
+  cmd->add_flag("--mirror-average", args->mirror_average,
+                "Average stage 1's maps with its maps of the mirrored pair (for a lifter with "
+                "model.lifter.mirror_average)");
   cmd->add_option("--threads", args->threads, "libtorch threads")->check(CLI::PositiveNumber);
   cmd->add_option("--batch", args->batch, "Pairs per forward pass")->check(CLI::PositiveNumber);
   cmd->add_option("--every", args->every, "Only every N-th frame of the split")

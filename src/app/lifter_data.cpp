@@ -192,15 +192,17 @@ double SimulatedKeypointPool::produced_per_second() const {
 namespace {
 
 // Reads a split's keypoints from `file`, computing and caching them first if it is missing.
+// `mirror_average`: the lifter's setting, so that its keypoints are read as it will read them.
 KeypointSet cached_keypoints(const std::string& file, const std::string& model_path,
                              const std::string& root, const std::string& split, int threads,
-                             int every) {
+                             int every, bool mirror_average) {
   auto log = log::get("model");
   if (!fs::exists(file)) {
     log->info("computing stage 1's keypoints of the {} split of '{}' into '{}'", split, root, file);
     model::PoseEstimatorConfig ec;
     ec.checkpoint = model_path;
     ec.threads = threads;
+    ec.mirror_average = mirror_average;
     model::PoseEstimator estimator(ec);
     data::SourceOptions options;
     options.preproc.output_size = estimator.image_size();
@@ -302,12 +304,12 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
 
   const KeypointSet validation =
       cached_keypoints((fs::path(keypoints_dir) / "validation.kpt").string(), base, data_root,
-                       "validation", config.threads, 1);
+                       "validation", config.threads, 1, model.lifter.mirror_average);
   KeypointSet real_train;
   if (config.real_fraction > 0.0) {
     real_train = cached_keypoints(
         (fs::path(keypoints_dir) / fmt::format("train-every{}.kpt", train_every)).string(), base,
-        data_root, "train", config.threads, train_every);
+        data_root, "train", config.threads, train_every, model.lifter.mirror_average);
     for (const std::string& file : extra_train_keypoints) {
       KeypointSet extra =
           read_keypoints_of_size(d, "extra_train_keypoints", file, model.image_size);

@@ -96,4 +96,22 @@ double LifterGeometry::max_ray_angle(const LifterGeometry& other) const {
   return worst;
 }
 
+double LifterGeometry::mirror_asymmetry() const {
+  if (right_origin_m.norm() <= 0.0F || grid < 2) return M_PI;
+  const Eigen::Vector3f n = right_origin_m.normalized();
+  const auto g = static_cast<size_t>(grid);
+  double worst = 0.0;
+  for (size_t v = 0; v < g; ++v) {
+    for (size_t u = 0; u < g; ++u) {
+      const size_t i = 3 * (v * g + u), m = 3 * (v * g + (g - 1 - u));
+      const Eigen::Vector3f l(rays[0][i], rays[0][i + 1], rays[0][i + 2]);
+      const Eigen::Vector3f r(rays[1][m], rays[1][m + 1], rays[1][m + 2]);
+      const Eigen::Vector3f reflected = l - 2.0F * l.dot(n) * n;
+      const double chord = static_cast<double>((reflected - r).norm());
+      worst = std::max(worst, 2.0 * std::asin(std::min(1.0, 0.5 * chord)));
+    }
+  }
+  return worst;
+}
+
 }  // namespace ego3dpose::model

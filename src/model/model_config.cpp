@@ -184,6 +184,9 @@ void ModelConfig::load(ConfigReader& reader) {
   g.check(lifter.peak_window >= 0 && lifter.peak_window <= 8, "peak_window", "must be in [0, 8]");
   g.get("ray_grid", lifter.ray_grid);
   g.check(lifter.ray_grid >= 2, "ray_grid", "must be at least 2");
+  g.get("mirror_average", lifter.mirror_average);
+  g.check(!lifter.mirror_average || variant_parts(variant).joint_heatmaps, "mirror_average",
+          "averages joint heatmaps; variant '" + to_string(variant) + "' has none");
   g.check(
       !lifter.enabled || variant_parts(variant).joint_heatmaps, "enabled",
       "the geometric lifter reads joint heatmaps; variant '" + to_string(variant) + "' has none");
@@ -248,9 +251,13 @@ std::string ModelConfig::to_json() const {
                       {"matcher_latent", autoencoder.matcher_latent},
                       {"matcher_mlp", autoencoder.matcher_mlp},
                       {"pose_hidden", autoencoder.pose_hidden}};
-  j["lifter"] = {{"enabled", lifter.enabled},         {"hidden", lifter.hidden},
-                 {"blocks", lifter.blocks},           {"dropout", lifter.dropout},
-                 {"peak_window", lifter.peak_window}, {"ray_grid", lifter.ray_grid}};
+  j["lifter"] = {{"enabled", lifter.enabled},
+                 {"hidden", lifter.hidden},
+                 {"blocks", lifter.blocks},
+                 {"dropout", lifter.dropout},
+                 {"peak_window", lifter.peak_window},
+                 {"ray_grid", lifter.ray_grid},
+                 {"mirror_average", lifter.mirror_average}};
   j["normalisation"] = {{"image_mean", normalisation.image_mean},
                         {"image_std", normalisation.image_std},
                         {"pose_unit_m", normalisation.pose_unit_m}};
@@ -320,9 +327,8 @@ double mlp_macs(double in, double hidden, double out) {
   return in * hidden + hidden * hidden + hidden * out;
 }
 
-}  // namespace
-
-double stage1_macs(const ModelConfig& c) {
+// Stage 1 run once (mirror averaging runs it twice).
+double stage1_macs_once(const ModelConfig& c) {
   const VariantParts p = variant_parts(c.variant);
   const double nh = c.num_heatmaps();
   const double npe = c.num_pe_maps();
@@ -333,6 +339,13 @@ double stage1_macs(const ModelConfig& c) {
   if (p.joint_heatmaps) m += heatmap_net_macs(c, nh);
   if (p.pe_heatmaps) m += heatmap_net_macs(c, npe);
   return m;
+}
+
+}  // namespace
+
+double stage1_macs(const ModelConfig& c) {
+  // Mirror averaging runs stage 1 on the pair and on its mirror image.
+  return (c.lifter.mirror_average ? 2.0 : 1.0) * stage1_macs_once(c);
 }
 
 double forward_macs(const ModelConfig& c, bool reconstruct) {

@@ -1,4 +1,7 @@
+#include <algorithm>
+#include <optional>
 #include <stdexcept>
+#include <string>
 
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
@@ -486,6 +489,8 @@ Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
   } else {
     autoencoder = register_module("autoencoder", Ego3DAutoencoder(config));
   }
+  if (config.lifter.mirror_average)
+    (void)mirrored_heatmap_order(config.skeleton());  // refuse early
 }
 
 void Ego3DPoseNetImpl::heatmaps(const torch::Tensor& left, const torch::Tensor& right,
@@ -506,10 +511,41 @@ void Ego3DPoseNetImpl::heatmaps(const torch::Tensor& left, const torch::Tensor& 
   if (pe_net) pe = pe_net->forward(left, right);
 }
 
+void Ego3DPoseNetImpl::mirror_averaged_heatmaps(const torch::Tensor& left,
+                                                const torch::Tensor& right, torch::Tensor& joint,
+                                                torch::Tensor& pe, torch::Tensor* mirrored) {
+  // The mirror image of a pair: each image flipped left-right, and the flipped right image is
+  // the new left view. One batch of 2B holds the pair and its mirror image.
+  const int64_t b = left.size(0);
+  torch::Tensor both_joint, both_pe;
+  heatmaps(torch::cat({left, right.flip({3})}, 0), torch::cat({right, left.flip({3})}, 0),
+           both_joint, both_pe);
+  if (!both_joint.defined()) {
+    throw std::logic_error("mirror_averaged_heatmaps: the variant has no joint heatmaps");
+  }
+  const int64_t nh = both_joint.size(1) / 2;
+  const torch::Tensor order =
+      torch::tensor(mirrored_heatmap_order(config.skeleton()), torch::kLong).to(left.device());
+  const torch::Tensor mirror = both_joint.narrow(0, b, b);
+  // Back to the pair: the mirror image's second view is the left image, its first the right;
+  // each map flipped back and its joint taken from the left/right partner's channel.
+  const torch::Tensor back = torch::cat({mirror.narrow(1, nh, nh).index_select(1, order),
+                                         mirror.narrow(1, 0, nh).index_select(1, order)},
+                                        1)
+                                 .flip({3});
+  joint = 0.5 * (both_joint.narrow(0, 0, b) + back);
+  pe = both_pe.defined() ? both_pe.narrow(0, 0, b) : torch::Tensor();
+  if (mirrored != nullptr) *mirrored = back;
+}
+
 Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch::Tensor& right,
                                           bool reconstruct) {
   Ego3DPoseOutput out;
-  heatmaps(left, right, out.joint_heatmaps, out.pe_heatmaps);
+  if (config.lifter.mirror_average) {
+    mirror_averaged_heatmaps(left, right, out.joint_heatmaps, out.pe_heatmaps);
+  } else {
+    heatmaps(left, right, out.joint_heatmaps, out.pe_heatmaps);
+  }
   if (lifter) {
     heatmap_keypoints(out.joint_heatmaps, config.image_size, config.lifter.peak_window,
                       out.keypoints_uv, out.keypoint_confidence);
@@ -527,6 +563,27 @@ std::vector<torch::nn::Module*> Ego3DPoseNetImpl::heatmap_modules() {
     if (*net) m.push_back(net->get());
   }
   return m;
+}
+
+std::vector<int64_t> mirrored_heatmap_order(const Skeleton& skeleton) {
+  const std::vector<int>& joints = skeleton.heatmap_joints();
+  std::vector<int64_t> order;
+  order.reserve(joints.size());
+  for (int j : joints) {
+    std::string name = skeleton.joint(j).name;
+    const bool sided = name.size() > 2 && name[name.size() - 2] == '_' &&
+                       (name.back() == 'l' || name.back() == 'r');
+    if (sided) name.back() = name.back() == 'l' ? 'r' : 'l';
+    const std::optional<int> partner = skeleton.find(name);
+    const auto it = partner ? std::find(joints.begin(), joints.end(), *partner) : joints.end();
+    if (it == joints.end()) {
+      throw std::invalid_argument("skeleton '" + skeleton.name() + "': joint '" +
+                                  skeleton.joint(j).name + "' has no mirror partner '" + name +
+                                  "' among the heatmap joints");
+    }
+    order.push_back(it - joints.begin());
+  }
+  return order;
 }
 
 void init_heatmap_decoder(torch::nn::Module& decoder) {

@@ -26,6 +26,11 @@ void PoseEstimatorConfig::load(ConfigReader& reader) {
   }
   reader.get("channels_last", channels_last);
   reader.get("fold_batchnorm", fold_batchnorm);
+  if (reader.has("mirror_average")) {
+    bool on = false;
+    reader.get("mirror_average", on);
+    mirror_average = on;
+  }
 }
 
 struct PoseEstimator::Impl {
@@ -147,6 +152,27 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
   set_inference_float_mode();
   impl_->device = torch::Device(config.device);
   impl_->net = load_model(config.checkpoint, &impl_->info);
+  if (config.mirror_average) {
+    if (*config.mirror_average && !variant_parts(impl_->info.model.variant).joint_heatmaps) {
+      throw std::invalid_argument(config.checkpoint +
+                                  ": mirror_average needs joint heatmaps; "
+                                  "variant '" +
+                                  to_string(impl_->info.model.variant) + "' has none");
+    }
+    impl_->info.model.lifter.mirror_average = *config.mirror_average;
+    impl_->net->config.lifter.mirror_average = *config.mirror_average;
+  }
+  if (impl_->info.model.lifter.mirror_average && impl_->net->lifter) {
+    // Mirroring is only right for a rig that is its own mirror image; say so when it is not.
+    const double asymmetry = impl_->net->lifter->geometry().mirror_asymmetry() * 180.0 / M_PI;
+    if (asymmetry > 1.0) {
+      log::get("model")->warn(
+          "'{}': mirror averaging assumes a left-right symmetric rig, but the model's cameras "
+          "are {:.1f}° from their mirror image; set model.mirror_average: false if its poses "
+          "are worse than without",
+          config.checkpoint, asymmetry);
+    }
+  }
   impl_->net->eval();
   impl_->net->to(impl_->device);
   if (config.channels_last) to_channels_last(*impl_->net);

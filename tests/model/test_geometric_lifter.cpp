@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <ego3dpose/core/camera.hpp>
+#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/core/targets.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
@@ -82,7 +83,8 @@ TEST(HeatmapKeypoints, ReadsSubpixelTargetsBackAtTheirJoints) {
     heatmap_keypoints(torch::cat({one, one}, 1), 256, 2, uv, conf);
     double worst = 0.0, mean = 0.0;
     for (int64_t k = 0; k < c; ++k) {
-      const Eigen::Vector2d want = pts[static_cast<size_t>(sk.heatmap_joints()[static_cast<size_t>(k)])];
+      const Eigen::Vector2d want =
+          pts[static_cast<size_t>(sk.heatmap_joints()[static_cast<size_t>(k)])];
       const Eigen::Vector2d got(uv[0][0][k][0].item<double>(), uv[0][0][k][1].item<double>());
       worst = std::max(worst, (got - want).norm());
       mean += (got - want).norm() / static_cast<double>(c);
@@ -184,6 +186,100 @@ TEST(GeometricLifter, StartsAtTheMeanPoseAndSurvivesACheckpoint) {
   loaded->eval();
   EXPECT_NEAR(loaded->lifter->geometry().max_ray_angle(net->lifter->geometry()), 0.0, 1e-6);
   EXPECT_TRUE(torch::allclose(loaded->forward(left, right).stage2.pose, out.stage2.pose));
+}
+
+TEST(LifterGeometry, MirrorAsymmetryIsZeroForAMirroredPairAndTheYawOtherwise) {
+  const KannalaBrandtCamera cam = fisheye();
+  Eigen::Isometry3d mirrored = Eigen::Isometry3d::Identity();
+  mirrored.translation() = Eigen::Vector3d(0.1, 0.0, 0.0);  // equal cameras, side by side
+  EXPECT_LT(LifterGeometry::from_cameras(cam, cam, mirrored, 33).mirror_asymmetry(),
+            0.01 * M_PI / 180.0);
+  // Only the right camera yawed 5°: no longer its own mirror image, by about the yaw.
+  const double yawed =
+      LifterGeometry::from_cameras(cam, cam, left_from_right(), 33).mirror_asymmetry() * 180.0 /
+      M_PI;
+  EXPECT_GT(yawed, 4.5);
+  EXPECT_LT(yawed, 10.5);
+}
+
+// Mirror averaging (model.lifter.mirror_average): left/right joints pair up, the averaged maps
+// are the mean of the pair's and the mapped-back mirror image's, and averaging the mirror image
+// gives the mirror image of the average (a missing flip, view swap or joint swap on one side
+// breaks it).
+TEST(MirrorAverage, JointOrderSwapsLeftAndRightOnly) {
+  const Skeleton& skeleton = unrealego_skeleton();
+  const std::vector<int64_t> order = mirrored_heatmap_order(skeleton);
+  const std::vector<int>& joints = skeleton.heatmap_joints();
+  ASSERT_EQ(order.size(), joints.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    const std::string name = skeleton.joint(joints[k]).name;
+    const std::string partner = skeleton.joint(joints[static_cast<size_t>(order[k])]).name;
+    EXPECT_EQ(order[static_cast<size_t>(order[k])], static_cast<int64_t>(k)) << name;
+    if (name.size() > 2 && name.substr(name.size() - 2) == "_l") {
+      EXPECT_EQ(partner, name.substr(0, name.size() - 2) + "_r");
+    } else if (name.size() > 2 && name.substr(name.size() - 2) == "_r") {
+      EXPECT_EQ(partner, name.substr(0, name.size() - 2) + "_l");
+    } else {
+      EXPECT_EQ(partner, name);
+    }
+  }
+}
+
+TEST(MirrorAverage, AveragesThePairWithItsMirrorImageAndCommutesWithMirroring) {
+  torch::manual_seed(3);
+  ModelConfig config = test_util::tiny_config(Variant::kFull);
+  config.lifter.enabled = true;
+  config.lifter.hidden = 32;
+  config.lifter.ray_grid = 17;
+  config.lifter.mirror_average = true;
+  Ego3DPoseNet net(config);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const torch::Tensor left = torch::randn({2, 3, 64, 64});
+  const torch::Tensor right = torch::randn({2, 3, 64, 64});
+  torch::Tensor averaged, pe, back;
+  net->mirror_averaged_heatmaps(left, right, averaged, pe, &back);
+  torch::Tensor plain, plain_pe;
+  net->heatmaps(left, right, plain, plain_pe);
+  EXPECT_TRUE(torch::allclose(averaged, 0.5 * (plain + back), 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(pe, plain_pe, 1e-5, 1e-6));
+  EXPECT_FALSE(torch::allclose(back, plain, 1e-2, 1e-3));  // a random net is not symmetric
+
+  // The mirror image of the pair, averaged, is the average mirrored: views swapped, maps
+  // flipped, left/right joints swapped.
+  torch::Tensor of_mirror, unused;
+  net->mirror_averaged_heatmaps(right.flip({3}), left.flip({3}), of_mirror, unused);
+  const int64_t nh = config.num_heatmaps();
+  const torch::Tensor order = torch::tensor(mirrored_heatmap_order(config.skeleton()));
+  const torch::Tensor expected = torch::cat({averaged.narrow(1, nh, nh).index_select(1, order),
+                                             averaged.narrow(1, 0, nh).index_select(1, order)},
+                                            1)
+                                     .flip({3});
+  EXPECT_TRUE(torch::allclose(of_mirror, expected, 1e-4, 1e-5));
+
+  // forward() reads its keypoints from the averaged maps; the setting travels in the checkpoint.
+  const Ego3DPoseOutput out = net->forward(left, right);
+  EXPECT_TRUE(torch::allclose(out.joint_heatmaps, averaged, 1e-5, 1e-6));
+  test::TempDir dir;
+  CheckpointInfo info;
+  info.model = config;
+  info.stage = "lifter";
+  save_model(dir.file("m.ckpt"), info, net);
+  CheckpointInfo read_info;
+  (void)load_model(dir.file("m.ckpt"), &read_info);
+  EXPECT_TRUE(read_info.model.lifter.mirror_average);
+}
+
+TEST(MirrorAverage, AVariantWithoutJointHeatmapsIsRefusedNamingTheKey) {
+  ModelConfig c;
+  ConfigReader reader = ConfigReader::from_string(
+      "preset: lite\nvariant: sm\nlifter: {mirror_average: true}\n", "m.yaml");
+  try {
+    c.load(reader);
+    FAIL() << "accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("mirror_average"), std::string::npos) << e.what();
+  }
 }
 
 TEST(GeometricLifter, AVariantWithoutJointHeatmapsIsRefused) {

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 
@@ -99,6 +100,34 @@ TEST(PoseEstimator, BatchEqualsSinglePairs) {
     }
   }
   EXPECT_GT(std::abs(batch[0].joints_m[3] - batch[1].joints_m[3]), 0.0F);
+}
+
+// model.mirror_average overrides the checkpoint's setting: the keypoints (here of a model
+// without a lifter, as when caching keypoints for a lifter trained with it) come from the
+// averaged maps.
+TEST(PoseEstimator, MirrorAverageOverrideReadsKeypointsFromTheAveragedMaps) {
+  Fixture f(Variant::kFull, "mirror");
+  std::vector<float> data = random_pairs(1, 64, 5);
+  PoseEstimatorConfig config;
+  config.checkpoint = f.path;
+  config.threads = 1;
+  ConfigReader reader = ConfigReader::from_string(
+      "checkpoint: " + f.path + "\nthreads: 1\nmirror_average: true\n", "estimator.yaml");
+  PoseEstimatorConfig mirrored;
+  mirrored.load(reader);
+  ASSERT_TRUE(mirrored.mirror_average.has_value());
+  const PoseEstimate plain = PoseEstimator(config).estimate(data.data(), true);
+  PoseEstimator estimator(mirrored);
+  EXPECT_TRUE(estimator.model_config().lifter.mirror_average);
+  const PoseEstimate averaged = estimator.estimate(data.data(), true);
+
+  torch::Tensor pairs = torch::from_blob(data.data(), {1, 2, 3, 64, 64});
+  torch::NoGradGuard no_grad;
+  torch::Tensor maps, pe;
+  f.net->mirror_averaged_heatmaps(pairs.select(1, 0), pairs.select(1, 1), maps, pe);
+  ASSERT_EQ(averaged.joint_heatmaps.size(), static_cast<size_t>(maps.numel()));
+  EXPECT_NEAR(averaged.joint_heatmaps[17], maps.flatten()[17].item<float>(), 1e-5F);
+  EXPECT_NE(averaged.keypoints_uv, plain.keypoints_uv);
 }
 
 TEST(PoseEstimator, VariantWithoutLimbPathDerivesDirectionsFromJoints) {

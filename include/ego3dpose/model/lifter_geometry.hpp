@@ -36,6 +36,11 @@ struct LifterGeometry {
   // Largest angle (radians) between this table's rays and `other`'s (π when the tables differ in
   // size): how far a serving rig's cameras are from the trained ones.
   double max_ray_angle(const LifterGeometry& other) const;
+  // How far the rig is from its own mirror image, which mirror averaging assumes: the largest
+  // angle (radians) between a right-view ray and the left view's ray at the mirrored pixel
+  // (u → S − 1 − u) reflected through the plane that bisects the baseline. 0 for two equal
+  // cameras mirrored about the head's mid-plane; π without a baseline.
+  double mirror_asymmetry() const;
 };
 
 }  // namespace ego3dpose::model

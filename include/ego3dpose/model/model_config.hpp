@@ -97,6 +97,12 @@ struct LifterConfig {
   // is the centroid of.
   int peak_window = 2;
   int ray_grid = 65;  // samples per side of the per-view ray table over the input image
+  // Test-time mirroring: stage 1 also runs on the mirror image of the pair (each image flipped
+  // left-right, the views swapped), its joint maps are mapped back (flipped, views and left/right
+  // joints swapped) and averaged with the pair's own before the peaks are read. For a rig that is
+  // its own mirror image (docs/model.md "Mirror averaging"); twice stage 1's cost. A lifter
+  // trained on such keypoints has it on in its checkpoint.
+  bool mirror_average = false;
 };
 
 struct ModelConfig {

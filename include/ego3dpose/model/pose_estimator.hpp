@@ -26,8 +26,13 @@ struct PoseEstimatorConfig {
   std::string device = "cpu";  // "cpu" or "cuda" / "cuda:N" with a CUDA libtorch
   bool channels_last = true;   // NHWC memory (oneDNN's fast path on CPU); same results
   bool fold_batchnorm = true;  // BatchNorm folded into the layers before it; same results
+  // Overrides the checkpoint's model.lifter.mirror_average (docs/model.md "Mirror averaging"):
+  // false halves stage 1's cost at some accuracy; true caches keypoints of a stage 1 for a lifter
+  // trained with it. Unset: the checkpoint's setting.
+  std::optional<bool> mirror_average;
 
-  // Keys: checkpoint (required), threads, warmup_runs, device, channels_last, fold_batchnorm.
+  // Keys: checkpoint (required), threads, warmup_runs, device, channels_last, fold_batchnorm,
+  // mirror_average.
   void load(ConfigReader& reader);
 };
 

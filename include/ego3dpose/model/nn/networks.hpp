@@ -254,6 +254,13 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   // Stage 1 only.
   void heatmaps(const torch::Tensor& left, const torch::Tensor& right, torch::Tensor& joint,
                 torch::Tensor& pe);
+  // Stage 1 on the pair and on its mirror image in one batch (config.lifter.mirror_average):
+  // `joint` is the average of the pair's joint maps and the mirror image's mapped back to the
+  // pair's views and joints; `mirrored` (optional) receives the mapped-back maps alone; `pe` is
+  // the pair's own PE maps.
+  void mirror_averaged_heatmaps(const torch::Tensor& left, const torch::Tensor& right,
+                                torch::Tensor& joint, torch::Tensor& pe,
+                                torch::Tensor* mirrored = nullptr);
   Ego3DPoseOutput forward(const torch::Tensor& left, const torch::Tensor& right,
                           bool reconstruct = false);
   // The stage-1 modules (for freezing, optimisers, and the BatchNorm quirk).
@@ -268,6 +275,11 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   GeometricLifter lifter{nullptr};        // config.lifter.enabled
 };
 TORCH_MODULE(Ego3DPoseNet);
+
+// For each heatmap joint (Skeleton::heatmap_joints() order), the heatmap index of its left/right
+// partner (itself for a centre joint): names ending in _l and _r pair up. Throws
+// std::invalid_argument naming a joint without a partner.
+std::vector<int64_t> mirrored_heatmap_order(const Skeleton& skeleton);
 
 // Reference §5.6: decoder-only Kaiming init for heatmap nets (the backbone keeps torchvision's
 // initialisation, i.e. ImageNet weights when loaded), whole-network init for the autoencoder.
