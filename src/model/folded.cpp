@@ -74,7 +74,24 @@ FoldedConv fold_conv(const Layer& layer, const torch::nn::BatchNorm2d& bn, int64
 
 torch::Tensor FoldedConv::operator()(const torch::Tensor& x) const {
   if (transposed) return at::conv_transpose2d(x, weight, bias, stride, padding);
+  if (packed.defined() && x.device().is_cpu() && x.scalar_type() == torch::kFloat) {
+    // oneDNN's own tensors in and out; the activation goes back to the caller's layout.
+    const torch::Tensor y = at::mkldnn_convolution(x.contiguous().to_mkldnn(), packed, bias,
+                                                   padding, stride, {1, 1}, 1);
+    return y.to_dense().contiguous(x.suggest_memory_format());
+  }
   return at::conv2d(x, weight, bias, stride, padding);
+}
+
+void prepack_for_onednn(FoldedConv& conv, int64_t min_elements) {
+  if (!conv.defined() || conv.transposed || !conv.weight.device().is_cpu() ||
+      conv.weight.scalar_type() != torch::kFloat || conv.weight.numel() < min_elements ||
+      !at::hasMKLDNN()) {
+    return;
+  }
+  torch::NoGradGuard no_grad;
+  conv.packed = at::mkldnn_reorder_conv2d_weight(conv.weight.contiguous().to_mkldnn(), conv.padding,
+                                                 conv.stride, {1, 1}, 1);
 }
 
 torch::Tensor FoldedLinear::operator()(const torch::Tensor& x) const {

@@ -605,6 +605,8 @@ void fold_batchnorm(torch::nn::Module& root) {
     if (auto* b = m->as<BasicBlockImpl>()) {
       b->folded1 = fold(b->conv1, b->bn1);
       b->folded2 = fold(b->conv2, b->bn2);
+      prepack_for_onednn(b->folded1);
+      prepack_for_onednn(b->folded2);
       if (b->downsample) {
         const auto& d = b->downsample;  // Sequential(conv 1×1, BatchNorm2d)
         b->folded_downsample =
@@ -618,6 +620,8 @@ void fold_batchnorm(torch::nn::Module& root) {
       d->folded_up3 = fold(d->conv_up3, d->bn_up3);
       d->folded_up2 = fold(d->conv_up2, d->bn_up2);
       d->folded_up1 = fold(d->conv_up1, d->bn_up1);
+      for (FoldedConv* f : {&d->folded_up3, &d->folded_up2, &d->folded_up1})
+        prepack_for_onednn(*f);
     } else if (auto* c = m->as<ConvBlockImpl>()) {
       c->folded = fold(c->conv, c->bn);
     } else if (auto* t = m->as<DeconvBlockImpl>()) {

@@ -38,6 +38,36 @@ Ego3DPoseOutput run(Ego3DPoseNet& net, const torch::Tensor& left, const torch::T
   return net->forward(left, right, /*reconstruct=*/true);
 }
 
+// A prepacked weight (oneDNN's layout, made once) gives the plain convolution's output in the
+// input's own memory layout; below the size threshold, transposed or not on the CPU, nothing is
+// packed.
+TEST(FoldedInference, PrepackedConvolutionEqualsThePlainOne) {
+  torch::manual_seed(2);
+  torch::nn::Conv2d conv(torch::nn::Conv2dOptions(6, 10, 3).stride(2).padding(1).bias(true));
+  torch::nn::BatchNorm2d bn(10);
+  randomise_batchnorms(*bn);
+  bn->eval();
+  FoldedConv packed = fold(conv, bn);
+  const FoldedConv plain = packed;
+  prepack_for_onednn(packed);  // 540 weights: under the default threshold
+  EXPECT_FALSE(packed.packed.defined());
+  prepack_for_onednn(packed, /*min_elements=*/0);
+  if (!at::hasMKLDNN()) GTEST_SKIP() << "libtorch without oneDNN";
+  ASSERT_TRUE(packed.packed.defined());
+  c10::InferenceMode inference;
+  for (const auto format : {at::MemoryFormat::Contiguous, at::MemoryFormat::ChannelsLast}) {
+    const torch::Tensor x = torch::randn({2, 6, 15, 15}).contiguous(format);
+    const torch::Tensor want = plain(x);
+    const torch::Tensor got = packed(x);
+    EXPECT_LT(relative_difference(want, got), 1e-5);
+    EXPECT_TRUE(got.is_contiguous(format));
+  }
+  torch::nn::ConvTranspose2d deconv(torch::nn::ConvTranspose2dOptions(6, 10, 4).stride(2));
+  FoldedConv transposed = fold(deconv, bn);
+  prepack_for_onednn(transposed, 0);
+  EXPECT_FALSE(transposed.packed.defined());
+}
+
 TEST(FoldedInference, LayerEqualsLayerThenBatchNorm) {
   torch::manual_seed(1);
   torch::nn::Conv2d conv(torch::nn::Conv2dOptions(5, 7, 3).stride(2).padding(1).bias(true));

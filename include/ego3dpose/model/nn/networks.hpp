@@ -287,7 +287,8 @@ void init_heatmap_decoder(torch::nn::Module& decoder);
 void init_autoencoder(torch::nn::Module& autoencoder);
 
 // Inference form: folds every eval-mode BatchNorm into the convolution or linear layer before it
-// (folded.hpp), and the modules' forwards use the folded layers while in eval mode. For a model
+// (folded.hpp), prepacks the largest convolution weights for oneDNN (prepack_for_onednn), and the
+// modules' forwards use the folded layers while in eval mode. For a model
 // that is not trained further (PoseEstimator, benchmarks): a later change of the weights is not
 // seen by the folded copies, and train() goes back to the unfolded layers. Results equal the
 // unfolded forward's to float rounding (tests/model/test_folded.cpp). Call after to() and
