@@ -99,6 +99,16 @@ TEST(HeatmapKeypoints, ReadsSubpixelTargetsBackAtTheirJoints) {
   EXPECT_GT(snapped_worst, 2.0);
 }
 
+// Saves a lifter model's checkpoint in `dir` and loads it back.
+Ego3DPoseNet save_and_load(Ego3DPoseNet& net, const ModelConfig& config, const test::TempDir& dir,
+                           CheckpointInfo& read_info) {
+  CheckpointInfo info;
+  info.model = config;
+  info.stage = "lifter";
+  save_model(dir.file("m.ckpt"), info, net);
+  return load_model(dir.file("m.ckpt"), &read_info);
+}
+
 TEST(LifterGeometry, RaysMatchTheCameraModel) {
   const KannalaBrandtCamera cam = fisheye();
   const LifterGeometry g = LifterGeometry::from_cameras(cam, cam, left_from_right(), 65);
@@ -175,12 +185,8 @@ TEST(GeometricLifter, StartsAtTheMeanPoseAndSurvivesACheckpoint) {
 
   // The geometry and the standardisation travel in the checkpoint.
   test::TempDir dir;
-  CheckpointInfo info;
-  info.model = config;
-  info.stage = "lifter";
-  save_model(dir.file("m.ckpt"), info, net);
   CheckpointInfo read_info;
-  Ego3DPoseNet loaded = load_model(dir.file("m.ckpt"), &read_info);
+  Ego3DPoseNet loaded = save_and_load(net, config, dir, read_info);
   EXPECT_TRUE(read_info.model.lifter.enabled);
   EXPECT_EQ(read_info.model.lifter.hidden, 32);
   loaded->eval();
@@ -261,12 +267,8 @@ TEST(MirrorAverage, AveragesThePairWithItsMirrorImageAndCommutesWithMirroring) {
   const Ego3DPoseOutput out = net->forward(left, right);
   EXPECT_TRUE(torch::allclose(out.joint_heatmaps, averaged, 1e-5, 1e-6));
   test::TempDir dir;
-  CheckpointInfo info;
-  info.model = config;
-  info.stage = "lifter";
-  save_model(dir.file("m.ckpt"), info, net);
   CheckpointInfo read_info;
-  (void)load_model(dir.file("m.ckpt"), &read_info);
+  (void)save_and_load(net, config, dir, read_info);
   EXPECT_TRUE(read_info.model.lifter.mirror_average);
 }
 
