@@ -538,6 +538,45 @@ void Ego3DPoseNetImpl::mirror_averaged_heatmaps(const torch::Tensor& left,
   if (mirrored != nullptr) *mirrored = back;
 }
 
+void mirror_keypoints(const torch::Tensor& uv, const torch::Tensor& confidence,
+                      const std::vector<int64_t>& heatmap_order, int64_t image_size,
+                      torch::Tensor& mirrored_uv, torch::Tensor& mirrored_confidence) {
+  const torch::Tensor order = torch::tensor(heatmap_order, torch::kLong).to(uv.device());
+  const auto last = static_cast<double>(image_size - 1);
+  // The mirror image's view v is the other view flipped: u → S − 1 − u, joints from partners.
+  auto view_of_mirror = [&](int64_t source_view) {
+    torch::Tensor m = uv.select(1, source_view).index_select(1, order).clone();
+    m.select(-1, 0).mul_(-1.0).add_(last);
+    return m;
+  };
+  mirrored_uv = torch::stack({view_of_mirror(1), view_of_mirror(0)}, 1);
+  mirrored_confidence = torch::stack({confidence.select(1, 1).index_select(1, order),
+                                      confidence.select(1, 0).index_select(1, order)},
+                                     1);
+}
+
+torch::Tensor mirror_pose(const torch::Tensor& pose, const std::vector<int64_t>& joint_order,
+                          const torch::Tensor& right_origin) {
+  const torch::Tensor order = torch::tensor(joint_order, torch::kLong).to(pose.device());
+  const torch::Tensor n = (right_origin / right_origin.norm().clamp_min(1e-9)).to(pose.dtype());
+  const torch::Tensor p = pose.index_select(1, order);
+  return p - 2.0 * (p * n).sum(-1, true) * n;  // reflected through the plane ⟂ n
+}
+
+torch::Tensor Ego3DPoseNetImpl::mirror_averaged_lift(const torch::Tensor& uv,
+                                                     const torch::Tensor& confidence) {
+  const Skeleton& skeleton = config.skeleton();
+  torch::Tensor mirrored_uv, mirrored_confidence;
+  mirror_keypoints(uv, confidence, mirrored_heatmap_order(skeleton), config.image_size, mirrored_uv,
+                   mirrored_confidence);
+  const int64_t b = uv.size(0);
+  const torch::Tensor poses = lifter->forward(torch::cat({uv, mirrored_uv}, 0),
+                                              torch::cat({confidence, mirrored_confidence}, 0));
+  const torch::Tensor back =
+      mirror_pose(poses.narrow(0, b, b), mirrored_joint_order(skeleton), lifter->right_origin);
+  return 0.5 * (poses.narrow(0, 0, b) + back);
+}
+
 Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch::Tensor& right,
                                           bool reconstruct) {
   Ego3DPoseOutput out;
@@ -549,8 +588,13 @@ Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch
   if (lifter) {
     heatmap_keypoints(out.joint_heatmaps, config.image_size, config.lifter.peak_window,
                       out.keypoints_uv, out.keypoint_confidence);
-    out.stage2.pose = lifter->forward(out.keypoints_uv, out.keypoint_confidence) /
-                      config.normalisation.pose_unit_m;
+    if (config.lifter.mirror_average) {
+      out.stage2.pose = mirror_averaged_lift(out.keypoints_uv, out.keypoint_confidence) /
+                        config.normalisation.pose_unit_m;
+    } else {
+      out.stage2.pose = lifter->forward(out.keypoints_uv, out.keypoint_confidence) /
+                        config.normalisation.pose_unit_m;
+    }
     return out;
   }
   out.stage2 = autoencoder->forward(out.joint_heatmaps, out.pe_heatmaps, reconstruct);
@@ -565,15 +609,25 @@ std::vector<torch::nn::Module*> Ego3DPoseNetImpl::heatmap_modules() {
   return m;
 }
 
+namespace {
+
+// A joint's left/right partner by name (`_l` ↔ `_r`), itself for a centre joint.
+std::string partner_name(const std::string& name) {
+  std::string partner = name;
+  const bool sided =
+      name.size() > 2 && name[name.size() - 2] == '_' && (name.back() == 'l' || name.back() == 'r');
+  if (sided) partner.back() = name.back() == 'l' ? 'r' : 'l';
+  return partner;
+}
+
+}  // namespace
+
 std::vector<int64_t> mirrored_heatmap_order(const Skeleton& skeleton) {
   const std::vector<int>& joints = skeleton.heatmap_joints();
   std::vector<int64_t> order;
   order.reserve(joints.size());
   for (int j : joints) {
-    std::string name = skeleton.joint(j).name;
-    const bool sided = name.size() > 2 && name[name.size() - 2] == '_' &&
-                       (name.back() == 'l' || name.back() == 'r');
-    if (sided) name.back() = name.back() == 'l' ? 'r' : 'l';
+    const std::string name = partner_name(skeleton.joint(j).name);
     const std::optional<int> partner = skeleton.find(name);
     const auto it = partner ? std::find(joints.begin(), joints.end(), *partner) : joints.end();
     if (it == joints.end()) {
@@ -583,6 +637,14 @@ std::vector<int64_t> mirrored_heatmap_order(const Skeleton& skeleton) {
     }
     order.push_back(it - joints.begin());
   }
+  return order;
+}
+
+std::vector<int64_t> mirrored_joint_order(const Skeleton& skeleton) {
+  std::vector<int64_t> order;
+  order.reserve(static_cast<size_t>(skeleton.num_joints()));
+  for (int j = 0; j < skeleton.num_joints(); ++j)
+    order.push_back(skeleton.index_of(partner_name(skeleton.joint(j).name)));
   return order;
 }
 

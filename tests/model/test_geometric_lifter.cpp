@@ -272,6 +272,75 @@ TEST(MirrorAverage, AveragesThePairWithItsMirrorImageAndCommutesWithMirroring) {
   EXPECT_TRUE(read_info.model.lifter.mirror_average);
 }
 
+// The mirror image of a pair, as geometry: a body seen by a rig that is its own mirror image,
+// and the mirrored body (reflected through the mid-plane, left and right swapped) seen by the
+// same rig. The keypoints and pose the model reads for the mirror image are those of the mirrored
+// body.
+TEST(MirrorAverage, MirroredKeypointsAndPoseAreThoseOfTheMirroredBody) {
+  const KannalaBrandtCamera cam = fisheye(64);
+  const Eigen::Vector3d right_centre(0.1, 0.0, 0.0);  // equal cameras side by side
+  const Skeleton& skeleton = unrealego_skeleton();
+  const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
+  const auto nj = static_cast<int64_t>(skeleton.num_joints());
+  const auto nh = static_cast<int64_t>(heatmap_joints.size());
+  const std::vector<int64_t> joint_order = mirrored_joint_order(skeleton);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> lateral(-0.4, 0.5), depth(0.3, 1.2);
+  std::vector<Eigen::Vector3d> body(static_cast<size_t>(nj));
+  for (auto& p : body)
+    p = Eigen::Vector3d(lateral(rng), lateral(rng), depth(rng));
+  // Reflection through the plane x = 0.05 (the baseline's bisector), partners swapped.
+  std::vector<Eigen::Vector3d> mirrored(body.size());
+  for (size_t j = 0; j < body.size(); ++j) {
+    const Eigen::Vector3d& q = body[static_cast<size_t>(joint_order[j])];
+    mirrored[j] = Eigen::Vector3d(right_centre.x() - q.x(), q.y(), q.z());
+  }
+  auto keypoints = [&](const std::vector<Eigen::Vector3d>& points) {
+    torch::Tensor uv = torch::zeros({1, 2, nh, 2});
+    for (int64_t view = 0; view < 2; ++view) {
+      for (int64_t k = 0; k < nh; ++k) {
+        const Eigen::Vector3d p =
+            points[static_cast<size_t>(heatmap_joints[static_cast<size_t>(k)])] -
+            (view == 1 ? right_centre : Eigen::Vector3d::Zero());
+        const Eigen::Vector2d px = cam.project(p).pixel;
+        uv[0][view][k][0] = px.x();
+        uv[0][view][k][1] = px.y();
+      }
+    }
+    return uv;
+  };
+  auto pose = [&](const std::vector<Eigen::Vector3d>& points) {
+    torch::Tensor t = torch::zeros({1, nj, 3});
+    for (int64_t j = 0; j < nj; ++j)
+      for (int64_t c = 0; c < 3; ++c)
+        t[0][j][c] = points[static_cast<size_t>(j)][c] - points[0][c];  // pelvis-relative
+    return t;
+  };
+  const torch::Tensor confidence = torch::rand({1, 2, nh});
+  torch::Tensor mirrored_uv, mirrored_confidence;
+  mirror_keypoints(keypoints(body), confidence, mirrored_heatmap_order(skeleton), 64, mirrored_uv,
+                   mirrored_confidence);
+  EXPECT_LT((mirrored_uv - keypoints(mirrored)).abs().max().item<double>(), 1e-3);
+  // Each mirrored joint's peak value is its partner's, from the other view.
+  const std::vector<int64_t> heatmap_order = mirrored_heatmap_order(skeleton);
+  EXPECT_FLOAT_EQ(mirrored_confidence[0][0][2].item<float>(),
+                  confidence[0][1][heatmap_order[2]].item<float>());
+
+  const torch::Tensor right_origin = torch::tensor({0.1F, 0.0F, 0.0F});
+  EXPECT_LT((mirror_pose(pose(mirrored), joint_order, right_origin) - pose(body))
+                .abs()
+                .max()
+                .item<double>(),
+            1e-6);
+  EXPECT_LT(
+      (mirror_pose(mirror_pose(pose(body), joint_order, right_origin), joint_order, right_origin) -
+       pose(body))
+          .abs()
+          .max()
+          .item<double>(),
+      1e-6);
+}
+
 TEST(MirrorAverage, AVariantWithoutJointHeatmapsIsRefusedNamingTheKey) {
   ModelConfig c;
   ConfigReader reader = ConfigReader::from_string(

@@ -261,6 +261,9 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   void mirror_averaged_heatmaps(const torch::Tensor& left, const torch::Tensor& right,
                                 torch::Tensor& joint, torch::Tensor& pe,
                                 torch::Tensor* mirrored = nullptr);
+  // The lifter's pose (B, J, 3) averaged over the keypoints and those of the pair's mirror image,
+  // the second pose mirrored back (config.lifter.mirror_average).
+  torch::Tensor mirror_averaged_lift(const torch::Tensor& uv, const torch::Tensor& confidence);
   Ego3DPoseOutput forward(const torch::Tensor& left, const torch::Tensor& right,
                           bool reconstruct = false);
   // The stage-1 modules (for freezing, optimisers, and the BatchNorm quirk).
@@ -280,6 +283,21 @@ TORCH_MODULE(Ego3DPoseNet);
 // partner (itself for a centre joint): names ending in _l and _r pair up. Throws
 // std::invalid_argument naming a joint without a partner.
 std::vector<int64_t> mirrored_heatmap_order(const Skeleton& skeleton);
+// The same over all joints (index_of order), throwing std::out_of_range for a missing partner.
+std::vector<int64_t> mirrored_joint_order(const Skeleton& skeleton);
+
+// Keypoints (B, 2, NH, 2) and peak values (B, 2, NH) of the pair's mirror image, read from the
+// pair's: its first view is the right one flipped (u → S − 1 − u), its second the left, each
+// joint taken from its partner (`heatmap_order`: mirrored_heatmap_order).
+void mirror_keypoints(const torch::Tensor& uv, const torch::Tensor& confidence,
+                      const std::vector<int64_t>& heatmap_order, int64_t image_size,
+                      torch::Tensor& mirrored_uv, torch::Tensor& mirrored_confidence);
+// A pelvis-relative pose (B, J, 3) of the mirror image, in the left camera's axes, mapped to the
+// pair's: each joint from its partner (`joint_order`: mirrored_joint_order), reflected through
+// the plane that bisects the baseline (normal along `right_origin`, the right camera's centre).
+// Its own inverse.
+torch::Tensor mirror_pose(const torch::Tensor& pose, const std::vector<int64_t>& joint_order,
+                          const torch::Tensor& right_origin);
 
 // Reference §5.6: decoder-only Kaiming init for heatmap nets (the backbone keeps torchvision's
 // initialisation, i.e. ImageNet weights when loaded), whole-network init for the autoencoder.
