@@ -183,9 +183,10 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
     (void)impl_->run(zeros.data(), 1, false);
   log::get("model")->info(
       "loaded '{}' (preset {}, variant {}, stage {}, revision {}) on {} with {} "
-      "threads",
+      "threads{}",
       config.checkpoint, impl_->info.model.preset, to_string(impl_->info.model.variant),
-      impl_->info.stage, impl_->info.source_revision, config.device, config.threads);
+      impl_->info.stage, impl_->info.source_revision, config.device, config.threads,
+      impl_->info.model.lifter.mirror_average ? ", mirror-averaged" : "");
 }
 
 PoseEstimator::~PoseEstimator() = default;
