@@ -108,7 +108,8 @@ void run_keypoints(const KeypointsArgs& args) {
     set = KeypointSet(compute_keypoints(estimator, *source, args.batch, args.every));
     const auto folder = std::filesystem::path(args.out).parent_path();
     if (!folder.empty()) std::filesystem::create_directories(folder);
-    write_keypoint_file(args.out, set.samples(), image_size);
+    write_keypoint_file(args.out, set.samples(), image_size,
+                        estimator.model_config().lifter.mirror_average);
     std::cout << fmt::format("{}: {} frames\n", args.out, set.size());
   }
   const KeypointErrorModel errors = KeypointErrorModel::fit(set, image_size);

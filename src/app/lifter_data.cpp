@@ -192,6 +192,15 @@ double SimulatedKeypointPool::produced_per_second() const {
 namespace {
 
 // Reads a split's keypoints from `file`, computing and caching them first if it is missing.
+// Why a keypoint file does not fit a lifter whose model.lifter.mirror_average is the opposite.
+std::string mirror_mismatch(const std::string& file, bool file_mirror_averaged) {
+  return fmt::format(
+      "'{}' holds keypoints read {} mirror averaging, but model.lifter.mirror_average is {}: "
+      "compute them again (ego3dpose keypoints{}) or remove the file",
+      file, file_mirror_averaged ? "with" : "without", file_mirror_averaged ? "false" : "true",
+      file_mirror_averaged ? "" : " --mirror-average");
+}
+
 // `mirror_average`: the lifter's setting, so that its keypoints are read as it will read them.
 KeypointSet cached_keypoints(const std::string& file, const std::string& model_path,
                              const std::string& root, const std::string& split, int threads,
@@ -209,20 +218,29 @@ KeypointSet cached_keypoints(const std::string& file, const std::string& model_p
     const auto source = data::DatasetSource::open(root, split, options);
     fs::create_directories(fs::path(file).parent_path());
     write_keypoint_file(file, compute_keypoints(estimator, *source, 16, every),
-                        estimator.image_size());
+                        estimator.image_size(), mirror_average);
   }
-  return read_keypoint_file(file);
+  bool file_mirror_averaged = false;
+  KeypointSet set = read_keypoint_file(file, nullptr, &file_mirror_averaged);
+  if (file_mirror_averaged != mirror_average) {
+    throw std::invalid_argument(mirror_mismatch(file, file_mirror_averaged));
+  }
+  return set;
 }
 
 // A keypoint file named by config `key`, refused (naming the key) unless it holds keypoints of
 // `image_size`-pixel network inputs.
 KeypointSet read_keypoints_of_size(const ConfigReader& section, const std::string& key,
-                                   const std::string& file, int image_size) {
+                                   const std::string& file, const model::ModelConfig& model) {
   int file_image_size = 0;
-  KeypointSet set = read_keypoint_file(file, &file_image_size);
-  if (file_image_size != image_size) {
+  bool file_mirror_averaged = false;
+  KeypointSet set = read_keypoint_file(file, &file_image_size, &file_mirror_averaged);
+  if (file_image_size != model.image_size) {
     section.fail(key, fmt::format("'{}' holds keypoints of {} px images, the model's are {} px",
-                                  file, file_image_size, image_size));
+                                  file, file_image_size, model.image_size));
+  }
+  if (file_mirror_averaged != model.lifter.mirror_average) {
+    section.fail(key, mirror_mismatch(file, file_mirror_averaged));
   }
   return set;
 }
@@ -311,8 +329,7 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
         (fs::path(keypoints_dir) / fmt::format("train-every{}.kpt", train_every)).string(), base,
         data_root, "train", config.threads, train_every, model.lifter.mirror_average);
     for (const std::string& file : extra_train_keypoints) {
-      KeypointSet extra =
-          read_keypoints_of_size(d, "extra_train_keypoints", file, model.image_size);
+      KeypointSet extra = read_keypoints_of_size(d, "extra_train_keypoints", file, model);
       if (!extra.samples().empty() && !real_train.samples().empty() &&
           (extra.samples().front().uv[0].size() != real_train.samples().front().uv[0].size() ||
            extra.samples().front().pose_local_m.size() !=
@@ -332,8 +349,7 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   if (config.real_fraction < 1.0) {
     KeypointSet error_source;
     if (!error_keypoints.empty())
-      error_source =
-          read_keypoints_of_size(mo, "error_keypoints", error_keypoints, model.image_size);
+      error_source = read_keypoints_of_size(mo, "error_keypoints", error_keypoints, model);
     const KeypointSet& fitted_on = error_keypoints.empty() ? validation : error_source;
     KeypointErrorModel errors = KeypointErrorModel::fit(fitted_on, model.image_size);
     log->info(

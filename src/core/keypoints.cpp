@@ -38,13 +38,11 @@ bool consistent(const KeypointSample& s, const Layout& l) {
 }  // namespace
 
 void write_keypoint_file(const std::string& path, const std::vector<KeypointSample>& samples,
-                         int image_size) {
+                         int image_size, bool mirror_averaged) {
   const Layout l = samples.empty() ? Layout{} : layout_of(samples.front());
-  nlohmann::json header = {{"image_size", image_size},
-                           {"heatmaps", l.heatmaps},
-                           {"joints", l.joints},
-                           {"limbs", l.limbs},
-                           {"count", samples.size()}};
+  nlohmann::json header = {{"image_size", image_size}, {"heatmaps", l.heatmaps},
+                           {"joints", l.joints},       {"limbs", l.limbs},
+                           {"count", samples.size()},  {"mirror_averaged", mirror_averaged}};
   std::vector<float> data;
   data.reserve(samples.size() * l.floats());
   for (size_t i = 0; i < samples.size(); ++i) {
@@ -72,7 +70,7 @@ void write_keypoint_file(const std::string& path, const std::vector<KeypointSamp
   write_file_atomically(path, contents);
 }
 
-KeypointSet read_keypoint_file(const std::string& path, int* image_size) {
+KeypointSet read_keypoint_file(const std::string& path, int* image_size, bool* mirror_averaged) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open keypoint file");
   std::string magic, header_line;
@@ -92,6 +90,11 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size) {
     l.limbs = header.at("limbs").get<size_t>();
     count = header.at("count").get<size_t>();
     if (image_size != nullptr) *image_size = header.at("image_size").get<int>();
+    if (mirror_averaged != nullptr) {
+      // Absent in files written before the key existed: those were read without it.
+      *mirror_averaged = header.contains("mirror_averaged") &&
+                         header.at("mirror_averaged") == nlohmann::json(true);
+    }
     if (count > 0 &&
         (header.at("ids").size() != count || header.at("categories").size() != count)) {
       throw std::runtime_error("ids/categories do not match count");

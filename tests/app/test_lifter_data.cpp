@@ -183,6 +183,17 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
     EXPECT_NE(what.find(dir.file("kp/extra.kpt")), std::string::npos) << what;
     EXPECT_NE(what.find("128 px"), std::string::npos) << what;
   }
+  // Cached keypoints read without mirror averaging do not train a lifter that has it.
+  try {
+    test::run_subcommand(add_train_command,
+                         {"train", "--config", config, "--data", data.file("data"), "--out",
+                          dir.file("mirrored"), "--set", "model.lifter.mirror_average=true"});
+    FAIL() << "keypoints read without mirror averaging accepted";
+  } catch (const std::invalid_argument& error) {
+    const std::string what = error.what();
+    EXPECT_NE(what.find(dir.file("kp/validation.kpt")), std::string::npos) << what;
+    EXPECT_NE(what.find("mirror_average"), std::string::npos) << what;
+  }
 }
 
 TEST(LifterTraining, AConfigWithoutTheLifterOrDataIsRefusedNamingTheKey) {

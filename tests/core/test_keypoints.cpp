@@ -42,8 +42,14 @@ TEST(KeypointFile, RoundTripsEverySample) {
   samples[1].gt_state[1][2] = JointViewState::kOutOfView;
   write_keypoint_file(path, samples, 256);
   int size = 0;
-  const KeypointSet read = read_keypoint_file(path, &size);
+  bool mirror_averaged = true;
+  const KeypointSet read = read_keypoint_file(path, &size, &mirror_averaged);
   EXPECT_EQ(size, 256);
+  EXPECT_FALSE(mirror_averaged);
+  // How stage 1 read them travels in the header.
+  write_keypoint_file(dir.file("m.kpt"), samples, 256, /*mirror_averaged=*/true);
+  (void)read_keypoint_file(dir.file("m.kpt"), nullptr, &mirror_averaged);
+  EXPECT_TRUE(mirror_averaged);
   ASSERT_EQ(read.size(), 2U);
   for (size_t i = 0; i < 2; ++i) {
     const KeypointSample& a = samples[i];

@@ -62,10 +62,14 @@ class KeypointSet final : public KeypointSource {
 // Keypoint files: a header line, a JSON description (image size, joint counts, ids,
 // categories) and the float arrays. Written atomically. Every sample must have the same sizes;
 // throws std::invalid_argument otherwise. Reading throws std::runtime_error naming the file and
-// the problem (wrong magic, truncated, sizes that disagree).
+// the problem (wrong magic, truncated, sizes that disagree). `mirror_averaged`: whether stage 1's
+// maps were averaged with the mirror image's (model.lifter.mirror_average), kept in the header
+// so that a lifter is not trained on keypoints read another way than it will read them; files
+// written before the key existed read as false.
 void write_keypoint_file(const std::string& path, const std::vector<KeypointSample>& samples,
-                         int image_size);
-KeypointSet read_keypoint_file(const std::string& path, int* image_size = nullptr);
+                         int image_size, bool mirror_averaged = false);
+KeypointSet read_keypoint_file(const std::string& path, int* image_size = nullptr,
+                               bool* mirror_averaged = nullptr);
 
 // An empirical model of stage 1's 2D errors: for every heatmap joint and ground-truth state, the
 // measured (prediction − truth, peak value) pairs of a validation split (for joints out of view,
