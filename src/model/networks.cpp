@@ -489,8 +489,13 @@ Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
   } else {
     autoencoder = register_module("autoencoder", Ego3DAutoencoder(config));
   }
-  if (config.lifter.mirror_average)
-    (void)mirrored_heatmap_order(config.skeleton());  // refuse early
+  set_mirror_average(config.lifter.mirror_average);
+}
+
+void Ego3DPoseNetImpl::set_mirror_average(bool on) {
+  mirrored_heatmaps = on ? mirrored_heatmap_order(config.skeleton()) : std::vector<int64_t>{};
+  mirrored_joints = on ? mirrored_joint_order(config.skeleton()) : std::vector<int64_t>{};
+  config.lifter.mirror_average = on;
 }
 
 void Ego3DPoseNetImpl::heatmaps(const torch::Tensor& left, const torch::Tensor& right,
@@ -516,6 +521,9 @@ void Ego3DPoseNetImpl::mirror_averaged_heatmaps(const torch::Tensor& left,
                                                 torch::Tensor& pe, torch::Tensor* mirrored) {
   // The mirror image of a pair: each image flipped left-right, and the flipped right image is
   // the new left view. One batch of 2B holds the pair and its mirror image.
+  if (mirrored_heatmaps.empty()) {
+    throw std::logic_error("mirror_averaged_heatmaps: call set_mirror_average(true) first");
+  }
   const int64_t b = left.size(0);
   torch::Tensor both_joint, both_pe;
   heatmaps(torch::cat({left, right.flip({3})}, 0), torch::cat({right, left.flip({3})}, 0),
@@ -524,8 +532,7 @@ void Ego3DPoseNetImpl::mirror_averaged_heatmaps(const torch::Tensor& left,
     throw std::logic_error("mirror_averaged_heatmaps: the variant has no joint heatmaps");
   }
   const int64_t nh = both_joint.size(1) / 2;
-  const torch::Tensor order =
-      torch::tensor(mirrored_heatmap_order(config.skeleton()), torch::kLong).to(left.device());
+  const torch::Tensor order = torch::tensor(mirrored_heatmaps, torch::kLong).to(left.device());
   const torch::Tensor mirror = both_joint.narrow(0, b, b);
   // Back to the pair: the mirror image's second view is the left image, its first the right;
   // each map flipped back and its joint taken from the left/right partner's channel.
@@ -565,15 +572,17 @@ torch::Tensor mirror_pose(const torch::Tensor& pose, const std::vector<int64_t>&
 
 torch::Tensor Ego3DPoseNetImpl::mirror_averaged_lift(const torch::Tensor& uv,
                                                      const torch::Tensor& confidence) {
-  const Skeleton& skeleton = config.skeleton();
+  if (mirrored_joints.empty()) {
+    throw std::logic_error("mirror_averaged_lift: call set_mirror_average(true) first");
+  }
   torch::Tensor mirrored_uv, mirrored_confidence;
-  mirror_keypoints(uv, confidence, mirrored_heatmap_order(skeleton), config.image_size, mirrored_uv,
+  mirror_keypoints(uv, confidence, mirrored_heatmaps, config.image_size, mirrored_uv,
                    mirrored_confidence);
   const int64_t b = uv.size(0);
   const torch::Tensor poses = lifter->forward(torch::cat({uv, mirrored_uv}, 0),
                                               torch::cat({confidence, mirrored_confidence}, 0));
   const torch::Tensor back =
-      mirror_pose(poses.narrow(0, b, b), mirrored_joint_order(skeleton), lifter->right_origin);
+      mirror_pose(poses.narrow(0, b, b), mirrored_joints, lifter->right_origin);
   return 0.5 * (poses.narrow(0, 0, b) + back);
 }
 

@@ -160,7 +160,7 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
                                   to_string(impl_->info.model.variant) + "' has none");
     }
     impl_->info.model.lifter.mirror_average = *config.mirror_average;
-    impl_->net->config.lifter.mirror_average = *config.mirror_average;
+    impl_->net->set_mirror_average(*config.mirror_average);
   }
   if (impl_->info.model.lifter.mirror_average && impl_->net->lifter) {
     // Mirroring is only right for a rig that is its own mirror image; say so when it is not.

@@ -124,6 +124,7 @@ TEST(PoseEstimator, MirrorAverageOverrideReadsKeypointsFromTheAveragedMaps) {
   torch::Tensor pairs = torch::from_blob(data.data(), {1, 2, 3, 64, 64});
   torch::NoGradGuard no_grad;
   torch::Tensor maps, pe;
+  f.net->set_mirror_average(true);
   f.net->mirror_averaged_heatmaps(pairs.select(1, 0), pairs.select(1, 1), maps, pe);
   ASSERT_EQ(averaged.joint_heatmaps.size(), static_cast<size_t>(maps.numel()));
   EXPECT_NEAR(averaged.joint_heatmaps[17], maps.flatten()[17].item<float>(), 1e-5F);

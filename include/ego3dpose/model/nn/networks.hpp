@@ -264,6 +264,10 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   // The lifter's pose (B, J, 3) averaged over the keypoints and those of the pair's mirror image,
   // the second pose mirrored back (config.lifter.mirror_average).
   torch::Tensor mirror_averaged_lift(const torch::Tensor& uv, const torch::Tensor& confidence);
+  // Switches config.lifter.mirror_average (PoseEstimatorConfig's override); on, it pairs the
+  // skeleton's left and right joints once, and throws std::invalid_argument for a skeleton
+  // whose joints do not pair up.
+  void set_mirror_average(bool on);
   Ego3DPoseOutput forward(const torch::Tensor& left, const torch::Tensor& right,
                           bool reconstruct = false);
   // The stage-1 modules (for freezing, optimisers, and the BatchNorm quirk).
@@ -276,6 +280,8 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   HeatmapNet shared_net{nullptr};         // both heads' channels ("heatmap_shared", lite)
   Ego3DAutoencoder autoencoder{nullptr};  // the paper's stage 2; null with the lifter
   GeometricLifter lifter{nullptr};        // config.lifter.enabled
+  // With mirror averaging: mirrored_heatmap_order and mirrored_joint_order of the skeleton.
+  std::vector<int64_t> mirrored_heatmaps, mirrored_joints;
 };
 TORCH_MODULE(Ego3DPoseNet);
 
