@@ -191,7 +191,6 @@ double SimulatedKeypointPool::produced_per_second() const {
 
 namespace {
 
-// Reads a split's keypoints from `file`, computing and caching them first if it is missing.
 // Why a keypoint file does not fit a lifter whose model.lifter.mirror_average is the opposite.
 std::string mirror_mismatch(const std::string& file, bool file_mirror_averaged) {
   return fmt::format(
@@ -201,6 +200,7 @@ std::string mirror_mismatch(const std::string& file, bool file_mirror_averaged) 
       file_mirror_averaged ? "" : " --mirror-average");
 }
 
+// Reads a split's keypoints from `file`, computing and caching them first if it is missing.
 // `mirror_average`: the lifter's setting, so that its keypoints are read as it will read them.
 KeypointSet cached_keypoints(const std::string& file, const std::string& model_path,
                              const std::string& root, const std::string& split, int threads,
