@@ -80,6 +80,16 @@ Eigen::Vector3f LifterGeometry::ray(int view, const Eigen::Vector2f& pixel) cons
   return r.normalized();
 }
 
+namespace {
+
+// Angle between two unit vectors as 2·asin(‖a − b‖ / 2): exact, and precise for tiny angles
+// (acos is not).
+double unit_angle(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+  return 2.0 * std::asin(std::min(1.0, 0.5 * static_cast<double>((a - b).norm())));
+}
+
+}  // namespace
+
 double LifterGeometry::max_ray_angle(const LifterGeometry& other) const {
   if (other.grid != grid || other.image_size != image_size) return M_PI;
   double worst = 0.0;
@@ -88,9 +98,7 @@ double LifterGeometry::max_ray_angle(const LifterGeometry& other) const {
       const Eigen::Vector3f a(rays[view][i], rays[view][i + 1], rays[view][i + 2]);
       const Eigen::Vector3f b(other.rays[view][i], other.rays[view][i + 1],
                               other.rays[view][i + 2]);
-      // 2·asin(‖a − b‖ / 2): exact for unit vectors, and precise for tiny angles (acos is not).
-      const double chord = static_cast<double>((a - b).norm());
-      worst = std::max(worst, 2.0 * std::asin(std::min(1.0, 0.5 * chord)));
+      worst = std::max(worst, unit_angle(a, b));
     }
   }
   return worst;
@@ -106,9 +114,7 @@ double LifterGeometry::mirror_asymmetry() const {
       const size_t i = 3 * (v * g + u), m = 3 * (v * g + (g - 1 - u));
       const Eigen::Vector3f l(rays[0][i], rays[0][i + 1], rays[0][i + 2]);
       const Eigen::Vector3f r(rays[1][m], rays[1][m + 1], rays[1][m + 2]);
-      const Eigen::Vector3f reflected = l - 2.0F * l.dot(n) * n;
-      const double chord = static_cast<double>((reflected - r).norm());
-      worst = std::max(worst, 2.0 * std::asin(std::min(1.0, 0.5 * chord)));
+      worst = std::max(worst, unit_angle(l - 2.0F * l.dot(n) * n, r));  // l reflected
     }
   }
   return worst;

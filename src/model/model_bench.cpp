@@ -50,11 +50,7 @@ struct ForwardBench {
     torch::Tensor result;
     if (options.stage1_only) {
       torch::Tensor joint, pe;
-      if (net->config.lifter.mirror_average) {
-        net->mirror_averaged_heatmaps(left, right, joint, pe);
-      } else {
-        net->heatmaps(left, right, joint, pe);
-      }
+      net->stage1(left, right, joint, pe);
       result = joint.defined() ? joint : pe;
     } else {
       result = net->forward(left, right, options.reconstruct).stage2.pose;

@@ -493,6 +493,10 @@ Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
 }
 
 void Ego3DPoseNetImpl::set_mirror_average(bool on) {
+  if (on && !parts.joint_heatmaps) {
+    throw std::invalid_argument("mirror_average needs joint heatmaps; variant '" +
+                                to_string(config.variant) + "' has none");
+  }
   mirrored_heatmaps = on ? mirrored_heatmap_order(config.skeleton()) : std::vector<int64_t>{};
   mirrored_joints = on ? mirrored_joint_order(config.skeleton()) : std::vector<int64_t>{};
   config.lifter.mirror_average = on;
@@ -514,6 +518,15 @@ void Ego3DPoseNetImpl::heatmaps(const torch::Tensor& left, const torch::Tensor& 
   }
   if (joint_net) joint = joint_net->forward(left, right);
   if (pe_net) pe = pe_net->forward(left, right);
+}
+
+void Ego3DPoseNetImpl::stage1(const torch::Tensor& left, const torch::Tensor& right,
+                              torch::Tensor& joint, torch::Tensor& pe) {
+  if (config.lifter.mirror_average) {
+    mirror_averaged_heatmaps(left, right, joint, pe);
+  } else {
+    heatmaps(left, right, joint, pe);
+  }
 }
 
 void Ego3DPoseNetImpl::mirror_averaged_heatmaps(const torch::Tensor& left,
@@ -589,11 +602,7 @@ torch::Tensor Ego3DPoseNetImpl::mirror_averaged_lift(const torch::Tensor& uv,
 Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch::Tensor& right,
                                           bool reconstruct) {
   Ego3DPoseOutput out;
-  if (config.lifter.mirror_average) {
-    mirror_averaged_heatmaps(left, right, out.joint_heatmaps, out.pe_heatmaps);
-  } else {
-    heatmaps(left, right, out.joint_heatmaps, out.pe_heatmaps);
-  }
+  stage1(left, right, out.joint_heatmaps, out.pe_heatmaps);
   if (lifter) {
     heatmap_keypoints(out.joint_heatmaps, config.image_size, config.lifter.peak_window,
                       out.keypoints_uv, out.keypoint_confidence);

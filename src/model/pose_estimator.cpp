@@ -153,14 +153,12 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
   impl_->device = torch::Device(config.device);
   impl_->net = load_model(config.checkpoint, &impl_->info);
   if (config.mirror_average) {
-    if (*config.mirror_average && !variant_parts(impl_->info.model.variant).joint_heatmaps) {
-      throw std::invalid_argument(config.checkpoint +
-                                  ": mirror_average needs joint heatmaps; "
-                                  "variant '" +
-                                  to_string(impl_->info.model.variant) + "' has none");
+    try {
+      impl_->net->set_mirror_average(*config.mirror_average);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(config.checkpoint + ": " + e.what());
     }
     impl_->info.model.lifter.mirror_average = *config.mirror_average;
-    impl_->net->set_mirror_average(*config.mirror_average);
   }
   if (impl_->info.model.lifter.mirror_average && impl_->net->lifter) {
     // Mirroring is only right for a rig that is its own mirror image; say so when it is not.

@@ -251,9 +251,12 @@ struct Ego3DPoseOutput {
 // paper's autoencoder, or the geometric lifter when config.lifter.enabled.
 struct Ego3DPoseNetImpl : torch::nn::Module {
   explicit Ego3DPoseNetImpl(const ModelConfig& config);
-  // Stage 1 only.
+  // Stage 1 only, on the pair alone.
   void heatmaps(const torch::Tensor& left, const torch::Tensor& right, torch::Tensor& joint,
                 torch::Tensor& pe);
+  // Stage 1 as forward() runs it: mirror-averaged when config.lifter.mirror_average is on.
+  void stage1(const torch::Tensor& left, const torch::Tensor& right, torch::Tensor& joint,
+              torch::Tensor& pe);
   // Stage 1 on the pair and on its mirror image in one batch (config.lifter.mirror_average):
   // `joint` is the average of the pair's joint maps and the mirror image's mapped back to the
   // pair's views and joints; `mirrored` (optional) receives the mapped-back maps alone; `pe` is
@@ -265,8 +268,8 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   // the second pose mirrored back (config.lifter.mirror_average).
   torch::Tensor mirror_averaged_lift(const torch::Tensor& uv, const torch::Tensor& confidence);
   // Switches config.lifter.mirror_average (PoseEstimatorConfig's override); on, it pairs the
-  // skeleton's left and right joints once, and throws std::invalid_argument for a skeleton
-  // whose joints do not pair up.
+  // skeleton's left and right joints once, and throws std::invalid_argument for a variant
+  // without joint heatmaps or a skeleton whose joints do not pair up.
   void set_mirror_average(bool on);
   Ego3DPoseOutput forward(const torch::Tensor& left, const torch::Tensor& right,
                           bool reconstruct = false);
