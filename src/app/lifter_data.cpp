@@ -121,10 +121,12 @@ std::vector<KeypointSample> compute_keypoints(model::PoseEstimator& estimator,
 SimulatedKeypointPool::SimulatedKeypointPool(std::unique_ptr<sim::SynthGenerator> generator,
                                              const std::array<const CameraModel*, 2>& cameras,
                                              KeypointErrorModel errors, size_t capacity,
-                                             int first_sequence, int producers, uint64_t seed)
+                                             int first_sequence, int producers, uint64_t seed,
+                                             sim::PoseAugmentation augmentation)
     : generator_(std::move(generator)),
       cameras_{cameras[0]->clone(), cameras[1]->clone()},
       errors_(std::move(errors)),
+      augmentation_(augmentation),
       capacity_(std::max<size_t>(capacity, 1)),
       min_fill_(std::min<size_t>(capacity_, 20000)),
       start_(std::chrono::steady_clock::now()),
@@ -147,7 +149,7 @@ SimulatedKeypointPool::~SimulatedKeypointPool() {
 void SimulatedKeypointPool::produce(int first_sequence, int stride) {
   try {
     sim::MotionKeypointStream stream(*generator_, {cameras_[0]->clone(), cameras_[1]->clone()},
-                                     sim::Split::kTrain, first_sequence, stride);
+                                     sim::Split::kTrain, first_sequence, stride, augmentation_);
     while (!stop_) {
       std::vector<KeypointSample> samples = stream.next_sequence();
       std::lock_guard<std::mutex> lock(mutex_);
@@ -311,6 +313,12 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   std::string error_keypoints;
   mo.get("error_keypoints", error_keypoints);
   if (!error_keypoints.empty()) error_keypoints = resolve_config_path(config_file, error_keypoints);
+  sim::PoseAugmentation augmentation;
+  mo.get("bone_noise_rad", augmentation.bone_noise_rad);
+  mo.check(augmentation.bone_noise_rad >= 0.0, "bone_noise_rad", "must not be negative");
+  mo.get("limb_swap", augmentation.limb_swap);
+  mo.check(augmentation.limb_swap >= 0.0 && augmentation.limb_swap <= 1.0, "limb_swap",
+           "must lie in [0, 1]");
   root.warn_unknown_keys();
 
   // The cameras of the network inputs, from the dataset's own rig file (what the loader crops).
@@ -378,7 +386,7 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
     pool = std::make_unique<SimulatedKeypointPool>(
         std::move(generator), std::array<const CameraModel*, 2>{sim_left.get(), sim_right.get()},
         std::move(errors), static_cast<size_t>(pool_size), first_sequence, producers,
-        config.seed + 101);
+        config.seed + 101, augmentation);
     inputs.simulated = [&pool](size_t n) { return pool->draw(n); };
   }
   const model::LifterTrainSummary summary = model::train_lifter(config, model, inputs, out_dir);

@@ -50,7 +50,7 @@ class SimulatedKeypointPool {
   SimulatedKeypointPool(std::unique_ptr<sim::SynthGenerator> generator,
                         const std::array<const CameraModel*, 2>& input_cameras,
                         KeypointErrorModel errors, size_t capacity, int first_sequence,
-                        int producers, uint64_t seed);
+                        int producers, uint64_t seed, sim::PoseAugmentation augmentation = {});
   ~SimulatedKeypointPool();
   SimulatedKeypointPool(const SimulatedKeypointPool&) = delete;
   SimulatedKeypointPool& operator=(const SimulatedKeypointPool&) = delete;
@@ -66,6 +66,7 @@ class SimulatedKeypointPool {
   std::unique_ptr<sim::SynthGenerator> generator_;
   std::array<std::unique_ptr<CameraModel>, 2> cameras_;
   KeypointErrorModel errors_;
+  sim::PoseAugmentation augmentation_;
   size_t capacity_;
   size_t min_fill_;
   std::vector<KeypointSample> pool_;

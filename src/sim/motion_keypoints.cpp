@@ -1,3 +1,4 @@
+#include <random>
 #include <stdexcept>
 
 #include <ego3dpose/core/skeleton.hpp>
@@ -32,16 +33,45 @@ KeypointSample keypoint_sample_from_ground_truth(const std::array<ViewGroundTrut
 
 MotionKeypointStream::MotionKeypointStream(const SynthGenerator& generator,
                                            std::array<std::unique_ptr<CameraModel>, 2> cameras,
-                                           Split split, int first_sequence, int stride)
+                                           Split split, int first_sequence, int stride,
+                                           PoseAugmentation augmentation)
     : generator_(generator),
       cameras_(std::move(cameras)),
       split_(split),
       next_index_(first_sequence),
-      stride_(stride) {
+      stride_(stride),
+      augmentation_(augmentation) {
   if (!cameras_[0] || !cameras_[1]) {
     throw std::invalid_argument("motion keypoints: both input camera models are needed");
   }
   if (stride_ < 1) throw std::invalid_argument("motion keypoints: stride must be at least 1");
+  if (augmentation_.bone_noise_rad < 0.0 || augmentation_.limb_swap < 0.0 ||
+      augmentation_.limb_swap > 1.0) {
+    throw std::invalid_argument(
+        "motion keypoints: bone noise must not be negative and the limb-swap share must lie in "
+        "[0, 1]");
+  }
+}
+
+Sequence MotionKeypointStream::augmented_sequence(int index) const {
+  Sequence seq = generator_.make_sequence(index);
+  if (!augmentation_.any()) return seq;
+  std::mt19937_64 rng(0x5eed0f11f7ab1e5ULL ^
+                      (static_cast<uint64_t>(index) * 0x9E3779B97F4A7C15ULL));
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  if (u(rng) < augmentation_.limb_swap) {
+    // A donor of the same split, so no other split's motion leaks into training.
+    int donor = index + 1 + static_cast<int>(rng() % 100000);
+    while (generator_.sequence_split(donor) != seq.split)
+      ++donor;
+    static constexpr std::array<Limbs, 4> kChoices = {Limbs::kLegs, Limbs::kArms, Limbs::kLeftArm,
+                                                      Limbs::kRightArm};
+    seq.clip = with_limbs_of(seq.clip, generator_.make_sequence(donor).clip,
+                             kChoices[static_cast<size_t>(rng() % kChoices.size())]);
+  }
+  if (augmentation_.bone_noise_rad > 0.0)
+    seq.clip = with_noise(seq.clip, augmentation_.bone_noise_rad, rng);
+  return seq;
 }
 
 std::vector<KeypointSample> MotionKeypointStream::samples_of(const Sequence& seq) const {
@@ -71,8 +101,7 @@ std::vector<KeypointSample> MotionKeypointStream::next_sequence() {
   for (;;) {
     const int index = next_index_;
     next_index_ += stride_;
-    if (generator_.sequence_split(index) == split_)
-      return samples_of(generator_.make_sequence(index));
+    if (generator_.sequence_split(index) == split_) return samples_of(augmented_sequence(index));
   }
 }
 

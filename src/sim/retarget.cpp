@@ -373,6 +373,57 @@ MotionClip with_noise(const MotionClip& clip, double sigma_rad, std::mt19937_64&
   return out;
 }
 
+namespace {
+
+// Right-handed axes of a body segment: y from the right joint to the left one, z along
+// `from` → `to` made perpendicular to y.
+Eigen::Matrix3d segment_axes(const std::array<Eigen::Vector3d, kNumBodyJoints>& p, int left,
+                             int right, int from, int to) {
+  const auto at = [&](int j) { return p[static_cast<size_t>(j)]; };
+  const Eigen::Vector3d y = safe_normalized(at(left) - at(right), Eigen::Vector3d::UnitY());
+  const Eigen::Vector3d up = at(to) - at(from);
+  const Eigen::Vector3d z = safe_normalized(up - up.dot(y) * y, Eigen::Vector3d::UnitZ());
+  Eigen::Matrix3d R;
+  R << y.cross(z), y, z;
+  return R;
+}
+
+}  // namespace
+
+MotionClip with_limbs_of(const MotionClip& clip, const MotionClip& donor, Limbs limbs) {
+  MotionClip out = clip;
+  if (clip.frames.empty() || donor.frames.empty()) return out;
+  // The bones taken (each named by its child joint), and the segment whose axes carry them.
+  std::vector<int> bones;
+  const bool legs = limbs == Limbs::kLegs;
+  if (legs) bones = {kCalfL, kCalfR, kFootL, kFootR, kBallL, kBallR};
+  if (limbs == Limbs::kArms || limbs == Limbs::kLeftArm)
+    bones.insert(bones.end(), {kLowerarmL, kHandL});
+  if (limbs == Limbs::kArms || limbs == Limbs::kRightArm)
+    bones.insert(bones.end(), {kLowerarmR, kHandR});
+  const auto axes = [legs](const std::array<Eigen::Vector3d, kNumBodyJoints>& p) {
+    return legs ? segment_axes(p, kThighL, kThighR, kPelvis, kSpine)
+                : segment_axes(p, kUpperarmL, kUpperarmR, kSpine, kNeck);
+  };
+  auto fallback = rest_directions();
+  auto donor_fallback = rest_directions();
+  for (size_t f = 0; f < clip.frames.size(); ++f) {
+    const auto& p = clip.frames[f].p_world;
+    const auto& q = donor.frames[std::min(f, donor.frames.size() - 1)].p_world;
+    auto dir = directions(p, fallback);
+    fallback = dir;
+    const auto donor_dir = directions(q, donor_fallback);
+    donor_fallback = donor_dir;
+    const Eigen::Matrix3d R = axes(p) * axes(q).transpose();
+    for (int b : bones) {
+      const auto i = static_cast<size_t>(b);
+      dir[i] = R * donor_dir[i];
+    }
+    chain(p[kPelvis], dir, clip.lengths, out.frames[f].p_world);
+  }
+  return out;
+}
+
 MotionClip transformed(const MotionClip& clip, double yaw_rad, const Eigen::Vector3d& shift) {
   MotionClip out = clip;
   const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();

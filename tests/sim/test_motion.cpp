@@ -231,6 +231,64 @@ TEST(Augment, MirrorSwapsSidesAndNoiseKeepsBoneLengths) {
   EXPECT_GT((noisy.frames[60].p_world[kHandL] - clip.frames[60].p_world[kHandL]).norm(), 1e-3);
 }
 
+Eigen::Vector3d bone(const BodyPose& p, int j) {
+  return (p.p_world[static_cast<size_t>(j)] - p.p_world[static_cast<size_t>(body_joint_parent(j))])
+      .normalized();
+}
+
+TEST(Augment, LimbsOfARotatedCopyGiveTheClipBack) {
+  // The donor is the clip itself, turned and moved: expressed in the pelvis and chest axes its
+  // limbs are the clip's own, so nothing may change.
+  const MotionClip clip = generate_procedural(ProceduralMotion::kWalk, 2);
+  const MotionClip turned = transformed(clip, 1.3, Eigen::Vector3d(2.0, -1.0, 0.0));
+  for (Limbs limbs : {Limbs::kLegs, Limbs::kArms, Limbs::kLeftArm, Limbs::kRightArm}) {
+    const MotionClip same = with_limbs_of(clip, turned, limbs);
+    for (size_t f = 0; f < clip.frames.size(); f += 7) {
+      for (int j = 0; j < kNumBodyJoints; ++j) {
+        const auto i = static_cast<size_t>(j);
+        ASSERT_LT((same.frames[f].p_world[i] - clip.frames[f].p_world[i]).norm(), 1e-9)
+            << body_joint_name(j) << " frame " << f;
+      }
+    }
+  }
+}
+
+TEST(Augment, LimbsOfAnotherClipKeepTheirJointAnglesAndTheClipsBody) {
+  const MotionClip clip = generate_procedural(ProceduralMotion::kWave, 1);
+  MotionClip donor = generate_procedural(ProceduralMotion::kSquat, 4);
+  donor = transformed(donor, 0.7, Eigen::Vector3d::Zero());
+  const MotionClip legs = with_limbs_of(clip, donor, Limbs::kLegs);
+  const MotionClip left_arm = with_limbs_of(clip, donor, Limbs::kLeftArm);
+  for (size_t f = 0; f < clip.frames.size(); f += 5) {
+    const BodyPose& c = clip.frames[f];
+    const BodyPose& d = donor.frames[std::min(f, donor.frames.size() - 1)];
+    const BodyPose& l = legs.frames[f];
+    const BodyPose& a = left_arm.frames[f];
+    for (int j = 1; j < kNumBodyJoints; ++j) {
+      const auto i = static_cast<size_t>(j);
+      ASSERT_NEAR(bone_length(l, j), clip.lengths[i], 1e-9);
+      ASSERT_NEAR(bone_length(a, j), clip.lengths[i], 1e-9);
+    }
+    // The knee's and elbow's bend are the donor's.
+    EXPECT_NEAR(bone(l, kCalfL).dot(bone(l, kFootL)), bone(d, kCalfL).dot(bone(d, kFootL)), 1e-9);
+    EXPECT_NEAR(bone(l, kCalfR).dot(bone(l, kFootR)), bone(d, kCalfR).dot(bone(d, kFootR)), 1e-9);
+    EXPECT_NEAR(bone(a, kLowerarmL).dot(bone(a, kHandL)), bone(d, kLowerarmL).dot(bone(d, kHandL)),
+                1e-9);
+    // Everything else is the clip's: the upper body with the legs swapped, the right arm and the
+    // legs with the left arm swapped.
+    for (int j : {kSpine, kNeck, kHead, kUpperarmL, kUpperarmR, kHandL, kHandR, kThighL, kThighR}) {
+      ASSERT_LT((l.p_world[static_cast<size_t>(j)] - c.p_world[static_cast<size_t>(j)]).norm(),
+                1e-9);
+    }
+    for (int j : {kHandR, kLowerarmR, kUpperarmL, kBallL, kBallR}) {
+      ASSERT_LT((a.p_world[static_cast<size_t>(j)] - c.p_world[static_cast<size_t>(j)]).norm(),
+                1e-9);
+    }
+  }
+  EXPECT_GT((legs.frames[60].p_world[kBallL] - clip.frames[60].p_world[kBallL]).norm(), 0.05);
+  EXPECT_GT((left_arm.frames[60].p_world[kHandL] - clip.frames[60].p_world[kHandL]).norm(), 0.05);
+}
+
 TEST(Category, KeywordsMapToUnrealEgoIds) {
   EXPECT_EQ(unrealego_category_for("playground - forward jumps, turn around"), "001");
   EXPECT_EQ(unrealego_category_for("walk backwards"), "021");

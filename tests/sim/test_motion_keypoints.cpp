@@ -23,9 +23,9 @@ struct Fixture {
     return c;
   }();
   SynthGenerator generator{config, rig, input_camera(*rig.left), input_camera(*rig.right), 11};
-  MotionKeypointStream stream(Split split, int first = 0) {
+  MotionKeypointStream stream(Split split, int first = 0, PoseAugmentation augmentation = {}) {
     return MotionKeypointStream(generator, {input_camera(*rig.left), input_camera(*rig.right)},
-                                split, first);
+                                split, first, 1, augmentation);
   }
 };
 
@@ -71,6 +71,42 @@ TEST(MotionKeypoints, TheStreamKeepsToItsSplit) {
     EXPECT_GE(index, 500);
     EXPECT_EQ(f.generator.sequence_split(index), Split::kValidation) << id;
   }
+}
+
+TEST(MotionKeypoints, PoseAugmentationIsReproducibleAndKeepsTheSubjectsBones) {
+  Fixture f;
+  PoseAugmentation augmentation;
+  augmentation.limb_swap = 1.0;
+  augmentation.bone_noise_rad = 0.1;
+  MotionKeypointStream plain = f.stream(Split::kTrain, 40);
+  MotionKeypointStream a = f.stream(Split::kTrain, 40, augmentation);
+  MotionKeypointStream b = f.stream(Split::kTrain, 40, augmentation);
+  for (int i = 0; i < 4; ++i) {
+    const std::vector<KeypointSample> p = plain.next_sequence();
+    const std::vector<KeypointSample> x = a.next_sequence();
+    const std::vector<KeypointSample> y = b.next_sequence();
+    ASSERT_EQ(x.size(), p.size());
+    EXPECT_EQ(x.front().id, p.front().id);  // the same sequences, other poses
+    EXPECT_NE(x.front().pose_local_m, p.front().pose_local_m);
+    for (size_t k = 0; k < x.size(); ++k) {
+      EXPECT_EQ(x[k].pose_local_m, y[k].pose_local_m);
+      EXPECT_EQ(x[k].gt_uv, y[k].gt_uv);
+    }
+  }
+  // Same subject and plan: the augmented sequence's bones have the plain one's lengths.
+  const Sequence seq = f.generator.make_sequence(41);
+  const Sequence aug = a.augmented_sequence(41);
+  for (size_t frame : seq.frame_indices) {
+    for (int j = 1; j < kNumBodyJoints; ++j) {
+      const auto i = static_cast<size_t>(j);
+      const auto parent = static_cast<size_t>(body_joint_parent(j));
+      EXPECT_NEAR(
+          (aug.clip.frames[frame].p_world[i] - aug.clip.frames[frame].p_world[parent]).norm(),
+          seq.clip.lengths[i], 1e-9);
+    }
+  }
+  augmentation.limb_swap = 1.5;
+  EXPECT_THROW(f.stream(Split::kTrain, 0, augmentation), std::invalid_argument);
 }
 
 }  // namespace

@@ -22,6 +22,18 @@ namespace ego3dpose::sim {
 // One frame's sample from both views' ground truth (uv and confidence left empty).
 KeypointSample keypoint_sample_from_ground_truth(const std::array<ViewGroundTruth, 2>& views);
 
+// Poses beyond the motions' own for the simulated samples, so that the lifter learns less of the
+// training motions by heart (docs/model.md "Geometric lifting"). Each sequence's draws are seeded
+// by its index, so a stream is reproducible.
+struct PoseAugmentation {
+  // Per-bone direction noise (with_noise) on top of the synth config's noise_rad.
+  double bone_noise_rad = 0.0;
+  // Share of sequences whose legs, arms or one arm come from another training sequence
+  // (with_limbs_of).
+  double limb_swap = 0.0;
+  bool any() const { return bone_noise_rad > 0.0 || limb_swap > 0.0; }
+};
+
 class MotionKeypointStream {
  public:
   // `input_cameras`: the models of the S×S network inputs (the preprocessed views). Sequences are
@@ -29,12 +41,14 @@ class MotionKeypointStream {
   // `first_sequence` beyond the rendered dataset's sequences so that no frame is one it holds.
   MotionKeypointStream(const SynthGenerator& generator,
                        std::array<std::unique_ptr<CameraModel>, 2> input_cameras, Split split,
-                       int first_sequence, int stride = 1);
+                       int first_sequence, int stride = 1, PoseAugmentation augmentation = {});
 
   // Every frame of the next sequence of the split.
   std::vector<KeypointSample> next_sequence();
   // The frames of one planned sequence.
   std::vector<KeypointSample> samples_of(const Sequence& sequence) const;
+  // The planned sequence of `index` with the stream's pose augmentation.
+  Sequence augmented_sequence(int index) const;
 
  private:
   const SynthGenerator& generator_;
@@ -42,6 +56,7 @@ class MotionKeypointStream {
   Split split_;
   int next_index_;
   int stride_;
+  PoseAugmentation augmentation_;
 };
 
 }  // namespace ego3dpose::sim

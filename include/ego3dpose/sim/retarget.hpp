@@ -128,6 +128,14 @@ MotionClip mirrored(const MotionClip& clip);
 // Small smooth per-bone direction noise (std `sigma_rad`, correlated over ~0.3 s); bone lengths
 // stay exact.
 MotionClip with_noise(const MotionClip& clip, double sigma_rad, std::mt19937_64& rng);
+// Limbs that with_limbs_of can take from another clip.
+enum class Limbs { kLegs, kArms, kLeftArm, kRightArm };
+// `clip` with the bone directions of `limbs` (upper and lower leg and foot, or upper arm and
+// forearm) taken from `donor` at the same frame (its last frame once it runs out), turned from the
+// donor's pelvis (legs) or chest (arms) axes into the clip's; the hips and shoulders stay the
+// clip's, and so do all lengths. New combinations of the motions' limbs, for the lifter's
+// simulated samples (pose augmentation); the ground contact is not recomputed.
+MotionClip with_limbs_of(const MotionClip& clip, const MotionClip& donor, Limbs limbs);
 // Rotates the whole clip about the vertical axis through the origin and translates it.
 MotionClip transformed(const MotionClip& clip, double yaw_rad, const Eigen::Vector3d& shift);
 
