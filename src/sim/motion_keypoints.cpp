@@ -1,3 +1,4 @@
+#include <cmath>
 #include <random>
 #include <stdexcept>
 
@@ -45,11 +46,11 @@ MotionKeypointStream::MotionKeypointStream(const SynthGenerator& generator,
     throw std::invalid_argument("motion keypoints: both input camera models are needed");
   }
   if (stride_ < 1) throw std::invalid_argument("motion keypoints: stride must be at least 1");
-  if (augmentation_.bone_noise_rad < 0.0 || augmentation_.limb_swap < 0.0 ||
-      augmentation_.limb_swap > 1.0) {
+  if (augmentation_.bone_noise_rad < 0.0 || augmentation_.head_turn_deg < 0.0 ||
+      augmentation_.limb_swap < 0.0 || augmentation_.limb_swap > 1.0) {
     throw std::invalid_argument(
-        "motion keypoints: bone noise must not be negative and the limb-swap share must lie in "
-        "[0, 1]");
+        "motion keypoints: bone noise and head turn must not be negative and the limb-swap share "
+        "must lie in [0, 1]");
   }
 }
 
@@ -71,6 +72,14 @@ Sequence MotionKeypointStream::augmented_sequence(int index) const {
   }
   if (augmentation_.bone_noise_rad > 0.0)
     seq.clip = with_noise(seq.clip, augmentation_.bone_noise_rad, rng);
+  if (augmentation_.head_turn_deg > 0.0) {
+    std::normal_distribution<double> angle(0.0, augmentation_.head_turn_deg * M_PI / 180.0);
+    const double yaw = angle(rng), pitch = angle(rng), roll = angle(rng);
+    seq.clip = with_head_turned(
+        seq.clip, Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+                                     Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+                                     Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX())));
+  }
   return seq;
 }
 

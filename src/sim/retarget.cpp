@@ -424,6 +424,18 @@ MotionClip with_limbs_of(const MotionClip& clip, const MotionClip& donor, Limbs 
   return out;
 }
 
+MotionClip with_head_turned(const MotionClip& clip, const Eigen::Quaterniond& turn) {
+  MotionClip out = clip;
+  for (BodyPose& pose : out.frames) {
+    const Eigen::Quaterniond head = pose.R_world_head;
+    const Eigen::Quaterniond in_world = head * turn * head.conjugate();
+    pose.p_world[kHead] =
+        pose.p_world[kNeck] + in_world * (pose.p_world[kHead] - pose.p_world[kNeck]);
+    pose.R_world_head = (head * turn).normalized();
+  }
+  return out;
+}
+
 MotionClip transformed(const MotionClip& clip, double yaw_rad, const Eigen::Vector3d& shift) {
   MotionClip out = clip;
   const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();

@@ -289,6 +289,34 @@ TEST(Augment, LimbsOfAnotherClipKeepTheirJointAnglesAndTheClipsBody) {
   EXPECT_GT((left_arm.frames[60].p_world[kHandL] - clip.frames[60].p_world[kHandL]).norm(), 0.05);
 }
 
+TEST(Augment, AHeadTurnRotatesTheHeadAboutTheNeckOnly) {
+  const MotionClip clip = generate_procedural(ProceduralMotion::kWalk, 5);
+  const Eigen::Quaterniond turn(Eigen::AngleAxisd(0.4, Eigen::Vector3d(0.2, 0.3, 1).normalized()));
+  const MotionClip turned = with_head_turned(clip, turn);
+  for (size_t f = 0; f < clip.frames.size(); f += 9) {
+    const BodyPose& c = clip.frames[f];
+    const BodyPose& t = turned.frames[f];
+    for (int j = 0; j < kNumBodyJoints; ++j) {
+      if (j == kHead) continue;
+      ASSERT_EQ(t.p_world[static_cast<size_t>(j)], c.p_world[static_cast<size_t>(j)]);
+    }
+    EXPECT_NEAR(bone_length(t, kHead), clip.lengths[kHead], 1e-9);
+    EXPECT_LT(t.R_world_head.angularDistance(c.R_world_head * turn), 1e-9);
+    // Seen from the head, the neck has not moved (head and neck turn as one), while the world sees
+    // the head's offset from the neck turned.
+    const Eigen::Vector3d before =
+        c.R_world_head.conjugate() * (c.p_world[kNeck] - c.p_world[kHead]);
+    const Eigen::Vector3d after =
+        t.R_world_head.conjugate() * (t.p_world[kNeck] - t.p_world[kHead]);
+    EXPECT_LT((after - before).norm(), 1e-9);
+    const Eigen::Quaterniond in_world = c.R_world_head * turn * c.R_world_head.conjugate();
+    EXPECT_LT(
+        (t.p_world[kHead] - t.p_world[kNeck] - in_world * (c.p_world[kHead] - c.p_world[kNeck]))
+            .norm(),
+        1e-9);
+  }
+}
+
 TEST(Category, KeywordsMapToUnrealEgoIds) {
   EXPECT_EQ(unrealego_category_for("playground - forward jumps, turn around"), "001");
   EXPECT_EQ(unrealego_category_for("walk backwards"), "021");

@@ -31,7 +31,10 @@ struct PoseAugmentation {
   // Share of sequences whose legs, arms or one arm come from another training sequence
   // (with_limbs_of).
   double limb_swap = 0.0;
-  bool any() const { return bone_noise_rad > 0.0 || limb_swap > 0.0; }
+  // Standard deviation of the head's turn about the neck (yaw, pitch and roll, each drawn once a
+  // sequence; with_head_turned), degrees.
+  double head_turn_deg = 0.0;
+  bool any() const { return bone_noise_rad > 0.0 || limb_swap > 0.0 || head_turn_deg > 0.0; }
 };
 
 class MotionKeypointStream {

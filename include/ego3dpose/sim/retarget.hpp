@@ -136,6 +136,9 @@ enum class Limbs { kLegs, kArms, kLeftArm, kRightArm };
 // clip's, and so do all lengths. New combinations of the motions' limbs, for the lifter's
 // simulated samples (pose augmentation); the ground contact is not recomputed.
 MotionClip with_limbs_of(const MotionClip& clip, const MotionClip& donor, Limbs limbs);
+// The head turned by `turn` (in the head's own axes) about the neck in every frame: other angles
+// between the head-mounted cameras and the body (lifter augmentation).
+MotionClip with_head_turned(const MotionClip& clip, const Eigen::Quaterniond& turn);
 // Rotates the whole clip about the vertical axis through the origin and translates it.
 MotionClip transformed(const MotionClip& clip, double yaw_rad, const Eigen::Vector3d& shift);
 
