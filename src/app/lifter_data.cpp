@@ -308,11 +308,18 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   int producers = 1;
   mo.get("threads", producers);
   mo.check(producers >= 1, "threads", "must be at least 1");
-  // Stage 1's keypoints the error model is fitted on (default: the validation split's). Frames
-  // stage 1 never trained on, from training motions, leave validation to choosing alone.
+  // Whose stage-1 errors the simulated samples copy: the training split's cached keypoints
+  // ("train"), which leaves the validation split a fair judge, or the validation split's
+  // ("validation", the old default: it makes validation look better than test, docs/results.md
+  // "Pose augmentation"). `error_keypoints`, a keypoint file, overrides both.
+  std::string errors_from = "validation";
+  mo.get("errors_from", errors_from);
+  mo.check(errors_from == "train" || errors_from == "validation", "errors_from",
+           "must be train or validation");
   std::string error_keypoints;
   mo.get("error_keypoints", error_keypoints);
   if (!error_keypoints.empty()) error_keypoints = resolve_config_path(config_file, error_keypoints);
+  const bool errors_from_train = error_keypoints.empty() && errors_from == "train";
   sim::PoseAugmentation augmentation;
   mo.get("bone_noise_rad", augmentation.bone_noise_rad);
   mo.check(augmentation.bone_noise_rad >= 0.0, "bone_noise_rad", "must not be negative");
@@ -333,11 +340,16 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   const KeypointSet validation =
       cached_keypoints((fs::path(keypoints_dir) / "validation.kpt").string(), base, data_root,
                        "validation", config.threads, 1, model.lifter.mirror_average);
-  KeypointSet real_train;
-  if (config.real_fraction > 0.0) {
-    real_train = cached_keypoints(
+  const bool simulated = config.real_fraction < 1.0;
+  KeypointSet train_keypoints;
+  if (config.real_fraction > 0.0 || (simulated && errors_from_train)) {
+    train_keypoints = cached_keypoints(
         (fs::path(keypoints_dir) / fmt::format("train-every{}.kpt", train_every)).string(), base,
         data_root, "train", config.threads, train_every, model.lifter.mirror_average);
+  }
+  KeypointSet real_train;
+  if (config.real_fraction > 0.0) {
+    real_train = train_keypoints;
     for (const std::string& file : extra_train_keypoints) {
       KeypointSet extra = read_keypoints_of_size(d, "extra_train_keypoints", file, model);
       if (!extra.samples().empty() && !real_train.samples().empty() &&
@@ -356,16 +368,21 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   inputs.validation = &validation;
 
   std::unique_ptr<SimulatedKeypointPool> pool;
-  if (config.real_fraction < 1.0) {
+  if (simulated) {
     KeypointSet error_source;
     if (!error_keypoints.empty())
       error_source = read_keypoints_of_size(mo, "error_keypoints", error_keypoints, model);
-    const KeypointSet& fitted_on = error_keypoints.empty() ? validation : error_source;
+    const KeypointSet& fitted_on = !error_keypoints.empty() ? error_source
+                                   : errors_from_train      ? train_keypoints
+                                                            : validation;
     KeypointErrorModel errors = KeypointErrorModel::fit(fitted_on, model.image_size);
     log->info(
-        "stage-1 error model from {} frames of '{}': median error {:.1f} px visible, {:.1f} px "
+        "stage-1 error model from {} frames of {}: median error {:.1f} px visible, {:.1f} px "
         "occluded",
-        fitted_on.size(), error_keypoints.empty() ? "the validation split" : error_keypoints,
+        fitted_on.size(),
+        !error_keypoints.empty() ? "'" + error_keypoints + "'"
+        : errors_from_train      ? fmt::format("the training split (1 frame in {})", train_every)
+                                 : std::string("the validation split"),
         errors.median_error_px(JointViewState::kVisible),
         errors.median_error_px(JointViewState::kOccluded));
     SynthSetup setup = load_synth_setup(synth_config);

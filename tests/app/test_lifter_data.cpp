@@ -194,6 +194,47 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
     EXPECT_NE(what.find(dir.file("kp/validation.kpt")), std::string::npos) << what;
     EXPECT_NE(what.find("mirror_average"), std::string::npos) << what;
   }
+  // With no real keypoints in the batches but the errors taken from the training split's, the
+  // training keypoints are still cached (and the lifter still learns), with pose augmentation.
+  std::filesystem::create_directories(dir.file("kp2"));
+  std::filesystem::copy_file(dir.file("kp/validation.kpt"), dir.file("kp2/validation.kpt"));
+  test::run_subcommand(add_train_command, {"train",
+                                           "--config",
+                                           config,
+                                           "--data",
+                                           data.file("data"),
+                                           "--out",
+                                           dir.file("from-train"),
+                                           "--set",
+                                           "data.keypoints_dir=kp2",
+                                           "--set",
+                                           "data.extra_train_keypoints=[]",
+                                           "--set",
+                                           "train.lifter.real_fraction=0",
+                                           "--set",
+                                           "motion.errors_from=train",
+                                           "--set",
+                                           "motion.limb_swap=0.5",
+                                           "--set",
+                                           "motion.bone_noise_rad=0.1",
+                                           "--set",
+                                           "motion.head_turn_deg=5"});
+  EXPECT_TRUE(std::filesystem::exists(dir.file("kp2/train-every2.kpt")));
+  EXPECT_TRUE(std::filesystem::exists(dir.file("from-train/model.ckpt")));
+  for (const std::string bad : {"motion.errors_from=test", "motion.limb_swap=1.5",
+                                "motion.bone_noise_rad=-0.1", "motion.head_turn_deg=-1"}) {
+    try {
+      test::run_subcommand(add_train_command,
+                           {"train", "--config", config, "--data", data.file("data"), "--out",
+                            dir.file("bad"), "--set", bad});
+      FAIL() << bad << " accepted";
+    } catch (const ConfigError& error) {
+      const std::string what = error.what();
+      const std::string key =
+          bad.substr(std::string("motion.").size(), bad.find('=') - std::string("motion.").size());
+      EXPECT_NE(what.find(key), std::string::npos) << what;
+    }
+  }
 }
 
 TEST(LifterTraining, AConfigWithoutTheLifterOrDataIsRefusedNamingTheKey) {
