@@ -10,7 +10,8 @@
 # 2. stage 1 from the 2026-12-17 model's stage-1 weights (INIT, below) with
 #    config/train/stage1-stream.yaml, 6,400 steps on frames rendered as it trains (the
 #    benchmark's config and seed, sequences beyond the rendered ones);
-# 3. the lifter (config/train/lifter.yaml, mirror-averaged keypoints: docs/model.md "Mirror
+# 3. the lifter (config/train/lifter.yaml: simulated keypoints with pose augmentation, chosen on
+#    stage 1's mirror-averaged keypoints of the validation split: docs/model.md "Mirror
 #    averaging") on the new stage 1; 4. eval on validation and test.
 # The starting weights are the 2026-12-17 model's (stage 1 of the benchmark's `full` run of
 # 2026-12-12), taken from git history (commit 759336b), or INIT=FILE.
@@ -44,8 +45,6 @@ if [ ! -f "$runs/lifter/model.ckpt" ]; then
   mkdir -p "$runs/keypoints"
   "$bin" keypoints --model "$stage1" --data "$bench" --split validation --threads 2 \
     --mirror-average --out "$runs/keypoints/validation.kpt" > "$runs/keypoints-validation.log" 2>&1
-  "$bin" keypoints --model "$stage1" --data "$bench" --split train --every 4 --threads 2 \
-    --mirror-average --out "$runs/keypoints/train-every4.kpt" > "$runs/keypoints-train.log" 2>&1
   "$bin" train --config "$repo/config/train/lifter.yaml" --data "$bench" --out "$runs/lifter" \
     --set train.init_checkpoint="$stage1" --set data.keypoints_dir="$runs/keypoints" \
     > "$runs/lifter.log" 2>&1

@@ -3,8 +3,11 @@
 # geometric lifter, trained on
 # - simulated keypoints: sequences planned from motion capture exactly as `synth` plans them (the
 #   benchmark's synth config and seed, sequence indices far beyond the rendered ones, training
-#   split only), each drawn sample given stage-1-like 2D errors from stage 1's measured errors on
-#   the validation split (KeypointErrorModel);
+#   split only), half of them with their legs, arms or one arm taken from another training
+#   sequence, every bone's direction jittered (pose augmentation: motion.limb_swap,
+#   motion.bone_noise_rad), each drawn sample given stage-1-like 2D errors from stage 1's measured
+#   errors on the training split's keypoints (KeypointErrorModel, motion.errors_from: errors
+#   measured on validation made validation look ~5 mm better than it is);
 # - stage 1's real keypoints on the benchmark's training split (real_fraction of each batch),
 # and chosen on stage 1's real keypoints of the validation split. Keypoints are computed once
 # into <out>/keypoints/ (or data.keypoints_dir) when missing.
@@ -37,3 +40,6 @@ motion:
   first_sequence: 1000000  # the benchmark renders sequences 0..674
   pool_size: 200000
   threads: 1
+  errors_from: train       # whose stage-1 errors the simulated samples copy
+  limb_swap: 0.5           # share of sequences with limbs from another training sequence
+  bone_noise_rad: 0.1      # bone-direction noise on top of the synth config's noise_rad
