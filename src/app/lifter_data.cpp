@@ -55,7 +55,11 @@ size_t for_each_estimate(
   return loader.skipped();
 }
 
-KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEstimate& estimate) {
+namespace {
+
+// Writes one frame's keypoints into `k`, reusing its vectors' storage (see compute_keypoints).
+void fill_keypoint_sample(KeypointSample& k, const StereoSample& sample,
+                          const model::PoseEstimate& estimate) {
   const Skeleton& skeleton = unrealego_skeleton();
   const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
   const size_t nh = heatmap_joints.size();
@@ -65,7 +69,6 @@ KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEsti
         "sample '" + sample.id +
         "': the model gives no 2D joints (a variant without joint heatmaps)");
   }
-  KeypointSample k;
   for (size_t v = 0; v < 2; ++v) {
     if (sample.joints_2d_px[v].size() != 2 * nj || sample.joint_states[v].size() != nj) {
       throw std::invalid_argument("sample '" + sample.id + "': no ground-truth 2D joints");
@@ -75,6 +78,8 @@ KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEsti
     k.confidence[v].assign(
         estimate.keypoint_confidence.begin() + static_cast<std::ptrdiff_t>(v * nh),
         estimate.keypoint_confidence.begin() + static_cast<std::ptrdiff_t>((v + 1) * nh));
+    k.gt_uv[v].clear();
+    k.gt_state[v].clear();
     for (int j : heatmap_joints) {
       const auto i = static_cast<size_t>(j);
       k.gt_uv[v].push_back(sample.joints_2d_px[v][2 * i]);
@@ -83,10 +88,34 @@ KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEsti
           static_cast<JointViewState>(std::min<uint8_t>(2, sample.joint_states[v][i])));
     }
   }
-  k.pose_local_m = sample.pose_local_m;
-  k.limb_directions = sample.limb_directions;
-  k.category = sample.category;
-  k.id = sample.id;
+  k.pose_local_m.assign(sample.pose_local_m.begin(), sample.pose_local_m.end());
+  k.limb_directions.assign(sample.limb_directions.begin(), sample.limb_directions.end());
+  k.category.assign(sample.category);
+  k.id.assign(sample.id);
+}
+
+// Storage for one frame's keypoints of the UnrealEgo skeleton, allocated ahead.
+void reserve_keypoint_sample(KeypointSample& k) {
+  const Skeleton& skeleton = unrealego_skeleton();
+  const size_t nh = skeleton.heatmap_joints().size();
+  const auto nj = static_cast<size_t>(skeleton.num_joints());
+  for (size_t v = 0; v < 2; ++v) {
+    k.uv[v].reserve(2 * nh);
+    k.confidence[v].reserve(nh);
+    k.gt_uv[v].reserve(2 * nh);
+    k.gt_state[v].reserve(nh);
+  }
+  k.pose_local_m.reserve(3 * nj);
+  k.limb_directions.reserve(3 * nj);  // fewer limbs than joints
+  k.category.reserve(16);
+  k.id.reserve(128);
+}
+
+}  // namespace
+
+KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEstimate& estimate) {
+  KeypointSample k;
+  fill_keypoint_sample(k, sample, estimate);
   return k;
 }
 
@@ -109,12 +138,19 @@ class StridedSource final : public SampleSource {
 std::vector<KeypointSample> compute_keypoints(model::PoseEstimator& estimator,
                                               const SampleSource& source, int batch, int every) {
   const StridedSource strided(source, static_cast<size_t>(std::max(1, every)));
-  std::vector<KeypointSample> out;
-  out.reserve(strided.size());
+  // Every result's storage is allocated here, before any image or tensor. Allocated one by one
+  // between each batch's freed images and tensors, these small blocks that live to the end split
+  // the heap's free blocks, so every batch needed fresh memory: the process grew by about 2 MB a
+  // frame over a training split (2.8 GB for 1,096 frames, 0.8 GB with nothing kept).
+  std::vector<KeypointSample> out(strided.size());
+  for (KeypointSample& k : out)
+    reserve_keypoint_sample(k);
+  size_t filled = 0;
   for_each_estimate(estimator, strided, batch,
                     [&](const StereoSample& s, const model::PoseEstimate& e) {
-                      out.push_back(keypoint_sample(s, e));
+                      fill_keypoint_sample(out.at(filled++), s, e);
                     });
+  out.resize(filled);  // frames that could not be read leave no result
   return out;
 }
 
