@@ -217,8 +217,7 @@ std::vector<KeypointSample> SimulatedKeypointPool::draw(size_t n) {
     for (size_t i = 0; i < n; ++i)
       out.push_back(pool_[rng_() % pool_.size()]);
   }
-  for (KeypointSample& s : out)
-    errors_.simulate(s, rng_);
+  errors_.simulate(out, rng_);
   return out;
 }
 
@@ -356,6 +355,11 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   mo.get("error_keypoints", error_keypoints);
   if (!error_keypoints.empty()) error_keypoints = resolve_config_path(config_file, error_keypoints);
   const bool errors_from_train = error_keypoints.empty() && errors_from == "train";
+  // Each simulated sample copies the errors of one of this many measured frames nearest its pose
+  // (0: of any frame; KeypointErrorModel).
+  int error_neighbours = 0;
+  mo.get("error_neighbours", error_neighbours);
+  mo.check(error_neighbours >= 0, "error_neighbours", "must not be negative");
   sim::PoseAugmentation augmentation;
   mo.get("bone_noise_rad", augmentation.bone_noise_rad);
   mo.check(augmentation.bone_noise_rad >= 0.0, "bone_noise_rad", "must not be negative");
@@ -411,16 +415,19 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
     const KeypointSet& fitted_on = !error_keypoints.empty() ? error_source
                                    : errors_from_train      ? train_keypoints
                                                             : validation;
-    KeypointErrorModel errors = KeypointErrorModel::fit(fitted_on, model.image_size);
+    KeypointErrorModel errors =
+        KeypointErrorModel::fit(fitted_on, model.image_size, error_neighbours);
     log->info(
         "stage-1 error model from {} frames of {}: median error {:.1f} px visible, {:.1f} px "
-        "occluded",
+        "occluded; errors of {}",
         fitted_on.size(),
         !error_keypoints.empty() ? "'" + error_keypoints + "'"
         : errors_from_train      ? fmt::format("the training split (1 frame in {})", train_every)
                                  : std::string("the validation split"),
         errors.median_error_px(JointViewState::kVisible),
-        errors.median_error_px(JointViewState::kOccluded));
+        errors.median_error_px(JointViewState::kOccluded),
+        error_neighbours > 0 ? fmt::format("one of the {} frames nearest in pose", error_neighbours)
+                             : std::string("any frame"));
     SynthSetup setup = load_synth_setup(synth_config);
     const std::unique_ptr<CameraModel> sim_left =
         network_input_camera(*setup.render[0], 0, model.image_size);

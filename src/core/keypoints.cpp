@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include <ego3dpose/core/atomic_file.hpp>
@@ -138,11 +139,24 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size, bool* m
   return KeypointSet(std::move(samples));
 }
 
-KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int image_size) {
+KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int image_size,
+                                           int neighbours) {
   if (measured.size() == 0) throw std::invalid_argument("keypoint error model: no samples");
+  if (neighbours < 0) {
+    throw std::invalid_argument("keypoint error model: neighbours must not be negative");
+  }
   KeypointErrorModel m;
   m.image_size_ = image_size;
+  m.neighbours_ = neighbours;
   const size_t nh = measured.at(0).confidence[0].size();
+  if (neighbours > 0) {
+    m.pose_dims_ = measured.at(0).pose_local_m.size();
+    if (m.pose_dims_ == 0) {
+      throw std::invalid_argument(
+          "keypoint error model: choosing frames by pose needs the measured samples' 3D poses");
+    }
+    m.poses_.reserve(m.pose_dims_ * measured.size());
+  }
   m.pools_.resize(nh);
   m.pair_pools_.resize(nh);
   for (size_t i = 0; i < measured.size(); ++i) {
@@ -182,6 +196,18 @@ KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int i
       frame.pair.back() = static_cast<uint8_t>(pair);
     }
     m.frames_.push_back(std::move(frame));
+    if (neighbours > 0) {
+      if (s.pose_local_m.size() != m.pose_dims_) {
+        throw std::invalid_argument("keypoint error model: sample '" + s.id + "' has " +
+                                    std::to_string(s.pose_local_m.size()) +
+                                    " pose values, the first " + std::to_string(m.pose_dims_));
+      }
+      float norm = 0.0F;
+      for (float x : s.pose_local_m)
+        norm += x * x;
+      m.poses_.insert(m.poses_.end(), s.pose_local_m.begin(), s.pose_local_m.end());
+      m.pose_norms_.push_back(norm);
+    }
   }
   // A (joint, state) pool may be empty on a small split (a joint never out of view, say): borrow
   // the other in-view state's pool for in-view states, else the same state of all joints.
@@ -220,6 +246,63 @@ void KeypointErrorModel::draw(size_t joint, JointViewState state, std::mt19937_6
 }
 
 void KeypointErrorModel::simulate(KeypointSample& sample, std::mt19937_64& rng) const {
+  if (neighbours_ > 0) {
+    std::vector<KeypointSample> one{std::move(sample)};
+    simulate(one, rng);
+    sample = std::move(one.front());
+    return;
+  }
+  simulate_from(frames_[static_cast<size_t>(rng() % frames_.size())], sample, rng);
+}
+
+void KeypointErrorModel::simulate(std::vector<KeypointSample>& samples,
+                                  std::mt19937_64& rng) const {
+  if (neighbours_ == 0) {
+    for (KeypointSample& s : samples)
+      simulate(s, rng);
+    return;
+  }
+  const auto dims = static_cast<Eigen::Index>(pose_dims_);
+  const auto frames = static_cast<Eigen::Index>(frames_.size());
+  const auto n = static_cast<Eigen::Index>(samples.size());
+  Eigen::MatrixXf queries(dims, n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const KeypointSample& s = samples[static_cast<size_t>(i)];
+    if (s.pose_local_m.size() != pose_dims_) {
+      throw std::invalid_argument("keypoint error model: sample '" + s.id + "' has " +
+                                  std::to_string(s.pose_local_m.size()) +
+                                  " pose values, the measured ones " + std::to_string(pose_dims_));
+    }
+    queries.col(i) = Eigen::Map<const Eigen::VectorXf>(s.pose_local_m.data(), dims);
+  }
+  const Eigen::Map<const Eigen::MatrixXf> poses(poses_.data(), dims, frames);
+  const Eigen::Map<const Eigen::VectorXf> norms(pose_norms_.data(), frames);
+  // ‖p − q‖² = ‖p‖² − 2 p·q + ‖q‖²; a query's own norm does not change which frames are nearest.
+  Eigen::MatrixXf score = -2.0F * (poses.transpose() * queries);
+  score.colwise() += norms;
+  const size_t k = std::min(static_cast<size_t>(neighbours_), frames_.size());
+  std::vector<std::pair<float, size_t>> nearest;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    // The k smallest scores in one pass: `nearest` holds them, its largest at the front.
+    nearest.clear();
+    const float* column = score.col(i).data();
+    for (size_t f = 0; f < frames_.size(); ++f) {
+      if (nearest.size() < k) {
+        nearest.emplace_back(column[f], f);
+        std::push_heap(nearest.begin(), nearest.end());
+      } else if (column[f] < nearest.front().first) {
+        std::pop_heap(nearest.begin(), nearest.end());
+        nearest.back() = {column[f], f};
+        std::push_heap(nearest.begin(), nearest.end());
+      }
+    }
+    const size_t chosen = nearest[static_cast<size_t>(rng() % nearest.size())].second;
+    simulate_from(frames_[chosen], samples[static_cast<size_t>(i)], rng);
+  }
+}
+
+void KeypointErrorModel::simulate_from(const Frame& frame, KeypointSample& sample,
+                                       std::mt19937_64& rng) const {
   const size_t nh = pools_.size();
   const float hi = static_cast<float>(image_size_) - 1.0F;
   for (size_t v = 0; v < 2; ++v) {
@@ -231,7 +314,6 @@ void KeypointErrorModel::simulate(KeypointSample& sample, std::mt19937_64& rng) 
     sample.uv[v].resize(2 * nh);
     sample.confidence[v].resize(nh);
   }
-  const Frame& frame = frames_[static_cast<size_t>(rng() % frames_.size())];
   for (size_t k = 0; k < nh; ++k) {
     const std::array<JointViewState, 2> states{sample.gt_state[0][k], sample.gt_state[1][k]};
     const size_t pair = 3 * static_cast<size_t>(states[0]) + static_cast<size_t>(states[1]);

@@ -122,6 +122,24 @@ Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info) {
   return net;
 }
 
+void copy_heatmap_networks(Ego3DPoseNet& net, const std::string& path) {
+  CheckpointInfo base_info;
+  Ego3DPoseNet base = load_model(path, &base_info);
+  const std::array<std::pair<HeatmapNet*, HeatmapNet*>, 3> pairs{
+      {{&net->joint_net, &base->joint_net},
+       {&net->pe_net, &base->pe_net},
+       {&net->shared_net, &base->shared_net}}};
+  for (const auto& [dst, src] : pairs) {
+    if (!*dst) continue;
+    if (!*src) {
+      throw CheckpointError(path + ": its stage 1 (preset " + base_info.model.preset +
+                            ", variant " + to_string(base_info.model.variant) +
+                            ") lacks a heatmap network the model needs");
+    }
+    deserialize_module(**dst, serialize_module(**src), path);
+  }
+}
+
 int load_torchvision_resnet18(ResNet18Encoder& encoder, const std::string& path) {
   if (encoder->options.width != 64) {
     throw CheckpointError(path +

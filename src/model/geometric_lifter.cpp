@@ -95,16 +95,50 @@ GeometricLifterImpl::GeometricLifterImpl(const LifterConfig& cfg, int64_t heatma
   pose_mean = register_buffer("pose_mean", torch::zeros({3 * joints}));
   pose_std = register_buffer("pose_std", torch::ones({3 * joints}));
   const int64_t in = lifter_features_per_joint() * heatmaps;
-  input = register_module("input", torch::nn::Linear(in, config.hidden));
-  input_bn = register_module("input_bn", torch::nn::BatchNorm1d(config.hidden));
-  blocks = register_module("blocks", torch::nn::ModuleList());
+  for (int k = 0; k < std::max(1, config.members); ++k) {
+    members.emplace_back(in, config, 3 * joints);
+    if (k > 0) {
+      register_module("member" + std::to_string(k), members.back());
+      continue;
+    }
+    const LifterMlp& first = members.front();
+    register_module("input", first->input);
+    register_module("input_bn", first->input_bn);
+    register_module("blocks", first->blocks);
+    register_module("output", first->output);
+  }
+}
+
+LifterMlpImpl::LifterMlpImpl(int64_t in_features, const LifterConfig& config, int64_t outputs)
+    : dropout(config.dropout),
+      input(register_module("input", torch::nn::Linear(in_features, config.hidden))),
+      input_bn(register_module("input_bn", torch::nn::BatchNorm1d(config.hidden))),
+      blocks(register_module("blocks", torch::nn::ModuleList())),
+      output(register_module("output", torch::nn::Linear(config.hidden, outputs))) {
   for (int i = 0; i < config.blocks; ++i)
     blocks->push_back(ResidualBlock(config.hidden, config.dropout));
-  output = register_module("output", torch::nn::Linear(config.hidden, 3 * joints));
   // Start at the mean pose: the standardised output is 0 until the weights learn otherwise.
   torch::NoGradGuard no_grad;
   output->weight.zero_();
   output->bias.zero_();
+}
+
+torch::Tensor LifterMlpImpl::forward(const torch::Tensor& features, bool training) {
+  torch::Tensor h = folded_input.defined() && !training ? folded_input(features).relu_()
+                                                        : torch::relu(input_bn(input(features)));
+  if (dropout > 0.0 && training) h = torch::dropout(h, dropout, true);
+  for (const auto& block : *blocks)
+    h = block->as<ResidualBlock>()->forward(h);
+  return output(h);
+}
+
+void LifterMlpImpl::fold_batchnorm() {
+  folded_input = fold(input, input_bn);
+  for (const auto& block : *blocks) {
+    auto* b = block->as<ResidualBlock>();
+    b->folded1 = fold(b->fc1, b->bn1);
+    b->folded2 = fold(b->fc2, b->bn2);
+  }
 }
 
 torch::Tensor GeometricLifterImpl::rays(const torch::Tensor& uv) const {
@@ -145,23 +179,24 @@ torch::Tensor GeometricLifterImpl::features(const torch::Tensor& uv,
 torch::Tensor GeometricLifterImpl::forward_standardised(const torch::Tensor& uv,
                                                         const torch::Tensor& confidence) {
   const torch::Tensor x = features(uv, confidence);
-  torch::Tensor h = folded_input.defined() && !is_training() ? folded_input(x).relu_()
-                                                             : torch::relu(input_bn(input(x)));
-  if (config.dropout > 0.0 && is_training()) {
-    h = torch::dropout(h, config.dropout, true);
-  }
-  for (const auto& block : *blocks)
-    h = block->as<ResidualBlock>()->forward(h);
-  return output(h);
+  torch::Tensor sum = members.front()->forward(x, is_training());
+  for (size_t k = 1; k < members.size(); ++k)
+    sum = sum + members[k]->forward(x, is_training());
+  return members.size() == 1 ? sum : sum / static_cast<double>(members.size());
+}
+
+std::vector<torch::Tensor> GeometricLifterImpl::forward_members_standardised(
+    const torch::Tensor& uv, const torch::Tensor& confidence) {
+  const torch::Tensor x = features(uv, confidence);
+  std::vector<torch::Tensor> out;
+  for (LifterMlp& member : members)
+    out.push_back(member->forward(x, is_training()));
+  return out;
 }
 
 void GeometricLifterImpl::fold_batchnorm() {
-  folded_input = fold(input, input_bn);
-  for (const auto& block : *blocks) {
-    auto* b = block->as<ResidualBlock>();
-    b->folded1 = fold(b->fc1, b->bn1);
-    b->folded2 = fold(b->fc2, b->bn2);
-  }
+  for (LifterMlp& member : members)
+    member->fold_batchnorm();
 }
 
 torch::Tensor GeometricLifterImpl::pose_m(const torch::Tensor& standardised) const {

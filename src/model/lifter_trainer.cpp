@@ -141,25 +141,6 @@ double evaluate(GeometricLifter& lifter, const KeypointSource& source, int64_t n
   return errors.empty() ? 0.0 : sum / static_cast<double>(errors.size());
 }
 
-// Copies stage 1 (the heatmap networks) of `base_path` into `net`.
-void copy_stage1(Ego3DPoseNet& net, const std::string& base_path) {
-  CheckpointInfo base_info;
-  Ego3DPoseNet base = load_model(base_path, &base_info);
-  const std::array<std::pair<HeatmapNet*, HeatmapNet*>, 3> pairs{
-      {{&net->joint_net, &base->joint_net},
-       {&net->pe_net, &base->pe_net},
-       {&net->shared_net, &base->shared_net}}};
-  for (const auto& [dst, src] : pairs) {
-    if (!*dst) continue;
-    if (!*src) {
-      throw CheckpointError(base_path + ": its stage 1 (preset " + base_info.model.preset +
-                            ", variant " + to_string(base_info.model.variant) +
-                            ") lacks a heatmap network the lifter model needs");
-    }
-    deserialize_module(**dst, serialize_module(**src), base_path);
-  }
-}
-
 double cosine_lr(const LifterTrainerConfig& c, int64_t step) {
   if (step < c.warmup_steps) {
     return c.lr * static_cast<double>(step + 1) / (static_cast<double>(c.warmup_steps) + 1.0);
@@ -217,7 +198,7 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
   const int64_t nj = model.num_joints();
 
   Ego3DPoseNet net(model);
-  copy_stage1(net, inputs.base_checkpoint);
+  copy_heatmap_networks(net, inputs.base_checkpoint);
   GeometricLifter& lifter = net->lifter;
   lifter->set_geometry(inputs.geometry);
 
@@ -327,7 +308,14 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
       samples.push_back(&inputs.real_train->at(rng() % inputs.real_train->size()));
     const KeypointBatch b = to_batch(samples, nh, nj);
     lifter->train();
-    const torch::Tensor loss = mpjpe_m(lifter->forward(b.uv, b.confidence), b.pose_m);
+    // Each member learns on its own (the mean of their losses): an ensemble of independent
+    // estimates, not one wider network.
+    torch::Tensor loss;
+    for (const torch::Tensor& member : lifter->forward_members_standardised(b.uv, b.confidence)) {
+      const torch::Tensor l = mpjpe_m(lifter->pose_m(member), b.pose_m);
+      loss = loss.defined() ? loss + l : l;
+    }
+    loss = loss / static_cast<double>(lifter->members.size());
     adam.zero_grad();
     loss.backward();
     adam.step();

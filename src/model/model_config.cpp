@@ -180,6 +180,8 @@ void ModelConfig::load(ConfigReader& reader) {
   g.check(lifter.blocks >= 0, "blocks", "must not be negative");
   g.get("dropout", lifter.dropout);
   g.check(lifter.dropout >= 0.0 && lifter.dropout < 1.0, "dropout", "must be in [0, 1)");
+  g.get("members", lifter.members);
+  g.check(lifter.members >= 1 && lifter.members <= 16, "members", "must be in [1, 16]");
   g.get("peak_window", lifter.peak_window);
   g.check(lifter.peak_window >= 0 && lifter.peak_window <= 8, "peak_window", "must be in [0, 8]");
   g.get("ray_grid", lifter.ray_grid);
@@ -251,13 +253,10 @@ std::string ModelConfig::to_json() const {
                       {"matcher_latent", autoencoder.matcher_latent},
                       {"matcher_mlp", autoencoder.matcher_mlp},
                       {"pose_hidden", autoencoder.pose_hidden}};
-  j["lifter"] = {{"enabled", lifter.enabled},
-                 {"hidden", lifter.hidden},
-                 {"blocks", lifter.blocks},
-                 {"dropout", lifter.dropout},
-                 {"peak_window", lifter.peak_window},
-                 {"ray_grid", lifter.ray_grid},
-                 {"mirror_average", lifter.mirror_average}};
+  j["lifter"] = {{"enabled", lifter.enabled},   {"hidden", lifter.hidden},
+                 {"blocks", lifter.blocks},     {"dropout", lifter.dropout},
+                 {"members", lifter.members},   {"peak_window", lifter.peak_window},
+                 {"ray_grid", lifter.ray_grid}, {"mirror_average", lifter.mirror_average}};
   j["normalisation"] = {{"image_mean", normalisation.image_mean},
                         {"image_std", normalisation.image_std},
                         {"pose_unit_m", normalisation.pose_unit_m}};
@@ -358,8 +357,9 @@ double forward_macs(const ModelConfig& c, bool reconstruct) {
   double m = stage1_macs(c);
   if (c.lifter.enabled) {
     const double hidden = c.lifter.hidden;
-    return m + lifter_features_per_joint() * nh * hidden + 2.0 * c.lifter.blocks * hidden * hidden +
-           hidden * 3 * c.num_joints();
+    return m + c.lifter.members *
+                   (lifter_features_per_joint() * nh * hidden +
+                    2.0 * c.lifter.blocks * hidden * hidden + hidden * 3 * c.num_joints());
   }
   double pose_in = 0;
   if (p.heatmap_encoder) {

@@ -633,10 +633,20 @@ struct Trainer::Impl {
       if (it == file.sections.end()) {
         throw CheckpointError(config.init_checkpoint + ": checkpoint has no model weights");
       }
-      deserialize_module(*net, it->second, config.init_checkpoint);
-      init_stage = file.info.stage;
-      log->info("initialised from '{}' ({} epoch {})", config.init_checkpoint, file.info.stage,
-                file.info.epoch);
+      if (file.info.model.lifter.enabled != config.model.lifter.enabled) {
+        // The other kind of stage 2 (a geometric lifter model for the paper's autoencoder, say):
+        // only its heatmap networks carry over, as if it had been saved after stage 1.
+        copy_heatmap_networks(net, config.init_checkpoint);
+        init_stage = "stage1";
+        log->info("initialised stage 1 from '{}' ({} model: its stage 2 is not this one's)",
+                  config.init_checkpoint,
+                  file.info.model.lifter.enabled ? "a geometric lifter" : "an autoencoder");
+      } else {
+        deserialize_module(*net, it->second, config.init_checkpoint);
+        init_stage = file.info.stage;
+        log->info("initialised from '{}' ({} epoch {})", config.init_checkpoint, file.info.stage,
+                  file.info.epoch);
+      }
     }
     net->to(device);
   }

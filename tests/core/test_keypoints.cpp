@@ -167,5 +167,70 @@ TEST(KeypointErrorModel, OutOfViewJointsTakeAMeasuredPixelInsideTheImage) {
   EXPECT_FLOAT_EQ(clean.uv[0][0], 255.0F);
 }
 
+TEST(KeypointErrorModel, ChoosingFramesByPoseCopiesTheErrorsOfTheNearestPoses) {
+  // Two kinds of measured frames: standing poses whose joints stage 1 put 2 px right, raised
+  // poses it put 6 px left. Errors of a raised pose come from raised poses only.
+  std::vector<KeypointSample> measured;
+  for (int i = 0; i < 30; ++i) {
+    KeypointSample standing = make_sample(2.0F, JointViewState::kVisible);
+    KeypointSample raised = make_sample(-6.0F, JointViewState::kVisible);
+    for (float& x : raised.pose_local_m)
+      x += 0.5F + 0.01F * static_cast<float>(i);
+    for (float& x : standing.pose_local_m)
+      x -= 0.01F * static_cast<float>(i);
+    measured.push_back(standing);
+    measured.push_back(raised);
+  }
+  const KeypointSet set(measured);
+  const KeypointErrorModel by_pose = KeypointErrorModel::fit(set, 256, /*neighbours=*/10);
+  const KeypointErrorModel any_frame = KeypointErrorModel::fit(set, 256);
+  EXPECT_EQ(by_pose.neighbours(), 10);
+  std::mt19937_64 rng(5);
+  std::vector<KeypointSample> batch;
+  for (int i = 0; i < 40; ++i) {
+    KeypointSample s = make_sample(0.0F, JointViewState::kVisible);
+    if (i % 2 == 1) {
+      for (float& x : s.pose_local_m)
+        x += 0.6F;
+    }
+    batch.push_back(s);
+  }
+  std::vector<KeypointSample> unmatched = batch;
+  by_pose.simulate(batch, rng);
+  any_frame.simulate(unmatched, rng);
+  int mismatched_by_any_frame = 0;
+  for (size_t i = 0; i < batch.size(); ++i) {
+    const float expected = i % 2 == 1 ? -6.0F : 2.0F;
+    EXPECT_FLOAT_EQ(batch[i].uv[0][0] - batch[i].gt_uv[0][0], expected) << "sample " << i;
+    EXPECT_FLOAT_EQ(batch[i].uv[1][4] - batch[i].gt_uv[1][4], expected) << "sample " << i;
+    if (unmatched[i].uv[0][0] - unmatched[i].gt_uv[0][0] != expected) ++mismatched_by_any_frame;
+  }
+  EXPECT_GT(mismatched_by_any_frame, 5);  // without the pose, half the errors are the other kind
+  // One sample at a time chooses the same way.
+  KeypointSample one = make_sample(0.0F, JointViewState::kVisible);
+  by_pose.simulate(one, rng);
+  EXPECT_FLOAT_EQ(one.uv[0][0] - one.gt_uv[0][0], 2.0F);
+}
+
+TEST(KeypointErrorModel, ChoosingFramesByPoseNeedsPosesOfOneSize) {
+  std::vector<KeypointSample> measured(25, make_sample(1.0F, JointViewState::kVisible));
+  measured[3].pose_local_m.pop_back();
+  EXPECT_THROW((void)KeypointErrorModel::fit(KeypointSet(measured), 256, 4), std::invalid_argument);
+  EXPECT_NO_THROW((void)KeypointErrorModel::fit(KeypointSet(measured), 256));  // poses unused
+  EXPECT_THROW((void)KeypointErrorModel::fit(KeypointSet(measured), 256, -1),
+               std::invalid_argument);
+  measured[3] = make_sample(1.0F, JointViewState::kVisible);
+  const KeypointErrorModel model = KeypointErrorModel::fit(KeypointSet(measured), 256, 4);
+  KeypointSample short_pose = make_sample(0.0F, JointViewState::kVisible);
+  short_pose.pose_local_m.resize(3);
+  std::mt19937_64 rng(1);
+  try {
+    model.simulate(short_pose, rng);
+    FAIL() << "a pose of another size was matched";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(short_pose.id), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace ego3dpose

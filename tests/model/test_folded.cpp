@@ -96,6 +96,7 @@ TEST(FoldedInference, LayerEqualsLayerThenBatchNorm) {
 TEST(FoldedInference, WholeModelEqualsTheUnfoldedForward) {
   ModelConfig lite = ModelConfig::from_preset("lite");
   lite.lifter.enabled = true;
+  lite.lifter.members = 2;  // an ensemble: every member is folded
   for (const ModelConfig& config : {lite, tiny_config(Variant::kFull)}) {
     SCOPED_TRACE(config.lifter.enabled ? "lite + lifter" : "tiny autoencoder");
     torch::manual_seed(2);
@@ -104,7 +105,8 @@ TEST(FoldedInference, WholeModelEqualsTheUnfoldedForward) {
     if (net->autoencoder) test_util::randomise_pose_output(net->autoencoder);
     if (net->lifter) {
       torch::NoGradGuard no_grad;
-      net->lifter->output->weight.normal_(0.0, 0.05);  // a pose that depends on the input
+      for (LifterMlp& member : net->lifter->members)
+        member->output->weight.normal_(0.0, 0.05);  // a pose that depends on the input
     }
     net->eval();
     to_channels_last(*net);

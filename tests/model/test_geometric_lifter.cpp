@@ -99,6 +99,15 @@ TEST(HeatmapKeypoints, ReadsSubpixelTargetsBackAtTheirJoints) {
   EXPECT_GT(snapped_worst, 2.0);
 }
 
+// The tiny model with a small geometric lifter on top.
+ModelConfig tiny_lifter_config() {
+  ModelConfig config = test_util::tiny_config(Variant::kFull);
+  config.lifter.enabled = true;
+  config.lifter.hidden = 32;
+  config.lifter.ray_grid = 17;
+  return config;
+}
+
 // Saves a lifter model's checkpoint in `dir` and loads it back.
 Ego3DPoseNet save_and_load(Ego3DPoseNet& net, const ModelConfig& config, const test::TempDir& dir,
                            CheckpointInfo& read_info) {
@@ -159,10 +168,7 @@ TEST(GeometricLifter, RaysAndTriangulationRecoverAKnownPoint) {
 }
 
 TEST(GeometricLifter, StartsAtTheMeanPoseAndSurvivesACheckpoint) {
-  ModelConfig config = test_util::tiny_config(Variant::kFull);
-  config.lifter.enabled = true;
-  config.lifter.hidden = 32;
-  config.lifter.ray_grid = 17;
+  ModelConfig config = tiny_lifter_config();
   config.normalisation.pose_unit_m = 1.0;
   Ego3DPoseNet net(config);
   ASSERT_TRUE(net->lifter);
@@ -192,6 +198,50 @@ TEST(GeometricLifter, StartsAtTheMeanPoseAndSurvivesACheckpoint) {
   loaded->eval();
   EXPECT_NEAR(loaded->lifter->geometry().max_ray_angle(net->lifter->geometry()), 0.0, 1e-6);
   EXPECT_TRUE(torch::allclose(loaded->forward(left, right).stage2.pose, out.stage2.pose));
+}
+
+TEST(GeometricLifter, AnEnsembleAveragesItsMembersAndKeepsThemInItsCheckpoint) {
+  ModelConfig config = tiny_lifter_config();
+  config.lifter.members = 3;
+  config.normalisation.pose_unit_m = 1.0;
+  torch::manual_seed(4);
+  Ego3DPoseNet net(config);
+  GeometricLifter& lifter = net->lifter;
+  ASSERT_EQ(lifter->members.size(), 3U);
+  const KannalaBrandtCamera cam = fisheye();
+  lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, left_from_right(), 17));
+  {
+    torch::NoGradGuard no_grad;
+    for (LifterMlp& member : lifter->members)
+      member->output->weight.normal_(0.0, 0.05);  // three different estimates
+  }
+  // The first member's layers keep the names of a one-member lifter's.
+  const auto names = lifter->named_parameters().keys();
+  EXPECT_NE(std::find(names.begin(), names.end(), "output.weight"), names.end());
+  EXPECT_NE(std::find(names.begin(), names.end(), "member2.output.weight"), names.end());
+  lifter->eval();
+  torch::NoGradGuard no_grad;
+  const int64_t nh = config.num_heatmaps();
+  const torch::Tensor uv = 10.0 + 40.0 * torch::rand({4, 2, nh, 2});
+  const torch::Tensor confidence = torch::rand({4, 2, nh});
+  const std::vector<torch::Tensor> each = lifter->forward_members_standardised(uv, confidence);
+  ASSERT_EQ(each.size(), 3U);
+  EXPECT_FALSE(torch::allclose(each[0], each[1]));
+  const torch::Tensor mean = (each[0] + each[1] + each[2]) / 3.0;
+  EXPECT_TRUE(torch::allclose(lifter->forward_standardised(uv, confidence), mean, 1e-5, 1e-6));
+
+  test::TempDir dir;
+  CheckpointInfo read_info;
+  Ego3DPoseNet loaded = save_and_load(net, config, dir, read_info);
+  EXPECT_EQ(read_info.model.lifter.members, 3);
+  loaded->eval();
+  EXPECT_TRUE(
+      torch::allclose(loaded->lifter->forward_standardised(uv, confidence), mean, 1e-5, 1e-6));
+
+  // Training switches every member's dropout on, the first one's included.
+  lifter->train();
+  const std::vector<torch::Tensor> noisy = lifter->forward_members_standardised(uv, confidence);
+  EXPECT_FALSE(torch::allclose(noisy[0], lifter->forward_members_standardised(uv, confidence)[0]));
 }
 
 TEST(LifterGeometry, MirrorAsymmetryIsZeroForAMirroredPairAndTheYawOtherwise) {
@@ -233,10 +283,7 @@ TEST(MirrorAverage, JointOrderSwapsLeftAndRightOnly) {
 
 TEST(MirrorAverage, AveragesThePairWithItsMirrorImageAndCommutesWithMirroring) {
   torch::manual_seed(3);
-  ModelConfig config = test_util::tiny_config(Variant::kFull);
-  config.lifter.enabled = true;
-  config.lifter.hidden = 32;
-  config.lifter.ray_grid = 17;
+  ModelConfig config = tiny_lifter_config();
   config.lifter.mirror_average = true;
   Ego3DPoseNet net(config);
   net->eval();

@@ -364,6 +364,37 @@ TEST(Trainer, Stage2StandardisesItsTargetsWithTheTrainingPoses) {
   EXPECT_FALSE(trained(again, shifted, "pose_stats_old")->autoencoder->has_pose_statistics());
 }
 
+TEST(Trainer, Stage2FromALifterModelTakesItsHeatmapNetworksOnly) {
+  // The shipped model is stage 1 plus a geometric lifter; the paper's stage 2 trains on top of
+  // its stage 1 (docs/results.md, "The paper's stage 2 on the shipped stage 1").
+  TrainerConfig config = tiny_trainer(0, 1);
+  config.stages = "stage2";
+  ModelConfig lifter_model = config.model;
+  lifter_model.lifter.enabled = true;
+  lifter_model.lifter.hidden = 16;
+  lifter_model.lifter.ray_grid = 5;
+  torch::manual_seed(11);
+  Ego3DPoseNet with_lifter(lifter_model);
+  TempDir dir("from_lifter");
+  fs::create_directories(dir.path);
+  CheckpointInfo info;
+  info.model = lifter_model;
+  info.stage = "lifter";
+  save_model((dir.path / "lifter.ckpt").string(), info, with_lifter);
+  config.init_checkpoint = (dir.path / "lifter.ckpt").string();
+  BlobSampleSource source = blobs(8);
+  Trainer(config, source, nullptr, (dir.path / "run").string()).run();
+  Ego3DPoseNet trained = load_model((dir.path / "run" / "model.ckpt").string());
+  ASSERT_TRUE(trained->autoencoder);
+  const auto want = with_lifter->heatmap_modules().front()->named_parameters();
+  const auto got = trained->heatmap_modules().front()->named_parameters();
+  ASSERT_EQ(want.size(), got.size());
+  for (const auto& p : want)
+    EXPECT_TRUE(torch::equal(p.value(), got[p.key()])) << p.key();  // frozen, as loaded
+  // The lifter model has no autoencoder statistics: stage 2 measured its own.
+  EXPECT_TRUE(trained->autoencoder->has_pose_statistics());
+}
+
 TEST(Trainer, Stage1RestartsWhenHeatmapLossStalls) {
   TempDir dir("restart");
   BlobSampleSource source = blobs(8);

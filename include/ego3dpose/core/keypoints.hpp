@@ -82,6 +82,12 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size = nullpt
 // different joints are correlated too (a leg mistaken for the other moves all its joints): each
 // simulated frame starts from one measured frame and keeps its errors for every joint whose pair
 // of states matches, drawing the others as above.
+//
+// Which measured frame: any (`neighbours` = 0), or one of the `neighbours` frames whose 3D pose
+// (pose_local_m) is nearest the simulated sample's. Stage 1's errors depend on the pose: a
+// hidden foot is put where feet usually are, so its error is the foot's distance from there. An
+// error copied from an unrelated pose makes the 2D of hidden joints look like an unbiased
+// measurement, which the real keypoints are not (docs/results.md, "Errors that follow the pose").
 class KeypointErrorModel {
  public:
   struct Entry {
@@ -91,11 +97,17 @@ class KeypointErrorModel {
   // From samples with both predictions and ground truth. Throws std::invalid_argument when a
   // (joint, state) pool a simulation may need is empty and no fallback exists.
   // Simulated pixels are kept inside the S×S image, as stage 1's always are.
-  static KeypointErrorModel fit(const KeypointSource& measured, int image_size);
+  // `neighbours` > 0 needs every measured sample's 3D pose, all of one size.
+  static KeypointErrorModel fit(const KeypointSource& measured, int image_size, int neighbours = 0);
   static constexpr size_t kMinPairs = 20;
 
-  // Fills `sample.uv` and `sample.confidence` from its ground truth.
+  // Fills `sample.uv` and `sample.confidence` from its ground truth (and, choosing frames by
+  // pose, its pose_local_m, of the measured samples' size).
   void simulate(KeypointSample& sample, std::mt19937_64& rng) const;
+  // The same for many samples; the nearest-pose search is one matrix product for all of them.
+  void simulate(std::vector<KeypointSample>& samples, std::mt19937_64& rng) const;
+
+  int neighbours() const { return neighbours_; }
 
   int num_heatmaps() const { return static_cast<int>(pools_.size()); }
   const std::vector<Entry>& pool(int heatmap_joint, JointViewState state) const;
@@ -112,7 +124,14 @@ class KeypointErrorModel {
     std::vector<uint8_t> pair;  // 3·left state + right state; 255 = unusable
   };
   std::vector<Frame> frames_;
+  // Choosing frames by pose: the measured poses (pose_dims_ × frames, column-major) and their
+  // squared norms.
+  int neighbours_ = 0;
+  size_t pose_dims_ = 0;
+  std::vector<float> poses_;
+  std::vector<float> pose_norms_;
   void draw(size_t joint, JointViewState state, std::mt19937_64& rng, Entry& out) const;
+  void simulate_from(const Frame& frame, KeypointSample& sample, std::mt19937_64& rng) const;
   int image_size_ = 0;
 };
 

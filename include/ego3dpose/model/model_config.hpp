@@ -93,6 +93,9 @@ struct LifterConfig {
   int hidden = 512;      // width of the residual MLP
   int blocks = 2;        // residual blocks (two Linear+BN+ReLU each)
   double dropout = 0.1;  // after every hidden layer (training only)
+  // Independently initialised MLPs on the same features, trained side by side (each with its
+  // own loss) and averaged (an ensemble; docs/model.md "Geometric lifting").
+  int members = 1;
   // Half-width (heatmap pixels) of the window around each map's maximum that the sub-pixel peak
   // is the centroid of.
   int peak_window = 2;

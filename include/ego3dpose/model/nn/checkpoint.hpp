@@ -39,6 +39,10 @@ void deserialize_optimizer(torch::optim::Optimizer& optimizer, const std::string
 void save_model(const std::string& path, const CheckpointInfo& info, Ego3DPoseNet& net);
 // Builds the network from the file's config and loads its weights; info is filled when given.
 Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info = nullptr);
+// Copies the heatmap networks (stage 1) of the model in `path` into `net`, whatever stage 2 the
+// two have (the paper's autoencoder or the geometric lifter). Throws CheckpointError naming the
+// file when it lacks a heatmap network `net` has, or its shapes differ.
+void copy_heatmap_networks(Ego3DPoseNet& net, const std::string& path);
 
 // Converted torchvision ResNet-18 (ImageNet) weights. Expected file: a Python dict of tensors
 // with torchvision's state_dict names, saved with torch.save, e.g.

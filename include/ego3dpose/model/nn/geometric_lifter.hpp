@@ -27,6 +27,24 @@ torch::Tensor triangulate_midpoint(const torch::Tensor& left_rays, const torch::
                                    const torch::Tensor& right_origin, double min_depth = 0.05,
                                    double max_depth = 4.0);
 
+// One MLP of the lifter: the features → Linear → BatchNorm → ReLU, residual blocks, and the
+// standardised pose.
+struct LifterMlpImpl : torch::nn::Module {
+  LifterMlpImpl(int64_t in_features, const LifterConfig& config, int64_t outputs);
+  // `training`: the lifter's mode (the first member is not a registered module of its own, so
+  // its own flag does not follow the lifter's).
+  torch::Tensor forward(const torch::Tensor& features, bool training);
+  void fold_batchnorm();
+
+  double dropout;
+  torch::nn::Linear input{nullptr};
+  torch::nn::BatchNorm1d input_bn{nullptr};
+  torch::nn::ModuleList blocks{nullptr};
+  torch::nn::Linear output{nullptr};
+  FoldedLinear folded_input;  // input + input_bn
+};
+TORCH_MODULE(LifterMlp);
+
 struct GeometricLifterImpl : torch::nn::Module {
   GeometricLifterImpl(const LifterConfig& config, int64_t num_heatmaps, int64_t num_joints,
                       int64_t image_size);
@@ -35,8 +53,11 @@ struct GeometricLifterImpl : torch::nn::Module {
   torch::Tensor rays(const torch::Tensor& uv) const;
   // The network's inputs (B, NH · lifter_features_per_joint()).
   torch::Tensor features(const torch::Tensor& uv, const torch::Tensor& confidence) const;
-  // Standardised output (B, J·3); `pose_m` turns it into metres.
+  // Standardised output (B, J·3), the mean of the members'; `pose_m` turns it into metres.
   torch::Tensor forward_standardised(const torch::Tensor& uv, const torch::Tensor& confidence);
+  // Every member's standardised output (training: each member has its own loss).
+  std::vector<torch::Tensor> forward_members_standardised(const torch::Tensor& uv,
+                                                          const torch::Tensor& confidence);
   torch::Tensor pose_m(const torch::Tensor& standardised) const;  // (B, J, 3)
   // Pelvis-relative joints (B, J, 3) in metres, in the left camera's orientation.
   torch::Tensor forward(const torch::Tensor& uv, const torch::Tensor& confidence);
@@ -55,11 +76,10 @@ struct GeometricLifterImpl : torch::nn::Module {
   torch::Tensor right_origin;  // buffer (3)
   torch::Tensor pose_mean;     // buffer (J·3)
   torch::Tensor pose_std;      // buffer (J·3)
-  torch::nn::Linear input{nullptr};
-  torch::nn::BatchNorm1d input_bn{nullptr};
-  torch::nn::ModuleList blocks{nullptr};
-  torch::nn::Linear output{nullptr};
-  FoldedLinear folded_input;  // input + input_bn
+  // config.members independently initialised MLPs (an ensemble). The first one's layers are
+  // registered as the lifter's own ("input", "blocks", …: checkpoints of one-member lifters),
+  // the others as "member1", "member2", ….
+  std::vector<LifterMlp> members;
 };
 TORCH_MODULE(GeometricLifter);
 
