@@ -1,10 +1,13 @@
 #include "rendered_stream.hpp"
 
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <stdexcept>
 
 #include <fmt/format.h>
+
+#include <ego3dpose/core/skeleton.hpp>
 
 #include "synth_setup.hpp"
 
@@ -35,6 +38,56 @@ RenderedStreamSource::RenderedStreamSource(const RenderedStreamOptions& options,
   generator_ =
       std::make_unique<sim::SynthGenerator>(setup.config, setup.rig, std::move(setup.render[0]),
                                             std::move(setup.render[1]), options_.seed);
+  if (!(options_.hard_pose_weight >= 0.0) || !std::isfinite(options_.hard_pose_weight)) {
+    throw std::invalid_argument("rendered stream: hard_pose_weight must not be negative");
+  }
+  if (options_.hard_pose_weight > 0.0) {
+    // The ground truth through the rendered images' own cameras, without rendering.
+    ground_truth_ = std::make_unique<sim::MotionKeypointStream>(
+        *generator_,
+        std::array<std::unique_ptr<CameraModel>, 2>{camera(0).clone(), camera(1).clone()},
+        sim::Split::kTrain, options_.first_sequence);
+  }
+}
+
+int RenderedStreamSource::hard_joints(const KeypointSample& frame) {
+  static const std::vector<std::string> kSeen = {"calf_l", "calf_r", "foot_l",
+                                                 "foot_r", "ball_l", "ball_r"};
+  static const std::vector<std::string> kHidden = {"hand_l", "hand_r"};
+  const Skeleton& skeleton = unrealego_skeleton();
+  const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
+  auto heatmap_index = [&](const std::string& name) {
+    const int joint = skeleton.index_of(name);
+    const auto it = std::find(heatmap_joints.begin(), heatmap_joints.end(), joint);
+    return static_cast<size_t>(it - heatmap_joints.begin());
+  };
+  auto visible = [&](size_t k) {
+    for (const auto& view : frame.gt_state) {
+      if (k < view.size() && view[k] == JointViewState::kVisible) return true;
+    }
+    return false;
+  };
+  int hard = 0;
+  for (const std::string& name : kSeen)
+    hard += visible(heatmap_index(name)) ? 1 : 0;
+  for (const std::string& name : kHidden)
+    hard += visible(heatmap_index(name)) ? 0 : 1;
+  return hard;
+}
+
+size_t RenderedStreamSource::pick_frame(const sim::Sequence& sequence, uint64_t draw) const {
+  const auto frames = static_cast<uint64_t>(sequence.frame_indices.size());
+  if (!ground_truth_) return static_cast<size_t>(draw % frames);
+  std::vector<double> cumulative;
+  double total = 0.0;
+  for (const KeypointSample& frame : ground_truth_->samples_of(sequence)) {
+    total += 1.0 + options_.hard_pose_weight * hard_joints(frame);
+    cumulative.push_back(total);
+  }
+  // The draw's top 53 bits as a uniform number in [0, total).
+  const double u = static_cast<double>(draw >> 11) * 0x1.0p-53 * total;
+  const auto it = std::upper_bound(cumulative.begin(), cumulative.end(), u);
+  return std::min(static_cast<size_t>(it - cumulative.begin()), cumulative.size() - 1);
 }
 
 size_t RenderedStreamSource::size() const {
@@ -49,6 +102,8 @@ std::pair<int, size_t> RenderedStreamSource::frame_of(size_t index) const {
   const int base = options_.first_sequence + static_cast<int>(index) * kCandidates;
   for (int k = 0; k < kCandidates; ++k) {
     if (generator_->sequence_split(base + k) == sim::Split::kTrain) {
+      if (ground_truth_)
+        return {base + k, pick_frame(generator_->make_sequence(base + k), mix(index))};
       const auto frames = static_cast<uint64_t>(generator_->config().frames_per_sequence);
       return {base + k, static_cast<size_t>(mix(index) % frames)};
     }

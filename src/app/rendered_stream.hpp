@@ -15,6 +15,7 @@
 
 #include <ego3dpose/core/sample.hpp>
 #include <ego3dpose/data/loader.hpp>
+#include <ego3dpose/sim/motion_keypoints.hpp>
 #include <ego3dpose/sim/synth.hpp>
 
 namespace ego3dpose::app {
@@ -26,6 +27,11 @@ struct RenderedStreamOptions {
   // the dataset holds (the benchmark renders sequences 0..674).
   int first_sequence = 1000000;
   size_t samples_per_epoch = 8000;  // the trainer's epoch: validation and checkpoint after each
+  // Poses stage 1 gets wrong most are drawn more often (docs/results.md, "Where the error
+  // goes"): a frame of its sequence is chosen with a chance proportional to 1 + hard_pose_weight
+  // × its hard joints (a calf, foot or toe visible in a view; a hand visible in neither).
+  // 0: every frame of the sequence alike.
+  double hard_pose_weight = 0.0;
 };
 
 class RenderedStreamSource final : public SampleSource {
@@ -49,10 +55,17 @@ class RenderedStreamSource final : public SampleSource {
   // Sequences reserved per sample: the first of them in the training split is taken.
   static constexpr int kCandidates = 8;
 
+  // A frame's hard joints (RenderedStreamOptions::hard_pose_weight) from its ground truth.
+  static int hard_joints(const KeypointSample& frame);
+
  private:
+  size_t pick_frame(const sim::Sequence& sequence, uint64_t draw) const;
+
   RenderedStreamOptions options_;
   data::SourceOptions sample_options_;
   std::unique_ptr<sim::SynthGenerator> generator_;
+  std::unique_ptr<sim::MotionKeypointStream> ground_truth_;  // with hard_pose_weight > 0
+  std::vector<int> hard_when_seen_, hard_when_hidden_;       // heatmap joints
 };
 
 }  // namespace ego3dpose::app

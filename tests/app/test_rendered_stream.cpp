@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 #include <set>
 
 #include <fmt/format.h>
@@ -115,6 +116,46 @@ TEST(RenderedStream, EverySampleIsAFrameOfItsOwnTrainingSequence) {
   }
   EXPECT_EQ(sequences.size(), 200U);
   EXPECT_EQ(frames.size(), 3U);  // every frame of a sequence gets drawn
+}
+
+TEST(RenderedStream, HardPoseWeightDrawsTheFramesWithHardJointsMoreOften) {
+  // Sequences of 20 frames, so that their frames differ in what the cameras see.
+  const test::TempDir dir;
+  std::string config = kSynthConfig;
+  config.replace(config.find("frames_per_sequence: 3"), 22, "frames_per_sequence: 20");
+  RenderedStreamOptions options = stream_options(2000);
+  options.synth_config = dir.write("synth20.yaml", config);
+  const RenderedStreamSource uniform(options, {});
+  options.hard_pose_weight = 10.0;
+  const RenderedStreamSource weighted(options, {});
+  const sim::MotionKeypointStream truth(weighted.generator(),
+                                        {weighted.camera(0).clone(), weighted.camera(1).clone()},
+                                        sim::Split::kTrain, 0);
+  // Over many samples: the hard joints of the frame drawn, against the sequence's mean.
+  double uniform_excess = 0.0, weighted_excess = 0.0;
+  size_t varied = 0;
+  for (size_t i = 0; i < 150; ++i) {
+    const auto [sequence, frame] = weighted.frame_of(i);
+    EXPECT_EQ(uniform.frame_of(i).first, sequence);  // the same sequence, another frame choice
+    EXPECT_EQ(weighted.frame_of(i), std::make_pair(sequence, frame));  // reproducible
+    const std::vector<KeypointSample> frames =
+        truth.samples_of(weighted.generator().make_sequence(sequence));
+    ASSERT_EQ(frames.size(), 20U);
+    ASSERT_LT(frame, frames.size());
+    std::vector<int> hard;
+    for (const KeypointSample& f : frames)
+      hard.push_back(RenderedStreamSource::hard_joints(f));
+    const double mean = std::accumulate(hard.begin(), hard.end(), 0.0) / 20.0;
+    if (*std::max_element(hard.begin(), hard.end()) != *std::min_element(hard.begin(), hard.end()))
+      ++varied;
+    weighted_excess += hard[frame] - mean;
+    uniform_excess += hard[uniform.frame_of(i).second] - mean;
+  }
+  ASSERT_GT(varied, 20U) << "too few sequences whose frames differ to test the weighting";
+  EXPECT_GT(weighted_excess / 150.0, 0.1);
+  EXPECT_LT(std::abs(uniform_excess / 150.0), 0.5 * weighted_excess / 150.0);
+  options.hard_pose_weight = -1.0;
+  EXPECT_THROW(RenderedStreamSource(options, {}), std::invalid_argument);
 }
 
 // A tiny stage 1 at the dataset's 256-px input, two steps on streamed frames.
