@@ -113,10 +113,11 @@ LifterMlpImpl::LifterMlpImpl(int64_t in_features, const LifterConfig& config, in
     : dropout(config.dropout),
       input(register_module("input", torch::nn::Linear(in_features, config.hidden))),
       input_bn(register_module("input_bn", torch::nn::BatchNorm1d(config.hidden))),
-      blocks(register_module("blocks", torch::nn::ModuleList())),
-      output(register_module("output", torch::nn::Linear(config.hidden, outputs))) {
+      blocks(register_module("blocks", torch::nn::ModuleList())) {
   for (int i = 0; i < config.blocks; ++i)
     blocks->push_back(ResidualBlock(config.hidden, config.dropout));
+  // Made after the blocks, as before ensembles existed: a seed gives the same initial weights.
+  output = register_module("output", torch::nn::Linear(config.hidden, outputs));
   // Start at the mean pose: the standardised output is 0 until the weights learn otherwise.
   torch::NoGradGuard no_grad;
   output->weight.zero_();
