@@ -39,7 +39,7 @@ RenderedStreamSource::RenderedStreamSource(const RenderedStreamOptions& options,
       std::make_unique<sim::SynthGenerator>(setup.config, setup.rig, std::move(setup.render[0]),
                                             std::move(setup.render[1]), options_.seed);
   if (!(options_.hard_pose_weight >= 0.0) || !std::isfinite(options_.hard_pose_weight)) {
-    throw std::invalid_argument("rendered stream: hard_pose_weight must not be negative");
+    throw std::invalid_argument("rendered stream: hard_pose_weight must be a number >= 0");
   }
   if (options_.hard_pose_weight > 0.0) {
     // The ground truth through the rendered images' own cameras, without rendering.
@@ -51,16 +51,22 @@ RenderedStreamSource::RenderedStreamSource(const RenderedStreamOptions& options,
 }
 
 int RenderedStreamSource::hard_joints(const KeypointSample& frame) {
-  static const std::vector<std::string> kSeen = {"calf_l", "calf_r", "foot_l",
-                                                 "foot_r", "ball_l", "ball_r"};
-  static const std::vector<std::string> kHidden = {"hand_l", "hand_r"};
-  const Skeleton& skeleton = unrealego_skeleton();
-  const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
-  auto heatmap_index = [&](const std::string& name) {
-    const int joint = skeleton.index_of(name);
-    const auto it = std::find(heatmap_joints.begin(), heatmap_joints.end(), joint);
-    return static_cast<size_t>(it - heatmap_joints.begin());
-  };
+  // Heatmap-joint indices of the joints that are hard when seen, and of those hard when hidden.
+  static const std::array<std::vector<size_t>, 2> kHard = [] {
+    const Skeleton& skeleton = unrealego_skeleton();
+    const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
+    auto heatmap_index = [&](const char* name) {
+      const auto it =
+          std::find(heatmap_joints.begin(), heatmap_joints.end(), skeleton.index_of(name));
+      return static_cast<size_t>(it - heatmap_joints.begin());
+    };
+    std::array<std::vector<size_t>, 2> hard;
+    for (const char* name : {"calf_l", "calf_r", "foot_l", "foot_r", "ball_l", "ball_r"})
+      hard[0].push_back(heatmap_index(name));
+    for (const char* name : {"hand_l", "hand_r"})
+      hard[1].push_back(heatmap_index(name));
+    return hard;
+  }();
   auto visible = [&](size_t k) {
     for (const auto& view : frame.gt_state) {
       if (k < view.size() && view[k] == JointViewState::kVisible) return true;
@@ -68,16 +74,14 @@ int RenderedStreamSource::hard_joints(const KeypointSample& frame) {
     return false;
   };
   int hard = 0;
-  for (const std::string& name : kSeen)
-    hard += visible(heatmap_index(name)) ? 1 : 0;
-  for (const std::string& name : kHidden)
-    hard += visible(heatmap_index(name)) ? 0 : 1;
+  for (size_t k : kHard[0])
+    hard += visible(k) ? 1 : 0;
+  for (size_t k : kHard[1])
+    hard += visible(k) ? 0 : 1;
   return hard;
 }
 
 size_t RenderedStreamSource::pick_frame(const sim::Sequence& sequence, uint64_t draw) const {
-  const auto frames = static_cast<uint64_t>(sequence.frame_indices.size());
-  if (!ground_truth_) return static_cast<size_t>(draw % frames);
   std::vector<double> cumulative;
   double total = 0.0;
   for (const KeypointSample& frame : ground_truth_->samples_of(sequence)) {
@@ -95,18 +99,24 @@ size_t RenderedStreamSource::size() const {
 }
 
 std::pair<int, size_t> RenderedStreamSource::frame_of(size_t index) const {
+  return choose(index, nullptr);
+}
+
+std::pair<int, size_t> RenderedStreamSource::choose(size_t index, sim::Sequence* sequence) const {
   if (index >= size()) {
     throw std::out_of_range(
         fmt::format("rendered stream: sample {} is beyond its {} samples", index, size()));
   }
   const int base = options_.first_sequence + static_cast<int>(index) * kCandidates;
   for (int k = 0; k < kCandidates; ++k) {
-    if (generator_->sequence_split(base + k) == sim::Split::kTrain) {
-      if (ground_truth_)
-        return {base + k, pick_frame(generator_->make_sequence(base + k), mix(index))};
-      const auto frames = static_cast<uint64_t>(generator_->config().frames_per_sequence);
-      return {base + k, static_cast<size_t>(mix(index) % frames)};
-    }
+    if (generator_->sequence_split(base + k) != sim::Split::kTrain) continue;
+    const auto frames = static_cast<uint64_t>(generator_->config().frames_per_sequence);
+    size_t frame = static_cast<size_t>(mix(index) % frames);
+    if (sequence == nullptr && !ground_truth_) return {base + k, frame};
+    sim::Sequence planned = generator_->make_sequence(base + k);
+    if (ground_truth_) frame = pick_frame(planned, mix(index));
+    if (sequence != nullptr) *sequence = std::move(planned);
+    return {base + k, frame};
   }
   throw std::runtime_error(fmt::format(
       "rendered stream: none of sequences {}..{} is in the training split (does the synth "
@@ -115,8 +125,8 @@ std::pair<int, size_t> RenderedStreamSource::frame_of(size_t index) const {
 }
 
 StereoSample RenderedStreamSource::load(size_t index) const {
-  const auto [sequence_index, frame_index] = frame_of(index);
-  const sim::Sequence sequence = generator_->make_sequence(sequence_index);
+  sim::Sequence sequence;
+  const auto [sequence_index, frame_index] = choose(index, &sequence);
   const sim::RenderedFrame frame = generator_->render_frame(sequence, frame_index);
   const sim::SynthConfig& config = generator_->config();
   const int64_t timestamp_ns =

@@ -59,13 +59,14 @@ class RenderedStreamSource final : public SampleSource {
   static int hard_joints(const KeypointSample& frame);
 
  private:
+  // frame_of; with `sequence`, the planned sequence is left there (load renders it).
+  std::pair<int, size_t> choose(size_t index, sim::Sequence* sequence) const;
   size_t pick_frame(const sim::Sequence& sequence, uint64_t draw) const;
 
   RenderedStreamOptions options_;
   data::SourceOptions sample_options_;
   std::unique_ptr<sim::SynthGenerator> generator_;
   std::unique_ptr<sim::MotionKeypointStream> ground_truth_;  // with hard_pose_weight > 0
-  std::vector<int> hard_when_seen_, hard_when_hidden_;       // heatmap joints
 };
 
 }  // namespace ego3dpose::app
