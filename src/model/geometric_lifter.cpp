@@ -179,11 +179,8 @@ torch::Tensor GeometricLifterImpl::features(const torch::Tensor& uv,
 
 torch::Tensor GeometricLifterImpl::forward_standardised(const torch::Tensor& uv,
                                                         const torch::Tensor& confidence) {
-  const torch::Tensor x = features(uv, confidence);
-  torch::Tensor sum = members.front()->forward(x, is_training());
-  for (size_t k = 1; k < members.size(); ++k)
-    sum = sum + members[k]->forward(x, is_training());
-  return members.size() == 1 ? sum : sum / static_cast<double>(members.size());
+  const std::vector<torch::Tensor> each = forward_members_standardised(uv, confidence);
+  return each.size() == 1 ? each.front() : torch::stack(each).mean(0);
 }
 
 std::vector<torch::Tensor> GeometricLifterImpl::forward_members_standardised(
