@@ -17,13 +17,15 @@ model:
   variant: full
   normalisation: {pose_unit_m: 1.0}
   heatmap: {decoder_batchnorm: true}
+  # history: the temporal lifter reads the 8 frames before the current one as well, 1/15 s apart
+  # (the benchmark's 30 fps, every 2nd frame; docs/model.md "Temporal lifting").
   lifter: {enabled: true, hidden: 512, blocks: 2, dropout: 0.1, peak_window: 2, ray_grid: 65,
-           mirror_average: true}
+           mirror_average: true, history: 8, history_interval_s: 0.0666667}
 train:
   stages: lifter
   init_checkpoint: ../../models/ego3dpose-lite.ckpt   # relative to this file
   lifter:
-    steps: 20000
+    steps: 10000
     batch_size: 256
     lr: 1.0e-3
     final_lr_fraction: 0.01
@@ -34,7 +36,8 @@ train:
     seed: 1
     threads: 1
 data:
-  keypoints_every: 4       # training frames whose stage-1 keypoints are cached (validation: all)
+  keypoints_every: 1       # training frames whose stage-1 keypoints are cached (validation: all);
+                           # the temporal lifter reads consecutive frames, so all of them
 motion:
   seed: 2027               # the benchmark's synth seed: the same subjects and motion split
   first_sequence: 1000000  # the benchmark renders sequences 0..674

@@ -34,18 +34,36 @@ size_t for_each_estimate(
   std::vector<float> input;
   const size_t per_pair = estimator.floats_per_pair();
   size_t done = 0;
+  // A temporal lifter reads each frame's predecessors: a batch goes through in runs of one
+  // sequence's consecutive frames, and a run that does not continue the last starts a history.
+  const bool temporal =
+      estimator.model_config().lifter.enabled && estimator.model_config().lifter.history > 0;
+  std::string last_id;
   while (loader.next(batch)) {
-    input.resize(batch.size() * per_pair);
-    for (size_t b = 0; b < batch.size(); ++b) {
-      const size_t view = per_pair / 2;
-      std::copy(batch[b].images[0].begin(), batch[b].images[0].end(),
-                input.begin() + static_cast<std::ptrdiff_t>(b * per_pair));
-      std::copy(batch[b].images[1].begin(), batch[b].images[1].end(),
-                input.begin() + static_cast<std::ptrdiff_t>(b * per_pair + view));
+    for (size_t first = 0; first < batch.size();) {
+      size_t end = first + 1;
+      if (!temporal) {
+        end = batch.size();
+      } else {
+        while (end < batch.size() && is_next_frame(batch[end - 1].id, batch[end].id))
+          ++end;
+        if (!is_next_frame(last_id, batch[first].id)) estimator.reset_history();
+        last_id = batch[end - 1].id;
+      }
+      input.resize((end - first) * per_pair);
+      for (size_t b = first; b < end; ++b) {
+        const size_t view = per_pair / 2;
+        const size_t at = (b - first) * per_pair;
+        std::copy(batch[b].images[0].begin(), batch[b].images[0].end(),
+                  input.begin() + static_cast<std::ptrdiff_t>(at));
+        std::copy(batch[b].images[1].begin(), batch[b].images[1].end(),
+                  input.begin() + static_cast<std::ptrdiff_t>(at + view));
+      }
+      const auto estimates = estimator.estimate_batch(input.data(), static_cast<int>(end - first));
+      for (size_t b = first; b < end; ++b)
+        fn(batch[b], estimates[b - first]);
+      first = end;
     }
-    const auto estimates = estimator.estimate_batch(input.data(), static_cast<int>(batch.size()));
-    for (size_t b = 0; b < batch.size(); ++b)
-      fn(batch[b], estimates[b]);
     done += batch.size();
     std::cerr << fmt::format("\r{} / {} frames", done, source.size()) << std::flush;
   }
@@ -207,17 +225,26 @@ void SimulatedKeypointPool::produce(int first_sequence, int stride) {
   }
 }
 
-std::vector<KeypointSample> SimulatedKeypointPool::draw(size_t n) {
+std::vector<KeypointSample> SimulatedKeypointPool::draw(size_t n, size_t window) {
   std::vector<KeypointSample> out;
-  out.reserve(n);
+  out.reserve(n * window);
   {
     std::unique_lock<std::mutex> lock(mutex_);
     filled_.wait(lock, [&] { return pool_.size() >= min_fill_ || !failure_.empty(); });
     if (!failure_.empty()) throw std::runtime_error("motion keypoints: " + failure_);
-    for (size_t i = 0; i < n; ++i)
-      out.push_back(pool_[rng_() % pool_.size()]);
+    for (size_t i = 0; i < n; ++i) {
+      // A sequence's frames sit in consecutive slots (the ring may have overwritten the one
+      // before, which the ids tell); its first frame stands in for the frames before it.
+      size_t slot = rng_() % pool_.size();
+      out.push_back(pool_[slot]);
+      for (size_t k = 1; k < window; ++k) {
+        const size_t before = (slot + pool_.size() - 1) % pool_.size();
+        if (is_next_frame(pool_[before].id, pool_[slot].id)) slot = before;
+        out.push_back(pool_[slot]);
+      }
+    }
   }
-  errors_.simulate(out, rng_);
+  errors_.simulate_windows(out, window, rng_);
   return out;
 }
 
@@ -369,6 +396,13 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   mo.check(augmentation.limb_swap >= 0.0 && augmentation.limb_swap <= 1.0, "limb_swap",
            "must lie in [0, 1]");
   root.warn_unknown_keys();
+  if (model.lifter.history > 0 && train_every > 1 &&
+      (config.real_fraction > 0.0 || errors_from_train)) {
+    d.fail("keypoints_every",
+           fmt::format("is {}, but a temporal lifter (model.lifter.history {}) learns from "
+                       "consecutive frames of stage 1: set it to 1",
+                       train_every, model.lifter.history));
+  }
 
   // The cameras of the network inputs, from the dataset's own rig file (what the loader crops).
   const StereoRig rig = load_rig((fs::path(data_root) / "rig.yaml").string());
@@ -442,6 +476,17 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
           "differ by up to {:.2f} degrees)",
           config_file, synth_config, difference * 180.0 / M_PI));
     }
+    // A temporal lifter reads its simulated windows at the motion source's frame interval; the
+    // checkpoint's history_interval_s must say the same, or serving picks other frames.
+    const double frame_interval_s = setup.config.frame_stride / setup.config.fps;
+    if (model.lifter.history > 0 &&
+        std::abs(model.lifter.history_interval_s - frame_interval_s) > 0.01 * frame_interval_s) {
+      throw ConfigError(fmt::format(
+          "{}: model.lifter.history_interval_s is {:.4f} s, but the frames of motion.synth_config "
+          "'{}' are {:.4f} s apart (frame_stride {} at {} fps): set it to that",
+          config_file, model.lifter.history_interval_s, synth_config, frame_interval_s,
+          setup.config.frame_stride, setup.config.fps));
+    }
     auto generator = std::make_unique<sim::SynthGenerator>(
         setup.config, setup.rig, std::move(setup.render[0]), std::move(setup.render[1]),
         static_cast<uint64_t>(synth_seed));
@@ -449,7 +494,7 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
         std::move(generator), std::array<const CameraModel*, 2>{sim_left.get(), sim_right.get()},
         std::move(errors), static_cast<size_t>(pool_size), first_sequence, producers,
         config.seed + 101, augmentation);
-    inputs.simulated = [&pool](size_t n) { return pool->draw(n); };
+    inputs.simulated = [&pool](size_t n, size_t window) { return pool->draw(n, window); };
   }
   const model::LifterTrainSummary summary = model::train_lifter(config, model, inputs, out_dir);
   std::cout << fmt::format("lifter: {} steps, {:.0f} samples/s, best validation MPJPE {:.2f} mm\n",

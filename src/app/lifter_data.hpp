@@ -27,7 +27,9 @@ namespace ego3dpose::app {
 
 // Runs `estimator` over every sample of `source` in order (a prefetching loader, batches of
 // `batch`), calling `fn` for each sample with its estimate; progress on stderr. Returns the
-// number of samples that could not be read (logged and skipped).
+// number of samples that could not be read (logged and skipped). For a temporal lifter each
+// sequence's frames go through in order, its history started afresh where a sequence starts
+// (sample ids "…/frame_N").
 size_t for_each_estimate(
     model::PoseEstimator& estimator, const SampleSource& source, int batch,
     const std::function<void(const StereoSample&, const model::PoseEstimate&)>& fn);
@@ -56,7 +58,9 @@ class SimulatedKeypointPool {
   SimulatedKeypointPool& operator=(const SimulatedKeypointPool&) = delete;
 
   // Blocks until the pool holds at least `min_fill` samples (or is full).
-  std::vector<KeypointSample> draw(size_t n);
+  // `n` windows of `window` consecutive frames of one sequence, current frame first, their errors
+  // copied from consecutive measured frames (KeypointErrorModel::simulate_windows).
+  std::vector<KeypointSample> draw(size_t n, size_t window = 1);
   size_t produced() const { return produced_.load(); }
   double produced_per_second() const;
 

@@ -35,7 +35,8 @@ std::optional<std::string> implausible_pose(const PoseFrame& pose) {
 }
 
 void EstimatorModel::estimate(const float* input, PoseFrame& out) {
-  const model::PoseEstimate e = estimator_.estimate(input);
+  // The capture time orders a temporal lifter's history (PoseEstimator::reset_history).
+  const model::PoseEstimate e = estimator_.estimate(input, false, out.times.capture_ns);
   std::copy_n(e.joints_m.begin(), std::min(e.joints_m.size(), out.joints_m.size()),
               out.joints_m.begin());
   std::copy_n(e.limb_directions.begin(),

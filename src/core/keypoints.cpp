@@ -1,9 +1,11 @@
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
@@ -139,6 +141,45 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size, bool* m
   return KeypointSet(std::move(samples));
 }
 
+namespace {
+
+// Splits "…/frame_N" into its sequence ("…") and N; false for another form.
+bool split_frame_id(const std::string& id, std::string_view& sequence, long& frame) {
+  static constexpr std::string_view kTag = "/frame_";
+  const size_t at = id.rfind(kTag);
+  if (at == std::string::npos || at + kTag.size() >= id.size()) return false;
+  const char* first = id.data() + at + kTag.size();
+  const char* last = id.data() + id.size();
+  const auto [end, error] = std::from_chars(first, last, frame);
+  if (error != std::errc() || end != last) return false;
+  sequence = std::string_view(id).substr(0, at);
+  return true;
+}
+
+}  // namespace
+
+bool is_next_frame(const std::string& earlier, const std::string& later) {
+  std::string_view a, b;
+  long fa = 0, fb = 0;
+  return split_frame_id(earlier, a, fa) && split_frame_id(later, b, fb) && a == b && fb == fa + 1;
+}
+
+std::vector<size_t> history_windows(const KeypointSource& source, int history) {
+  if (history < 0) throw std::invalid_argument("history_windows: history must not be negative");
+  const auto window = static_cast<size_t>(history) + 1;
+  std::vector<size_t> out;
+  out.reserve(source.size() * window);
+  for (size_t i = 0; i < source.size(); ++i) {
+    size_t j = i;
+    out.push_back(i);
+    for (size_t k = 1; k < window; ++k) {
+      if (j > 0 && is_next_frame(source.at(j - 1).id, source.at(j).id)) --j;
+      out.push_back(j);
+    }
+  }
+  return out;
+}
+
 KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int image_size,
                                            int neighbours) {
   if (measured.size() == 0) throw std::invalid_argument("keypoint error model: no samples");
@@ -196,6 +237,7 @@ KeypointErrorModel KeypointErrorModel::fit(const KeypointSource& measured, int i
       frame.pair.back() = static_cast<uint8_t>(pair);
     }
     m.frames_.push_back(std::move(frame));
+    m.previous_.push_back(i > 0 && is_next_frame(measured.at(i - 1).id, s.id) ? i - 1 : i);
     if (neighbours > 0) {
       if (s.pose_local_m.size() != m.pose_dims_) {
         throw std::invalid_argument("keypoint error model: sample '" + s.id + "' has " +
@@ -246,28 +288,48 @@ void KeypointErrorModel::draw(size_t joint, JointViewState state, std::mt19937_6
 }
 
 void KeypointErrorModel::simulate(KeypointSample& sample, std::mt19937_64& rng) const {
-  if (neighbours_ > 0) {
-    std::vector<KeypointSample> one{std::move(sample)};
-    simulate(one, rng);
-    sample = std::move(one.front());
-    return;
-  }
-  simulate_from(frames_[static_cast<size_t>(rng() % frames_.size())], sample, rng);
+  simulate_from(frames_[choose_frames({&sample}, rng).front()], sample, rng);
 }
 
 void KeypointErrorModel::simulate(std::vector<KeypointSample>& samples,
                                   std::mt19937_64& rng) const {
+  simulate_windows(samples, 1, rng);
+}
+
+void KeypointErrorModel::simulate_windows(std::vector<KeypointSample>& samples, size_t window,
+                                          std::mt19937_64& rng) const {
+  if (window == 0 || samples.size() % window != 0) {
+    throw std::invalid_argument("keypoint error model: " + std::to_string(samples.size()) +
+                                " samples are not whole windows of " + std::to_string(window));
+  }
+  std::vector<const KeypointSample*> current;
+  for (size_t i = 0; i < samples.size(); i += window)
+    current.push_back(&samples[i]);
+  const std::vector<size_t> chosen = choose_frames(current, rng);
+  for (size_t w = 0; w < chosen.size(); ++w) {
+    size_t m = chosen[w];
+    for (size_t k = 0; k < window; ++k) {
+      simulate_from(frames_[m], samples[w * window + k], rng);
+      m = previous_[m];
+    }
+  }
+}
+
+std::vector<size_t> KeypointErrorModel::choose_frames(
+    const std::vector<const KeypointSample*>& samples, std::mt19937_64& rng) const {
+  std::vector<size_t> chosen;
+  chosen.reserve(samples.size());
   if (neighbours_ == 0) {
-    for (KeypointSample& s : samples)
-      simulate(s, rng);
-    return;
+    for (size_t i = 0; i < samples.size(); ++i)
+      chosen.push_back(static_cast<size_t>(rng() % frames_.size()));
+    return chosen;
   }
   const auto dims = static_cast<Eigen::Index>(pose_dims_);
   const auto frames = static_cast<Eigen::Index>(frames_.size());
   const auto n = static_cast<Eigen::Index>(samples.size());
   Eigen::MatrixXf queries(dims, n);
   for (Eigen::Index i = 0; i < n; ++i) {
-    const KeypointSample& s = samples[static_cast<size_t>(i)];
+    const KeypointSample& s = *samples[static_cast<size_t>(i)];
     if (s.pose_local_m.size() != pose_dims_) {
       throw std::invalid_argument("keypoint error model: sample '" + s.id + "' has " +
                                   std::to_string(s.pose_local_m.size()) +
@@ -296,9 +358,9 @@ void KeypointErrorModel::simulate(std::vector<KeypointSample>& samples,
         std::push_heap(nearest.begin(), nearest.end());
       }
     }
-    const size_t chosen = nearest[static_cast<size_t>(rng() % nearest.size())].second;
-    simulate_from(frames_[chosen], samples[static_cast<size_t>(i)], rng);
+    chosen.push_back(nearest[static_cast<size_t>(rng() % nearest.size())].second);
   }
+  return chosen;
 }
 
 void KeypointErrorModel::simulate_from(const Frame& frame, KeypointSample& sample,

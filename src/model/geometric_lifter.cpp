@@ -94,7 +94,7 @@ GeometricLifterImpl::GeometricLifterImpl(const LifterConfig& cfg, int64_t heatma
   right_origin = register_buffer("right_origin", torch::zeros({3}));
   pose_mean = register_buffer("pose_mean", torch::zeros({3 * joints}));
   pose_std = register_buffer("pose_std", torch::ones({3 * joints}));
-  const int64_t in = lifter_features_per_joint() * heatmaps;
+  const int64_t in = lifter_features_per_joint() * heatmaps * window();
   for (int k = 0; k < std::max(1, config.members); ++k) {
     members.emplace_back(in, config, 3 * joints);
     if (k > 0) {
@@ -170,6 +170,21 @@ torch::Tensor GeometricLifterImpl::rays(const torch::Tensor& uv) const {
 
 torch::Tensor GeometricLifterImpl::features(const torch::Tensor& uv,
                                             const torch::Tensor& confidence) const {
+  if (uv.dim() == 5) {  // windows (B, T, 2, NH, 2): each frame's features, current frame first
+    const int64_t b = uv.size(0), t = uv.size(1);
+    if (t != window()) {
+      throw std::invalid_argument("lifter: windows of " + std::to_string(t) +
+                                  " frames, the model reads " + std::to_string(window()));
+    }
+    return frame_features(uv.flatten(0, 1), confidence.flatten(0, 1)).view({b, -1});
+  }
+  const torch::Tensor one = frame_features(uv, confidence);
+  // A single frame for a temporal lifter: a still history, as where a stream starts.
+  return window() == 1 ? one : one.repeat({1, window()});
+}
+
+torch::Tensor GeometricLifterImpl::frame_features(const torch::Tensor& uv,
+                                                  const torch::Tensor& confidence) const {
   const torch::Tensor r = rays(uv);
   const torch::Tensor left = r.select(1, 0), right = r.select(1, 1);  // (B, NH, 3)
   const torch::Tensor point = triangulate_midpoint(left, right, right_origin);

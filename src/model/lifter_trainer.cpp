@@ -75,18 +75,21 @@ std::string LifterTrainerConfig::to_json() const {
 namespace {
 
 struct KeypointBatch {
-  torch::Tensor uv;          // (B, 2, NH, 2)
-  torch::Tensor confidence;  // (B, 2, NH)
-  torch::Tensor pose_m;      // (B, J, 3)
+  torch::Tensor uv;          // (B, 2, NH, 2), or windows (B, T, 2, NH, 2)
+  torch::Tensor confidence;  // (B, 2, NH), or (B, T, 2, NH)
+  torch::Tensor pose_m;      // (B, J, 3): each window's current frame
 };
 
-KeypointBatch to_batch(const std::vector<const KeypointSample*>& samples, int64_t nh, int64_t nj) {
-  const auto b = static_cast<int64_t>(samples.size());
+// `samples`: whole windows of `window` frames each, current frame first.
+KeypointBatch to_batch(const std::vector<const KeypointSample*>& samples, size_t window, int64_t nh,
+                       int64_t nj) {
+  const auto b = static_cast<int64_t>(samples.size() / window);
   std::vector<float> uv, conf, pose;
-  uv.reserve(static_cast<size_t>(b * 4 * nh));
-  conf.reserve(static_cast<size_t>(b * 2 * nh));
+  uv.reserve(samples.size() * static_cast<size_t>(4 * nh));
+  conf.reserve(samples.size() * static_cast<size_t>(2 * nh));
   pose.reserve(static_cast<size_t>(b * 3 * nj));
-  for (const KeypointSample* s : samples) {
+  for (size_t i = 0; i < samples.size(); ++i) {
+    const KeypointSample* s = samples[i];
     for (size_t v = 0; v < 2; ++v) {
       if (s->uv[v].size() != static_cast<size_t>(2 * nh) ||
           s->confidence[v].size() != static_cast<size_t>(nh)) {
@@ -97,6 +100,7 @@ KeypointBatch to_batch(const std::vector<const KeypointSample*>& samples, int64_
       uv.insert(uv.end(), s->uv[v].begin(), s->uv[v].end());
       conf.insert(conf.end(), s->confidence[v].begin(), s->confidence[v].end());
     }
+    if (i % window != 0) continue;
     if (s->pose_local_m.size() != static_cast<size_t>(3 * nj)) {
       throw std::invalid_argument(fmt::format("keypoint sample '{}': {} pose values, expected {}",
                                               s->id, s->pose_local_m.size(), 3 * nj));
@@ -104,8 +108,11 @@ KeypointBatch to_batch(const std::vector<const KeypointSample*>& samples, int64_
     pose.insert(pose.end(), s->pose_local_m.begin(), s->pose_local_m.end());
   }
   KeypointBatch batch;
-  batch.uv = torch::tensor(uv).view({b, 2, nh, 2});
-  batch.confidence = torch::tensor(conf).view({b, 2, nh});
+  const auto t = static_cast<int64_t>(window);
+  batch.uv =
+      t == 1 ? torch::tensor(uv).view({b, 2, nh, 2}) : torch::tensor(uv).view({b, t, 2, nh, 2});
+  batch.confidence =
+      t == 1 ? torch::tensor(conf).view({b, 2, nh}) : torch::tensor(conf).view({b, t, 2, nh});
   batch.pose_m = torch::tensor(pose).view({b, nj, 3});
   return batch;
 }
@@ -114,18 +121,23 @@ torch::Tensor mpjpe_m(const torch::Tensor& pred, const torch::Tensor& gt) {
   return (pred - gt).norm(2, 2).mean();
 }
 
-// Each sample's per-joint errors (N×J, mm) of the lifter in eval mode.
+// Each sample's per-joint errors (N×J, mm) of the lifter in eval mode; a temporal lifter reads
+// each sample's window of the samples before it (history_windows).
 std::vector<float> joint_errors_mm(GeometricLifter& lifter, const KeypointSource& source,
                                    int64_t nh, int64_t nj) {
   lifter->eval();
   torch::NoGradGuard no_grad;
+  const auto window = static_cast<size_t>(lifter->window());
+  const std::vector<size_t> windows = history_windows(source, lifter->config.history);
   std::vector<float> out;
   constexpr size_t kBatch = 1024;
   for (size_t first = 0; first < source.size(); first += kBatch) {
     std::vector<const KeypointSample*> samples;
-    for (size_t i = first; i < std::min(source.size(), first + kBatch); ++i)
-      samples.push_back(&source.at(i));
-    const KeypointBatch b = to_batch(samples, nh, nj);
+    for (size_t i = first; i < std::min(source.size(), first + kBatch); ++i) {
+      for (size_t k = 0; k < window; ++k)
+        samples.push_back(&source.at(windows[i * window + k]));
+    }
+    const KeypointBatch b = to_batch(samples, window, nh, nj);
     const torch::Tensor err =
         ((lifter->forward(b.uv, b.confidence) - b.pose_m).norm(2, 2) * 1000.0).contiguous();
     out.insert(out.end(), err.data_ptr<float>(), err.data_ptr<float>() + err.numel());
@@ -228,7 +240,7 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
     };
     const auto n = static_cast<size_t>(config.statistics_samples);
     if (config.real_fraction < 1.0) {
-      for (const KeypointSample& s : inputs.simulated(n))
+      for (const KeypointSample& s : inputs.simulated(n, 1))
         add(s);
     } else {
       for (size_t i = 0; i < std::min(n, inputs.real_train->size()); ++i)
@@ -276,6 +288,9 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
   };
 
   const auto batch = static_cast<size_t>(config.batch_size);
+  const auto window = static_cast<size_t>(lifter->window());
+  const std::vector<size_t> real_windows =
+      want_real ? history_windows(*inputs.real_train, model.lifter.history) : std::vector<size_t>{};
   const size_t n_real =
       want_real
           ? static_cast<size_t>(std::lround(config.real_fraction * static_cast<double>(batch)))
@@ -300,13 +315,16 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
     for (auto& group : adam.param_groups())
       group.options().set_lr(lr);
     std::vector<KeypointSample> simulated;
-    if (n_real < batch) simulated = inputs.simulated(batch - n_real);
+    if (n_real < batch) simulated = inputs.simulated(batch - n_real, window);
     std::vector<const KeypointSample*> samples;
     for (const KeypointSample& s : simulated)
       samples.push_back(&s);
-    for (size_t i = 0; i < n_real; ++i)
-      samples.push_back(&inputs.real_train->at(rng() % inputs.real_train->size()));
-    const KeypointBatch b = to_batch(samples, nh, nj);
+    for (size_t i = 0; i < n_real; ++i) {
+      const size_t current = rng() % inputs.real_train->size();
+      for (size_t k = 0; k < window; ++k)
+        samples.push_back(&inputs.real_train->at(real_windows[current * window + k]));
+    }
+    const KeypointBatch b = to_batch(samples, window, nh, nj);
     lifter->train();
     // Each member learns on its own (the mean of their losses): an ensemble of independent
     // estimates, not one wider network.

@@ -187,6 +187,11 @@ void ModelConfig::load(ConfigReader& reader) {
   g.get("ray_grid", lifter.ray_grid);
   g.check(lifter.ray_grid >= 2, "ray_grid", "must be at least 2");
   g.get("mirror_average", lifter.mirror_average);
+  g.get("history", lifter.history);
+  g.check(lifter.history >= 0 && lifter.history <= 64, "history", "must be in [0, 64]");
+  g.get("history_interval_s", lifter.history_interval_s);
+  g.check(lifter.history_interval_s > 0.0 && lifter.history_interval_s <= 10.0,
+          "history_interval_s", "must be in (0, 10] seconds");
   g.check(!lifter.mirror_average || variant_parts(variant).joint_heatmaps, "mirror_average",
           "averages joint heatmaps; variant '" + to_string(variant) + "' has none");
   g.check(
@@ -256,7 +261,8 @@ std::string ModelConfig::to_json() const {
   j["lifter"] = {{"enabled", lifter.enabled},   {"hidden", lifter.hidden},
                  {"blocks", lifter.blocks},     {"dropout", lifter.dropout},
                  {"members", lifter.members},   {"peak_window", lifter.peak_window},
-                 {"ray_grid", lifter.ray_grid}, {"mirror_average", lifter.mirror_average}};
+                 {"ray_grid", lifter.ray_grid}, {"mirror_average", lifter.mirror_average},
+                 {"history", lifter.history},   {"history_interval_s", lifter.history_interval_s}};
   j["normalisation"] = {{"image_mean", normalisation.image_mean},
                         {"image_std", normalisation.image_std},
                         {"pose_unit_m", normalisation.pose_unit_m}};
@@ -358,7 +364,7 @@ double forward_macs(const ModelConfig& c, bool reconstruct) {
   if (c.lifter.enabled) {
     const double hidden = c.lifter.hidden;
     return m + c.lifter.members *
-                   (lifter_features_per_joint() * nh * hidden +
+                   (lifter_features_per_joint() * nh * (1.0 + c.lifter.history) * hidden +
                     2.0 * c.lifter.blocks * hidden * hidden + hidden * 3 * c.num_joints());
   }
   double pose_in = 0;

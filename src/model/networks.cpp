@@ -589,14 +589,24 @@ torch::Tensor Ego3DPoseNetImpl::mirror_averaged_lift(const torch::Tensor& uv,
     throw std::logic_error("mirror_averaged_lift: call set_mirror_average(true) first");
   }
   torch::Tensor mirrored_uv, mirrored_confidence;
-  mirror_keypoints(uv, confidence, mirrored_heatmaps, config.image_size, mirrored_uv,
-                   mirrored_confidence);
+  // Windows (B, T, …) are mirrored frame by frame.
+  const bool windows = uv.dim() == 5;
+  mirror_keypoints(windows ? uv.flatten(0, 1) : uv, windows ? confidence.flatten(0, 1) : confidence,
+                   mirrored_heatmaps, config.image_size, mirrored_uv, mirrored_confidence);
+  mirrored_uv = mirrored_uv.view(uv.sizes());
+  mirrored_confidence = mirrored_confidence.view(confidence.sizes());
   const int64_t b = uv.size(0);
   const torch::Tensor poses = lifter->forward(torch::cat({uv, mirrored_uv}, 0),
                                               torch::cat({confidence, mirrored_confidence}, 0));
   const torch::Tensor back =
       mirror_pose(poses.narrow(0, b, b), mirrored_joints, lifter->right_origin);
   return 0.5 * (poses.narrow(0, 0, b) + back);
+}
+
+torch::Tensor Ego3DPoseNetImpl::lift(const torch::Tensor& uv, const torch::Tensor& confidence) {
+  const torch::Tensor pose = config.lifter.mirror_average ? mirror_averaged_lift(uv, confidence)
+                                                          : lifter->forward(uv, confidence);
+  return pose / config.normalisation.pose_unit_m;
 }
 
 Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch::Tensor& right,
@@ -606,13 +616,7 @@ Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch
   if (lifter) {
     heatmap_keypoints(out.joint_heatmaps, config.image_size, config.lifter.peak_window,
                       out.keypoints_uv, out.keypoint_confidence);
-    if (config.lifter.mirror_average) {
-      out.stage2.pose = mirror_averaged_lift(out.keypoints_uv, out.keypoint_confidence) /
-                        config.normalisation.pose_unit_m;
-    } else {
-      out.stage2.pose = lifter->forward(out.keypoints_uv, out.keypoint_confidence) /
-                        config.normalisation.pose_unit_m;
-    }
+    out.stage2.pose = lift(out.keypoints_uv, out.keypoint_confidence);
     return out;
   }
   out.stage2 = autoencoder->forward(out.joint_heatmaps, out.pe_heatmaps, reconstruct);

@@ -33,14 +33,95 @@ void PoseEstimatorConfig::load(ConfigReader& reader) {
   }
 }
 
+std::vector<size_t> history_slots(const std::vector<int64_t>& times_ns, int history,
+                                  int64_t interval_ns) {
+  if (times_ns.empty()) throw std::invalid_argument("history_slots: no current frame");
+  std::vector<size_t> slots{times_ns.size() - 1};
+  const int64_t now = times_ns.back();
+  for (int k = 1; k <= history; ++k) {
+    const int64_t target = now - k * interval_ns;
+    size_t best = slots.back();
+    int64_t best_gap = std::llabs(times_ns[best] - target);
+    for (size_t i = slots.back(); i-- > 0;) {
+      const int64_t gap = std::llabs(times_ns[i] - target);
+      if (gap < best_gap) {
+        best = i;
+        best_gap = gap;
+      }
+      if (times_ns[i] < target) break;  // older frames are only farther
+    }
+    slots.push_back(2 * best_gap <= interval_ns ? best : slots.back());
+  }
+  return slots;
+}
+
 struct PoseEstimator::Impl {
   PoseEstimatorConfig config;
   CheckpointInfo info;
   Ego3DPoseNet net{nullptr};
   torch::Device device{torch::kCPU};
   std::vector<Limb> limbs;
+  // A temporal lifter's earlier frames: capture times and keypoints ((2, NH, 2), (2, NH)).
+  std::vector<int64_t> history_ns;
+  std::vector<torch::Tensor> history_uv, history_confidence;
+  bool warned_slow_frames = false;
 
-  std::vector<PoseEstimate> run(const float* data, int batch, bool with_heatmaps) {
+  int history() const { return net->lifter ? info.model.lifter.history : 0; }
+
+  // A temporal lifter's pose for the batch's keypoints, each pair after the history and the
+  // pairs before it in the batch; `capture_ns` (may be null): the pairs' capture times.
+  torch::Tensor lift_with_history(const torch::Tensor& uv, const torch::Tensor& confidence,
+                                  const int64_t* capture_ns) {
+    const int h = history();
+    const auto interval =
+        static_cast<int64_t>(std::llround(info.model.lifter.history_interval_s * 1e9));
+    std::vector<torch::Tensor> window_uv, window_confidence;
+    for (int64_t b = 0; b < uv.size(0); ++b) {
+      const int64_t now = capture_ns != nullptr ? capture_ns[b]
+                          : history_ns.empty()  ? 0
+                                                : history_ns.back() + interval;
+      if (!history_ns.empty() && now <= history_ns.back()) reset();
+      const int64_t gap = history_ns.empty() ? 0 : now - history_ns.back();
+      if (2 * gap > 3 * interval && 2 * gap <= (2 * h + 1) * interval && !warned_slow_frames) {
+        // Slower frames than the lifter was trained on leave slots without a frame of their own
+        // (a longer gap, such as a camera replugged, starts a new history instead).
+        log::get("model")->warn(
+            "'{}': frames arrive {:.0f} ms apart, but its temporal lifter reads frames {:.0f} ms "
+            "apart; the slots between repeat the frame after them, which costs accuracy",
+            config.checkpoint, 1e-6 * static_cast<double>(gap),
+            1e-6 * static_cast<double>(interval));
+        warned_slow_frames = true;
+      }
+      history_ns.push_back(now);
+      history_uv.push_back(uv[b]);
+      history_confidence.push_back(confidence[b]);
+      // What no slot can reach any more: older than the window and half an interval.
+      size_t stale = 0;
+      while (2 * (now - history_ns[stale]) > (2 * h + 1) * interval)
+        ++stale;
+      const auto drop = static_cast<std::ptrdiff_t>(stale);
+      history_ns.erase(history_ns.begin(), history_ns.begin() + drop);
+      history_uv.erase(history_uv.begin(), history_uv.begin() + drop);
+      history_confidence.erase(history_confidence.begin(), history_confidence.begin() + drop);
+      std::vector<torch::Tensor> frames_uv, frames_confidence;
+      for (size_t slot : history_slots(history_ns, h, interval)) {
+        frames_uv.push_back(history_uv[slot]);
+        frames_confidence.push_back(history_confidence[slot]);
+      }
+      window_uv.push_back(torch::stack(frames_uv));
+      window_confidence.push_back(torch::stack(frames_confidence));
+    }
+    return net->lift(torch::stack(window_uv), torch::stack(window_confidence));
+  }
+
+  void reset() {
+    history_ns.clear();
+    history_uv.clear();
+    history_confidence.clear();
+  }
+
+  std::vector<PoseEstimate> run(const float* data, int batch, bool with_heatmaps,
+                                const int64_t* capture_ns = nullptr) {
     c10::InferenceMode inference;
     const int64_t s = info.model.image_size;
     // from_blob does not copy; the tensor is used only inside this call, while `data` lives.
@@ -51,6 +132,9 @@ struct PoseEstimator::Impl {
     torch::Tensor left = pairs.select(1, 0).to(device).contiguous(format);
     torch::Tensor right = pairs.select(1, 1).to(device).contiguous(format);
     Ego3DPoseOutput out = net->forward(left, right, /*reconstruct=*/false);
+    if (history() > 0) {
+      out.stage2.pose = lift_with_history(out.keypoints_uv, out.keypoint_confidence, capture_ns);
+    }
 
     const double unit = info.model.normalisation.pose_unit_m;
     torch::Tensor pose =
@@ -179,6 +263,7 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
   std::vector<float> zeros(floats_per_pair(), 0.0F);
   for (int i = 0; i < config.warmup_runs; ++i)
     (void)impl_->run(zeros.data(), 1, false);
+  impl_->reset();
   log::get("model")->info(
       "loaded '{}' (preset {}, variant {}, stage {}, revision {}) on {} with {} "
       "threads{}",
@@ -210,8 +295,13 @@ size_t PoseEstimator::floats_per_pair() const {
   return 2 * 3 * s * s;
 }
 
-PoseEstimate PoseEstimator::estimate(const float* stereo_chw, bool with_heatmaps) {
-  return impl_->run(stereo_chw, 1, with_heatmaps).front();
+PoseEstimate PoseEstimator::estimate(const float* stereo_chw, bool with_heatmaps,
+                                     std::optional<int64_t> capture_ns) {
+  return impl_->run(stereo_chw, 1, with_heatmaps, capture_ns ? &*capture_ns : nullptr).front();
+}
+
+void PoseEstimator::reset_history() {
+  impl_->reset();
 }
 
 std::vector<PoseEstimate> PoseEstimator::estimate_batch(const float* stereo_chw, int batch,

@@ -235,6 +235,58 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
       EXPECT_NE(what.find(key), std::string::npos) << what;
     }
   }
+
+  // A temporal lifter learns from windows of consecutive frames, simulated and real, which
+  // every-2nd-frame keypoints do not have.
+  try {
+    test::run_subcommand(add_train_command,
+                         {"train", "--config", config, "--data", data.file("data"), "--out",
+                          dir.file("bad"), "--set", "model.lifter.history=2"});
+    FAIL() << "a temporal lifter accepted every 2nd frame's keypoints";
+  } catch (const ConfigError& error) {
+    const std::string what = error.what();
+    EXPECT_NE(what.find("keypoints_every"), std::string::npos) << what;
+  }
+  const std::vector<std::string> temporal_args = {"train",
+                                                  "--config",
+                                                  config,
+                                                  "--data",
+                                                  data.file("data"),
+                                                  "--out",
+                                                  dir.file("temporal"),
+                                                  "--set",
+                                                  "model.lifter.history=2",
+                                                  "--set",
+                                                  "data.keypoints_every=1",
+                                                  "--set",
+                                                  "data.extra_train_keypoints=[]"};
+  // Its frames are the motion source's frame_stride / fps apart, and the checkpoint must say so.
+  try {
+    std::vector<std::string> args = temporal_args;
+    args.insert(args.end(), {"--set", "model.lifter.history_interval_s=0.1"});
+    test::run_subcommand(add_train_command, args);
+    FAIL() << "a history interval other than the motion source's accepted";
+  } catch (const ConfigError& error) {
+    const std::string what = error.what();
+    EXPECT_NE(what.find("history_interval_s"), std::string::npos) << what;
+    EXPECT_NE(what.find("0.0667"), std::string::npos) << what;
+  }
+  test::run_subcommand(add_train_command, temporal_args);
+  std::ifstream temporal_log(dir.file("temporal/loss_log.jsonl"));
+  std::vector<double> temporal_mm;
+  for (std::string line; std::getline(temporal_log, line);) {
+    const auto j = nlohmann::json::parse(line);
+    if (j.contains("validation_mpjpe_mm")) temporal_mm.push_back(j["validation_mpjpe_mm"]);
+  }
+  ASSERT_EQ(temporal_mm.size(), 3U);
+  EXPECT_LT(temporal_mm.back(), 0.8 * temporal_mm.front());
+  ec.checkpoint = dir.file("temporal/model.ckpt");
+  model::PoseEstimator temporal(ec);
+  EXPECT_EQ(temporal.model_config().lifter.history, 2);
+  for (int frame = 0; frame < 3; ++frame) {
+    for (float v : temporal.estimate(input.data()).joints_m)
+      EXPECT_TRUE(std::isfinite(v));
+  }
 }
 
 TEST(LifterTraining, AConfigWithoutTheLifterOrDataIsRefusedNamingTheKey) {

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -230,6 +231,59 @@ TEST(KeypointErrorModel, ChoosingFramesByPoseNeedsPosesOfOneSize) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find(short_pose.id), std::string::npos) << e.what();
   }
+}
+
+TEST(KeypointSequences, FramesFollowEachOtherWithinTheirSequenceOnly) {
+  EXPECT_TRUE(is_next_frame("a/s/frame_1", "a/s/frame_2"));
+  EXPECT_TRUE(is_next_frame("a/s/frame_9", "a/s/frame_10"));
+  EXPECT_FALSE(is_next_frame("a/s/frame_2", "a/s/frame_1"));  // backwards
+  EXPECT_FALSE(is_next_frame("a/s/frame_1", "a/s/frame_3"));  // a gap
+  EXPECT_FALSE(is_next_frame("a/s/frame_1", "a/t/frame_2"));  // another sequence
+  EXPECT_FALSE(is_next_frame("a/s/frame_x", "a/s/frame_1"));
+  EXPECT_FALSE(is_next_frame("", "a/s/frame_0"));
+  EXPECT_FALSE(is_next_frame("a/s/frame_1", "a/s/frame_2b"));
+}
+
+TEST(KeypointSequences, WindowsHoldEachFramesPredecessorsAndRepeatASequencesFirstFrame) {
+  std::vector<KeypointSample> samples;
+  for (const char* id :
+       {"a/frame_0", "a/frame_1", "a/frame_2", "b/frame_0", "b/frame_1", "c/frame_5"}) {
+    samples.push_back(make_sample(0.0F, JointViewState::kVisible));
+    samples.back().id = id;
+  }
+  const KeypointSet set(samples);
+  EXPECT_EQ(history_windows(set, 2), (std::vector<size_t>{0, 0, 0, 1, 0, 0, 2, 1, 0,  //
+                                                          3, 3, 3, 4, 3, 3, 5, 5, 5}));
+  EXPECT_EQ(history_windows(set, 0), (std::vector<size_t>{0, 1, 2, 3, 4, 5}));
+  EXPECT_THROW(history_windows(set, -1), std::invalid_argument);
+}
+
+TEST(KeypointErrorModel, AWindowCopiesTheErrorsOfConsecutiveMeasuredFrames) {
+  // Measured frame i of one sequence is 0.5·i px off: a window's errors must be those of
+  // frames m, m − 1, m − 2 (stage 1's errors persist from frame to frame), the first frame
+  // standing in for those before it.
+  std::vector<KeypointSample> measured;
+  for (int i = 0; i < 30; ++i) {
+    measured.push_back(make_sample(0.5F * static_cast<float>(i), JointViewState::kVisible));
+    measured.back().id = "m/frame_" + std::to_string(i);
+  }
+  const KeypointErrorModel model = KeypointErrorModel::fit(KeypointSet(measured), 256);
+  std::mt19937_64 rng(11);
+  std::set<float> currents;
+  for (int trial = 0; trial < 40; ++trial) {
+    std::vector<KeypointSample> window(3, make_sample(0.0F, JointViewState::kVisible));
+    model.simulate_windows(window, 3, rng);
+    const float current = window[0].uv[0][0] - window[0].gt_uv[0][0];
+    currents.insert(current);
+    for (size_t k = 1; k < 3; ++k) {
+      const float expected = std::max(0.0F, current - 0.5F * static_cast<float>(k));
+      EXPECT_FLOAT_EQ(window[k].uv[0][0] - window[k].gt_uv[0][0], expected) << "frame " << k;
+      EXPECT_FLOAT_EQ(window[k].uv[1][4] - window[k].gt_uv[1][4], expected) << "frame " << k;
+    }
+  }
+  EXPECT_GT(currents.size(), 10U);  // windows start at many measured frames
+  std::vector<KeypointSample> ragged(4, make_sample(0.0F, JointViewState::kVisible));
+  EXPECT_THROW(model.simulate_windows(ragged, 3, rng), std::invalid_argument);
 }
 
 }  // namespace

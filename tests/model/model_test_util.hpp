@@ -23,6 +23,15 @@ inline ModelConfig tiny_config(Variant variant = Variant::kFull) {
   return c;
 }
 
+// The tiny model with a small geometric lifter on top.
+inline ModelConfig tiny_lifter_config() {
+  ModelConfig config = tiny_config(Variant::kFull);
+  config.lifter.enabled = true;
+  config.lifter.hidden = 32;
+  config.lifter.ray_grid = 17;
+  return config;
+}
+
 // An untrained autoencoder gives the mean pose for every input (its pose decoder's last layer
 // starts at zero); a random last layer makes the pose depend on the input, as a trained one's does.
 inline void randomise_pose_output(Ego3DAutoencoder& autoencoder) {

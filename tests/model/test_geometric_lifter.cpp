@@ -99,14 +99,7 @@ TEST(HeatmapKeypoints, ReadsSubpixelTargetsBackAtTheirJoints) {
   EXPECT_GT(snapped_worst, 2.0);
 }
 
-// The tiny model with a small geometric lifter on top.
-ModelConfig tiny_lifter_config() {
-  ModelConfig config = test_util::tiny_config(Variant::kFull);
-  config.lifter.enabled = true;
-  config.lifter.hidden = 32;
-  config.lifter.ray_grid = 17;
-  return config;
-}
+using test_util::tiny_lifter_config;
 
 // Saves a lifter model's checkpoint in `dir` and loads it back.
 Ego3DPoseNet save_and_load(Ego3DPoseNet& net, const ModelConfig& config, const test::TempDir& dir,
@@ -242,6 +235,50 @@ TEST(GeometricLifter, AnEnsembleAveragesItsMembersAndKeepsThemInItsCheckpoint) {
   lifter->train();
   const std::vector<torch::Tensor> noisy = lifter->forward_members_standardised(uv, confidence);
   EXPECT_FALSE(torch::allclose(noisy[0], lifter->forward_members_standardised(uv, confidence)[0]));
+}
+
+TEST(GeometricLifter, ATemporalLifterReadsItsWindowAndTakesOneFrameAsAStillHistory) {
+  ModelConfig config = tiny_lifter_config();
+  config.lifter.history = 2;
+  config.normalisation.pose_unit_m = 1.0;
+  torch::manual_seed(6);
+  Ego3DPoseNet net(config);
+  GeometricLifter& lifter = net->lifter;
+  ASSERT_EQ(lifter->window(), 3);
+  const KannalaBrandtCamera cam = fisheye();
+  lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, left_from_right(), 17));
+  {
+    torch::NoGradGuard no_grad;
+    lifter->members.front()->output->weight.normal_(0.0, 0.05);
+  }
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const int64_t nh = config.num_heatmaps();
+  const torch::Tensor uv = 10.0 + 40.0 * torch::rand({4, 2, nh, 2});
+  const torch::Tensor confidence = torch::rand({4, 2, nh});
+  const torch::Tensor still_uv = uv.unsqueeze(1).repeat({1, 3, 1, 1, 1});
+  const torch::Tensor still_confidence = confidence.unsqueeze(1).repeat({1, 3, 1, 1});
+  const torch::Tensor one = lifter->forward(uv, confidence);
+  EXPECT_TRUE(torch::allclose(lifter->forward(still_uv, still_confidence), one, 1e-5, 1e-6));
+  // The earlier frames count: the same current frame after a moving history gives another pose.
+  torch::Tensor moving_uv = still_uv.clone();
+  moving_uv.narrow(1, 1, 2).add_(5.0);
+  EXPECT_FALSE(torch::allclose(lifter->forward(moving_uv, still_confidence), one, 1e-3, 1e-4));
+  EXPECT_THROW(lifter->forward(still_uv.narrow(1, 0, 2), still_confidence.narrow(1, 0, 2)),
+               std::invalid_argument);
+  // Mirror averaging mirrors every frame of a window.
+  net->set_mirror_average(true);
+  EXPECT_TRUE(torch::allclose(net->lift(still_uv, still_confidence), net->lift(uv, confidence),
+                              1e-5, 1e-6));
+
+  test::TempDir dir;
+  CheckpointInfo read_info;
+  Ego3DPoseNet loaded = save_and_load(net, config, dir, read_info);
+  EXPECT_EQ(read_info.model.lifter.history, 2);
+  EXPECT_DOUBLE_EQ(read_info.model.lifter.history_interval_s, config.lifter.history_interval_s);
+  loaded->eval();
+  EXPECT_TRUE(torch::allclose(loaded->lifter->forward(moving_uv, still_confidence),
+                              lifter->forward(moving_uv, still_confidence), 1e-5, 1e-6));
 }
 
 TEST(LifterGeometry, MirrorAsymmetryIsZeroForAMirroredPairAndTheYawOtherwise) {

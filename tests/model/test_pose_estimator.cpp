@@ -153,6 +153,78 @@ TEST(PoseEstimator, VariantWithoutLimbPathDerivesDirectionsFromJoints) {
     EXPECT_NEAR(e.limb_directions[static_cast<size_t>(k)], d[k] / n, 1e-4F);
 }
 
+TEST(PoseEstimator, HistorySlotsTakeTheFrameNearestEachSlotsTimeOrRepeatAcrossAGap) {
+  constexpr int64_t kMs = 1000000;
+  const int64_t interval = 66666667;  // 15 Hz slots over a 30 Hz camera
+  EXPECT_EQ(history_slots({0, 33 * kMs, 67 * kMs, 100 * kMs, 133 * kMs}, 2, interval),
+            (std::vector<size_t>{4, 2, 0}));
+  // A 25 Hz camera: the nearest frames, 13 ms from the slots' times.
+  EXPECT_EQ(history_slots({0, 40 * kMs, 80 * kMs, 120 * kMs, 160 * kMs}, 2, interval),
+            (std::vector<size_t>{4, 2, 1}));
+  // Half a second without frames: the current frame stands in for the missing ones.
+  EXPECT_EQ(history_slots({0, 500 * kMs}, 2, interval), (std::vector<size_t>{1, 1, 1}));
+  EXPECT_EQ(history_slots({7}, 3, interval), (std::vector<size_t>{0, 0, 0, 0}));
+  EXPECT_THROW(history_slots({}, 1, interval), std::invalid_argument);
+}
+
+// A temporal lifter's estimator remembers the frames before: consecutive calls, a batch, and
+// capture times give the same windows; a gap, time going backwards or reset_history() start a
+// still history as a fresh estimator has.
+TEST(PoseEstimator, ATemporalLifterReadsTheFramesBeforeAndStartsAgainAfterAReset) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("ego3dpose_pe_" + std::to_string(::getpid()) + "temporal");
+  fs::create_directories(dir);
+  ModelConfig model = test_util::tiny_lifter_config();
+  model.lifter.history = 2;
+  torch::manual_seed(8);
+  Ego3DPoseNet net(model);
+  {
+    torch::NoGradGuard no_grad;
+    net->lifter->members.front()->output->weight.normal_(0.0, 0.5);
+  }
+  CheckpointInfo info;
+  info.model = model;
+  info.stage = "lifter";
+  const std::string path = (dir / "m.ckpt").string();
+  save_model(path, info, net);
+  PoseEstimatorConfig config;
+  config.checkpoint = path;
+  config.threads = 1;
+  config.channels_last = false;
+  const std::vector<float> data = random_pairs(2, 64, 9);
+  const float* a = data.data();
+  auto fresh = [&](const float* pair) { return PoseEstimator(config).estimate(pair).joints_m; };
+  const std::vector<float> a_alone = fresh(a);
+
+  PoseEstimator estimator(config);
+  const float* b = a + estimator.floats_per_pair();
+  EXPECT_EQ(estimator.estimate(a).joints_m, a_alone);  // the warm-up left no history
+  const std::vector<float> b_after_a = estimator.estimate(b).joints_m;
+  const std::vector<float> b_alone = fresh(b);
+  EXPECT_NE(b_after_a, b_alone);
+  estimator.reset_history();
+  EXPECT_EQ(estimator.estimate(b).joints_m, b_alone);
+
+  // A batch's pairs follow one another.
+  PoseEstimator batched(config);
+  const std::vector<PoseEstimate> both = batched.estimate_batch(data.data(), 2);
+  for (size_t i = 0; i < b_after_a.size(); ++i)
+    EXPECT_NEAR(both[1].joints_m[i], b_after_a[i], 1e-5F);
+
+  // Capture times: one slot apart reads the earlier frame; a gap or time going backwards does not.
+  const auto interval = static_cast<int64_t>(std::llround(model.lifter.history_interval_s * 1e9));
+  PoseEstimator timed(config);
+  (void)timed.estimate(a, false, 0);
+  const std::vector<float> b_timed = timed.estimate(b, false, interval).joints_m;
+  for (size_t i = 0; i < b_after_a.size(); ++i)
+    EXPECT_NEAR(b_timed[i], b_after_a[i], 1e-5F);
+  (void)timed.estimate(a, false, 2 * interval);
+  EXPECT_EQ(timed.estimate(b, false, 10 * interval).joints_m, b_alone);
+  (void)timed.estimate(a, false, 11 * interval);
+  EXPECT_EQ(timed.estimate(b, false, 0).joints_m, b_alone);
+  fs::remove_all(dir);
+}
+
 TEST(PoseEstimator, BadCheckpointIsRejected) {
   PoseEstimatorConfig config;
   config.checkpoint = "/nonexistent/model.ckpt";

@@ -71,6 +71,16 @@ void write_keypoint_file(const std::string& path, const std::vector<KeypointSamp
 KeypointSet read_keypoint_file(const std::string& path, int* image_size = nullptr,
                                bool* mirror_averaged = nullptr);
 
+// Sequences of samples (a temporal lifter's windows, docs/model.md "Temporal lifting"). Sample ids
+// end in "/frame_N", N the frame's place in its sequence: whether `later` is the frame right
+// after `earlier` in the same sequence.
+bool is_next_frame(const std::string& earlier, const std::string& later);
+// For every sample of `source`, whose samples are a split's frames in order, the indices of its
+// window: itself, then its `history` predecessors, nearest first (N × (history + 1) indices).
+// Where a sequence starts, its first frame stands in for the frames before it, as at the start of
+// a live stream.
+std::vector<size_t> history_windows(const KeypointSource& source, int history);
+
 // An empirical model of stage 1's 2D errors: for every heatmap joint and ground-truth state, the
 // measured (prediction − truth, peak value) pairs of a validation split (for joints out of view,
 // where the truth has no pixel, the predicted pixel itself). Simulating draws, per joint, both
@@ -106,6 +116,12 @@ class KeypointErrorModel {
   void simulate(KeypointSample& sample, std::mt19937_64& rng) const;
   // The same for many samples; the nearest-pose search is one matrix product for all of them.
   void simulate(std::vector<KeypointSample>& samples, std::mt19937_64& rng) const;
+  // Windows of consecutive frames, `window` samples each, current frame first (history_windows'
+  // order): each window copies the errors of consecutive measured frames (the measured samples'
+  // ids tell their sequences), so that stage 1's errors persist from frame to frame as they do.
+  // The measured frame of a window's current frame is chosen as simulate() chooses.
+  void simulate_windows(std::vector<KeypointSample>& samples, size_t window,
+                        std::mt19937_64& rng) const;
 
   int neighbours() const { return neighbours_; }
 
@@ -124,6 +140,7 @@ class KeypointErrorModel {
     std::vector<uint8_t> pair;  // 3·left state + right state; 255 = unusable
   };
   std::vector<Frame> frames_;
+  std::vector<size_t> previous_;  // per measured frame: the one before it (itself at a start)
   // Choosing frames by pose: the measured poses (pose_dims_ × frames, column-major) and their
   // squared norms.
   int neighbours_ = 0;
@@ -131,6 +148,9 @@ class KeypointErrorModel {
   std::vector<float> poses_;
   std::vector<float> pose_norms_;
   void draw(size_t joint, JointViewState state, std::mt19937_64& rng, Entry& out) const;
+  // The measured frame each sample copies (at random, or one of its nearest poses).
+  std::vector<size_t> choose_frames(const std::vector<const KeypointSample*>& samples,
+                                    std::mt19937_64& rng) const;
   void simulate_from(const Frame& frame, KeypointSample& sample, std::mt19937_64& rng) const;
   int image_size_ = 0;
 };

@@ -49,12 +49,14 @@ struct LifterTrainerConfig {
   std::string to_json() const;
 };
 
-// Returns `n` simulated samples with uv and confidence filled.
-using SimulatedKeypoints = std::function<std::vector<KeypointSample>(size_t n)>;
+// Returns `n` simulated windows of `window` consecutive frames each (n × window samples, each
+// window's current frame first, history_windows' order) with uv and confidence filled.
+using SimulatedKeypoints = std::function<std::vector<KeypointSample>(size_t n, size_t window)>;
 
 struct LifterTrainInputs {
   std::string base_checkpoint;  // trained stage 1 (any variant with joint heatmaps)
   LifterGeometry geometry;      // the cameras of the network inputs the data was made with
+  // A split's frames in order (a temporal lifter reads each frame's predecessors).
   const KeypointSource* real_train = nullptr;
   const KeypointSource* validation = nullptr;
   SimulatedKeypoints simulated;  // may be empty when real_fraction is 1

@@ -106,6 +106,11 @@ struct LifterConfig {
   // its own mirror image (docs/model.md "Mirror averaging"); twice stage 1's cost. A lifter
   // trained on such keypoints has it on in its checkpoint.
   bool mirror_average = false;
+  // Temporal lifting (docs/model.md "Temporal lifting"): besides the current frame's keypoints,
+  // the lifter reads those of `history` earlier frames, `history_interval_s` apart (the frame
+  // interval of its training sequences). 0: one frame at a time.
+  int history = 0;
+  double history_interval_s = 1.0 / 15.0;
 };
 
 struct ModelConfig {

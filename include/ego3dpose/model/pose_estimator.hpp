@@ -5,6 +5,7 @@
 // Thread contract: thread-bound. One thread at a time may call estimate*(); libtorch's intra-op
 // thread count is process-wide and is set from the config at construction.
 
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
@@ -61,6 +62,14 @@ struct PoseEstimate {
   std::vector<float> pe_heatmaps;
 };
 
+// The frames a temporal lifter reads: for slot k = 0…history, an index into `times_ns` (stored
+// capture times, ascending, the last one the current frame's) of the frame nearest
+// now − k·interval_ns, never newer than the previous slot's; a slot with no frame within half an
+// interval of its time repeats the slot before it (a still history, as where a stream starts or
+// after a gap).
+std::vector<size_t> history_slots(const std::vector<int64_t>& times_ns, int history,
+                                  int64_t interval_ns);
+
 class PoseEstimator {
  public:
   // Loads the checkpoint (CheckpointError on a bad file), moves it to the device, sets the
@@ -83,10 +92,20 @@ class PoseEstimator {
   size_t floats_per_pair() const;
 
   // One pair: `stereo_chw` holds floats_per_pair() floats as preprocessing writes them.
-  PoseEstimate estimate(const float* stereo_chw, bool with_heatmaps = false);
+  // `capture_ns`: the pair's capture time, for a temporal lifter (below).
+  PoseEstimate estimate(const float* stereo_chw, bool with_heatmaps = false,
+                        std::optional<int64_t> capture_ns = std::nullopt);
   // `batch` pairs, back to back.
   std::vector<PoseEstimate> estimate_batch(const float* stereo_chw, int batch,
                                            bool with_heatmaps = false);
+
+  // A temporal lifter (model.lifter.history > 0; docs/model.md "Temporal lifting") also reads
+  // earlier frames' keypoints: every estimate*() call adds its pairs to the estimator's history.
+  // With capture times, each earlier slot takes the stored frame nearest its time
+  // (history_slots); without (and within a batch) consecutive pairs count as
+  // model.lifter.history_interval_s apart. Time going backwards starts a new history, and so
+  // does reset_history() (a new sequence, a restarted replay).
+  void reset_history();
 
  private:
   struct Impl;

@@ -51,8 +51,15 @@ struct GeometricLifterImpl : torch::nn::Module {
 
   // Rays (B, 2, NH, 3) in the left camera's frame for pixels (B, 2, NH, 2).
   torch::Tensor rays(const torch::Tensor& uv) const;
-  // The network's inputs (B, NH · lifter_features_per_joint()).
+  // One frame's features (B, NH · lifter_features_per_joint()).
+  torch::Tensor frame_features(const torch::Tensor& uv, const torch::Tensor& confidence) const;
+  // The network's inputs (B, window() · NH · lifter_features_per_joint()). Keypoints are one
+  // frame's, uv (B, 2, NH, 2) and confidence (B, 2, NH), or windows of window() frames, current
+  // frame first: (B, T, 2, NH, 2) and (B, T, 2, NH). A temporal lifter given one frame reads it
+  // as a still history. Every method below that takes keypoints takes either form.
   torch::Tensor features(const torch::Tensor& uv, const torch::Tensor& confidence) const;
+  // Frames the lifter reads: the current one and config.history earlier ones.
+  int64_t window() const { return 1 + config.history; }
   // Standardised output (B, J·3), the mean of the members'; `pose_m` turns it into metres.
   torch::Tensor forward_standardised(const torch::Tensor& uv, const torch::Tensor& confidence);
   // Every member's standardised output (training: each member has its own loss).

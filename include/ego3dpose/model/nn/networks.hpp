@@ -267,6 +267,10 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   // The lifter's pose (B, J, 3) averaged over the keypoints and those of the pair's mirror image,
   // the second pose mirrored back (config.lifter.mirror_average).
   torch::Tensor mirror_averaged_lift(const torch::Tensor& uv, const torch::Tensor& confidence);
+  // The lifter's pose (B, J, 3) in pose units, mirror-averaged when configured: forward()'s stage
+  // 2. One frame's keypoints or windows of frames (GeometricLifterImpl::features); forward() gives
+  // a temporal lifter the current frame alone (a still history), PoseEstimator its real history.
+  torch::Tensor lift(const torch::Tensor& uv, const torch::Tensor& confidence);
   // Switches config.lifter.mirror_average (PoseEstimatorConfig's override); on, it pairs the
   // skeleton's left and right joints once, and throws std::invalid_argument for a variant
   // without joint heatmaps or a skeleton whose joints do not pair up.
