@@ -10,9 +10,10 @@
 # 2. stage 1 from the 2026-12-17 model's stage-1 weights (INIT, below) with
 #    config/train/stage1-stream.yaml, 6,400 steps on frames rendered as it trains (the
 #    benchmark's config and seed, sequences beyond the rendered ones);
-# 3. the lifter (config/train/lifter.yaml: simulated keypoints with pose augmentation, chosen on
-#    stage 1's mirror-averaged keypoints of the validation split: docs/model.md "Mirror
-#    averaging") on the new stage 1; 4. eval on validation and test.
+# 3. the temporal lifter (config/train/lifter.yaml: windows of 9 consecutive frames, simulated
+#    keypoints with pose augmentation and stage 1's keypoints of every training frame, chosen on
+#    stage 1's mirror-averaged keypoints of the validation split: docs/model.md "Temporal
+#    lifting", "Mirror averaging") on the new stage 1; 4. eval on validation and test.
 # The starting weights are the 2026-12-17 model's (stage 1 of the benchmark's `full` run of
 # 2026-12-12), taken from git history (commit 759336b), or INIT=FILE.
 set -euo pipefail

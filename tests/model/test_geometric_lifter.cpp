@@ -193,16 +193,22 @@ TEST(GeometricLifter, StartsAtTheMeanPoseAndSurvivesACheckpoint) {
   EXPECT_TRUE(torch::allclose(loaded->forward(left, right).stage2.pose, out.stage2.pose));
 }
 
+// A seeded tiny lifter model in metres, its lifter given the benchmark-like geometry.
+Ego3DPoseNet seeded_lifter_net(ModelConfig& config, uint64_t seed) {
+  config.normalisation.pose_unit_m = 1.0;
+  torch::manual_seed(seed);
+  Ego3DPoseNet net(config);
+  const KannalaBrandtCamera cam = fisheye();
+  net->lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, left_from_right(), 17));
+  return net;
+}
+
 TEST(GeometricLifter, AnEnsembleAveragesItsMembersAndKeepsThemInItsCheckpoint) {
   ModelConfig config = tiny_lifter_config();
   config.lifter.members = 3;
-  config.normalisation.pose_unit_m = 1.0;
-  torch::manual_seed(4);
-  Ego3DPoseNet net(config);
+  Ego3DPoseNet net = seeded_lifter_net(config, 4);
   GeometricLifter& lifter = net->lifter;
   ASSERT_EQ(lifter->members.size(), 3U);
-  const KannalaBrandtCamera cam = fisheye();
-  lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, left_from_right(), 17));
   {
     torch::NoGradGuard no_grad;
     for (LifterMlp& member : lifter->members)
@@ -240,13 +246,9 @@ TEST(GeometricLifter, AnEnsembleAveragesItsMembersAndKeepsThemInItsCheckpoint) {
 TEST(GeometricLifter, ATemporalLifterReadsItsWindowAndTakesOneFrameAsAStillHistory) {
   ModelConfig config = tiny_lifter_config();
   config.lifter.history = 2;
-  config.normalisation.pose_unit_m = 1.0;
-  torch::manual_seed(6);
-  Ego3DPoseNet net(config);
+  Ego3DPoseNet net = seeded_lifter_net(config, 6);
   GeometricLifter& lifter = net->lifter;
   ASSERT_EQ(lifter->window(), 3);
-  const KannalaBrandtCamera cam = fisheye();
-  lifter->set_geometry(LifterGeometry::from_cameras(cam, cam, left_from_right(), 17));
   {
     torch::NoGradGuard no_grad;
     lifter->members.front()->output->weight.normal_(0.0, 0.05);
