@@ -131,9 +131,16 @@ struct PoseEstimator::Impl {
         config.channels_last ? at::MemoryFormat::ChannelsLast : at::MemoryFormat::Contiguous;
     torch::Tensor left = pairs.select(1, 0).to(device).contiguous(format);
     torch::Tensor right = pairs.select(1, 1).to(device).contiguous(format);
-    Ego3DPoseOutput out = net->forward(left, right, /*reconstruct=*/false);
+    Ego3DPoseOutput out;
     if (history() > 0) {
+      // Stage 1 as forward() runs it; the lifter then reads the history instead of forward()'s
+      // still one.
+      net->stage1(left, right, out.joint_heatmaps, out.pe_heatmaps);
+      heatmap_keypoints(out.joint_heatmaps, s, info.model.lifter.peak_window, out.keypoints_uv,
+                        out.keypoint_confidence);
       out.stage2.pose = lift_with_history(out.keypoints_uv, out.keypoint_confidence, capture_ns);
+    } else {
+      out = net->forward(left, right, /*reconstruct=*/false);
     }
 
     const double unit = info.model.normalisation.pose_unit_m;

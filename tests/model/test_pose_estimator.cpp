@@ -195,6 +195,18 @@ TEST(PoseEstimator, ATemporalLifterReadsTheFramesBeforeAndStartsAgainAfterAReset
   const float* a = data.data();
   auto fresh = [&](const float* pair) { return PoseEstimator(config).estimate(pair).joints_m; };
   const std::vector<float> a_alone = fresh(a);
+  {
+    // A stream's first frame reads a still history: the network's own forward() pose.
+    net->eval();
+    torch::NoGradGuard no_grad;
+    const torch::Tensor pair = torch::from_blob(const_cast<float*>(a), {1, 2, 3, 64, 64});
+    const torch::Tensor direct =
+        net->forward(pair.select(1, 0), pair.select(1, 1)).stage2.pose.flatten() *
+        model.normalisation.pose_unit_m;
+    ASSERT_EQ(a_alone.size(), static_cast<size_t>(direct.numel()));
+    for (size_t i = 0; i < a_alone.size(); ++i)
+      EXPECT_NEAR(a_alone[i], direct[static_cast<int64_t>(i)].item<float>(), 1e-5F);
+  }
 
   PoseEstimator estimator(config);
   const float* b = a + estimator.floats_per_pair();
