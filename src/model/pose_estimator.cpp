@@ -64,7 +64,9 @@ struct PoseEstimator::Impl {
   // A temporal lifter's earlier frames: capture times and keypoints ((2, NH, 2), (2, NH)).
   std::vector<int64_t> history_ns;
   std::vector<torch::Tensor> history_uv, history_confidence;
+  int slow_frames_in_a_row = 0;
   bool warned_slow_frames = false;
+  static constexpr int kSlowFramesToWarn = 10;
 
   int history() const { return net->lifter ? info.model.lifter.history : 0; }
 
@@ -82,9 +84,10 @@ struct PoseEstimator::Impl {
                                                 : history_ns.back() + interval;
       if (!history_ns.empty() && now <= history_ns.back()) reset();
       const int64_t gap = history_ns.empty() ? 0 : now - history_ns.back();
-      if (2 * gap > 3 * interval && 2 * gap <= (2 * h + 1) * interval && !warned_slow_frames) {
-        // Slower frames than the lifter was trained on leave slots without a frame of their own
-        // (a longer gap, such as a camera replugged, starts a new history instead).
+      // Slower frames than the lifter was trained on leave slots without a frame of their own.
+      // One late frame (a camera hiccup) is not that: only a run of them is reported.
+      slow_frames_in_a_row = 2 * gap > 3 * interval ? slow_frames_in_a_row + 1 : 0;
+      if (slow_frames_in_a_row == kSlowFramesToWarn && !warned_slow_frames) {
         log::get("model")->warn(
             "'{}': frames arrive {:.0f} ms apart, but its temporal lifter reads frames {:.0f} ms "
             "apart; the slots between repeat the frame after them, which costs accuracy",
