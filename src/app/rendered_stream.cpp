@@ -108,7 +108,12 @@ std::pair<int, size_t> RenderedStreamSource::choose(size_t index, sim::Sequence*
         fmt::format("rendered stream: sample {} is beyond its {} samples", index, size()));
   }
   const int base = options_.first_sequence + static_cast<int>(index) * kCandidates;
-  for (int k = 0; k < kCandidates; ++k) {
+  // Past its own candidates (none in the training split: about once in 50,000 samples for the
+  // benchmark's split) a sample takes the next training sequence after them, which a later
+  // sample may show too; only a nearly empty training split runs out.
+  const int last = static_cast<int>(
+      std::min<int64_t>(INT_MAX, static_cast<int64_t>(base) + kSearchLimit) - base);
+  for (int k = 0; k < last; ++k) {
     if (generator_->sequence_split(base + k) != sim::Split::kTrain) continue;
     const auto frames = static_cast<uint64_t>(generator_->config().frames_per_sequence);
     size_t frame = static_cast<size_t>(mix(index) % frames);
@@ -121,7 +126,7 @@ std::pair<int, size_t> RenderedStreamSource::choose(size_t index, sim::Sequence*
   throw std::runtime_error(fmt::format(
       "rendered stream: none of sequences {}..{} is in the training split (does the synth "
       "config leave any motions and subjects for training?)",
-      base, base + kCandidates - 1));
+      base, base + last - 1));
 }
 
 StereoSample RenderedStreamSource::load(size_t index) const {

@@ -45,15 +45,17 @@ class RenderedStreamSource final : public SampleSource {
   StereoSample load(size_t index) const override;
 
   // The sequence index and frame that sample `index` renders. Throws std::runtime_error when
-  // none of the sequences reserved for it is a training sequence (a config whose training split
-  // is nearly empty).
+  // none of the kSearchLimit sequences from its first on is a training sequence (a config whose
+  // training split is nearly empty).
   std::pair<int, size_t> frame_of(size_t index) const;
   const sim::SynthGenerator& generator() const { return *generator_; }
   // The models of the rendered images (what the loader crops with).
   const CameraModel& camera(int eye) const { return generator_->render_camera(eye); }
 
-  // Sequences reserved per sample: the first of them in the training split is taken.
+  // Sequences reserved per sample: the first of them in the training split is taken; where none
+  // is, the first training sequence among the kSearchLimit from the sample's first on.
   static constexpr int kCandidates = 8;
+  static constexpr int kSearchLimit = 1024;
 
   // A frame's hard joints (RenderedStreamOptions::hard_pose_weight) from its ground truth.
   static int hard_joints(const KeypointSample& frame);

@@ -118,6 +118,32 @@ TEST(RenderedStream, EverySampleIsAFrameOfItsOwnTrainingSequence) {
   EXPECT_EQ(frames.size(), 3U);  // every frame of a sequence gets drawn
 }
 
+TEST(RenderedStream, ASampleWithoutATrainingCandidateTakesTheNextTrainingSequence) {
+  // About one sample in 50,000 has none of its 8 candidates in the training split; a long
+  // streamed run used to stop there.
+  const RenderedStreamSource stream(stream_options(1000), {});
+  const auto is_train = [&](int sequence) {
+    return stream.generator().sequence_split(sequence) == sim::Split::kTrain;
+  };
+  constexpr int k = RenderedStreamSource::kCandidates;
+  size_t index = 0;
+  for (;; ++index) {
+    ASSERT_LT(index, size_t{2'000'000}) << "no sample without a training candidate";
+    const int base = 1000 + static_cast<int>(index) * k;
+    bool any = false;
+    for (int c = 0; c < k && !any; ++c)
+      any = is_train(base + c);
+    if (!any) break;
+  }
+  const int base = 1000 + static_cast<int>(index) * k;
+  const auto [sequence, frame] = stream.frame_of(index);
+  EXPECT_GE(sequence, base + k);
+  EXPECT_TRUE(is_train(sequence)) << sequence;
+  for (int s = base + k; s < sequence; ++s)
+    EXPECT_FALSE(is_train(s)) << s;  // the first training sequence after the candidates
+  EXPECT_LT(frame, 3U);
+}
+
 TEST(RenderedStream, HardPoseWeightDrawsTheFramesWithHardJointsMoreOften) {
   // Sequences of 20 frames, so that their frames differ in what the cameras see.
   const test::TempDir dir;
