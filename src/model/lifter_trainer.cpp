@@ -117,6 +117,13 @@ KeypointBatch to_batch(const std::vector<const KeypointSample*>& samples, size_t
   return batch;
 }
 
+// Appends sample `current`'s window (history_windows' indices, `window` per sample) to `out`.
+void append_window(const KeypointSource& source, const std::vector<size_t>& windows, size_t window,
+                   size_t current, std::vector<const KeypointSample*>& out) {
+  for (size_t k = 0; k < window; ++k)
+    out.push_back(&source.at(windows[current * window + k]));
+}
+
 torch::Tensor mpjpe_m(const torch::Tensor& pred, const torch::Tensor& gt) {
   return (pred - gt).norm(2, 2).mean();
 }
@@ -133,10 +140,8 @@ std::vector<float> joint_errors_mm(GeometricLifter& lifter, const KeypointSource
   constexpr size_t kBatch = 1024;
   for (size_t first = 0; first < source.size(); first += kBatch) {
     std::vector<const KeypointSample*> samples;
-    for (size_t i = first; i < std::min(source.size(), first + kBatch); ++i) {
-      for (size_t k = 0; k < window; ++k)
-        samples.push_back(&source.at(windows[i * window + k]));
-    }
+    for (size_t i = first; i < std::min(source.size(), first + kBatch); ++i)
+      append_window(source, windows, window, i, samples);
     const KeypointBatch b = to_batch(samples, window, nh, nj);
     const torch::Tensor err =
         ((lifter->forward(b.uv, b.confidence) - b.pose_m).norm(2, 2) * 1000.0).contiguous();
@@ -319,11 +324,9 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
     std::vector<const KeypointSample*> samples;
     for (const KeypointSample& s : simulated)
       samples.push_back(&s);
-    for (size_t i = 0; i < n_real; ++i) {
-      const size_t current = rng() % inputs.real_train->size();
-      for (size_t k = 0; k < window; ++k)
-        samples.push_back(&inputs.real_train->at(real_windows[current * window + k]));
-    }
+    for (size_t i = 0; i < n_real; ++i)
+      append_window(*inputs.real_train, real_windows, window, rng() % inputs.real_train->size(),
+                    samples);
     const KeypointBatch b = to_batch(samples, window, nh, nj);
     lifter->train();
     // Each member learns on its own (the mean of their losses): an ensemble of independent
