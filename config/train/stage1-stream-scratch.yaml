@@ -1,11 +1,12 @@
-# Stage 1 trained from scratch on the never-repeating stream of rendered frames alone (data.stream,
-# as config/train/stage1-stream.yaml), in one warm-up and cosine schedule: the recipe this would
-# replace spends 92 minutes on the 2026-12-12 two-stage run (its stage 2 discarded) and 64 on a
-# streamed continuation (docs/results.md, "Next steps"). 16,000 steps of batch 16 at the stream's
-# 27-36 samples/s are about 2 h 30 min of both cores, more than one session, so the run resumes
-# from RUN/last.ckpt after each 1,600-step epoch:
+# The shipped model's stage 1 (scripts/train_shipped_model.sh, docs/model-card.md): trained from
+# scratch on the never-repeating stream of rendered frames alone (data.stream, as
+# config/train/stage1-stream.yaml), in one warm-up and cosine schedule. It replaced a stage 1 that
+# took 92 minutes of a 2026-12-12 two-stage run and 64 of a streamed continuation. 16,000 steps
+# of batch 16 took 2 h 1 min of both cores at 34-37 samples/s (2 libtorch threads, one rendering
+# loader thread); the run writes RUN/last.ckpt after each 1,600-step epoch, and the same command
+# resumes from it:
 #   build/bin/ego3dpose train --config config/train/stage1-stream-scratch.yaml --data BENCHMARK \
-#     --out RUN        (run the same command again to resume)
+#     --out RUN
 model:
   preset: lite
   variant: full
