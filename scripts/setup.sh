@@ -19,6 +19,9 @@ packages=(
   libtorch-dev libopencv-dev libeigen3-dev libspdlog-dev libfmt-dev libboost-dev
   libgtest-dev libgmock-dev libbenchmark-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
   libturbojpeg0-dev
+  # Gloo's headers: c10d's ProcessGroupGloo (data-parallel training, src/model/data_parallel.cpp)
+  # includes them; libtorch already links the library
+  libgloo-dev
   # HDF5 (serial): EgoCap's training annotations (Ego_pose_stereo_cleaned.hdf5, src/data)
   libhdf5-dev
   # (no libsystemd: the sd_notify protocol is one datagram, implemented in src/pipeline; no

@@ -24,6 +24,8 @@ ego3dpose_test(model_test_checkpoint_format SOURCES model/test_checkpoint_format
   DEPS ego3dpose::model_format LABELS model)
 if(TARGET ego3dpose_model_train)
   ego3dpose_test_dir(model ego3dpose::model_train)
+  # The data-parallel helpers are internal to src/model (they include libtorch).
+  target_include_directories(model_test_data_parallel PRIVATE ${PROJECT_SOURCE_DIR}/src/model)
 endif()
 # The pipeline and the pose server together: the daemon's threads (ThreadSanitizer in CI).
 if(TARGET pipeline_test_pipeline_with_server)
@@ -41,6 +43,14 @@ if(TARGET ego3dpose_cli_lib)
   endforeach()
   target_link_libraries(app_test_daemon_faults PRIVATE ego3dpose::capture_emulator)
   ego3dpose_test_dir(app ego3dpose_cli_lib)
+endif()
+
+# Data-parallel training starts the real CLI's workers (train --nproc).
+if(TARGET app_test_train_data_parallel)
+  add_dependencies(app_test_train_data_parallel ego3dpose)
+  target_compile_definitions(app_test_train_data_parallel PRIVATE
+    EGO3DPOSE_CLI="$<TARGET_FILE:ego3dpose>")
+  set_tests_properties(app_test_train_data_parallel PROPERTIES TIMEOUT 300)
 endif()
 
 # The daemon's end-to-end tests start the real binary.

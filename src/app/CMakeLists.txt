@@ -13,7 +13,7 @@ target_compile_definitions(ego3dpose_serving PRIVATE EGO3DPOSE_VERSION="${PROJEC
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/chart.cpp ${CMAKE_CURRENT_SOURCE_DIR}/synth_setup.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/lifter_data.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/rendered_stream.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/rendered_stream.cpp ${CMAKE_CURRENT_SOURCE_DIR}/worker_launcher.cpp)
 add_library(ego3dpose_cli_lib STATIC ${cli_sources})
 target_link_libraries(ego3dpose_cli_lib PUBLIC ego3dpose_serving ego3dpose::model_train
   ego3dpose::capture_emulator)  # `ego3dpose soak` drives the daemon on the emulated kernel

@@ -13,6 +13,10 @@
 // (config/train/lifter.yaml, app/lifter_data.hpp). Committed configs name no machine's folders:
 // `--data DIR` sets data.root (and kind dataset);
 // `--set` overrides any key after that.
+//
+// Data-parallel (docs/training.md): `--nproc N` starts N local workers of this same command
+// (worker_launcher.hpp); a worker, or a process started by torchrun or srun, finds its place in
+// the environment (core/distributed_env.hpp) and trains its share of every global batch.
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -24,6 +28,7 @@
 #include <fmt/format.h>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/distributed_env.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/data/loader.hpp>
@@ -35,6 +40,7 @@
 #include "lifter_data.hpp"
 #include "rendered_stream.hpp"
 #include "synth_setup.hpp"
+#include "worker_launcher.hpp"
 
 namespace ego3dpose::app {
 
@@ -45,7 +51,30 @@ struct TrainArgs {
   std::string out;
   std::string data;              // --data: data.root, data.kind dataset
   std::vector<std::string> set;  // --set KEY=VALUE, after --data
+  int nproc = 1;                 // --nproc: local data-parallel workers
 };
+
+// --nproc N: this command again in N workers, without --nproc.
+void launch_local_workers(const TrainArgs& args) {
+  if (DistributedEnv::from_process_environment().distributed()) {
+    throw std::invalid_argument(
+        "--nproc in a process that is already a data-parallel worker (RANK and WORLD_SIZE are "
+        "set): use one or the other");
+  }
+  std::vector<std::string> worker_args{"train", "--config", args.config, "--out", args.out};
+  if (!args.data.empty()) {
+    worker_args.insert(worker_args.end(), {"--data", args.data});
+  }
+  for (const std::string& s : args.set)
+    worker_args.insert(worker_args.end(), {"--set", s});
+  const LaunchResult result = launch_workers(this_executable(), worker_args, args.nproc);
+  if (result.code != 0) {
+    throw std::runtime_error(
+        fmt::format("train --nproc {}: a worker failed (exit status {}); "
+                    "run the same command again to resume from {}/last.ckpt",
+                    args.nproc, result.code, args.out));
+  }
+}
 
 // How frames become samples for this model (the dataset's and the stream's alike).
 data::SourceOptions sample_options(const model::ModelConfig& model) {
@@ -149,6 +178,10 @@ std::unique_ptr<SampleSource> make_stream(ConfigReader& data, const std::string&
 }
 
 void run_train(const TrainArgs& args) {
+  if (args.nproc > 1) {
+    launch_local_workers(args);
+    return;
+  }
   ConfigReader::Overrides overrides;
   if (!args.data.empty()) {
     overrides.emplace_back("data.kind", "dataset");
@@ -163,12 +196,19 @@ void run_train(const TrainArgs& args) {
     ConfigReader t = root.child("train");
     t.get("stages", stages);
     if (stages == "lifter") {
+      if (DistributedEnv::from_process_environment().distributed()) {
+        t.fail("stages",
+               "lifter trains in one process (minutes on one core): run it without "
+               "--nproc, torchrun or srun");
+      }
       run_lifter_training(root, args.config, args.out);
       return;
     }
   }
   model::TrainerConfig config;
   config.load(root);
+  config.distributed = DistributedEnv::from_process_environment();
+  const bool reports = config.distributed.is_rank0();  // the other workers stay quiet
   // As the lifter's stage does (lifter_data.cpp): weights named relative to the config file.
   config.init_checkpoint = resolve_config_path(args.config, config.init_checkpoint);
   config.resnet_weights = resolve_config_path(args.config, config.resnet_weights);
@@ -179,18 +219,20 @@ void run_train(const TrainArgs& args) {
   std::unique_ptr<SampleSource> validation = make_source(data, "validation", config.model);
   if (!train) root.fail("data", "names an empty training set");
   root.warn_unknown_keys();
-  std::cout << "config:\n" << config.to_json() << "\n";
+  if (reports) std::cout << "config:\n" << config.to_json() << "\n";
   model::Trainer trainer(config, *train, validation.get(), args.out);
   const model::TrainSummary summary = trainer.run();
-  std::cout << fmt::format("stage 1: {} steps, stage 2: {} steps, final loss {:.5g}\n",
-                           summary.stage1_steps, summary.stage2_steps, summary.final_loss);
+  if (reports) {
+    std::cout << fmt::format("stage 1: {} steps, stage 2: {} steps, final loss {:.5g}\n",
+                             summary.stage1_steps, summary.stage2_steps, summary.final_loss);
+  }
   // After stage 1 alone there is no trained pose path to score (and a lifter variant's stage 2
   // is not even built): the heatmap validation is in the log.
   if (validation && summary.stage2_steps > 0) {
-    std::cout << fmt::format("validation MPJPE {:.2f} mm\n",
-                             trainer.evaluate_mpjpe_mm(*validation));
+    const double mpjpe = trainer.evaluate_mpjpe_mm(*validation);  // every worker scores a share
+    if (reports) std::cout << fmt::format("validation MPJPE {:.2f} mm\n", mpjpe);
   }
-  std::cout << "model: " << summary.model_path << "\n";
+  if (reports) std::cout << "model: " << summary.model_path << "\n";
 }
 
 }  // namespace
@@ -205,6 +247,10 @@ void add_train_command(CLI::App& app) {
   cmd->add_option("--data", args->data, "Training data set (sets data.root, data.kind dataset)")
       ->check(CLI::ExistingDirectory);
   add_set_option(*cmd, args->set);
+  cmd->add_option("--nproc", args->nproc,
+                  "Data-parallel: start this many local worker processes (train.batch_size is "
+                  "the global batch, train.threads each worker's)")
+      ->check(CLI::Range(1, 1024));
   cmd->callback([args] { run_train(*args); });
 }
 

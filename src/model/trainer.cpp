@@ -27,6 +27,7 @@
 #include <ego3dpose/model/nn/networks.hpp>
 #include <ego3dpose/model/trainer.hpp>
 
+#include "data_parallel.hpp"
 #include "training_batches.hpp"
 
 namespace ego3dpose::model {
@@ -157,6 +158,11 @@ void TrainerConfig::load(ConfigReader& reader) {
   }
   t.get("threads", threads);
   t.check(threads >= 1, "threads", "must be at least 1");
+  t.get("batch_split", batch_split);
+  t.check(batch_split >= 1 && batch_size % batch_split == 0, "batch_split",
+          "must be at least 1 and divide train.batch_size");
+  t.get("distributed_timeout_s", distributed_timeout_s);
+  t.check(distributed_timeout_s > 0.0, "distributed_timeout_s", "must be positive");
   t.get("loader_threads", loader_threads);
   t.check(loader_threads >= 0, "loader_threads", "must not be negative");
   t.get("log_every", log_every);
@@ -204,6 +210,8 @@ std::string TrainerConfig::to_json() const {
                 {"seed", seed},
                 {"device", device},
                 {"threads", threads},
+                {"batch_split", batch_split},
+                {"distributed_timeout_s", distributed_timeout_s},
                 {"loader_threads", loader_threads},
                 {"log_every", log_every},
                 {"resume", resume},
@@ -248,6 +256,7 @@ struct Trainer::Impl {
   std::vector<int> parents;
   torch::Device device{torch::kCPU};
   Ego3DPoseNet net{nullptr};
+  std::unique_ptr<DataParallel> dp;  // set in a data-parallel run
   std::ofstream loss_log;
   std::shared_ptr<spdlog::logger> log = log::get("model");
   double best_mpjpe_mm = std::numeric_limits<double>::infinity();
@@ -308,7 +317,7 @@ struct Trainer::Impl {
     return params;
   }
 
-  LossTerms stage1_step(const Batch& b, torch::optim::Optimizer& opt) {
+  LossTerms stage1_batch_loss(const Batch& b) {
     net->train();
     torch::Tensor joint, pe;
     net->heatmaps(b.left, b.right, joint, pe);
@@ -320,9 +329,6 @@ struct Trainer::Impl {
     };
     if (joint.defined()) add(joint_heatmap_loss(joint, b.joint_gt, weights));
     if (pe.defined()) add(pe_heatmap_loss(pe, b.pe_gt, b.pixel_lengths, weights));
-    opt.zero_grad();
-    all.total.backward();
-    opt.step();
     return all;
   }
 
@@ -376,18 +382,58 @@ struct Trainer::Impl {
     }
   }
 
-  LossTerms stage2_step(const Batch& b, torch::optim::Optimizer& opt) {
+  LossTerms stage2_batch_loss(const Batch& b) {
     set_stage2_modes();
     AutoencoderOutput out;
-    LossTerms terms = stage2_forward(b, out);
+    return stage2_forward(b, out);
+  }
+
+  using LossFn = std::function<LossTerms(const Batch&)>;
+
+  // One optimiser step on this worker's share of a global batch: the gradients of its
+  // batch_split micro-batches add up, then (data-parallel) are averaged over the workers.
+  // Returns the loss terms' mean over the micro-batches and the workers, detached, so that
+  // every worker logs, checks and decides (auto-restart, a non-finite loss) on the same figures.
+  LossTerms optimiser_step(torch::optim::Optimizer& opt, BatchPrefetcher& batches,
+                           const LossFn& loss, GradientAverager* averager) {
     opt.zero_grad();
-    terms.total.backward();
+    std::vector<torch::Tensor> sums;  // total, then each term
+    LossTerms mean;
+    for (int m = 0; m < config.batch_split; ++m) {
+      const Batch b = to_batch(batches.next());
+      const LossTerms terms = loss(b);
+      (terms.total / config.batch_split).backward();
+      if (m == 0) {
+        mean.terms = terms.terms;
+        sums.push_back(terms.total.detach().clone());
+        for (const auto& t : terms.terms)
+          sums.push_back(t.value.detach().clone());
+      } else {
+        sums[0] += terms.total.detach();
+        for (size_t i = 0; i < terms.terms.size(); ++i)
+          sums[i + 1] += terms.terms[i].value.detach();
+      }
+    }
+    if (averager != nullptr) averager->finish();
     opt.step();
-    return terms;
+    torch::Tensor packed = torch::stack(sums).to(torch::kCPU) / config.batch_split;
+    if (dp) dp->average({packed});
+    mean.total = packed[0];
+    for (size_t i = 0; i < mean.terms.size(); ++i)
+      mean.terms[i].value = packed[static_cast<int64_t>(i) + 1];
+    return mean;
+  }
+
+  // Rank 0's BatchNorm running statistics (and other buffers) in every replica: training
+  // updates each worker's from its own share, so they drift apart; evaluation and the saved
+  // model use rank 0's.
+  void share_buffers() {
+    if (dp) dp->broadcast(net->buffers());
   }
 
   void write_log(const std::string& stage, int epoch, int64_t step, double lr, double rate,
                  const LossTerms& terms) {
+    if (!writes_files()) return;
     nlohmann::json j;
     j["stage"] = stage;
     j["epoch"] = epoch;
@@ -401,8 +447,12 @@ struct Trainer::Impl {
     loss_log.flush();
   }
 
+  // Rank 0 writes every file of a data-parallel run; the other workers' replicas are the same.
+  bool writes_files() const { return !dp || dp->rank() == 0; }
+
   void save_progress(const std::string& path, const std::string& stage, int epoch, int64_t step,
                      bool complete, const torch::optim::Optimizer* opt) {
+    if (!writes_files()) return;
     CheckpointInfo info;
     info.model = config.model;
     info.stage = stage;
@@ -419,10 +469,9 @@ struct Trainer::Impl {
   }
 
   // Runs epochs start_epoch+1..epochs of one stage. Returns the steps done in the stage.
-  int64_t run_stage(
-      const std::string& stage, const StageSchedule& schedule, torch::optim::Optimizer& opt,
-      int start_epoch, int64_t start_step,
-      const std::function<LossTerms(const Batch&, torch::optim::Optimizer&)>& step_fn) {
+  int64_t run_stage(const std::string& stage, const StageSchedule& schedule,
+                    torch::optim::Optimizer& opt, int start_epoch, int64_t start_step,
+                    const LossFn& loss) {
     const size_t n = train.epoch_size();
     // A stream's epochs take successive blocks of its indices; a fixed set reshuffles all of it.
     const bool streaming = n < train.size();
@@ -432,6 +481,25 @@ struct Trainer::Impl {
           "training set has {} samples, fewer than train.batch_size {}", n, batch_size));
     }
     const int64_t steps_per_epoch = static_cast<int64_t>(n / batch_size);  // drop_last
+    const int world = dp ? dp->world_size() : 1;
+    const int rank = dp ? dp->rank() : 0;
+    const auto micro_batches = static_cast<size_t>(world * config.batch_split);
+    if (batch_size % micro_batches != 0) {
+      throw std::invalid_argument(fmt::format(
+          "train.batch_size {} does not split into {} worker(s) x train.batch_split {}: make it "
+          "a multiple of {}",
+          batch_size, world, config.batch_split, micro_batches));
+    }
+    const size_t micro_batch = batch_size / micro_batches;
+    std::unique_ptr<GradientAverager> averager;
+    if (dp) {
+      std::vector<torch::Tensor> trained;
+      for (auto& group : opt.param_groups()) {
+        for (auto& p : group.params())
+          trained.push_back(p);
+      }
+      averager = std::make_unique<GradientAverager>(*dp, std::move(trained));
+    }
     int64_t total = steps_per_epoch * schedule.epochs();
     if (schedule.max_steps > 0) total = std::min(total, schedule.max_steps);
     int64_t step = start_step;
@@ -457,10 +525,17 @@ struct Trainer::Impl {
           index += block;
       }
       const int64_t steps_this_epoch = std::min(steps_per_epoch, total - step);
+      // This worker's micro-batches, step by step: its share of each global batch, split.
       std::vector<std::vector<size_t>> epoch_batches;
       for (int64_t s = 0; s < steps_this_epoch; ++s) {
         const auto first = order.begin() + static_cast<std::ptrdiff_t>(s * config.batch_size);
-        epoch_batches.emplace_back(first, first + static_cast<std::ptrdiff_t>(batch_size));
+        const std::vector<size_t> share =
+            rank_share(std::vector<size_t>(first, first + static_cast<std::ptrdiff_t>(batch_size)),
+                       rank, world);
+        for (size_t m = 0; m < share.size(); m += micro_batch) {
+          const auto part = share.begin() + static_cast<std::ptrdiff_t>(m);
+          epoch_batches.emplace_back(part, part + static_cast<std::ptrdiff_t>(micro_batch));
+        }
       }
       BatchPrefetcher batches = prefetch(train, std::move(epoch_batches));
       for (int64_t s = 0; s < steps_this_epoch; ++s) {
@@ -468,8 +543,7 @@ struct Trainer::Impl {
         const double lr = schedule.lr * schedule.multiplier(epoch, step, total);
         for (auto& group : opt.param_groups())
           group.options().set_lr(lr);
-        const Batch b = to_batch(batches.next());
-        const LossTerms terms = step_fn(b, opt);
+        const LossTerms terms = optimiser_step(opt, batches, loss, averager.get());
         ++step;
         ++steps_this_run;
         last_loss = terms.total.item<double>();
@@ -503,11 +577,17 @@ struct Trainer::Impl {
           for (const auto& t : terms.terms) {
             line += fmt::format(" {} {:.4g}", t.name, t.value.item<double>());
           }
+          if (averager) {
+            // The gradient all-reduce's time after backward: what data parallelism costs.
+            line += fmt::format(" allreduce_wait {:.1f}%",
+                                100.0 * averager->waited_seconds() / std::max(elapsed, 1e-9));
+          }
           log->info("{}", line);
           write_log(stage, epoch, step, lr, rate, terms);
         }
       }
       const bool complete = epoch == schedule.epochs() || step >= total;
+      share_buffers();
       if (stage == "stage1" && validation != nullptr && validation->size() > 0) {
         // The released selection key: per-sample mean of MSE_L + MSE_R (normalised for Net_P).
         const double mse = evaluate_heatmaps(*validation);
@@ -533,14 +613,25 @@ struct Trainer::Impl {
     return step;
   }
 
+  // The evaluation batches over 0..n-1 this worker scores: every world_size-th of them (all of
+  // them in one process); the workers' sums add up to the whole set's.
+  std::vector<std::vector<size_t>> evaluation_batches(size_t n) const {
+    auto all = sequential_batches(n, static_cast<size_t>(config.batch_size));
+    if (!dp) return all;
+    std::vector<std::vector<size_t>> mine;
+    for (size_t k = static_cast<size_t>(dp->rank()); k < all.size();
+         k += static_cast<size_t>(dp->world_size()))
+      mine.push_back(std::move(all[k]));
+    return mine;
+  }
+
   double evaluate_heatmaps(const SampleSource& source) {
     net->eval();
     torch::NoGradGuard no_grad;
     LossWeights unit;  // weights 1: the plain MSE sums
     double sum = 0.0;
     const size_t n = source.size();
-    BatchPrefetcher batches =
-        prefetch(source, sequential_batches(n, static_cast<size_t>(config.batch_size)));
+    BatchPrefetcher batches = prefetch(source, evaluation_batches(n));
     for (size_t k = 0; k < batches.size(); ++k) {
       const Batch b = to_batch(batches.next());
       torch::Tensor joint, pe;
@@ -553,6 +644,7 @@ struct Trainer::Impl {
       }
       sum += batch_loss * static_cast<double>(b.left.size(0));
     }
+    if (dp) sum = dp->sum(sum);
     return n == 0 ? 0.0 : sum / static_cast<double>(n);
   }
 
@@ -561,8 +653,7 @@ struct Trainer::Impl {
     torch::NoGradGuard no_grad;
     double sum = 0.0;
     const size_t n = source.size();
-    BatchPrefetcher batches =
-        prefetch(source, sequential_batches(n, static_cast<size_t>(config.batch_size)));
+    BatchPrefetcher batches = prefetch(source, evaluation_batches(n));
     for (size_t k = 0; k < batches.size(); ++k) {
       const Batch b = to_batch(batches.next());
       torch::Tensor joint, pe;
@@ -572,6 +663,7 @@ struct Trainer::Impl {
       torch::Tensor err = (pose - b.pose_cm).norm(2, 2).mean(1);
       sum += err.sum().item<double>() * config.model.normalisation.pose_unit_m * 1000.0;
     }
+    if (dp) sum = dp->sum(sum);
     return n == 0 ? 0.0 : sum / static_cast<double>(n);
   }
 
@@ -653,9 +745,23 @@ struct Trainer::Impl {
 
   TrainSummary run() {
     torch::set_num_threads(config.threads);
+    if (config.distributed.distributed()) {
+      if (device.type() != torch::kCPU) {
+        throw std::invalid_argument(fmt::format(
+            "train.device {}: data-parallel training runs on CPUs (Gloo); this libtorch has "
+            "no NCCL group",
+            config.device));
+      }
+      // One worker reports; the others speak only of trouble.
+      if (!config.distributed.is_rank0()) log->set_level(spdlog::level::warn);
+      dp = std::make_unique<DataParallel>(
+          config.distributed,
+          std::chrono::milliseconds(static_cast<int64_t>(config.distributed_timeout_s * 1000.0)));
+    }
     fs::create_directories(out_dir);
     build_network();
-    write_file_atomically((out_dir / "config.json").string(), config.to_json() + "\n");
+    if (writes_files())
+      write_file_atomically((out_dir / "config.json").string(), config.to_json() + "\n");
 
     // Resume state.
     std::string resumed_stage;
@@ -677,9 +783,13 @@ struct Trainer::Impl {
       log->info("resuming from '{}': {} epoch {} step {}{}", last.string(), resumed_stage,
                 resumed_epoch, resumed_step, resumed_complete ? " (complete)" : "");
     }
-    loss_log.open(out_dir / "loss_log.jsonl", std::ios::app);
-    if (!loss_log)
-      throw std::runtime_error((out_dir / "loss_log.jsonl").string() + ": cannot open");
+    // Replicas start equal: rank 0's weights (initialised or resumed) everywhere.
+    if (dp) dp->broadcast(*net);
+    if (writes_files()) {
+      loss_log.open(out_dir / "loss_log.jsonl", std::ios::app);
+      if (!loss_log)
+        throw std::runtime_error((out_dir / "loss_log.jsonl").string() + ": cannot open");
+    }
 
     TrainSummary summary;
     const bool do1 = config.stages != "stage2";
@@ -710,8 +820,7 @@ struct Trainer::Impl {
         try {
           summary.stage1_steps = run_stage(
               "stage1", config.stage1, adam, resuming ? resumed_epoch : 0,
-              resuming ? resumed_step : 0,
-              [this](const Batch& b, torch::optim::Optimizer& o) { return stage1_step(b, o); });
+              resuming ? resumed_step : 0, [this](const Batch& b) { return stage1_batch_loss(b); });
           break;
         } catch (const StageRestart& r) {
           ++summary.stage1_restarts;
@@ -727,6 +836,7 @@ struct Trainer::Impl {
               init_heatmap_decoder(*hm->decoder);
             }
           }
+          if (dp) dp->broadcast(*net);  // rank 0's new decoder everywhere
           resuming = false;
         }
       }
@@ -750,6 +860,7 @@ struct Trainer::Impl {
                     net->autoencoder->has_pose_statistics() ? "" : " (none: an older checkpoint)");
         } else {
           standardise_stage2_targets();
+          share_buffers();
         }
       }
       std::unique_ptr<torch::optim::Optimizer> opt;
@@ -770,10 +881,9 @@ struct Trainer::Impl {
         if (resuming && !optimizer_state.empty()) {
           deserialize_optimizer(*opt, optimizer_state, last.string());
         }
-        summary.stage2_steps = run_stage(
-            "stage2", config.stage2, *opt, resuming ? resumed_epoch : 0,
-            resuming ? resumed_step : 0,
-            [this](const Batch& b, torch::optim::Optimizer& o) { return stage2_step(b, o); });
+        summary.stage2_steps = run_stage("stage2", config.stage2, *opt,
+                                         resuming ? resumed_epoch : 0, resuming ? resumed_step : 0,
+                                         [this](const Batch& b) { return stage2_batch_loss(b); });
       }
       save_progress((out_dir / "stage2.ckpt").string(), "stage2", config.stage2.epochs(),
                     summary.stage2_steps, true, nullptr);
@@ -785,7 +895,8 @@ struct Trainer::Impl {
     info.step = do2 ? summary.stage2_steps : summary.stage1_steps;
     info.training_config = config.to_json();
     summary.model_path = (out_dir / "model.ckpt").string();
-    write_checkpoint(summary.model_path, info, {{"model", serialize_module(*net)}});
+    if (writes_files())
+      write_checkpoint(summary.model_path, info, {{"model", serialize_module(*net)}});
     summary.final_loss = last_loss;
     log->info("training finished: {}", summary.model_path);
     return summary;

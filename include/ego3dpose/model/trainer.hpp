@@ -27,6 +27,7 @@
 #include <string>
 #include <string_view>
 
+#include <ego3dpose/core/distributed_env.hpp>
 #include <ego3dpose/core/sample.hpp>
 #include <ego3dpose/model/model_config.hpp>
 
@@ -105,6 +106,16 @@ struct TrainerConfig {
   std::string init_checkpoint;      // optional: start from these weights (e.g. a stage-1 run)
   std::string resnet_weights;  // optional: converted torchvision ResNet-18 file (checkpoint.hpp)
   std::shared_ptr<LossWeights> losses;  // null: the released scripts' weights
+  // Data-parallel training (docs/training.md). This process's place among the workers comes
+  // from the environment (`ego3dpose train` reads it: DistributedEnv::from_process_environment),
+  // not from the config file. batch_size is the global batch: each of the world's workers
+  // trains on its share of it (rank_share) and the gradients are averaged.
+  DistributedEnv distributed;
+  double distributed_timeout_s = 300.0;  // train.distributed_timeout_s: any collective's bound
+  // train.batch_split: each worker's share of a step runs as this many micro-batches whose
+  // gradients add up. One process with batch_split N takes the step N workers take, BatchNorm
+  // included (its statistics are each micro-batch's, as they are each worker's share's).
+  int batch_split = 1;
 
   // Sections: model, train (the keys above), losses (LossWeights). Errors name the key.
   void load(ConfigReader& reader);
