@@ -161,24 +161,28 @@ GradientAverager::~GradientAverager() {
     parameters_[i].remove_hook(slots_[i].hook);
 }
 
+void GradientAverager::begin_backward(bool last) {
+  last_backward_ = last;
+}
+
 void GradientAverager::on_gradient(size_t parameter, const torch::Tensor& grad) {
   Slot& slot = slots_[parameter];
   Bucket& bucket = buckets_[slot.bucket];
   torch::NoGradGuard no_grad;
-  // A parameter used twice in the graph gets its gradient in parts; they add up.
+  // The micro-batches of one step add up (autograd calls the hook once per backward).
   torch::Tensor view = bucket.flat.narrow(0, slot.offset, grad.numel());
   if (slot.filled) {
     view.add_(grad.reshape({-1}));
-    return;
+  } else {
+    view.copy_(grad.reshape({-1}));
+    slot.filled = true;
   }
-  view.copy_(grad.reshape({-1}));
-  slot.filled = true;
-  if (++bucket.filled == bucket.parameters.size()) start_ready_buckets();
+  if (last_backward_ && ++bucket.ready == bucket.parameters.size()) start_ready_buckets();
 }
 
 void GradientAverager::start_ready_buckets() {
   while (next_bucket_ < buckets_.size() &&
-         buckets_[next_bucket_].filled == buckets_[next_bucket_].parameters.size()) {
+         buckets_[next_bucket_].ready == buckets_[next_bucket_].parameters.size()) {
     start(buckets_[next_bucket_++]);
     ++started_in_backward_;
   }
@@ -213,11 +217,12 @@ void GradientAverager::finish() {
       }
       slots_[i].filled = false;
     }
-    bucket.filled = 0;
+    bucket.ready = 0;
   }
   waited_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   next_bucket_ = 0;
   started_in_backward_ = 0;
+  last_backward_ = true;
   last_started_in_backward_ = in_backward;
 }
 

@@ -75,7 +75,11 @@ class DataParallel {
 // left (a parameter no loss reached this step counts as a zero gradient), waits, and writes each
 // parameter's averaged gradient into its .grad.
 //
-// Thread contract: thread-bound, as DataParallel; one backward() between finish() calls.
+// A step of several micro-batches (gradient accumulation) calls begin_backward(false) before each
+// backward but the last, and begin_backward(true) before the last: the earlier ones only add up
+// in the buckets, and buckets start during the last one.
+//
+// Thread contract: thread-bound, as DataParallel.
 class GradientAverager {
  public:
   static constexpr size_t kDefaultBucketBytes = size_t{4} << 20;
@@ -86,6 +90,9 @@ class GradientAverager {
   GradientAverager(const GradientAverager&) = delete;
   GradientAverager& operator=(const GradientAverager&) = delete;
 
+  // Before a backward of this step: whether it is the step's last (the default, for steps of one
+  // backward).
+  void begin_backward(bool last);
   void finish();
   size_t bucket_count() const { return buckets_.size(); }
   // How many buckets backward itself started in the last step (the rest finish() started):
@@ -99,7 +106,7 @@ class GradientAverager {
   struct Bucket {
     torch::Tensor flat;              // the bucket's gradients, concatenated
     std::vector<size_t> parameters;  // indices into parameters_
-    size_t filled = 0;
+    size_t ready = 0;                // parameters whose gradient came in the step's last backward
     c10::intrusive_ptr<c10d::Work> work;
   };
   struct Slot {
@@ -118,6 +125,7 @@ class GradientAverager {
   std::vector<Slot> slots_;
   std::vector<Bucket> buckets_;
   size_t next_bucket_ = 0;  // buckets before it are started this step
+  bool last_backward_ = true;
   size_t started_in_backward_ = 0;
   size_t last_started_in_backward_ = 0;
   double waited_seconds_ = 0.0;

@@ -402,6 +402,7 @@ struct Trainer::Impl {
     for (int m = 0; m < config.batch_split; ++m) {
       const Batch b = to_batch(batches.next());
       const LossTerms terms = loss(b);
+      if (averager != nullptr) averager->begin_backward(m + 1 == config.batch_split);
       (terms.total / config.batch_split).backward();
       if (m == 0) {
         mean.terms = terms.terms;

@@ -48,8 +48,10 @@ torch::Tensor flat_parameters(torch::nn::Module& module) {
   return torch::cat(flat);
 }
 
-// Trains kSteps Adam steps on rank's share of each global batch (all of it for one process).
-torch::Tensor train(int rank, int world, DataParallel* group, size_t* overlapped_buckets) {
+// Trains kSteps Adam steps on rank's share of each global batch (all of it for one process),
+// the share as `micro` micro-batches whose gradients add up.
+torch::Tensor train(int rank, int world, DataParallel* group, size_t* overlapped_buckets,
+                    int micro = 1) {
   torch::nn::Sequential net = small_network();
   if (group != nullptr) {
     // Replicas start apart on purpose: the broadcast must make them equal.
@@ -69,7 +71,13 @@ torch::Tensor train(int rank, int world, DataParallel* group, size_t* overlapped
     x = x.narrow(0, rank * share, share);
     y = y.narrow(0, rank * share, share);
     opt.zero_grad();
-    torch::mse_loss(net->forward(x), y).backward();
+    const int64_t part = share / micro;
+    for (int m = 0; m < micro; ++m) {
+      if (averager) averager->begin_backward(m + 1 == micro);
+      const torch::Tensor loss =
+          torch::mse_loss(net->forward(x.narrow(0, m * part, part)), y.narrow(0, m * part, part));
+      (loss / micro).backward();
+    }
     if (averager) averager->finish();
     opt.step();
   }
@@ -127,15 +135,24 @@ std::string worker_file(const std::string& name) {
   return std::string(std::getenv("EGO3DPOSE_TEST_WORKER_OUT")) + "/" + name;
 }
 
-TEST(DataParallelWorker, Train) {
-  if (worker_role() != "Train") GTEST_SKIP() << "run by DataParallel tests as a worker";
+void run_training_worker(int micro) {
   torch::set_num_threads(1);
   const DistributedEnv env = DistributedEnv::from_process_environment();
   DataParallel group(env, kTimeout);
   size_t overlapped = 0;
-  const torch::Tensor params = train(env.rank, env.world_size, &group, &overlapped);
+  const torch::Tensor params = train(env.rank, env.world_size, &group, &overlapped, micro);
   torch::save(params, worker_file("params" + std::to_string(env.rank) + ".pt"));
   std::ofstream(worker_file("overlap" + std::to_string(env.rank))) << overlapped;
+}
+
+TEST(DataParallelWorker, Train) {
+  if (worker_role() != "Train") GTEST_SKIP() << "run by DataParallel tests as a worker";
+  run_training_worker(1);
+}
+
+TEST(DataParallelWorker, TrainMicroBatches) {
+  if (worker_role() != "TrainMicroBatches") GTEST_SKIP() << "run by DataParallel tests as a worker";
+  run_training_worker(2);
 }
 
 // Rank 1 exits (or hangs) after the first step; rank 0 records what its next collective did.
@@ -171,24 +188,33 @@ TEST(DataParallelWorker, PeerHangs) {
   run_failing_worker(true);
 }
 
-TEST(DataParallel, TwoWorkersEndWithTheWeightsOfOneProcessOnTheWholeGlobalBatch) {
-  if (!worker_role().empty()) GTEST_SKIP();
+void expect_workers_match_one_process(const std::string& role) {
   test::TempDir dir;
-  const auto pids = start_workers("Train", 2, dir.path().string());
+  const auto pids = start_workers(role, 2, dir.path().string());
   for (pid_t pid : pids)
     ASSERT_EQ(wait_exit_code(pid), 0);
   torch::set_num_threads(1);
   const torch::Tensor reference = train(0, 1, nullptr, nullptr);
+  // Not trivially equal: training moved the weights well beyond the tolerance.
+  EXPECT_GT((reference - flat_parameters(*small_network())).abs().max().item<double>(), 1e-2);
   for (int rank = 0; rank < 2; ++rank) {
     torch::Tensor params;
     torch::load(params, dir.file("params" + std::to_string(rank) + ".pt"));
     const double max_diff = (params - reference).abs().max().item<double>();
     EXPECT_LT(max_diff, 1e-5) << "rank " << rank;
-    // Not trivially equal: training moved the weights well beyond that tolerance.
-    EXPECT_GT((reference - flat_parameters(*small_network())).abs().max().item<double>(), 1e-2);
-    // With 1 KB buckets some all-reduces started during backward.
+    // With 1 KB buckets some all-reduces started during (the last) backward.
     EXPECT_GT(std::stoi(read_file(dir.file("overlap" + std::to_string(rank)))), 0);
   }
+}
+
+TEST(DataParallel, TwoWorkersEndWithTheWeightsOfOneProcessOnTheWholeGlobalBatch) {
+  if (!worker_role().empty()) GTEST_SKIP();
+  expect_workers_match_one_process("Train");
+}
+
+TEST(DataParallel, WorkersAccumulatingMicroBatchesStillMatchOneProcess) {
+  if (!worker_role().empty()) GTEST_SKIP();
+  expect_workers_match_one_process("TrainMicroBatches");
 }
 
 void expect_survivor_fails_within_timeout(const std::string& role) {
