@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <stdexcept>
+#include <string_view>
 
 #include <fmt/format.h>
 #include <signal.h>
@@ -70,13 +71,20 @@ LaunchResult launch_workers(const std::string& program, const std::vector<std::s
         fmt::format("--nproc {}: must be between 1 and {}", nproc, std::size(g_workers)));
   }
   const auto log = log::get("app");
-  DistributedEnv env;
-  env.world_size = nproc;
-  env.local_world_size = nproc;
-  env.master_addr = "127.0.0.1";
-  const char* port = std::getenv("MASTER_PORT");
-  env.master_port =
-      port != nullptr ? static_cast<uint16_t>(std::atoi(port)) : publish::free_loopback_port();
+  // The workers' world, read as a worker would read it (so a malformed MASTER_PORT of the
+  // launcher's own environment is refused naming it); ranks are set per worker below.
+  const char* own_port = std::getenv("MASTER_PORT");
+  const std::string port =
+      own_port != nullptr ? own_port : std::to_string(publish::free_loopback_port());
+  const std::string world = std::to_string(nproc);
+  DistributedEnv env = DistributedEnv::from([&](const char* name) -> std::optional<std::string> {
+    const std::string_view n(name);
+    if (n == "RANK") return "0";
+    if (n == "WORLD_SIZE" || n == "LOCAL_WORLD_SIZE") return world;
+    if (n == "MASTER_ADDR") return "127.0.0.1";
+    if (n == "MASTER_PORT") return port;
+    return std::nullopt;
+  });
   log->info("starting {} workers (rendezvous 127.0.0.1:{})", nproc, env.master_port);
 
   struct sigaction forward {};
