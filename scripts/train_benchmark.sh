@@ -7,6 +7,9 @@
 # Renders the benchmark first if DATA does not hold it (config/synth/benchmark.yaml, seed 2027).
 # Each variant's config is config/train/benchmark/<variant>.yaml; the data set is DATA (--data).
 # Extra training overrides: SET="train.stage2.lr=5e-4 train.loader_threads=0" (--set each).
+# Variants with the same stage 1 (the same heatmap network, seed and data: b+ph and he+od have
+# full's, b+sm has baseline's; bit-identical, docs/results.md) train only their stage 2 on it
+# when that run's stage1.ckpt is in RUNS, unless SHARE_STAGE1=0.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=${BIN:-$repo/build/bin/ego3dpose}
@@ -26,6 +29,15 @@ for variant in "$@"; do
   echo "$variant: training in $out (log: $out/train.log)"
   start=$(date +%s)
   set_args=()
+  case $variant in
+    b+ph | he+od) stage1_of=full ;;
+    b+sm) stage1_of=baseline ;;
+    *) stage1_of= ;;
+  esac
+  if [ -n "$stage1_of" ] && [ "${SHARE_STAGE1:-1}" = 1 ] && [ -f "$runs/$stage1_of/stage1.ckpt" ]; then
+    echo "$variant: stage 2 only, on $stage1_of's stage 1 ($runs/$stage1_of/stage1.ckpt)"
+    set_args+=(--set train.stages=stage2 --set "train.init_checkpoint=$runs/$stage1_of/stage1.ckpt")
+  fi
   for kv in ${SET:-}; do set_args+=(--set "$kv"); done
   "$bin" train --config "$config" --data "$data" --out "$out" "${set_args[@]}" > "$out/train.log" 2>&1
   echo "$(( $(date +%s) - start ))" > "$out/train_seconds"

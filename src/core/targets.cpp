@@ -494,4 +494,77 @@ std::vector<float> limb_orientations(const Skeleton& skeleton,
   return out;
 }
 
+std::vector<std::vector<int>> body_part_chains(const Skeleton& skeleton) {
+  // Reference §1.4: arms from the shoulder, legs from the hip, to the wrist and the ankle.
+  std::vector<std::vector<std::string_view>> names;
+  if (skeleton.name() == "unrealego") {
+    names = {{"upperarm_l", "lowerarm_l", "hand_l"},
+             {"upperarm_r", "lowerarm_r", "hand_r"},
+             {"thigh_l", "calf_l", "foot_l"},
+             {"thigh_r", "calf_r", "foot_r"}};
+  } else if (skeleton.name() == "egocap") {
+    names = {{"left_shoulder", "left_elbow", "left_wrist"},
+             {"right_shoulder", "right_elbow", "right_wrist"},
+             {"left_hip", "left_knee", "left_ankle"},
+             {"right_hip", "right_knee", "right_ankle"}};
+  } else {
+    throw std::invalid_argument("targets: joint set '" + skeleton.name() +
+                                "' has no body-part chains (known: unrealego, egocap)");
+  }
+  std::vector<std::vector<int>> chains;
+  for (const auto& chain : names) {
+    std::vector<int>& joints = chains.emplace_back();
+    for (std::string_view name : chain)
+      joints.push_back(skeleton.index_of(name));
+  }
+  return chains;
+}
+
+double body_part_thickness_px(int size) {
+  return 30.0 * static_cast<double>(size) / 256.0;
+}
+
+std::vector<float> body_part_masks(const Skeleton& skeleton,
+                                   const std::vector<Eigen::Vector2d>& pts2d, int size,
+                                   double thickness_px) {
+  check_count(skeleton, pts2d, "pts2d");
+  if (size <= 0) throw std::invalid_argument("targets: mask size must be positive");
+  const auto s = static_cast<size_t>(size);
+  const std::vector<std::vector<int>> chains = body_part_chains(skeleton);
+  std::vector<float> masks(chains.size() * s * s, 0.0F);
+  const double radius = 0.5 * thickness_px;
+  for (size_t c = 0; c < chains.size(); ++c) {
+    float* mask = masks.data() + c * s * s;
+    for (size_t k = 0; k + 1 < chains[c].size(); ++k) {
+      const Eigen::Vector2d& pa = pts2d[static_cast<size_t>(chains[c][k])];
+      const Eigen::Vector2d& pb = pts2d[static_cast<size_t>(chains[c][k + 1])];
+      if (!pa.allFinite() || !pb.allFinite()) continue;
+      const Eigen::Vector2d a(std::trunc(pa.x()), std::trunc(pa.y()));
+      const Eigen::Vector2d b(std::trunc(pb.x()), std::trunc(pb.y()));
+      const Eigen::Vector2d ab = b - a;
+      const double length_sq = ab.squaredNorm();
+      // Only the capsule's bounding box within the image is visited.
+      const auto lo = [&](double v) {
+        return static_cast<int>(std::clamp(std::floor(v - radius), 0.0, double(size)));
+      };
+      const auto hi = [&](double v) {
+        return static_cast<int>(std::clamp(std::ceil(v + radius), -1.0, double(size - 1)));
+      };
+      const int x0 = lo(std::min(a.x(), b.x())), x1 = hi(std::max(a.x(), b.x()));
+      const int y0 = lo(std::min(a.y(), b.y())), y1 = hi(std::max(a.y(), b.y()));
+      for (int y = y0; y <= y1; ++y) {
+        for (int x = x0; x <= x1; ++x) {
+          const Eigen::Vector2d p(x, y);
+          const double t =
+              length_sq > 0.0 ? std::clamp((p - a).dot(ab) / length_sq, 0.0, 1.0) : 0.0;
+          if ((p - (a + t * ab)).squaredNorm() <= radius * radius) {
+            mask[static_cast<size_t>(y) * s + static_cast<size_t>(x)] = 1.0F;
+          }
+        }
+      }
+    }
+  }
+  return masks;
+}
+
 }  // namespace ego3dpose::targets

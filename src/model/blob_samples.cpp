@@ -148,8 +148,15 @@ StereoSample BlobSampleSource::load(size_t index) const {
   }
   sample.limb_directions = targets::limb_orientations(sk, local);
   for (int v = 0; v < 2; ++v) {
-    sample.images[static_cast<size_t>(v)] =
-        draw(pts2d[static_cast<size_t>(v)], config_.image_size, config_.blob_sigma_px);
+    const auto i = static_cast<size_t>(v);
+    sample.images[i] = draw(pts2d[i], config_.image_size, config_.blob_sigma_px);
+    for (const Eigen::Vector2d& p : pts2d[i]) {
+      sample.joints_2d_px[i].push_back(static_cast<float>(p.x()));
+      sample.joints_2d_px[i].push_back(static_cast<float>(p.y()));
+      const bool inside = p.x() >= -0.5 && p.y() >= -0.5 && p.x() < config_.image_size - 0.5 &&
+                          p.y() < config_.image_size - 0.5;
+      sample.joint_states[i].push_back(inside ? 2 : 0);  // blobs hide nothing
+    }
   }
   sample.category = "blobs";
   sample.id = "blob-" + std::to_string(index);

@@ -125,18 +125,18 @@ Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info) {
 void copy_heatmap_networks(Ego3DPoseNet& net, const std::string& path) {
   CheckpointInfo base_info;
   Ego3DPoseNet base = load_model(path, &base_info);
-  const std::array<std::pair<HeatmapNet*, HeatmapNet*>, 3> pairs{
-      {{&net->joint_net, &base->joint_net},
-       {&net->pe_net, &base->pe_net},
-       {&net->shared_net, &base->shared_net}}};
-  for (const auto& [dst, src] : pairs) {
-    if (!*dst) continue;
-    if (!*src) {
+  // The heatmap networks are the children named heatmap_* (heatmap_j, heatmap_p, heatmap_shared,
+  // EgoGlass's heatmap_left and heatmap_right).
+  const auto base_children = base->named_children();
+  for (const auto& child : net->named_children()) {
+    if (child.key().rfind("heatmap_", 0) != 0) continue;
+    const auto* src = base_children.find(child.key());
+    if (src == nullptr) {
       throw CheckpointError(path + ": its stage 1 (preset " + base_info.model.preset +
-                            ", variant " + to_string(base_info.model.variant) +
-                            ") lacks a heatmap network the model needs");
+                            ", variant " + to_string(base_info.model.variant) + ") lacks the " +
+                            child.key() + " network the model needs");
     }
-    deserialize_module(**dst, serialize_module(**src), path);
+    deserialize_module(*child.value(), serialize_module(**src), path);
   }
 }
 

@@ -68,6 +68,7 @@ void LossWeights::load(ConfigReader& reader) {
   read("heatmap", heatmap);
   read("rot_heatmap", rot_heatmap);
   read("heatmap_foreground", heatmap_foreground);
+  read("segmentation", segmentation);
   reader.check(heatmap_foreground >= 0, "heatmap_foreground", "must not be negative");
 }
 
@@ -156,6 +157,17 @@ LossTerms joint_heatmap_loss(const torch::Tensor& pred, const torch::Tensor& gt,
   const double fw = weights.heatmap_foreground;
   add(out, "heatmap_left", weights.heatmap * heatmap_mse(p[0], g[0], fw));
   add(out, "heatmap_right", weights.heatmap * heatmap_mse(p[1], g[1], fw));
+  return out;
+}
+
+LossTerms body_part_loss(const torch::Tensor& pred, const torch::Tensor& gt,
+                         const LossWeights& weights) {
+  require_same_shape(pred, gt, "body-part loss");
+  const auto p = split_views(pred, "predicted body-part maps");
+  const auto g = split_views(gt, "body-part masks");
+  LossTerms out;
+  add(out, "body_parts_left", weights.segmentation * F::mse_loss(p[0], g[0]));
+  add(out, "body_parts_right", weights.segmentation * F::mse_loss(p[1], g[1]));
   return out;
 }
 

@@ -16,6 +16,7 @@ constexpr EnumName<Variant> kVariantNames[] = {
     {Variant::kBaseline, "baseline"}, {Variant::kBaselinePH, "b+ph"},
     {Variant::kBaselineSM, "b+sm"},   {Variant::kFull, "full"},
     {Variant::kHeOd, "he+od"},        {Variant::kSmOnly, "sm"},
+    {Variant::kEgoGlass, "egoglass"},
 };
 
 template <size_t N>
@@ -79,6 +80,11 @@ VariantParts variant_parts(Variant variant) {
       p.pe_heatmaps = true;
       p.stereo_matcher = true;
       break;
+    case Variant::kEgoGlass:
+      p.joint_heatmaps = true;
+      p.heatmap_encoder = true;
+      p.per_view_heatmap_nets = p.body_part_segmentation = p.end_to_end = true;
+      break;
   }
   return p;
 }
@@ -101,6 +107,15 @@ ModelConfig ModelConfig::from_preset(std::string_view name) {
     c.heatmap.keep_unused_fc = false;
     c.heatmap.lateral = {16, 24, 48, 96};
     c.heatmap.up = {24, 32, 48};
+    // EgoGlass at the same trunk: laterals keep the trunk's widths, as in the paper's; the
+    // body-part branch is kept narrow (it runs only in training).
+    c.egoglass.input_lateral = 8;
+    c.egoglass.lateral = {12, 12, 24, 48, 96};
+    c.egoglass.up = {24, 32, 48};
+    c.egoglass.segmentation_up = {16, 8};
+    // To S/2 only: on 2 cores the 256² stage made a training step 2.6x as long as the rest of
+    // the view's network (docs/model.md).
+    c.egoglass.body_part_stages = 1;
     c.autoencoder.conv = {16, 32, 64};
     c.autoencoder.fc = {256, 64};
     c.autoencoder.latent = 20;
@@ -147,6 +162,8 @@ void ModelConfig::load(ConfigReader& reader) {
   reader.check(image_size > 0 && image_size % 32 == 0, "image_size",
                "must be a positive multiple of 32");
   reader.get("shared_heatmap_net", shared_heatmap_net);
+  // EgoGlass has a network per view by definition (the lite preset shares one otherwise).
+  if (variant_parts(variant).per_view_heatmap_nets) shared_heatmap_net = false;
 
   ConfigReader h = reader.child("heatmap");
   h.get("trunk_width", heatmap.trunk_width);
@@ -156,6 +173,16 @@ void ModelConfig::load(ConfigReader& reader) {
   get_int_array(h, "up", heatmap.up);
   h.get("decoder_batchnorm", heatmap.decoder_batchnorm);
   h.get("subpixel_targets", heatmap.subpixel_targets);
+
+  ConfigReader e = reader.child("egoglass");
+  e.get("input_lateral", egoglass.input_lateral);
+  e.check(egoglass.input_lateral > 0, "input_lateral", "must be positive");
+  get_int_array(e, "lateral", egoglass.lateral);
+  get_int_array(e, "up", egoglass.up);
+  get_int_array(e, "segmentation_up", egoglass.segmentation_up);
+  e.get("body_part_stages", egoglass.body_part_stages);
+  e.check(egoglass.body_part_stages >= 0 && egoglass.body_part_stages <= 2, "body_part_stages",
+          "must be 0, 1 or 2");
 
   ConfigReader a = reader.child("autoencoder");
   get_int_array(a, "conv", autoencoder.conv);
@@ -218,6 +245,16 @@ void ModelConfig::validate() const {
     positive(v, "heatmap.lateral");
   for (int v : heatmap.up)
     positive(v, "heatmap.up");
+  positive(egoglass.input_lateral, "egoglass.input_lateral");
+  for (int v : egoglass.lateral)
+    positive(v, "egoglass.lateral");
+  for (int v : egoglass.up)
+    positive(v, "egoglass.up");
+  for (int v : egoglass.segmentation_up)
+    positive(v, "egoglass.segmentation_up");
+  if (egoglass.body_part_stages < 0 || egoglass.body_part_stages > 2) {
+    throw std::invalid_argument("model config: egoglass.body_part_stages must be 0, 1 or 2");
+  }
   for (int v : autoencoder.conv)
     positive(v, "autoencoder.conv");
   for (int v : autoencoder.fc)
@@ -250,6 +287,11 @@ std::string ModelConfig::to_json() const {
                   {"up", heatmap.up},
                   {"decoder_batchnorm", heatmap.decoder_batchnorm},
                   {"subpixel_targets", heatmap.subpixel_targets}};
+  j["egoglass"] = {{"input_lateral", egoglass.input_lateral},
+                   {"lateral", egoglass.lateral},
+                   {"up", egoglass.up},
+                   {"segmentation_up", egoglass.segmentation_up},
+                   {"body_part_stages", egoglass.body_part_stages}};
   j["autoencoder"] = {{"conv", autoencoder.conv},
                       {"fc", autoencoder.fc},
                       {"latent", autoencoder.latent},
@@ -319,6 +361,37 @@ double heatmap_net_macs(const ModelConfig& c, double channels_per_view) {
   return m;
 }
 
+// One EgoGlass view (reference §5.5); the body-part branch with `segmentation`.
+double egoglass_net_macs(const ModelConfig& c, bool segmentation) {
+  const double s = c.image_size;
+  const double w = c.heatmap.trunk_width;
+  const double h = s / 4;
+  const EgoGlassNetConfig& g = c.egoglass;
+  const auto& l = g.lateral;
+  const auto& u = g.up;
+  double m = resnet_macs(s, w);
+  m += sq(h) * l[1] * w + sq(h / 2) * l[2] * 2 * w + sq(h / 4) * l[3] * 4 * w +
+       sq(h / 8) * l[4] * 8 * w;
+  m += sq(h / 4) * u[2] * (l[4] + l[3]) * 9;
+  m += sq(h / 2) * u[1] * (u[2] + l[2]) * 9;
+  m += sq(h) * u[0] * (u[1] + l[1]) * 9;
+  m += sq(h) * c.num_heatmaps() * u[0];
+  if (segmentation) {
+    const auto& su = g.segmentation_up;
+    double head_in = u[0];
+    if (g.body_part_stages >= 1) {
+      m += sq(s / 2) * l[0] * w + sq(s / 2) * su[0] * (u[0] + l[0]) * 9;
+      head_in = su[0];
+    }
+    if (g.body_part_stages >= 2) {
+      m += sq(s) * g.input_lateral * 3 + sq(s) * su[1] * (su[0] + g.input_lateral) * 9;
+      head_in = su[1];
+    }
+    m += sq(c.body_part_size()) * static_cast<double>(targets::kBodyParts) * head_in;
+  }
+  return m;
+}
+
 // convBlock ×3 + fcBlock ×3 on an h×h input.
 double encoder_macs(double in, double h, const std::array<int, 3>& conv,
                     const std::array<int, 2>& fc, double out) {
@@ -333,10 +406,11 @@ double mlp_macs(double in, double hidden, double out) {
 }
 
 // Stage 1 run once (mirror averaging runs it twice).
-double stage1_macs_once(const ModelConfig& c) {
+double stage1_macs_once(const ModelConfig& c, bool segmentation = false) {
   const VariantParts p = variant_parts(c.variant);
   const double nh = c.num_heatmaps();
   const double npe = c.num_pe_maps();
+  if (p.per_view_heatmap_nets) return 2 * egoglass_net_macs(c, segmentation);
   if (c.shared_heatmap_net) {
     return heatmap_net_macs(c, (p.joint_heatmaps ? nh : 0) + (p.pe_heatmaps ? npe : 0));
   }
@@ -361,6 +435,7 @@ double forward_macs(const ModelConfig& c, bool reconstruct) {
   const double h = c.heatmap_size();
   const AutoencoderConfig& a = c.autoencoder;
   double m = stage1_macs(c);
+  if (reconstruct && p.body_part_segmentation) m += stage1_macs_once(c, true) - stage1_macs_once(c);
   if (c.lifter.enabled) {
     const double hidden = c.lifter.hidden;
     return m + c.lifter.members *

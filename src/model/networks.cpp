@@ -160,8 +160,9 @@ ResNet18EncoderImpl::ResNet18EncoderImpl(const ResNet18Options& opts) : options(
 ResNetFeatures ResNet18EncoderImpl::forward(const torch::Tensor& image) {
   torch::Tensor x =
       folded1.defined() && !is_training() ? folded1(image).relu_() : torch::relu(bn1(conv1(image)));
-  x = F::max_pool2d(x, F::MaxPool2dFuncOptions(3).stride(2).padding(1));
   ResNetFeatures f;
+  f.layer0 = x;
+  x = F::max_pool2d(x, F::MaxPool2dFuncOptions(3).stride(2).padding(1));
   f.layer1 = layer1->forward(x);
   f.layer2 = layer2->forward(f.layer1);
   f.layer3 = layer3->forward(f.layer2);
@@ -247,6 +248,91 @@ torch::Tensor HeatmapNetImpl::forward(const torch::Tensor& left, const torch::Te
   ResNetFeatures fl = encoder->forward(left);
   ResNetFeatures fr = encoder->forward(right);
   return decoder->forward(fl, fr);
+}
+
+// --- EgoGlass ----------------------------------------------------------------------------------
+
+EgoGlassNetImpl::EgoGlassNetImpl(const EgoGlassNetOptions& opts) : options(opts) {
+  const HeatmapNetConfig& t = options.trunk;
+  const EgoGlassNetConfig& g = options.widths;
+  const int64_t w = t.trunk_width;
+  encoder = register_module("encoder", ResNet18Encoder(ResNet18Options{w, t.keep_unused_fc}));
+  const auto& l = g.lateral;
+  const auto& u = g.up;
+  const auto& su = g.segmentation_up;
+  layer1_1x1 = register_module("layer1_1x1", conv(w, l[1], 1, 1, 0, true));
+  layer2_1x1 = register_module("layer2_1x1", conv(2 * w, l[2], 1, 1, 0, true));
+  layer3_1x1 = register_module("layer3_1x1", conv(4 * w, l[3], 1, 1, 0, true));
+  layer4_1x1 = register_module("layer4_1x1", conv(8 * w, l[4], 1, 1, 0, true));
+  conv_up3 = register_module("conv_up3", conv(l[4] + l[3], u[2], 3, 1, 1, true));
+  conv_up2 = register_module("conv_up2", conv(u[2] + l[2], u[1], 3, 1, 1, true));
+  conv_up1 = register_module("conv_up1", conv(u[1] + l[1], u[0], 3, 1, 1, true));
+  conv_last = register_module("conv_last", conv(u[0], options.heatmaps, 1, 1, 0, true));
+  const int stages = g.body_part_stages;
+  int64_t head_in = u[0];
+  if (stages >= 1) {
+    layer0_1x1 = register_module("layer0_1x1", conv(w, l[0], 1, 1, 0, true));
+    conv_up0 = register_module("conv_up0", conv(u[0] + l[0], su[0], 3, 1, 1, true));
+    head_in = su[0];
+  }
+  if (stages >= 2) {
+    input_1x1 = register_module("input_1x1", conv(3, g.input_lateral, 1, 1, 0, true));
+    conv_up_input =
+        register_module("conv_up_input", conv(su[0] + g.input_lateral, su[1], 3, 1, 1, true));
+    head_in = su[1];
+  }
+  conv_body_parts =
+      register_module("conv_body_parts", conv(head_in, targets::kBodyParts, 1, 1, 0, true));
+  if (t.decoder_batchnorm) {
+    bn_up3 = register_module("bn_up3", torch::nn::BatchNorm2d(u[2]));
+    bn_up2 = register_module("bn_up2", torch::nn::BatchNorm2d(u[1]));
+    bn_up1 = register_module("bn_up1", torch::nn::BatchNorm2d(u[0]));
+    if (stages >= 1) bn_up0 = register_module("bn_up0", torch::nn::BatchNorm2d(su[0]));
+    if (stages >= 2) bn_up_input = register_module("bn_up_input", torch::nn::BatchNorm2d(su[1]));
+  }
+  if (t.keep_unused_fc) {
+    // Defined by the released network at full resolution and never run (§5.5).
+    register_module("conv_original_size0", conv(3, 64, 3, 1, 1, true));
+    register_module("conv_original_size1", conv(64, 64, 3, 1, 1, true));
+    register_module("conv_original_size2", conv(64 + 128, 64, 3, 1, 1, true));
+  }
+  // Decoder-only initialisation (§5.6), the trunk keeps torchvision's; with BatchNorm, small
+  // heads as in the stereo decoder (init_heatmap_decoder).
+  for (const auto& child : named_children()) {
+    if (child.key() != "encoder") kaiming_fan_in(*child.value(), false);
+  }
+  if (t.decoder_batchnorm) {
+    torch::NoGradGuard no_grad;
+    for (torch::nn::Conv2d* head : {&conv_last, &conv_body_parts}) {
+      torch::nn::init::normal_((*head)->weight, 0.0, 1e-3);
+      (*head)->bias.zero_();
+    }
+  }
+}
+
+EgoGlassOutput EgoGlassNetImpl::forward(const torch::Tensor& image, bool body_parts) {
+  // convrelu with the optional BatchNorm of the conv_upK layers.
+  const auto up = [](torch::nn::Conv2d& c, torch::nn::BatchNorm2d& bn, const torch::Tensor& x) {
+    return torch::relu(bn ? bn->forward(c(x)) : c(x));
+  };
+  const auto lateral = [](torch::nn::Conv2d& c, const torch::Tensor& x) {
+    return torch::relu(c(x));
+  };
+  const ResNetFeatures f = encoder->forward(image);
+  torch::Tensor x = up2(lateral(layer4_1x1, f.layer4));
+  x = up2(up(conv_up3, bn_up3, torch::cat({x, lateral(layer3_1x1, f.layer3)}, 1)));
+  x = up2(up(conv_up2, bn_up2, torch::cat({x, lateral(layer2_1x1, f.layer2)}, 1)));
+  x = up(conv_up1, bn_up1, torch::cat({x, lateral(layer1_1x1, f.layer1)}, 1));
+  EgoGlassOutput out;
+  out.heatmaps = conv_last(x);
+  if (body_parts) {
+    if (conv_up0) x = up(conv_up0, bn_up0, torch::cat({up2(x), lateral(layer0_1x1, f.layer0)}, 1));
+    if (conv_up_input) {
+      x = up(conv_up_input, bn_up_input, torch::cat({up2(x), lateral(input_1x1, image)}, 1));
+    }
+    out.body_parts = conv_body_parts(x);
+  }
+  return out;
 }
 
 // --- autoencoder parts -------------------------------------------------------------------------
@@ -471,7 +557,11 @@ Ego3DPoseNetImpl::Ego3DPoseNetImpl(const ModelConfig& cfg)
   config.validate();
   const int64_t nh = config.num_heatmaps();
   const int64_t pe = config.num_pe_maps();
-  if (config.shared_heatmap_net) {
+  if (parts.per_view_heatmap_nets) {
+    const EgoGlassNetOptions o{config.heatmap, config.egoglass, nh};
+    left_net = register_module("heatmap_left", EgoGlassNet(o));
+    right_net = register_module("heatmap_right", EgoGlassNet(o));
+  } else if (config.shared_heatmap_net) {
     const int64_t k = (parts.joint_heatmaps ? nh : 0) + (parts.pe_heatmaps ? pe : 0);
     shared_net =
         register_module("heatmap_shared", HeatmapNet(HeatmapNetOptions{config.heatmap, k}));
@@ -506,6 +596,11 @@ void Ego3DPoseNetImpl::heatmaps(const torch::Tensor& left, const torch::Tensor& 
                                 torch::Tensor& joint, torch::Tensor& pe) {
   joint = torch::Tensor();
   pe = torch::Tensor();
+  if (left_net) {
+    joint = torch::cat(
+        {left_net->forward(left, false).heatmaps, right_net->forward(right, false).heatmaps}, 1);
+    return;
+  }
   if (shared_net) {
     torch::Tensor out = shared_net->forward(left, right);
     const int64_t k = shared_net->options.channels_per_view;
@@ -518,6 +613,19 @@ void Ego3DPoseNetImpl::heatmaps(const torch::Tensor& left, const torch::Tensor& 
   }
   if (joint_net) joint = joint_net->forward(left, right);
   if (pe_net) pe = pe_net->forward(left, right);
+}
+
+void Ego3DPoseNetImpl::heatmaps_and_body_parts(const torch::Tensor& left,
+                                               const torch::Tensor& right, torch::Tensor& joint,
+                                               torch::Tensor& body_parts) {
+  if (!left_net) {
+    throw std::logic_error("heatmaps_and_body_parts: variant '" + to_string(config.variant) +
+                           "' has no body-part branch");
+  }
+  const EgoGlassOutput l = left_net->forward(left, true);
+  const EgoGlassOutput r = right_net->forward(right, true);
+  joint = torch::cat({l.heatmaps, r.heatmaps}, 1);
+  body_parts = torch::cat({l.body_parts, r.body_parts}, 1);
 }
 
 void Ego3DPoseNetImpl::stage1(const torch::Tensor& left, const torch::Tensor& right,
@@ -626,6 +734,9 @@ Ego3DPoseOutput Ego3DPoseNetImpl::forward(const torch::Tensor& left, const torch
 std::vector<torch::nn::Module*> Ego3DPoseNetImpl::heatmap_modules() {
   std::vector<torch::nn::Module*> m;
   for (HeatmapNet* net : {&joint_net, &pe_net, &shared_net}) {
+    if (*net) m.push_back(net->get());
+  }
+  for (EgoGlassNet* net : {&left_net, &right_net}) {
     if (*net) m.push_back(net->get());
   }
   return m;

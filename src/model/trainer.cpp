@@ -122,6 +122,7 @@ struct Batch {
   torch::Tensor pixel_lengths;  // (B, 2, L)
   torch::Tensor pose_cm;        // (B, J, 3) in network units
   torch::Tensor limb_rot;       // (B, L, 3)
+  torch::Tensor body_parts;     // (B, 2·kBodyParts, P, P), EgoGlass only
 };
 
 // Consecutive batches of `batch_size` over 0..n−1, the last one short (evaluation order).
@@ -158,6 +159,7 @@ void TrainerConfig::load(ConfigReader& reader) {
   }
   t.get("threads", threads);
   t.check(threads >= 1, "threads", "must be at least 1");
+  t.get("channels_last", channels_last);
   t.get("batch_split", batch_split);
   t.check(batch_split >= 1 && batch_size % batch_split == 0, "batch_split",
           "must be at least 1 and divide train.batch_size");
@@ -210,6 +212,7 @@ std::string TrainerConfig::to_json() const {
                 {"seed", seed},
                 {"device", device},
                 {"threads", threads},
+                {"channels_last", channels_last},
                 {"batch_split", batch_split},
                 {"distributed_timeout_s", distributed_timeout_s},
                 {"loader_threads", loader_threads},
@@ -236,9 +239,13 @@ std::string TrainerConfig::to_json() const {
                  {"rot", w.rot},
                  {"heatmap", w.heatmap},
                  {"rot_heatmap", w.rot_heatmap},
-                 {"heatmap_foreground", w.heatmap_foreground}};
+                 {"heatmap_foreground", w.heatmap_foreground},
+                 {"segmentation", w.segmentation}};
   return j.dump(2);
 }
+
+// The one stage of an end-to-end variant (EgoGlass), in checkpoints and logs.
+constexpr const char* kEndToEndStage = "end_to_end";
 
 // Thrown out of a stage-1 run when the auto-restart heuristic fires.
 struct StageRestart {
@@ -288,11 +295,19 @@ struct Trainer::Impl {
     Batch batch;
     batch.left = tensor(host.left, {b, 3, s, s});
     batch.right = tensor(host.right, {b, 3, s, s});
+    if (config.channels_last) {
+      batch.left = batch.left.contiguous(at::MemoryFormat::ChannelsLast);
+      batch.right = batch.right.contiguous(at::MemoryFormat::ChannelsLast);
+    }
     batch.joint_gt = tensor(host.joint_gt, {b, 2 * m.num_heatmaps(), h, h});
     batch.pe_gt = tensor(host.pe_gt, {b, 2 * m.num_pe_maps(), h, h});
     batch.pixel_lengths = tensor(host.pixel_lengths, {b, 2, nl});
     batch.pose_cm = tensor(host.pose, {b, m.num_joints(), 3});
     batch.limb_rot = tensor(host.limb_rot, {b, nl, 3});
+    if (!host.body_part_masks.empty()) {
+      const int64_t p = m.body_part_size();
+      batch.body_parts = tensor(host.body_part_masks, {b, 2 * targets::kBodyParts, p, p});
+    }
     return batch;
   }
 
@@ -351,9 +366,15 @@ struct Trainer::Impl {
     net->heatmaps(b.left, b.right, joint, pe);
   }
 
+  // Stage 2's loss on given heatmaps; the reconstruction targets are detached (stage2_loss).
   LossTerms stage2_forward(const Batch& b, AutoencoderOutput& out) {
     torch::Tensor joint, pe;
     stage2_heatmaps(b, joint, pe);
+    return stage2_loss_on(b, joint, pe, out);
+  }
+
+  LossTerms stage2_loss_on(const Batch& b, const torch::Tensor& joint, const torch::Tensor& pe,
+                           AutoencoderOutput& out) {
     out = net->autoencoder->forward(joint, pe, parts.heatmap_encoder);
     Stage2LossInputs in;
     in.pose_pred = out.pose;
@@ -386,6 +407,23 @@ struct Trainer::Impl {
     set_stage2_modes();
     AutoencoderOutput out;
     return stage2_forward(b, out);
+  }
+
+  // EgoGlass (reference §6, §7): one stage for every network. L_JH and the body-part masks'
+  // MSE per view, plus the baseline's stage-2 terms on the predicted maps, which the pose loss
+  // reaches (they are not detached; the reconstruction targets are).
+  LossTerms end_to_end_batch_loss(const Batch& b) {
+    net->train();
+    torch::Tensor joint, body_parts;
+    net->heatmaps_and_body_parts(b.left, b.right, joint, body_parts);
+    LossTerms all = joint_heatmap_loss(joint, b.joint_gt, weights);
+    AutoencoderOutput out;
+    for (const LossTerms& t : {body_part_loss(body_parts, b.body_parts, weights),
+                               stage2_loss_on(b, joint, torch::Tensor(), out)}) {
+      all.terms.insert(all.terms.end(), t.terms.begin(), t.terms.end());
+      all.total = all.total + t.total;
+    }
+    return all;
   }
 
   using LossFn = std::function<LossTerms(const Batch&)>;
@@ -511,7 +549,8 @@ struct Trainer::Impl {
       // The order depends only on (seed, stage, epoch), so a resumed run sees the same batches.
       std::vector<size_t> order(n);
       std::iota(order.begin(), order.end(), size_t{0});
-      std::mt19937_64 rng(config.seed * 1000003ULL + (stage == "stage1" ? 0U : 500U) +
+      // An end-to-end run sees stage 1's order.
+      std::mt19937_64 rng(config.seed * 1000003ULL + (stage == "stage2" ? 500U : 0U) +
                           static_cast<uint64_t>(epoch));
       std::shuffle(order.begin(), order.end(), rng);
       if (streaming) {
@@ -599,7 +638,7 @@ struct Trainer::Impl {
                         nullptr);
         }
       }
-      if (stage == "stage2" && validation != nullptr && validation->size() > 0) {
+      if (stage != "stage1" && validation != nullptr && validation->size() > 0) {
         const double mpjpe = evaluate(*validation);
         log->info("{} epoch {}: validation MPJPE {:.2f} mm", stage, epoch, mpjpe);
         if (mpjpe < best_mpjpe_mm) {
@@ -714,9 +753,11 @@ struct Trainer::Impl {
     net = Ego3DPoseNet(config.model);
     if (!config.resnet_weights.empty()) {
       for (auto* m : net->heatmap_modules()) {
-        auto* hm = dynamic_cast<HeatmapNetImpl*>(m);
-        if (hm == nullptr) continue;
-        const int n = load_torchvision_resnet18(hm->encoder, config.resnet_weights);
+        ResNet18Encoder* encoder = nullptr;
+        if (auto* hm = dynamic_cast<HeatmapNetImpl*>(m)) encoder = &hm->encoder;
+        if (auto* eg = dynamic_cast<EgoGlassNetImpl*>(m)) encoder = &eg->encoder;
+        if (encoder == nullptr) continue;
+        const int n = load_torchvision_resnet18(*encoder, config.resnet_weights);
         log->info("loaded {} ResNet-18 tensors from '{}'", n, config.resnet_weights);
       }
     }
@@ -726,14 +767,19 @@ struct Trainer::Impl {
       if (it == file.sections.end()) {
         throw CheckpointError(config.init_checkpoint + ": checkpoint has no model weights");
       }
-      if (file.info.model.lifter.enabled != config.model.lifter.enabled) {
-        // The other kind of stage 2 (a geometric lifter model for the paper's autoencoder, say):
-        // only its heatmap networks carry over, as if it had been saved after stage 1.
+      const ModelConfig& base = file.info.model;
+      if (base.lifter.enabled != config.model.lifter.enabled ||
+          base.variant != config.model.variant) {
+        // Another stage 2 (a geometric lifter model for the paper's autoencoder, or another
+        // variant's autoencoder on the same stage 1): only the heatmap networks carry over, as
+        // if it had been saved after stage 1. This stage 2 keeps its own seeded initialisation.
         copy_heatmap_networks(net, config.init_checkpoint);
         init_stage = "stage1";
-        log->info("initialised stage 1 from '{}' ({} model: its stage 2 is not this one's)",
-                  config.init_checkpoint,
-                  file.info.model.lifter.enabled ? "a geometric lifter" : "an autoencoder");
+        log->info(
+            "initialised stage 1 from '{}' ({} model of variant {}: its stage 2 is not "
+            "this one's)",
+            config.init_checkpoint, base.lifter.enabled ? "a geometric lifter" : "an autoencoder",
+            to_string(base.variant));
       } else {
         deserialize_module(*net, it->second, config.init_checkpoint);
         init_stage = file.info.stage;
@@ -742,6 +788,7 @@ struct Trainer::Impl {
       }
     }
     net->to(device);
+    if (config.channels_last) to_channels_last(*net);
   }
 
   TrainSummary run() {
@@ -793,6 +840,11 @@ struct Trainer::Impl {
     }
 
     TrainSummary summary;
+    if (parts.end_to_end) {
+      summary.stage1_steps = run_end_to_end(resumed_stage, resumed_epoch, resumed_step,
+                                            resumed_complete, optimizer_state, last.string());
+      return finish(kEndToEndStage, config.stage1.epochs(), summary.stage1_steps, summary);
+    }
     const bool do1 = config.stages != "stage2";
     const bool do2 = config.stages != "stage1";
     if (do2 && config.stage2_ground_truth_heatmaps) {
@@ -889,11 +941,55 @@ struct Trainer::Impl {
       save_progress((out_dir / "stage2.ckpt").string(), "stage2", config.stage2.epochs(),
                     summary.stage2_steps, true, nullptr);
     }
+    return do2 ? finish("stage2", config.stage2.epochs(), summary.stage2_steps, summary)
+               : finish("stage1", config.stage1.epochs(), summary.stage1_steps, summary);
+  }
+
+  // EgoGlass: one stage for every network, on train.stage1's schedule, with one Adam over all
+  // parameters (the reference's three Adam optimisers at one rate are one Adam). Returns the
+  // steps done.
+  int64_t run_end_to_end(const std::string& resumed_stage, int resumed_epoch, int64_t resumed_step,
+                         bool resumed_complete, const std::string& optimizer_state,
+                         const std::string& last) {
+    const std::string variant = to_string(config.model.variant);
+    if (config.stages != "both") {
+      throw std::invalid_argument(fmt::format(
+          "train.stages {}: variant {} trains in one stage, end to end (on train.stage1's "
+          "schedule); leave train.stages at both",
+          config.stages, variant));
+    }
+    if (config.stage2_ground_truth_heatmaps) {
+      throw std::invalid_argument(fmt::format(
+          "train.stage2.heatmaps ground_truth: variant {} trains its heatmap networks with the "
+          "pose, so there is no frozen stage 1 to replace",
+          variant));
+    }
+    const bool resuming = resumed_stage == kEndToEndStage;
+    if (resuming && resumed_complete) {
+      log->info("{} already complete in '{}'", kEndToEndStage, last);
+      return resumed_step;
+    }
+    if (!resuming && !net->autoencoder->has_pose_statistics()) {
+      standardise_stage2_targets();
+      share_buffers();
+    }
+    torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(config.stage1.lr)
+                                                   .betas({0.9, 0.999})
+                                                   .eps(1e-8)
+                                                   .weight_decay(0.0));
+    if (resuming && !optimizer_state.empty()) deserialize_optimizer(adam, optimizer_state, last);
+    return run_stage(kEndToEndStage, config.stage1, adam, resuming ? resumed_epoch : 0,
+                     resuming ? resumed_step : 0,
+                     [this](const Batch& b) { return end_to_end_batch_loss(b); });
+  }
+
+  // Writes model.ckpt: the network after `stage`.
+  TrainSummary finish(const std::string& stage, int epoch, int64_t step, TrainSummary summary) {
     CheckpointInfo info;
     info.model = config.model;
-    info.stage = do2 ? "stage2" : "stage1";
-    info.epoch = do2 ? config.stage2.epochs() : config.stage1.epochs();
-    info.step = do2 ? summary.stage2_steps : summary.stage1_steps;
+    info.stage = stage;
+    info.epoch = epoch;
+    info.step = step;
     info.training_config = config.to_json();
     summary.model_path = (out_dir / "model.ckpt").string();
     if (writes_files())

@@ -4,7 +4,11 @@
 #include <stdexcept>
 #include <string>
 
+#include <Eigen/Core>
 #include <fmt/format.h>
+
+#include <ego3dpose/core/skeleton.hpp>
+#include <ego3dpose/core/targets.hpp>
 
 namespace ego3dpose::model {
 
@@ -22,6 +26,29 @@ void append(std::vector<float>& to, const std::vector<float>& from) {
   to.insert(to.end(), from.begin(), from.end());
 }
 
+// Both views' body-part masks from the sample's 2D joints.
+void append_body_part_masks(const StereoSample& sample, const ModelConfig& m,
+                            std::vector<float>& to) {
+  const Skeleton& skeleton = m.skeleton();
+  const auto nj = static_cast<size_t>(skeleton.num_joints());
+  for (const auto& uv : sample.joints_2d_px) {
+    if (uv.size() != 2 * nj) {
+      throw std::invalid_argument(fmt::format(
+          "sample '{}': variant {} draws its body-part masks from the 2D joints, and the "
+          "sample has {} joints_2d_px values instead of {}",
+          sample.id, to_string(m.variant), uv.size(), 2 * nj));
+    }
+    // The masks' pixels, as the reference scales its labels (no half-pixel shift).
+    const int size = m.body_part_size();
+    const double scale = static_cast<double>(size) / m.image_size;
+    std::vector<Eigen::Vector2d> pts(nj);
+    for (size_t j = 0; j < nj; ++j)
+      pts[j] = scale * Eigen::Vector2d(uv[2 * j], uv[2 * j + 1]);
+    append(to,
+           targets::body_part_masks(skeleton, pts, size, targets::body_part_thickness_px(size)));
+  }
+}
+
 }  // namespace
 
 HostBatch gather_batch(const SampleSource& source, const std::vector<size_t>& indices,
@@ -33,6 +60,7 @@ HostBatch gather_batch(const SampleSource& source, const std::vector<size_t>& in
   const auto npe = static_cast<size_t>(m.num_pe_maps());
   const auto nj = static_cast<size_t>(m.num_joints());
   const size_t b = indices.size();
+  const bool body_parts = variant_parts(m.variant).body_part_segmentation;
   HostBatch out;
   out.size = b;
   out.left.reserve(b * 3 * s * s);
@@ -65,6 +93,7 @@ HostBatch gather_batch(const SampleSource& source, const std::vector<size_t>& in
     }
     check_size(sample.limb_directions, nl * 3, sample, "limb_directions");
     append(out.limb_rot, sample.limb_directions);
+    if (body_parts) append_body_part_masks(sample, m, out.body_part_masks);
   }
   return out;
 }

@@ -33,6 +33,9 @@ struct HostBatch {
   std::vector<float> pixel_lengths;  // B × 2 × L
   std::vector<float> pose;           // B × J × 3, network units (ModelConfig::normalisation)
   std::vector<float> limb_rot;       // B × L × 3
+  // B × [left, right kBodyParts] × P × P (ModelConfig::body_part_size), for a variant with
+  // body-part segmentation only (targets::body_part_masks of the sample's 2D joints).
+  std::vector<float> body_part_masks;
 };
 
 // Loads `indices` from `source` in order. Throws what the source throws (naming the file), or

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <string>
 #include <vector>
@@ -492,8 +493,8 @@ TEST(JointHeatmaps, SubpixelTargetsCentreOnTheExactPosition) {
       }
       return Eigen::Vector2d(x / total, y / total);
     };
-    const Eigen::Vector2d want = (cases[i] + Eigen::Vector2d::Constant(0.5)) / 16.0 -
-                                 Eigen::Vector2d::Constant(0.5);
+    const Eigen::Vector2d want =
+        (cases[i] + Eigen::Vector2d::Constant(0.5)) / 16.0 - Eigen::Vector2d::Constant(0.5);
     const Eigen::Vector2d got = centroid(maps, i);
     EXPECT_NEAR(got.x(), want.x(), 2e-3);
     EXPECT_NEAR(got.y(), want.y(), 2e-3);
@@ -649,6 +650,68 @@ TEST(LimbOrientations, UnitParentToChildVectors) {
   EXPECT_EQ(dirs[39], 0.0f);
   EXPECT_EQ(dirs[40], 0.0f);
   EXPECT_EQ(dirs[41], 0.0f);
+}
+
+TEST(BodyPartMasks, ChainsAreTheArmsAndLegsOfEachJointSet) {
+  const Skeleton& ue = unrealego_skeleton();
+  const auto chains = body_part_chains(ue);
+  ASSERT_EQ(chains.size(), static_cast<size_t>(kBodyParts));
+  // Reference §1.4: 2→4→6, 3→5→7, 8→10→12, 9→11→13.
+  EXPECT_EQ(chains[0], (std::vector<int>{2, 4, 6}));
+  EXPECT_EQ(chains[1], (std::vector<int>{3, 5, 7}));
+  EXPECT_EQ(chains[2], (std::vector<int>{8, 10, 12}));
+  EXPECT_EQ(chains[3], (std::vector<int>{9, 11, 13}));
+  // EgoCap: 2→3→4, 6→7→8, 10→11→12, 14→15→16.
+  const auto egocap = body_part_chains(egocap_skeleton());
+  EXPECT_EQ(egocap[0], (std::vector<int>{2, 3, 4}));
+  EXPECT_EQ(egocap[3], (std::vector<int>{14, 15, 16}));
+  EXPECT_DOUBLE_EQ(body_part_thickness_px(256), 30.0);
+  EXPECT_DOUBLE_EQ(body_part_thickness_px(64), 7.5);
+}
+
+TEST(BodyPartMasks, ThickRoundCappedLinesAlongEachChain) {
+  const Skeleton& sk = unrealego_skeleton();
+  constexpr int kMask = 256;
+  constexpr size_t kMaskPlane = static_cast<size_t>(kMask) * kMask;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<Eigen::Vector2d> pts(16, Eigen::Vector2d(nan, nan));
+  // Left arm: a horizontal bone 50.9 → 150 (truncated to 50) on row 100, then down to row 200.
+  pts[2] = {50.9, 100.7};
+  pts[4] = {150.0, 100.0};
+  pts[6] = {150.0, 200.0};
+  // Right leg: its middle joint is missing, so neither of its bones is drawn.
+  pts[9] = {10.0, 10.0};
+  pts[13] = {20.0, 20.0};
+  const std::vector<float> masks = body_part_masks(sk, pts, kMask, 30.0);
+  ASSERT_EQ(masks.size(), 4 * kMaskPlane);
+  const auto at = [&](int part, int x, int y) {
+    return masks[static_cast<size_t>(part) * kMaskPlane + static_cast<size_t>(y) * kMask +
+                 static_cast<size_t>(x)];
+  };
+  EXPECT_EQ(at(0, 100, 100), 1.0F);
+  EXPECT_EQ(at(0, 100, 115), 1.0F);  // 15 px from the bone: inside
+  EXPECT_EQ(at(0, 100, 116), 0.0F);
+  EXPECT_EQ(at(0, 35, 100), 1.0F);  // the round cap around the truncated endpoint (50, 100)
+  EXPECT_EQ(at(0, 34, 100), 0.0F);
+  EXPECT_EQ(at(0, 39, 89), 0.0F);  // 15.6 px from the endpoint: outside the cap
+  EXPECT_EQ(at(0, 165, 200), 1.0F);
+  EXPECT_EQ(at(0, 166, 200), 0.0F);
+  EXPECT_EQ(at(0, 150, 215), 1.0F);
+  for (const float v : masks)
+    ASSERT_TRUE(v == 0.0F || v == 1.0F);
+  for (int part : {1, 2, 3}) {
+    const float* plane = masks.data() + static_cast<size_t>(part) * kMaskPlane;
+    EXPECT_EQ(std::accumulate(plane, plane + kMaskPlane, 0.0), 0.0) << part;
+  }
+  // A bone running far off the image draws only its part inside, without walking the far end.
+  pts[8] = {128.0, 128.0};
+  pts[10] = {1e12, 128.0};
+  pts[12] = {1e12, 1e12};
+  const std::vector<float> far = body_part_masks(sk, pts, kMask, 30.0);
+  EXPECT_EQ(far[2 * kMaskPlane + 128 * kMask + 255], 1.0F);
+  EXPECT_EQ(far[2 * kMaskPlane + 128 * kMask + 112], 0.0F);  // 16 px behind the joint
+  EXPECT_THROW(body_part_masks(sk, std::vector<Eigen::Vector2d>(15), kMask, 30.0),
+               std::invalid_argument);
 }
 
 }  // namespace

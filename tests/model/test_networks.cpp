@@ -33,6 +33,22 @@ TEST(Networks, PaperBaselineParameterCount) {
   EXPECT_EQ(count_parameters(*net), 106'812'240);
 }
 
+TEST(Networks, PaperEgoGlassParameterCountMatchesReleasedModel) {
+  ModelConfig c = ModelConfig::from_preset("paper");
+  c.variant = Variant::kEgoGlass;
+  Ego3DPoseNet net(c);
+  EXPECT_FALSE(net->joint_net);
+  EXPECT_FALSE(net->shared_net);
+  ASSERT_TRUE(net->left_net && net->right_net);
+  // Reference §5.7: each view's U-Net with its segmentation branch, the unused fc and the three
+  // unused full-resolution convs; the UnrealEgo baseline's autoencoder.
+  EXPECT_EQ(count_parameters(*net->left_net), 19'424'187);
+  EXPECT_EQ(count_parameters(*net->right_net), 19'424'187);
+  EXPECT_EQ(count_parameters(*net->autoencoder), 70'668'678);
+  EXPECT_EQ(count_parameters(*net), 109'517'052);
+  EXPECT_EQ(net->heatmap_modules().size(), 2U);
+}
+
 TEST(Networks, TorchvisionParameterNames) {
   ResNet18Encoder enc(ResNet18Options{});
   auto params = enc->named_parameters();
@@ -51,6 +67,12 @@ TEST(Networks, ForwardCostMatchesReference) {
   paper.variant = Variant::kBaseline;
   EXPECT_NEAR(forward_macs(paper, /*reconstruct=*/true) / 1e9, 27.09, 0.02);  // §5.8 incl. rec.
   EXPECT_LT(forward_macs(ModelConfig::from_preset("lite")), 1.5e9);
+  // §5.8: EgoGlass with its body-part branch 2 × 68.43 + 0.27 GMAC; without the branch (the
+  // UnrealEgo version's cost, what inference runs) 7.89 per view.
+  const double baseline_stage2 = forward_macs(paper, false) - stage1_macs(paper);
+  paper.variant = Variant::kEgoGlass;
+  EXPECT_NEAR(forward_macs(paper, /*reconstruct=*/true) / 1e9, 137.1, 0.1);
+  EXPECT_NEAR((forward_macs(paper, false) - baseline_stage2) / 2e9, 7.89, 0.02);
 }
 
 TEST(Networks, ResNetAndDecoderShapes) {
@@ -121,7 +143,7 @@ TEST(Networks, PaperDecoderHasThe516Quirk) {
 
 TEST(Networks, EveryVariantForwardShapes) {
   for (Variant v : {Variant::kBaseline, Variant::kBaselinePH, Variant::kBaselineSM, Variant::kFull,
-                    Variant::kHeOd, Variant::kSmOnly}) {
+                    Variant::kHeOd, Variant::kSmOnly, Variant::kEgoGlass}) {
     SCOPED_TRACE(to_string(v));
     torch::manual_seed(1);
     ModelConfig c = tiny_config(v);
@@ -204,6 +226,49 @@ TEST(Networks, SharedHeatmapNetSplitsBothHeads) {
   EXPECT_TRUE(torch::equal(joint.slice(1, 15, 30), raw.slice(1, 43, 58)));
   EXPECT_TRUE(torch::equal(pe.slice(1, 0, 28), raw.slice(1, 15, 43)));
   EXPECT_TRUE(torch::equal(pe.slice(1, 28, 56), raw.slice(1, 58, 86)));
+}
+
+TEST(Networks, EgoGlassViewsHaveTheirOwnNetworksAndABodyPartBranch) {
+  torch::manual_seed(5);
+  ModelConfig c = tiny_config(Variant::kEgoGlass);
+  c.shared_heatmap_net = true;  // ignored: EgoGlass has a network per view
+  Ego3DPoseNet net(c);
+  ASSERT_TRUE(net->left_net && net->right_net);
+  EXPECT_FALSE(net->shared_net);
+  EXPECT_FALSE(
+      torch::equal(net->left_net->encoder->conv1->weight, net->right_net->encoder->conv1->weight));
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const torch::Tensor l = torch::randn({2, 3, 64, 64});
+  const torch::Tensor r = torch::randn({2, 3, 64, 64});
+  torch::Tensor joint, pe, body_parts, joint_training;
+  net->heatmaps(l, r, joint, pe);
+  EXPECT_FALSE(pe.defined());
+  ASSERT_EQ(joint.sizes(), (std::vector<int64_t>{2, 30, 16, 16}));
+  net->heatmaps_and_body_parts(l, r, joint_training, body_parts);
+  EXPECT_TRUE(torch::equal(joint, joint_training));
+  // The lite preset's branch stops at S/2; the reference's goes on to S, and a head on the
+  // heatmaps' features stays at S/4.
+  EXPECT_EQ(c.egoglass.body_part_stages, 1);
+  EXPECT_EQ(body_parts.sizes(), (std::vector<int64_t>{2, 8, 32, 32}));
+  for (const auto& [stages, size] : std::vector<std::pair<int, int64_t>>{{2, 64}, {0, 16}}) {
+    ModelConfig staged = c;
+    staged.egoglass.body_part_stages = stages;
+    EXPECT_EQ(staged.body_part_size(), size);
+    Ego3DPoseNet other(staged);
+    other->eval();
+    torch::Tensor j, parts;
+    other->heatmaps_and_body_parts(l, r, j, parts);
+    EXPECT_EQ(parts.sizes(), (std::vector<int64_t>{2, 8, size, size})) << stages;
+  }
+  // No stereo fusion before stage 2: each view's maps come from its own image alone.
+  torch::Tensor joint_other, pe_other;
+  net->heatmaps(torch::randn({2, 3, 64, 64}), r, joint_other, pe_other);
+  EXPECT_TRUE(torch::equal(joint.slice(1, 15, 30), joint_other.slice(1, 15, 30)));
+  EXPECT_FALSE(torch::equal(joint.slice(1, 0, 15), joint_other.slice(1, 0, 15)));
+  // A network without the branch says so.
+  Ego3DPoseNet full(tiny_config(Variant::kFull));
+  EXPECT_THROW(full->heatmaps_and_body_parts(l, r, joint, body_parts), std::logic_error);
 }
 
 TEST(Networks, LimbFoldPutsEachLimbsFourMapsInOneRow) {
@@ -333,7 +398,7 @@ TEST(Networks, PoseOutputIsDestandardisedAndStartsAtTheMeanPose) {
 }
 
 TEST(Networks, VariantNamesRoundTrip) {
-  for (const char* name : {"baseline", "b+ph", "b+sm", "full", "he+od", "sm"}) {
+  for (const char* name : {"baseline", "b+ph", "b+sm", "full", "he+od", "sm", "egoglass"}) {
     EXPECT_EQ(to_string(variant_from_string(name)), name);
   }
   EXPECT_THROW(variant_from_string("fancy"), std::invalid_argument);

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/model/blob_samples.hpp>
@@ -395,6 +396,26 @@ TEST(Trainer, Stage2FromALifterModelTakesItsHeatmapNetworksOnly) {
   EXPECT_TRUE(trained->autoencoder->has_pose_statistics());
 }
 
+TEST(Trainer, Stage2OfAnotherVariantOnASharedStage1EqualsItsOwnRun) {
+  // Variants whose stage 1 is the same network (full, b+ph, he+od) train the same stage 1 for a
+  // seed; the benchmark trains it once and starts each one's stage 2 from it.
+  BlobSampleSource source = blobs(8);
+  TrainerConfig own = tiny_trainer(2, 2);
+  own.model.variant = Variant::kHeOd;
+  TempDir whole("other_variant_whole");
+  Trainer(own, source, nullptr, whole.path.string()).run();
+  TrainerConfig stage1 = tiny_trainer(2, 2);
+  stage1.stages = "stage1";
+  TempDir shared("other_variant_stage1");
+  Trainer(stage1, source, nullptr, shared.path.string()).run();
+  TrainerConfig stage2 = own;
+  stage2.stages = "stage2";
+  stage2.init_checkpoint = (shared.path / "stage1.ckpt").string();
+  TempDir dir("other_variant_stage2");
+  Trainer(stage2, source, nullptr, dir.path.string()).run();
+  expect_same_weights(whole.path, dir.path, "he+od on full's stage 1");
+}
+
 TEST(Trainer, Stage1RestartsWhenHeatmapLossStalls) {
   TempDir dir("restart");
   BlobSampleSource source = blobs(8);
@@ -417,15 +438,23 @@ TEST(Trainer, Stage1RestartsWhenHeatmapLossStalls) {
   EXPECT_EQ(fine.stage1_restarts, 0);
 }
 
+// Every logged value of `term` in a run's loss log, in order.
+std::vector<double> logged_values(const fs::path& run, const std::string& term) {
+  std::ifstream log(run / "loss_log.jsonl");
+  std::vector<double> values;
+  for (std::string line; std::getline(log, line);) {
+    const nlohmann::json record = nlohmann::json::parse(line);
+    if (!record.contains(term)) throw std::runtime_error("no '" + term + "' in: " + line);
+    values.push_back(record.at(term).get<double>());
+  }
+  return values;
+}
+
 // The last logged value of `term` in a run's loss log.
 double last_logged(const fs::path& run, const std::string& term) {
-  std::ifstream log(run / "loss_log.jsonl");
-  std::string line, last;
-  while (std::getline(log, line))
-    last = line;
-  const size_t at = last.find("\"" + term + "\":");
-  if (at == std::string::npos) throw std::runtime_error("no '" + term + "' in: " + last);
-  return std::stod(last.substr(at + term.size() + 3));
+  const std::vector<double> values = logged_values(run, term);
+  if (values.empty()) throw std::runtime_error(run.string() + ": nothing logged");
+  return values.back();
 }
 
 // From scratch, stage 1 must do better than the all-zero maps it first settles on: that plateau
@@ -534,6 +563,102 @@ TEST(Trainer, GroundTruthHeatmapDiagnosticNeverReadsStageOne) {
   ConfigReader bad =
       ConfigReader::from_string("train:\n  stage2: {heatmaps: oracle}\n", "bad.yaml");
   EXPECT_THROW(c.load(bad), ConfigError);
+}
+
+TrainerConfig egoglass_trainer(int epochs) {
+  TrainerConfig config = tiny_trainer(epochs, 1);
+  config.model = test_util::tiny_config(Variant::kEgoGlass);
+  config.model.heatmap.decoder_batchnorm = true;
+  config.auto_restart = false;
+  config.stage1.lr = 1e-2;
+  config.log_every = 1;
+  return config;
+}
+
+TEST(Trainer, EgoGlassTrainsEveryNetworkAtOnceInOneStage) {
+  BlobSampleSource source = blobs(8);
+  TempDir dir("egoglass");
+  TrainerConfig config = egoglass_trainer(200);
+  Trainer trainer(config, source, nullptr, dir.path.string());
+  const double before = trainer.evaluate_mpjpe_mm(source);
+  const TrainSummary summary = trainer.run();
+  const double after = trainer.evaluate_mpjpe_mm(source);
+  EXPECT_EQ(summary.stage1_steps, 200);
+  EXPECT_EQ(summary.stage2_steps, 0);
+  EXPECT_LE(after, 0.5 * before) << "MPJPE before " << before << " mm, after " << after << " mm";
+  // Each view's body-part masks and joint maps are learnt beside the pose; the maps, which the
+  // pose loss pulls on too, leave the all-zero level more slowly (0.43 and 0.59 of it after 200
+  // steps).
+  for (const auto& [term, fraction] :
+       std::vector<std::pair<std::string, double>>{{"body_parts_left", 0.5},
+                                                   {"body_parts_right", 0.5},
+                                                   {"mpjpe", 0.5},
+                                                   {"heatmap_left", 0.8},
+                                                   {"heatmap_right", 0.8}}) {
+    const std::vector<double> values = logged_values(dir.path, term);
+    ASSERT_FALSE(values.empty()) << term;
+    EXPECT_LT(values.back(), fraction * values.front()) << term;
+  }
+  EXPECT_TRUE(fs::exists(dir.path / "last.ckpt"));
+  EXPECT_FALSE(fs::exists(dir.path / "stage1.ckpt"));
+  CheckpointInfo info;
+  Ego3DPoseNet net = load_model((dir.path / "model.ckpt").string(), &info);
+  EXPECT_EQ(info.stage, "end_to_end");
+  EXPECT_EQ(info.model.variant, Variant::kEgoGlass);
+  EXPECT_TRUE(net->autoencoder->has_pose_statistics());
+
+  // It has no stages to pick from.
+  config.stages = "stage1";
+  try {
+    Trainer(config, source, nullptr, (dir.path / "staged").string()).run();
+    FAIL() << "expected train.stages stage1 to be refused";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("train.stages"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Trainer, EgoGlassPoseLossReachesTheHeatmapNetworks) {
+  // Without the heatmap and body-part terms only the stage-2 terms train: the heatmap networks
+  // still move, because the pose loss is not detached from them (reference §5.5).
+  BlobSampleSource source = blobs(8);
+  TempDir dir("egoglass_pose_grad");
+  TrainerConfig config = egoglass_trainer(3);
+  config.losses = std::make_shared<LossWeights>();
+  config.losses->heatmap = 0.0;
+  config.losses->segmentation = 0.0;
+  config.losses->mpjpe = 10.0;
+  torch::manual_seed(config.seed);
+  Ego3DPoseNet initial(config.model);
+  Trainer(config, source, nullptr, dir.path.string()).run();
+  Ego3DPoseNet trained = load_model((dir.path / "model.ckpt").string());
+  const auto before = initial->left_net->named_parameters();
+  double moved = 0.0;
+  for (const auto& p : trained->left_net->named_parameters()) {
+    if (p.key().rfind("conv_up0", 0) == 0 || p.key().rfind("conv_up_input", 0) == 0 ||
+        p.key().rfind("conv_body_parts", 0) == 0 || p.key().rfind("input_1x1", 0) == 0 ||
+        p.key().rfind("layer0_1x1", 0) == 0) {
+      // The body-part branch has no other loss: it stays where it started.
+      EXPECT_TRUE(torch::equal(p.value(), before[p.key()])) << p.key();
+      continue;
+    }
+    moved = std::max(moved, (p.value() - before[p.key()]).abs().max().item<double>());
+  }
+  EXPECT_GT(moved, 1e-4);
+}
+
+TEST(Trainer, EgoGlassResumesToTheUninterruptedRun) {
+  BlobSampleSource source = blobs(8);
+  TrainerConfig config = egoglass_trainer(3);
+  config.batch_size = 4;
+  config.checkpoint_every_epochs = 1;
+  TempDir whole("egoglass_whole");
+  Trainer(config, source, nullptr, whole.path.string()).run();
+  // The pose statistics (8 loads) and the first epoch (8) succeed; the second fails.
+  FailingAfter failing(source, 16);
+  TempDir dir("egoglass_resumed");
+  EXPECT_THROW(Trainer(config, failing, nullptr, dir.path.string()).run(), std::runtime_error);
+  Trainer(config, source, nullptr, dir.path.string()).run();
+  expect_same_weights(whole.path, dir.path, "resumed");
 }
 
 TEST(Trainer, ConfigErrorsNameTheKey) {

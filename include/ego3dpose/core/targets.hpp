@@ -109,6 +109,24 @@ std::array<ViewTargets, 2> make_stereo_targets(
 std::vector<float> limb_orientations(const Skeleton& skeleton,
                                      const std::vector<Eigen::Vector3d>& pose);
 
+// EgoGlass's body-part segmentation targets (reference §1.4, §6 "EgoGlass"): per pseudo-limb, a
+// chain of joints (left arm, right arm, left leg, right leg), and a binary mask of the thick
+// lines along its bones.
+//
+inline constexpr int kBodyParts = 4;
+// The kBodyParts chains of the joint set, each a list of joint indices from the torso outwards;
+// throws std::invalid_argument for a joint set that has none.
+std::vector<std::vector<int>> body_part_chains(const Skeleton& skeleton);
+// [chains][size][size], 1 where a pixel centre lies within thickness_px / 2 of a bone of the
+// chain, else 0: OpenCV's thick 8-connected line with round caps, which the reference draws at
+// 30 px on its 256-px masks. Endpoints are truncated to whole pixels first, as the reference's
+// int() does. A bone with a non-finite endpoint draws nothing.
+std::vector<float> body_part_masks(const Skeleton& skeleton,
+                                   const std::vector<Eigen::Vector2d>& pts2d, int size,
+                                   double thickness_px);
+// The reference's line thickness on a 256-px input, scaled to `size`.
+double body_part_thickness_px(int size);
+
 // Zingl's anti-aliased line (scikit-image line_aa semantics, reference §4.4 step 3).
 struct LinePixel {
   int x = 0;

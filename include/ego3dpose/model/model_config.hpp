@@ -26,6 +26,9 @@ enum class Variant {
   kFull,        // "full" (B+PH+SM): the released Ego3DPose model (reference §5.3)
   kHeOd,        // "he+od": heatmap encoder + one orientation decoder for all limbs at once
   kSmOnly,      // "sm": Stereo Matcher path only; the pose decoder sees only the orientations
+  // "egoglass": the paper's Table 1 baseline (reference §5.5): one U-Net per view with its own
+  // weights, a body-part segmentation branch, the plain autoencoder, trained end to end.
+  kEgoGlass,
 };
 
 std::string to_string(Variant variant);
@@ -41,6 +44,11 @@ struct VariantParts {
   bool stereo_matcher = false;       // per-limb path, shared weights, limbs folded into the batch
   bool matcher_on_joints = false;    // the matcher reads [L parent, L child, R parent, R child]
   bool orientation_decoder = false;  // one network for all limb orientations (HE+OD)
+  // EgoGlass: a heatmap network per view (no stereo fusion before stage 2), a body-part
+  // segmentation head on each, and one training stage in which the pose loss reaches them.
+  bool per_view_heatmap_nets = false;
+  bool body_part_segmentation = false;
+  bool end_to_end = false;
 };
 VariantParts variant_parts(Variant variant);
 
@@ -59,6 +67,20 @@ struct HeatmapNetConfig {
   // Not in the reference: joint heatmap targets at the joint's sub-pixel position
   // (targets::TargetOptions::subpixel_joints) instead of its 64×64 cell.
   bool subpixel_targets = false;
+};
+
+// EgoGlass's per-view U-Net (reference §5.5): a ResNet-18 trunk (HeatmapNetConfig's width and
+// fc choice) with 1×1 convrelu laterals on the image and on every trunk stage, a decoder to the
+// 64×64 joint heatmaps, and the body-part branch on up to the input's resolution.
+struct EgoGlassNetConfig {
+  int input_lateral = 64;                                // 1×1 lateral on the image
+  std::array<int, 5> lateral = {64, 64, 128, 256, 512};  // on layer0 (conv1's output)..layer4
+  std::array<int, 3> up = {256, 256, 512};               // conv_up1, conv_up2, conv_up3
+  std::array<int, 2> segmentation_up = {256, 256};       // conv_up0 (S/2), conv_up_input (S)
+  // How far the body-part branch goes past the joint heatmaps' S/4: 2 = the reference's, to the
+  // input's resolution (conv_up0 at S/2, conv_up_input at S); 1 = to S/2; 0 = a head on the
+  // heatmaps' features. Its masks are drawn at that resolution.
+  int body_part_stages = 2;
 };
 
 // Stage-2 network (reference §5.3, §5.4).
@@ -121,8 +143,10 @@ struct ModelConfig {
   std::string joint_set = "unrealego";
   int image_size = 256;  // square input per view; heatmaps are image_size / 4
   // One heatmap network with both heads' channels instead of separate Net_J and Net_P (lite).
+  // Ignored (and read as false) by egoglass, which has one network per view.
   bool shared_heatmap_net = false;
   HeatmapNetConfig heatmap;
+  EgoGlassNetConfig egoglass;  // variant egoglass only
   AutoencoderConfig autoencoder;
   LifterConfig lifter;
   Normalisation normalisation;
@@ -140,6 +164,8 @@ struct ModelConfig {
   std::string to_json() const;
 
   int heatmap_size() const { return image_size / 4; }
+  // Side of EgoGlass's body-part maps and masks (egoglass.body_part_stages).
+  int body_part_size() const { return heatmap_size() << egoglass.body_part_stages; }
   const Skeleton& skeleton() const;
   int num_joints() const;
   int num_heatmaps() const;  // per view
@@ -156,6 +182,8 @@ constexpr int lifter_features_per_joint() {
 
 // Multiply-accumulates of the Conv, ConvTranspose and Linear layers of one forward pass for one
 // stereo pair (the reference §5.8 convention: BN, activations, pooling, upsampling left out).
+// `reconstruct`: with the outputs only training needs (the heatmap reconstructor, EgoGlass's
+// body-part masks).
 double forward_macs(const ModelConfig& config, bool reconstruct = false);
 // The heatmap networks' share of it.
 double stage1_macs(const ModelConfig& config);

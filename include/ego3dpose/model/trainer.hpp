@@ -12,6 +12,10 @@
 // Samples are loaded by `loader_threads` background threads a few batches ahead of the step that
 // needs them, in the same order as without them (the order depends only on seed, stage, epoch).
 //
+// EgoGlass (ModelConfig variant egoglass) trains in one stage instead, "end_to_end": every
+// network at once on train.stage1's schedule with Adam, the pose loss reaching the heatmap
+// networks; TrainSummary counts its steps as stage1_steps.
+//
 // Output folder: last.ckpt (weights + optimiser + progress, after every epoch: resume point),
 // stage1.ckpt, stage2.ckpt and model.ckpt (the final network for PoseEstimator); with a
 // validation source also best_stage1.ckpt (lowest validation heatmap MSE, the released stage-1
@@ -74,6 +78,10 @@ struct TrainerConfig {
   uint64_t seed = 0;
   std::string device = "cpu";  // "cpu", "cuda", "cuda:N"
   int threads = 2;
+  // Parameters and images in channels-last (NHWC) memory, oneDNN's fast layout on CPU: with
+  // the thin, large maps of EgoGlass's body-part branch a training step is ~2.5x faster. Off by
+  // default (the benchmark's runs were made without it; results differ in the last bits).
+  bool channels_last = false;
   // Background threads that load the next batches' samples while a step runs (0: load them on
   // the training thread, between steps). They run no libtorch code.
   int loader_threads = 1;
@@ -103,7 +111,9 @@ struct TrainerConfig {
   int log_every = 10;               // steps between progress lines and log records
   bool resume = true;               // continue from <out>/last.ckpt when it exists
   int checkpoint_every_epochs = 1;  // last.ckpt after every N-th epoch (and the last one)
-  std::string init_checkpoint;      // optional: start from these weights (e.g. a stage-1 run)
+  // Optional: start from these weights (e.g. a stage-1 run). A checkpoint of another variant or
+  // kind of stage 2 gives its heatmap networks only (they must match this model's).
+  std::string init_checkpoint;
   std::string resnet_weights;  // optional: converted torchvision ResNet-18 file (checkpoint.hpp)
   std::shared_ptr<LossWeights> losses;  // null: the released scripts' weights
   // Data-parallel training (docs/training.md). This process's place among the workers comes

@@ -42,6 +42,7 @@ struct LossWeights {
   // is non-zero by 1 + w: from scratch, without ImageNet weights, plain MSE settles on all-zero
   // maps, since a joint's blob covers ~1% of the map (docs/results.md).
   double heatmap_foreground = 0.0;
+  double segmentation = 1.0;  // EgoGlass's body-part masks, per view (λ_segmentation)
 
   // Reads the keys of the same names (all optional); each must be a finite number.
   void load(ConfigReader& reader);
@@ -54,7 +55,8 @@ struct LossTerm {
 };
 
 // The terms of one loss evaluation, in a fixed order, and their sum.
-// Names: stage 1 "heatmap_left/right", "limb_heatmap_left/right"; stage 2 "mpjpe", "cos_sim",
+// Names: stage 1 "heatmap_left/right", "limb_heatmap_left/right" (EgoGlass also
+// "body_parts_left/right"); stage 2 "mpjpe", "cos_sim",
 // "heatmap_rec_left/right", "limb_heatmap_rec_left/right", "rot". (The reference's early-restart
 // heuristic watches heatmap_* and limb_heatmap_* terms but not the *_rec_* ones.)
 struct LossTerms {
@@ -102,6 +104,11 @@ LossTerms joint_heatmap_loss(const torch::Tensor& pred, const torch::Tensor& gt,
 // lengths (B, 2, L).
 LossTerms pe_heatmap_loss(const torch::Tensor& pred, const torch::Tensor& gt,
                           const torch::Tensor& pixel_lengths, const LossWeights& weights);
+
+// EgoGlass's L_seg: λ_segmentation·MSE of the raw body-part outputs against the binary masks, per
+// view (reference §6: MSE, not cross-entropy). Stereo stacks (B, 2·kBodyParts, S, S).
+LossTerms body_part_loss(const torch::Tensor& pred, const torch::Tensor& gt,
+                         const LossWeights& weights);
 
 // --- stage 2 -----------------------------------------------------------------------------------
 

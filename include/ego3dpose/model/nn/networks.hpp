@@ -60,6 +60,7 @@ struct BasicBlockImpl : torch::nn::Module {
 TORCH_MODULE(BasicBlock);
 
 struct ResNetFeatures {
+  torch::Tensor layer0;  // w × S/2: conv1's output after ReLU, before the max-pool
   torch::Tensor layer1;  // w × S/4
   torch::Tensor layer2;  // 2w × S/8
   torch::Tensor layer3;  // 4w × S/16
@@ -125,6 +126,43 @@ struct HeatmapNetImpl : torch::nn::Module {
   StereoDecoder decoder{nullptr};
 };
 TORCH_MODULE(HeatmapNet);
+
+// --- EgoGlass per-view network (reference §5.5) --------------------------------------------------
+
+struct EgoGlassNetOptions {
+  HeatmapNetConfig trunk;  // trunk width, keep_unused_fc, decoder_batchnorm
+  EgoGlassNetConfig widths;
+  int64_t heatmaps = 15;  // joint heatmaps (per view)
+};
+
+struct EgoGlassOutput {
+  torch::Tensor heatmaps;  // (B, NH, S/4, S/4)
+  // (B, kBodyParts, P, P), P = ModelConfig::body_part_size(); raw outputs; undefined unless
+  // asked for.
+  torch::Tensor body_parts;
+};
+
+// One view's U-Net with its own weights: the ResNet-18 trunk, 1×1 convrelu laterals, a decoder
+// to the joint heatmaps at S/4, and the body-part branch that goes on to S/2 and S (the
+// Ego3DPose version's; the UnrealEgo version has none; widths.body_part_stages may stop it
+// earlier). Concatenation order [upsampled, skip].
+// With trunk.keep_unused_fc the trunk's fc and the three "original size" convs the released
+// code defines but never runs are kept, so the paper preset's count matches §5.7.
+struct EgoGlassNetImpl : torch::nn::Module {
+  explicit EgoGlassNetImpl(const EgoGlassNetOptions& options);
+  // `body_parts`: also run the segmentation branch (training; the pose needs only the maps).
+  EgoGlassOutput forward(const torch::Tensor& image, bool body_parts);
+  EgoGlassNetOptions options;
+  ResNet18Encoder encoder{nullptr};
+  torch::nn::Conv2d input_1x1{nullptr}, layer0_1x1{nullptr}, layer1_1x1{nullptr},
+      layer2_1x1{nullptr}, layer3_1x1{nullptr}, layer4_1x1{nullptr};
+  torch::nn::Conv2d conv_up3{nullptr}, conv_up2{nullptr}, conv_up1{nullptr}, conv_last{nullptr};
+  torch::nn::Conv2d conv_up0{nullptr}, conv_up_input{nullptr}, conv_body_parts{nullptr};
+  // trunk.decoder_batchnorm: BatchNorm after each conv_upK, as in the stereo decoder.
+  torch::nn::BatchNorm2d bn_up3{nullptr}, bn_up2{nullptr}, bn_up1{nullptr}, bn_up0{nullptr},
+      bn_up_input{nullptr};
+};
+TORCH_MODULE(EgoGlassNet);
 
 // --- stage-2 autoencoder (reference §5.3, §5.4) ------------------------------------------------
 
@@ -254,6 +292,10 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   // Stage 1 only, on the pair alone.
   void heatmaps(const torch::Tensor& left, const torch::Tensor& right, torch::Tensor& joint,
                 torch::Tensor& pe);
+  // EgoGlass in training: the joint maps (B, 2·NH, H, W) and the body-part maps
+  // (B, 2·kBodyParts, P, P) (config.body_part_size()), both [left, right].
+  void heatmaps_and_body_parts(const torch::Tensor& left, const torch::Tensor& right,
+                               torch::Tensor& joint, torch::Tensor& body_parts);
   // Stage 1 as forward() runs it: mirror-averaged when config.lifter.mirror_average is on.
   void stage1(const torch::Tensor& left, const torch::Tensor& right, torch::Tensor& joint,
               torch::Tensor& pe);
@@ -285,6 +327,8 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
   HeatmapNet joint_net{nullptr};          // Net_J ("heatmap_j")
   HeatmapNet pe_net{nullptr};             // Net_P ("heatmap_p")
   HeatmapNet shared_net{nullptr};         // both heads' channels ("heatmap_shared", lite)
+  EgoGlassNet left_net{nullptr};          // EgoGlass, per view ("heatmap_left")
+  EgoGlassNet right_net{nullptr};         // ("heatmap_right")
   Ego3DAutoencoder autoencoder{nullptr};  // the paper's stage 2; null with the lifter
   GeometricLifter lifter{nullptr};        // config.lifter.enabled
   // With mirror averaging: mirrored_heatmap_order and mirrored_joint_order of the skeleton.
