@@ -255,9 +255,11 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
     impl_->info.model.lifter.mirror_average = *config.mirror_average;
   }
   if (impl_->info.model.lifter.mirror_average && impl_->net->lifter) {
-    // Mirroring is only right for a rig that is its own mirror image; say so when it is not.
-    const double asymmetry = impl_->net->lifter->geometry().mirror_asymmetry() * 180.0 / M_PI;
-    if (asymmetry > 1.0) {
+    // Mirroring is only right for a rig that is its own mirror image; say so when it is not. A
+    // lifter that was never trained (a stage-1 checkpoint, read for its keypoints) has no rig yet.
+    const LifterGeometry geometry = impl_->net->lifter->geometry();
+    const double asymmetry = geometry.mirror_asymmetry() * 180.0 / M_PI;
+    if (geometry.right_origin_m.norm() > 0.0F && asymmetry > 1.0) {
       log::get("model")->warn(
           "'{}': mirror averaging assumes a left-right symmetric rig, but the model's cameras "
           "are {:.1f}° from their mirror image; set model.mirror_average: false if its poses "
