@@ -198,6 +198,8 @@ void TrainerConfig::load(ConfigReader& reader) {
   s2.check(heatmaps == "predicted" || heatmaps == "ground_truth", "heatmaps",
            "must be predicted or ground_truth");
   stage2_ground_truth_heatmaps = heatmaps == "ground_truth";
+  s2.get("recalibrate_batchnorm", stage2_recalibrate_batchnorm);
+  s2.check(stage2_recalibrate_batchnorm >= 0, "recalibrate_batchnorm", "must not be negative");
   losses = std::make_shared<LossWeights>();
   ConfigReader l = reader.child("losses");
   losses->load(l);
@@ -232,6 +234,7 @@ std::string TrainerConfig::to_json() const {
   j["train"]["stage2"]["d0"] = dadapt_d0;
   j["train"]["stage2"]["heatmap_bn_train_mode"] = stage2_heatmap_bn_train_mode;
   j["train"]["stage2"]["heatmaps"] = stage2_ground_truth_heatmaps ? "ground_truth" : "predicted";
+  j["train"]["stage2"]["recalibrate_batchnorm"] = stage2_recalibrate_batchnorm;
   j["losses"] = {{"mpjpe", w.mpjpe},
                  {"cos_sim", w.cos_sim},
                  {"heatmap_rec", w.heatmap_rec},
@@ -707,6 +710,61 @@ struct Trainer::Impl {
     return n == 0 ? 0.0 : sum / static_cast<double>(n);
   }
 
+  // Precise BatchNorm for stage 2 (TrainerConfig::stage2_recalibrate_batchnorm): every
+  // BatchNorm of the autoencoder forgets its running statistics and averages those of `batches`
+  // training batches (cumulative, momentum none) at the current weights, under no_grad; the
+  // frozen heatmap networks keep theirs. Each worker measures its own batches; rank 0's are kept.
+  void recalibrate_stage2_batchnorm(int batches) {
+    std::vector<torch::nn::BatchNormOptions*> options;
+    for (const auto& m : net->autoencoder->modules(/*include_self=*/false)) {
+      if (auto* bn = m->as<torch::nn::BatchNorm1d>()) {
+        bn->reset_running_stats();
+        options.push_back(&bn->options);
+      } else if (auto* bn2 = m->as<torch::nn::BatchNorm2d>()) {
+        bn2->reset_running_stats();
+        options.push_back(&bn2->options);
+      }
+    }
+    std::vector<c10::optional<double>> momentum;
+    for (auto* o : options) {
+      momentum.push_back(o->momentum());
+      o->momentum(c10::nullopt);
+    }
+    // Batches of the size training normalised over (a worker's micro-batch), spread evenly
+    // over the training set.
+    const int world = dp ? dp->world_size() : 1;
+    const auto size = static_cast<size_t>(config.batch_size / (world * config.batch_split));
+    const size_t n = train.epoch_size();
+    const size_t count = std::min(n, static_cast<size_t>(batches) * size);
+    std::vector<size_t> picked;
+    for (size_t k = 0; k < count; ++k)
+      picked.push_back(k * n / count);
+    std::vector<std::vector<size_t>> groups;
+    for (size_t first = 0; first + size <= picked.size(); first += size)
+      groups.emplace_back(picked.begin() + static_cast<std::ptrdiff_t>(first),
+                          picked.begin() + static_cast<std::ptrdiff_t>(first + size));
+    set_stage2_modes();
+    {
+      torch::NoGradGuard no_grad;
+      BatchPrefetcher prefetched = prefetch(train, groups);
+      for (size_t k = 0; k < prefetched.size(); ++k) {
+        const Batch b = to_batch(prefetched.next());
+        torch::Tensor joint, pe;
+        stage2_heatmaps(b, joint, pe);
+        (void)net->autoencoder->forward(joint, pe, parts.heatmap_encoder);
+      }
+    }
+    for (size_t i = 0; i < options.size(); ++i)
+      options[i]->momentum(momentum[i]);
+    share_buffers();
+    log->info("stage 2 BatchNorm statistics re-estimated on {} training batches of {}",
+              groups.size(), size);
+    if (validation != nullptr && validation->size() > 0) {
+      const double mpjpe = evaluate(*validation);
+      log->info("stage2: validation MPJPE {:.2f} mm after the BatchNorm re-estimate", mpjpe);
+    }
+  }
+
   // The autoencoder's target standardisation from evenly spaced training poses (network units).
   void standardise_stage2_targets() {
     const size_t n = train.epoch_size();  // a stream's first epoch
@@ -937,6 +995,9 @@ struct Trainer::Impl {
         summary.stage2_steps = run_stage("stage2", config.stage2, *opt,
                                          resuming ? resumed_epoch : 0, resuming ? resumed_step : 0,
                                          [this](const Batch& b) { return stage2_batch_loss(b); });
+      }
+      if (config.stage2_recalibrate_batchnorm > 0) {
+        recalibrate_stage2_batchnorm(config.stage2_recalibrate_batchnorm);
       }
       save_progress((out_dir / "stage2.ckpt").string(), "stage2", config.stage2.epochs(),
                     summary.stage2_steps, true, nullptr);

@@ -416,6 +416,63 @@ TEST(Trainer, Stage2OfAnotherVariantOnASharedStage1EqualsItsOwnRun) {
   expect_same_weights(whole.path, dir.path, "he+od on full's stage 1");
 }
 
+TEST(Trainer, Stage2BatchNormRecalibrationAveragesTheFinalNetworksStatistics) {
+  BlobSampleSource source = blobs(8);
+  TrainerConfig config = tiny_trainer(1, 3);
+  config.batch_size = 4;
+  config.stage2_optimizer = "adam";
+  config.stage2.lr = 1e-2;
+  config.stage2_recalibrate_batchnorm = 2;  // two batches of 4: samples 0..3 and 4..7
+  TempDir dir("recalibrate");
+  Trainer(config, source, nullptr, dir.path.string()).run();
+  Ego3DPoseNet trained = load_model((dir.path / "model.ckpt").string());
+  Ego3DPoseNet before = load_model((dir.path / "last.ckpt").string());  // saved before it
+  Ego3DPoseNet stage1 = load_model((dir.path / "stage1.ckpt").string());
+
+  // The same average, by hand, at the final weights.
+  Ego3DPoseNet by_hand = load_model((dir.path / "model.ckpt").string());
+  for (const auto& m : by_hand->autoencoder->modules(false)) {
+    if (auto* bn = m->as<torch::nn::BatchNorm1d>()) {
+      bn->reset_running_stats();
+      bn->options.momentum(c10::nullopt);
+    } else if (auto* bn2 = m->as<torch::nn::BatchNorm2d>()) {
+      bn2->reset_running_stats();
+      bn2->options.momentum(c10::nullopt);
+    }
+  }
+  by_hand->train();
+  for (auto* m : by_hand->heatmap_modules())
+    m->eval();
+  torch::NoGradGuard no_grad;
+  for (size_t first : {size_t{0}, size_t{4}}) {
+    std::vector<torch::Tensor> left, right;
+    for (size_t i = first; i < first + 4; ++i) {
+      StereoSample s = source.load(i);
+      left.push_back(torch::from_blob(s.images[0].data(), {3, 64, 64}).clone());
+      right.push_back(torch::from_blob(s.images[1].data(), {3, 64, 64}).clone());
+    }
+    torch::Tensor joint, pe;
+    by_hand->heatmaps(torch::stack(left), torch::stack(right), joint, pe);
+    (void)by_hand->autoencoder->forward(joint, pe, true);
+  }
+  const auto want = by_hand->autoencoder->named_buffers();
+  const auto stale = before->autoencoder->named_buffers();
+  int compared = 0;
+  bool any_changed = false;
+  for (const auto& b : trained->autoencoder->named_buffers()) {
+    if (b.key().find("running_") == std::string::npos) continue;
+    EXPECT_TRUE(torch::allclose(b.value(), want[b.key()], 1e-5, 1e-6)) << b.key();
+    any_changed = any_changed || !torch::equal(b.value(), stale[b.key()]);
+    ++compared;
+  }
+  EXPECT_GT(compared, 10);
+  EXPECT_TRUE(any_changed);
+  // The frozen heatmap networks keep stage 1's statistics.
+  const auto frozen = stage1->heatmap_modules().front()->named_buffers();
+  for (const auto& b : trained->heatmap_modules().front()->named_buffers())
+    EXPECT_TRUE(torch::equal(b.value(), frozen[b.key()])) << b.key();
+}
+
 TEST(Trainer, Stage1RestartsWhenHeatmapLossStalls) {
   TempDir dir("restart");
   BlobSampleSource source = blobs(8);

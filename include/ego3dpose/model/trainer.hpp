@@ -108,6 +108,12 @@ struct TrainerConfig {
   // network lifts perfect heatmaps to 3D (docs/results.md). Key: train.stage2.heatmaps,
   // "predicted" (default) or "ground_truth".
   bool stage2_ground_truth_heatmaps = false;
+  // train.stage2.recalibrate_batchnorm: after stage 2, re-estimate the autoencoder's BatchNorm
+  // running statistics at the final weights as the plain average over this many training
+  // batches (evenly spaced samples, no step; "precise BatchNorm"), then validate again. The
+  // exponential running averages trail the weights while the rate stays high, and eval mode then
+  // normalises with an earlier network's statistics (docs/results.md, the SM gap). 0: off.
+  int stage2_recalibrate_batchnorm = 0;
   int log_every = 10;               // steps between progress lines and log records
   bool resume = true;               // continue from <out>/last.ckpt when it exists
   int checkpoint_every_epochs = 1;  // last.ckpt after every N-th epoch (and the last one)
