@@ -148,27 +148,31 @@ torch::Tensor length_normalised_mse(const torch::Tensor& pred, const torch::Tens
   return heatmap_mse(pred / root, target / root, foreground_weight);
 }
 
+namespace {
+
+// `weight`·heatmap_mse per view of two stereo stacks: terms `name`_left and `name`_right.
+LossTerms per_view_mse(const torch::Tensor& pred, const torch::Tensor& gt, const std::string& name,
+                       double weight, double foreground_weight, const std::string& what) {
+  require_same_shape(pred, gt, (what + " loss").c_str());
+  const auto p = split_views(pred, ("predicted " + what).c_str());
+  const auto g = split_views(gt, what.c_str());
+  LossTerms out;
+  add(out, name + "_left", weight * heatmap_mse(p[0], g[0], foreground_weight));
+  add(out, name + "_right", weight * heatmap_mse(p[1], g[1], foreground_weight));
+  return out;
+}
+
+}  // namespace
+
 LossTerms joint_heatmap_loss(const torch::Tensor& pred, const torch::Tensor& gt,
                              const LossWeights& weights) {
-  require_same_shape(pred, gt, "joint heatmap loss");
-  const auto p = split_views(pred, "predicted joint heatmaps");
-  const auto g = split_views(gt, "joint heatmaps");
-  LossTerms out;
-  const double fw = weights.heatmap_foreground;
-  add(out, "heatmap_left", weights.heatmap * heatmap_mse(p[0], g[0], fw));
-  add(out, "heatmap_right", weights.heatmap * heatmap_mse(p[1], g[1], fw));
-  return out;
+  return per_view_mse(pred, gt, "heatmap", weights.heatmap, weights.heatmap_foreground,
+                      "joint heatmaps");
 }
 
 LossTerms body_part_loss(const torch::Tensor& pred, const torch::Tensor& gt,
                          const LossWeights& weights) {
-  require_same_shape(pred, gt, "body-part loss");
-  const auto p = split_views(pred, "predicted body-part maps");
-  const auto g = split_views(gt, "body-part masks");
-  LossTerms out;
-  add(out, "body_parts_left", weights.segmentation * F::mse_loss(p[0], g[0]));
-  add(out, "body_parts_right", weights.segmentation * F::mse_loss(p[1], g[1]));
-  return out;
+  return per_view_mse(pred, gt, "body_parts", weights.segmentation, 0.0, "body-part maps");
 }
 
 LossTerms pe_heatmap_loss(const torch::Tensor& pred, const torch::Tensor& gt,

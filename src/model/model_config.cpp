@@ -40,6 +40,12 @@ void positive(int value, const std::string& field) {
   }
 }
 
+template <size_t N>
+void positive(const std::array<int, N>& values, const std::string& field) {
+  for (int v : values)
+    positive(v, field);
+}
+
 }  // namespace
 
 std::string to_string(Variant variant) {
@@ -241,28 +247,19 @@ void ModelConfig::validate() const {
     throw std::invalid_argument("model config: image_size must be a positive multiple of 32");
   }
   positive(heatmap.trunk_width, "heatmap.trunk_width");
-  for (int v : heatmap.lateral)
-    positive(v, "heatmap.lateral");
-  for (int v : heatmap.up)
-    positive(v, "heatmap.up");
+  positive(heatmap.lateral, "heatmap.lateral");
+  positive(heatmap.up, "heatmap.up");
   positive(egoglass.input_lateral, "egoglass.input_lateral");
-  for (int v : egoglass.lateral)
-    positive(v, "egoglass.lateral");
-  for (int v : egoglass.up)
-    positive(v, "egoglass.up");
-  for (int v : egoglass.segmentation_up)
-    positive(v, "egoglass.segmentation_up");
+  positive(egoglass.lateral, "egoglass.lateral");
+  positive(egoglass.up, "egoglass.up");
+  positive(egoglass.segmentation_up, "egoglass.segmentation_up");
   if (egoglass.body_part_stages < 0 || egoglass.body_part_stages > 2) {
     throw std::invalid_argument("model config: egoglass.body_part_stages must be 0, 1 or 2");
   }
-  for (int v : autoencoder.conv)
-    positive(v, "autoencoder.conv");
-  for (int v : autoencoder.fc)
-    positive(v, "autoencoder.fc");
-  for (int v : autoencoder.matcher_conv)
-    positive(v, "autoencoder.matcher_conv");
-  for (int v : autoencoder.matcher_fc)
-    positive(v, "autoencoder.matcher_fc");
+  positive(autoencoder.conv, "autoencoder.conv");
+  positive(autoencoder.fc, "autoencoder.fc");
+  positive(autoencoder.matcher_conv, "autoencoder.matcher_conv");
+  positive(autoencoder.matcher_fc, "autoencoder.matcher_fc");
   positive(autoencoder.latent, "autoencoder.latent");
   positive(autoencoder.matcher_latent, "autoencoder.matcher_latent");
   positive(autoencoder.matcher_mlp, "autoencoder.matcher_mlp");
