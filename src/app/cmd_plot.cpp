@@ -1,6 +1,8 @@
 // `ego3dpose plot-loss --log RUN/loss_log.jsonl [--log ...] [--label NAME ...] --out PNG`: the
-// training loss of one or more runs (stage 1 then stage 2 on one step axis, log scale). With
-// `--validation`, the validation MPJPE the runs logged against their training time instead.
+// training loss of one or more runs (stage 1 then stage 2 on one step axis, log scale), or one
+// logged term (`--term mpjpe`) and one stage's steps alone (`--stage stage2`: runs whose stage 2
+// started from another run's stage 1 line up). With `--validation`, the validation MPJPE the runs
+// logged against their training time instead.
 #include <algorithm>
 #include <fstream>
 #include <iostream>
@@ -23,6 +25,8 @@ struct PlotLossArgs {
   std::vector<std::string> labels;
   std::string out;
   bool validation = false;
+  std::string term = "total";
+  std::string stage;  // empty: every stage
 };
 
 void run(const PlotLossArgs& args) {
@@ -54,14 +58,21 @@ void run(const PlotLossArgs& args) {
         s.y.push_back(j["validation_mpjpe_mm"].get<double>());
         continue;
       }
+      if (!args.stage.empty() && stage != args.stage) continue;
+      if (!j.contains(args.term) || !j[args.term].is_number()) continue;
       if (stage == "stage1") stage1_end = std::max(stage1_end, step);
       Series& s = by_stage[stage];
-      s.label = name + " " + stage;
+      s.label = args.stage.empty() ? name + " " + stage : name;
       s.x.push_back(step);
-      s.y.push_back(j.value("total", 0.0));
+      s.y.push_back(j[args.term].get<double>());
+    }
+    if (by_stage.empty()) {
+      throw std::runtime_error(path + ": no record has a '" +
+                               (args.validation ? std::string("validation_mpjpe_mm") : args.term) +
+                               "'" + (args.stage.empty() ? "" : " in stage '" + args.stage + "'"));
     }
     for (auto& [stage, s] : by_stage) {
-      if (stage == "stage2")
+      if (stage == "stage2" && args.stage.empty())
         for (double& x : s.x)
           x += stage1_end;  // one step axis: stage 2 follows stage 1
       series.push_back(std::move(s));
@@ -69,9 +80,12 @@ void run(const PlotLossArgs& args) {
   }
   ChartOptions options;
   options.title = args.validation ? "Validation MPJPE" : "Training loss";
-  options.x_label =
-      args.validation ? "training time (minutes)" : "optimiser step (stage 2 follows stage 1)";
-  options.y_label = args.validation ? "MPJPE (mm)" : "total loss (log scale)";
+  options.x_label = args.validation      ? "training time (minutes)"
+                    : args.stage.empty() ? "optimiser step (stage 2 follows stage 1)"
+                                         : "optimiser step of " + args.stage;
+  options.y_label = args.validation        ? "MPJPE (mm)"
+                    : args.term == "total" ? "total loss (log scale)"
+                                           : args.term + " (log scale)";
   options.log_y = !args.validation;
   write_line_chart(args.out, series, options);
   std::cout << "loss curves: " << args.out << "\n";
@@ -89,6 +103,9 @@ void add_plot_command(CLI::App& app) {
   cmd->add_option("--out", args->out, "PNG to write")->required();
   cmd->add_flag("--validation", args->validation,
                 "Plot the logged validation MPJPE against training time instead");
+  cmd->add_option("--term", args->term, "Logged term to plot (e.g. mpjpe)")->capture_default_str();
+  cmd->add_option("--stage", args->stage,
+                  "Only this stage's records, on its own step axis (e.g. stage2)");
   cmd->callback([args] { run(*args); });
 }
 
