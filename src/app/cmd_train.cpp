@@ -222,13 +222,17 @@ void run_train(const TrainArgs& args) {
   if (reports) std::cout << "config:\n" << config.to_json() << "\n";
   model::Trainer trainer(config, *train, validation.get(), args.out);
   const model::TrainSummary summary = trainer.run();
-  if (reports) {
+  const bool end_to_end = model::variant_parts(config.model.variant).end_to_end;
+  if (reports && end_to_end) {
+    std::cout << fmt::format("end to end: {} steps, final loss {:.5g}\n", summary.stage1_steps,
+                             summary.final_loss);
+  } else if (reports) {
     std::cout << fmt::format("stage 1: {} steps, stage 2: {} steps, final loss {:.5g}\n",
                              summary.stage1_steps, summary.stage2_steps, summary.final_loss);
   }
   // After stage 1 alone there is no trained pose path to score (and a lifter variant's stage 2
   // is not even built): the heatmap validation is in the log.
-  if (validation && summary.stage2_steps > 0) {
+  if (validation && (summary.stage2_steps > 0 || end_to_end)) {
     const double mpjpe = trainer.evaluate_mpjpe_mm(*validation);  // every worker scores a share
     if (reports) std::cout << fmt::format("validation MPJPE {:.2f} mm\n", mpjpe);
   }

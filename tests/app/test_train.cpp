@@ -104,5 +104,36 @@ TEST(Train, Stage1AloneOfALifterModelContinuesFromWeightsNamedBesideTheConfig) {
   EXPECT_EQ(written["model"]["heatmap"]["subpixel_targets"], true);
 }
 
+TEST(Train, EgoGlassTrainsEndToEndAndIsScored) {
+  // The paper's Table 1 baseline from the command line: one stage, the pose scored on
+  // validation like a two-stage model's, the model file marked end_to_end.
+  test::TempDir dir;
+  const std::string config = dir.write(
+      "egoglass.yaml",
+      "model: {preset: lite, variant: egoglass, image_size: 64, heatmap: {decoder_batchnorm: "
+      "true}}\n"
+      "train:\n"
+      "  batch_size: 2\n"
+      "  threads: 1\n"
+      "  channels_last: true\n"
+      "  stage1: {niter: 1, niter_decay: 0, max_steps: 2, auto_restart: false}\n"
+      "data: {kind: blobs, train: {count: 4}, validation: {count: 2}}\n");
+  testing::internal::CaptureStdout();
+  ASSERT_NO_THROW(run_cli({"train", "--config", config, "--out", dir.file("run")}));
+  const std::string out = testing::internal::GetCapturedStdout();
+  EXPECT_NE(out.find("end to end: 2 steps"), std::string::npos) << out;
+  EXPECT_NE(out.find("validation MPJPE"), std::string::npos) << out;
+  std::ifstream in(dir.path() / "run" / "config.json");
+  const nlohmann::json written = nlohmann::json::parse(in);
+  EXPECT_EQ(written["model"]["variant"], "egoglass");
+  EXPECT_EQ(written["model"]["shared_heatmap_net"], false);  // the lite preset's, overridden
+  EXPECT_EQ(written["model"]["egoglass"]["body_part_stages"], 1);
+  EXPECT_EQ(written["train"]["channels_last"], true);
+  // One stage only: asking for stage 2 alone is refused, naming the key.
+  const std::string e = error_of(
+      {"train", "--config", config, "--out", dir.file("staged"), "--set", "train.stages=stage2"});
+  EXPECT_NE(e.find("train.stages"), std::string::npos) << e;
+}
+
 }  // namespace
 }  // namespace ego3dpose::app
