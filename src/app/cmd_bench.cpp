@@ -124,7 +124,7 @@ void add_bench_command(CLI::App& app) {
   model_cmd->add_option("--preset", args->preset, "Model preset (paper, lite)")
       ->check(CLI::IsMember(model::ModelConfig::preset_names()));
   model_cmd->add_option("--variant", args->variant,
-                        "Variant (baseline, b+ph, b+sm, full, he+od, sm)");
+                        "Variant (baseline, b+ph, b+sm, full, he+od, sm, egoglass)");
   model_cmd->add_option("--threads", args->threads, "Intra-op threads")->check(CLI::PositiveNumber);
   model_cmd->add_option("--batch", args->batch, "Stereo pairs per forward pass")
       ->check(CLI::PositiveNumber);
