@@ -59,7 +59,7 @@ enable_testing()
 
 # Modules in dependency order (DESIGN.md "Modules"). Without EGO3DPOSE_WITH_TORCH src/model
 # builds only its torch-free part (model_format).
-set(EGO3DPOSE_MODULES core preproc sim data capture publish pipeline model)
+set(EGO3DPOSE_MODULES core calib preproc sim data capture publish pipeline model)
 set(built_modules ${EGO3DPOSE_MODULES})
 foreach(module IN LISTS built_modules)
   add_subdirectory(src/${module})

@@ -12,6 +12,8 @@ endfunction()
 
 # Core's tests compare against OpenCV (cv::fisheye, FileStorage), which core itself does not use.
 ego3dpose_test_dir(core ego3dpose::core ego3dpose::opencv)
+# Calibration is tested on targets the renderer draws through a known rig.
+ego3dpose_test_dir(calib ego3dpose::calib ego3dpose::sim)
 foreach(module IN LISTS EGO3DPOSE_MODULES)
   if(module STREQUAL "capture")
     ego3dpose_test_dir(capture ego3dpose::capture_emulator)  # tested on the emulated kernel

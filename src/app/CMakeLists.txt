@@ -16,7 +16,8 @@ file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/rendered_stream.cpp ${CMAKE_CURRENT_SOURCE_DIR}/worker_launcher.cpp)
 add_library(ego3dpose_cli_lib STATIC ${cli_sources})
 target_link_libraries(ego3dpose_cli_lib PUBLIC ego3dpose_serving ego3dpose::model_train
-  ego3dpose::capture_emulator)  # `ego3dpose soak` drives the daemon on the emulated kernel
+  ego3dpose::capture_emulator  # `ego3dpose soak` drives the daemon on the emulated kernel
+  ego3dpose::calib)            # `ego3dpose calibrate`
 target_compile_options(ego3dpose_cli_lib PRIVATE ${EGO3DPOSE_WARNINGS})
 target_compile_definitions(ego3dpose_cli_lib PRIVATE EGO3DPOSE_VERSION="${PROJECT_VERSION}")
 

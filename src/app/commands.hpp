@@ -24,5 +24,6 @@ void add_soak_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_probe_command(CLI::App& app);
 void add_keypoints_command(CLI::App& app);
+void add_calibrate_command(CLI::App& app);
 
 }  // namespace ego3dpose::app

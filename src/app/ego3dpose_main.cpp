@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   ego3dpose::app::add_synth_command(app);
   ego3dpose::app::add_probe_command(app);
   ego3dpose::app::add_keypoints_command(app);
+  ego3dpose::app::add_calibrate_command(app);
   ego3dpose::app::add_record_command(app);
   ego3dpose::app::add_eval_command(app);
   ego3dpose::app::add_plot_command(app);
