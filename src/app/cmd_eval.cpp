@@ -10,6 +10,7 @@
 //   batch: --batch
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <iostream>
 #include <map>
 #include <numeric>
@@ -21,6 +22,7 @@
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/metrics.hpp>
+#include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/loader.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
@@ -29,6 +31,8 @@
 #include "chart.hpp"
 #include "commands.hpp"
 #include "lifter_data.hpp"
+#include "serving.hpp"
+#include "synth_setup.hpp"
 
 namespace ego3dpose::app {
 namespace {
@@ -200,6 +204,20 @@ void run(const EvalArgs& args) {
   const auto source = data::DatasetSource::open(settings.root, settings.split, options);
   if (source->size() == 0)
     throw std::runtime_error(settings.root + ": the " + settings.split + " split is empty");
+  std::optional<std::string> rig_mismatch;
+  if (const auto trained = estimator.lifter_geometry()) {
+    // Scoring a model on images of cameras it was not trained for is a measurement worth making
+    // (another rig's "before"), but never by accident.
+    const StereoRig rig =
+        load_rig(settings.rig.empty() ? (std::filesystem::path(settings.root) / "rig.yaml").string()
+                                      : settings.rig);
+    rig_mismatch =
+        lifter_rig_mismatch(*trained,
+                            network_input_rays(*rig.left, *rig.right, rig.T_left_from_right(),
+                                               estimator.image_size(), trained->grid),
+                            settings.estimator.checkpoint, rig.name);
+    if (rig_mismatch) std::cerr << "warning: " << *rig_mismatch << "\n";
+  }
 
   const Skeleton& skeleton = unrealego_skeleton();
   const std::vector<int> joints = skeleton.evaluated_joints();
@@ -252,6 +270,7 @@ void run(const EvalArgs& args) {
     out["split"] = settings.split;
     out["overall"] = summary_json(overall, skeleton, joints);
     if (!peak_summary.is_null()) out["heatmap_peaks"] = peak_summary;
+    if (rig_mismatch) out["rig_mismatch"] = *rig_mismatch;
     for (const auto& [name, s] : categories)
       out["categories"][name] = summary_json(s, skeleton, joints);
     write_file_atomically(args.json, out.dump(2) + "\n");

@@ -50,7 +50,8 @@ struct TrainArgs {
   std::string config;
   std::string out;
   std::string data;              // --data: data.root, data.kind dataset
-  std::vector<std::string> set;  // --set KEY=VALUE, after --data
+  std::string init;              // --init: train.init_checkpoint
+  std::vector<std::string> set;  // --set KEY=VALUE, after --data and --init
   int nproc = 1;                 // --nproc: local data-parallel workers
 };
 
@@ -65,6 +66,7 @@ void launch_local_workers(const TrainArgs& args) {
   if (!args.data.empty()) {
     worker_args.insert(worker_args.end(), {"--data", args.data});
   }
+  if (!args.init.empty()) worker_args.insert(worker_args.end(), {"--init", args.init});
   for (const std::string& s : args.set)
     worker_args.insert(worker_args.end(), {"--set", s});
   const LaunchResult result = launch_workers(this_executable(), worker_args, args.nproc);
@@ -187,6 +189,11 @@ void run_train(const TrainArgs& args) {
     overrides.emplace_back("data.kind", "dataset");
     overrides.emplace_back("data.root", yaml_string(args.data));
   }
+  // A path given on the command line is relative to the working folder, not to the config.
+  if (!args.init.empty()) {
+    overrides.emplace_back("train.init_checkpoint",
+                           yaml_string(std::filesystem::absolute(args.init).string()));
+  }
   for (auto& o : parse_set_options(args.set))
     overrides.push_back(std::move(o));
   ConfigReader root = ConfigReader::from_file(args.config, overrides);
@@ -250,6 +257,10 @@ void add_train_command(CLI::App& app) {
   cmd->add_option("--out", args->out, "Output folder (checkpoints, loss log)")->required();
   cmd->add_option("--data", args->data, "Training data set (sets data.root, data.kind dataset)")
       ->check(CLI::ExistingDirectory);
+  cmd->add_option("--init", args->init,
+                  "Start from this checkpoint's weights (sets train.init_checkpoint): fine-tune "
+                  "the shipped model for your rig, docs/own-headset.md")
+      ->check(CLI::ExistingFile);
   add_set_option(*cmd, args->set);
   cmd->add_option("--nproc", args->nproc,
                   "Data-parallel: start this many local worker processes (train.batch_size is "

@@ -146,19 +146,14 @@ int run_daemon(const DaemonOptions& options) {
       const model::LifterGeometry serving = model::LifterGeometry::from_cameras(
           preprocessor.output_camera(0), preprocessor.output_camera(1),
           setup.rig.T_left_from_right(), trained->grid);
-      const double degrees = trained->max_ray_angle(serving) * 180.0 / M_PI;
-      const double offset_mm =
-          1000.0 * static_cast<double>((trained->right_origin_m - serving.right_origin_m).norm());
-      if (degrees > 0.5 || offset_mm > 5.0) {
-        logger->warn(
-            "model {} was trained for other cameras than rig '{}': rays differ by up to {:.1f} "
-            "degrees and the right camera is {:.0f} mm from where the model expects it; its 3D "
-            "poses will be off until it is trained for this rig (docs/model.md)",
-            config.model.checkpoint, setup.rig.name, degrees, offset_mm);
+      if (const auto mismatch =
+              lifter_rig_mismatch(*trained, serving, config.model.checkpoint, setup.rig.name)) {
+        logger->warn("{}", *mismatch);
       } else {
         logger->info(
-            "the model's lifter was trained for these cameras (rays within {:.2f} degrees)",
-            degrees);
+            "the model's lifter was trained for these cameras (rays within {:.2f} "
+            "degrees)",
+            trained->max_ray_angle(serving) * 180.0 / M_PI);
       }
     }
 

@@ -69,4 +69,19 @@ void EstimatorModel::estimate(const float* input, PoseFrame& out) {
   if (smoother_) smoother_->apply(out);
 }
 
+std::optional<std::string> lifter_rig_mismatch(const model::LifterGeometry& trained,
+                                               const model::LifterGeometry& given,
+                                               const std::string& model_name,
+                                               const std::string& rig_name) {
+  const double degrees = trained.max_ray_angle(given) * 180.0 / M_PI;
+  const double offset_mm =
+      1000.0 * static_cast<double>((trained.right_origin_m - given.right_origin_m).norm());
+  if (degrees <= 0.5 && offset_mm <= 5.0) return std::nullopt;
+  return fmt::format(
+      "model {} was trained for other cameras than rig '{}': rays differ by up to {:.1f} degrees "
+      "and the right camera is {:.0f} mm from where the model expects it; its 3D poses will be "
+      "off until it is trained for this rig (docs/own-headset.md, scripts/finetune_rig.sh)",
+      model_name, rig_name, degrees, offset_mm);
+}
+
 }  // namespace ego3dpose::app

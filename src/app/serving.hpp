@@ -15,6 +15,14 @@
 
 namespace ego3dpose::app {
 
+// How far the rays of the cameras a model's lifter was trained for are from those of the cameras
+// it is given (both ray tables of the network inputs): a warning naming both when they differ by
+// more than half a degree or 5 mm of camera position, nullopt when the model fits the cameras.
+std::optional<std::string> lifter_rig_mismatch(const model::LifterGeometry& trained,
+                                               const model::LifterGeometry& given,
+                                               const std::string& model_name,
+                                               const std::string& rig_name);
+
 // Why a network output cannot be a body (a non-finite value, a joint further from the pelvis
 // than any body reaches), or nullopt when it can. Such a pose goes out with valid = false.
 std::optional<std::string> implausible_pose(const PoseFrame& pose);

@@ -11,6 +11,7 @@
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
+#include <ego3dpose/preproc/preprocess.hpp>
 
 #include "model/model_test_util.hpp"
 #include "serving.hpp"
@@ -90,6 +91,32 @@ TEST(EstimatorModel, ANetworkThatOutputsNaNOrAFarAwayBodyIsSentAsInvalid) {
   EXPECT_FALSE(estimate_is_valid(checkpoint_with_pose_bias(dir, 100.0f), false));
   // The smoother must not turn an invalid pose back into a valid one.
   EXPECT_FALSE(estimate_is_valid(checkpoint_with_pose_bias(dir, std::nanf("")), true));
+}
+
+}  // namespace
+}  // namespace ego3dpose::app
+
+namespace ego3dpose::app {
+namespace {
+
+model::LifterGeometry network_rays(const StereoRig& rig) {
+  const preproc::StereoPreprocessor preprocessor(rig, preproc::PreprocConfig{});
+  return model::LifterGeometry::from_cameras(
+      preprocessor.output_camera(0), preprocessor.output_camera(1), rig.T_left_from_right(), 17);
+}
+
+TEST(LifterRigMismatch, IsSilentForTheTrainedRigAndNamesTheRigAndTheDifferenceOtherwise) {
+  const std::string rigs = std::string(EGO3DPOSE_SOURCE_DIR) + "/config/rigs/";
+  const StereoRig glasses = load_rig(rigs + "glasses-kb-1024.yaml");
+  const StereoRig helmet = load_rig(rigs + "helmet-kb-1024.yaml");
+  EXPECT_FALSE(
+      lifter_rig_mismatch(network_rays(glasses), network_rays(glasses), "m.ckpt", glasses.name));
+  const auto message =
+      lifter_rig_mismatch(network_rays(glasses), network_rays(helmet), "m.ckpt", helmet.name);
+  ASSERT_TRUE(message);
+  EXPECT_NE(message->find("rig 'helmet-kb-1024'"), std::string::npos) << *message;
+  // The helmet's cameras are 13 cm apart, the glasses' 10: the right camera is 30 mm off.
+  EXPECT_NE(message->find("30 mm"), std::string::npos) << *message;
 }
 
 }  // namespace

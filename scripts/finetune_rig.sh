@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# Fine-tunes the shipped model for another rig (docs/own-headset.md, "Fine-tune for your rig"):
+#   1. renders a dataset through the rig (a synth config whose `rig:` is yours),
+#   2. scores the shipped model on it as it is,
+#   3. continues stage 1 from the shipped weights on a stream of new frames rendered through the
+#      rig (config/train/stage1-stream.yaml),
+#   4. trains the geometric lifter again on the new stage 1's keypoints and the rig's rays
+#      (config/train/lifter.yaml),
+#   5. scores the result on the same splits.
+# Every step resumes or is skipped when its output exists, so the same command continues a run.
+#
+#   SYNTH=config/synth/benchmark-helmet.yaml DATA=/work/datasets/helmet-8k RUNS=runs/helmet \
+#     scripts/finetune_rig.sh
+#
+# STAGE1_EPOCHS (default 2) epochs of 800 steps of batch 16 for stage 1; FRAMES (default 8000) for
+# the rendered dataset; BIN the ego3dpose binary.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+bin=${BIN:-$repo/build/bin/ego3dpose}
+synth=$(realpath "${SYNTH:?SYNTH=a synth config whose rig is yours}")
+data=${DATA:?DATA=the rig dataset folder (rendered when missing)}
+runs=${RUNS:?RUNS=the output folder}
+shipped=$(realpath "${MODEL:-$repo/models/ego3dpose-lite.ckpt}")
+epochs=${STAGE1_EPOCHS:-2}
+mkdir -p "$runs"
+log() { echo "$(date +%T) $*" | tee -a "$runs/finetune.log"; }
+seconds_since() { echo $(($(date +%s) - $1)); }
+
+if [ ! -f "$data/test.txt" ]; then
+  log "rendering ${FRAMES:-8000} frames through $synth into $data"
+  "$bin" synth --config "$synth" --out "$data" --frames "${FRAMES:-8000}" --seed 2027 \
+    > "$runs/synth.log" 2>&1
+fi
+for split in validation test; do
+  if [ ! -f "$runs/before-$split.json" ]; then
+    "$bin" eval --model "$shipped" --data "$data" --split "$split" \
+      --json "$runs/before-$split.json" > "$runs/before-$split.log" 2>&1
+  fi
+  log "shipped model on $split: $(grep -m1 'MPJPE' "$runs/before-$split.log")"
+done
+
+start=$(date +%s)
+stage1=$runs/stage1/stage1.ckpt
+if [ ! -f "$stage1" ]; then
+  log "stage 1: $epochs x 800 steps from $shipped on frames rendered through $synth"
+  "$bin" train --config "$repo/config/train/stage1-stream.yaml" --data "$data" \
+    --out "$runs/stage1" --init "$shipped" --set data.stream.synth_config="$synth" \
+    --set train.stage1.niter="$epochs" >> "$runs/stage1.log" 2>&1
+  echo $(($(seconds_since "$start"))) > "$runs/stage1/train_seconds"
+fi
+lifter_start=$(date +%s)
+if [ ! -f "$runs/lifter/model.ckpt" ]; then
+  log "lifter: keypoints of the new stage 1, then the lifter recipe on the rig's rays"
+  mkdir -p "$runs/keypoints"
+  "$bin" keypoints --model "$stage1" --data "$data" --split validation --threads 2 \
+    --mirror-average --out "$runs/keypoints/validation.kpt" > "$runs/keypoints-validation.log" 2>&1
+  "$bin" train --config "$repo/config/train/lifter.yaml" --data "$data" --out "$runs/lifter" \
+    --init "$stage1" --set data.keypoints_dir="$runs/keypoints" \
+    --set motion.synth_config="$synth" > "$runs/lifter.log" 2>&1
+  echo $(($(seconds_since "$lifter_start"))) > "$runs/lifter/train_seconds"
+fi
+for split in validation test; do
+  if [ ! -f "$runs/after-$split.json" ]; then
+    "$bin" eval --model "$runs/lifter/model.ckpt" --data "$data" --split "$split" \
+      --json "$runs/after-$split.json" > "$runs/after-$split.log" 2>&1
+  fi
+  log "fine-tuned model on $split: $(grep -m1 'MPJPE' "$runs/after-$split.log")"
+done
+log "model: $runs/lifter/model.ckpt (stage 1 $(cat "$runs/stage1/train_seconds" 2>/dev/null || echo ?) s, lifter $(cat "$runs/lifter/train_seconds" 2>/dev/null || echo ?) s)"
