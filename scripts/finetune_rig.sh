@@ -36,16 +36,20 @@ for split in validation test; do
     "$bin" eval --model "$shipped" --data "$data" --split "$split" \
       --json "$runs/before-$split.json" > "$runs/before-$split.log" 2>&1
   fi
-  log "shipped model on $split: $(grep -m1 'MPJPE' "$runs/before-$split.log")"
+  log "shipped model on $split: $(grep -m1 '^all' "$runs/before-$split.log")"
 done
 
 start=$(date +%s)
 stage1=$runs/stage1/stage1.ckpt
 if [ ! -f "$stage1" ]; then
   log "stage 1: $epochs x 800 steps from $shipped on frames rendered through $synth"
+  # The lifter keys as the shipped model's (config/train/lifter.yaml), so that its weights load;
+  # stage 1 trains only the heatmap network, and the lifter is trained again below.
   "$bin" train --config "$repo/config/train/stage1-stream.yaml" --data "$data" \
     --out "$runs/stage1" --init "$shipped" --set data.stream.synth_config="$synth" \
-    --set train.stage1.niter="$epochs" >> "$runs/stage1.log" 2>&1
+    --set train.stage1.niter="$epochs" --set model.lifter.history=8 \
+    --set model.lifter.history_interval_s=0.0666667 --set model.lifter.mirror_average=true \
+    >> "$runs/stage1.log" 2>&1
   echo $(($(seconds_since "$start"))) > "$runs/stage1/train_seconds"
 fi
 lifter_start=$(date +%s)
@@ -64,6 +68,6 @@ for split in validation test; do
     "$bin" eval --model "$runs/lifter/model.ckpt" --data "$data" --split "$split" \
       --json "$runs/after-$split.json" > "$runs/after-$split.log" 2>&1
   fi
-  log "fine-tuned model on $split: $(grep -m1 'MPJPE' "$runs/after-$split.log")"
+  log "fine-tuned model on $split: $(grep -m1 '^all' "$runs/after-$split.log")"
 done
 log "model: $runs/lifter/model.ckpt (stage 1 $(cat "$runs/stage1/train_seconds" 2>/dev/null || echo ?) s, lifter $(cat "$runs/lifter/train_seconds" 2>/dev/null || echo ?) s)"
