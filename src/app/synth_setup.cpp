@@ -35,6 +35,8 @@ SynthSetup load_synth_setup(const std::string& path) {
   }
   for (auto& p : s.config.motion_paths)
     p = resolve(p, config_dir);
+  for (auto& p : s.config.body_meshes)
+    p = resolve(p, config_dir);
   s.config.rig =
       s.config.rig.empty()
           ? (fs::path(sim::default_synth_config_dir()) / ".." / "rigs" / "glasses-kb-1024.yaml")

@@ -70,6 +70,11 @@ Eigen::Matrix3d torso_frame(const Eigen::Vector3d& up, const Eigen::Vector3d& ac
 
 }  // namespace
 
+bool mesh_segment_meets_joint(int segment, int joint) {
+  const SegmentSpec& spec = kSegments.at(static_cast<size_t>(segment));
+  return spec.proximal == joint || spec.distal == joint;
+}
+
 MeshBody::MeshBody(SkinnedMesh mesh) : mesh_(std::move(mesh)) {
   for (int j = 0; j < kNumBodyJoints; ++j) {
     const int k = mesh_.joint_index(body_joint_name(j));

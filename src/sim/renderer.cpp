@@ -183,7 +183,57 @@ Eigen::Vector3f shade_material(const MaterialLook& look, const CamCapsule& k,
   return w ? look.second_rgb : look.base_rgb;
 }
 
+// A mesh's clothing patterns in world coordinates: stripes around the body, checks across them.
+Eigen::Vector3f shade_mesh_material(const MaterialLook& look, const Eigen::Vector3f& p) {
+  if (look.pattern == Pattern::kSolid) return look.base_rgb;
+  int w = static_cast<int>(std::floor(p.z() / look.pattern_period_m)) & 1;
+  if (look.pattern == Pattern::kChecks) {
+    w ^= static_cast<int>(std::floor((p.x() + p.y()) / look.pattern_period_m)) & 1;
+  }
+  return w ? look.second_rgb : look.base_rgb;
+}
+
+Material segment_material(int segment, const Subject& subject) {
+  switch (segment) {
+    case kSegHead:
+    case kSegNeck:
+    case kSegHandL:
+    case kSegHandR:
+      return Material::kSkin;
+    case kSegChest:
+    case kSegUpperarmL:
+    case kSegUpperarmR:
+      return Material::kShirt;
+    case kSegLowerarmL:
+    case kSegLowerarmR:
+      return subject.long_sleeves ? Material::kShirt : Material::kSkin;
+    case kSegPelvis:
+    case kSegThighL:
+    case kSegThighR:
+      return Material::kTrousers;
+    case kSegCalfL:
+    case kSegCalfR:
+      return subject.shorts ? Material::kSkin : Material::kTrousers;
+    default:
+      return Material::kShoes;
+  }
+}
+
 }  // namespace
+
+void pose_mesh(const MeshBody& body, const Subject& subject, const BodyPose& pose, PosedMesh& out) {
+  body.pose(pose, subject.thickness, out.positions, &out.normals);
+  const auto& mesh = body.mesh();
+  out.triangles = &mesh.triangles;
+  out.triangle_segment.resize(mesh.triangles.size());
+  out.triangle_material.resize(mesh.triangles.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const uint8_t segment = body.vertex_segment()[mesh.triangles[t][0]];
+    out.triangle_segment[t] = segment;
+    out.triangle_material[t] = static_cast<uint8_t>(segment_material(segment, subject));
+  }
+  out.bvh.build(out.positions, mesh.triangles);
+}
 
 Environment random_environment(uint64_t seed, int index, const Eigen::Vector2d& region_min,
                                const Eigen::Vector2d& region_max) {
@@ -300,16 +350,21 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
   for (size_t i = 0; i < in.capsules->size(); ++i) {
     caps.push_back(to_cam((*in.capsules)[i], T_cam_from_world, static_cast<int>(i), up_in_cam));
   }
-  // Per capsule: angular radius of its bounding sphere as seen from the camera.
+  // Per capsule: angular radius of its bounding sphere as seen from the camera. A mesh body is
+  // culled by its capsules too, their bounds grown by more than the mesh reaches beyond them
+  // (fingers, hair, clothes): tiles that no grown bound touches skip the mesh.
+  constexpr float kMeshBeyondCapsules = 0.15f;  // metres
+  const float margin = in.mesh ? kMeshBeyondCapsules : 0.0f;
   std::vector<float> cap_angle(caps.size());
   std::vector<Eigen::Vector3f> cap_dir(caps.size());
   for (size_t i = 0; i < caps.size(); ++i) {
     const float dist = caps[i].centre.norm();
-    if (dist <= caps[i].bound_r * 1.0001f) {
+    const float bound = caps[i].bound_r + margin;
+    if (dist <= bound * 1.0001f) {
       cap_angle[i] = 4.0f;  // the camera is inside the bound: test every ray
       cap_dir[i] = Eigen::Vector3f::UnitZ();
     } else {
-      cap_angle[i] = std::asin(caps[i].bound_r / dist);
+      cap_angle[i] = std::asin(bound / dist);
       cap_dir[i] = caps[i].centre / dist;
     }
   }
@@ -326,6 +381,7 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
   const auto& radius = rays.radius();
   std::vector<int> candidates;
   candidates.reserve(caps.size());
+  static const std::vector<int> kNoCandidates;
   // Body shadows on the floor: each capsule's bounding sphere, pushed along the sun onto z = 0,
   // bounds its shadow by a circle (stretched by 1 / sun elevation).
   const Eigen::Vector3f sun_w = env.sun_direction_world.cast<float>();
@@ -372,7 +428,33 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
         const Eigen::Vector3f& d = ray_table[i];
         float best_t = 1e30f;
         int best = -1;
-        for (int c : candidates) {
+        TriangleBvh::Hit mesh_hit;
+        if (in.mesh && !candidates.empty() &&
+            in.mesh->bvh.intersect(o_w, R_wc * d, 1e-4f, 1e30f, mesh_hit)) {
+          const PosedMesh& m = *in.mesh;
+          const auto& tri = (*m.triangles)[static_cast<size_t>(mesh_hit.triangle)];
+          const Eigen::Vector3f dw = R_wc * d;
+          const Eigen::Vector3f p = o_w + mesh_hit.t * dw;
+          Eigen::Vector3f n = ((1.0f - mesh_hit.u - mesh_hit.v) * m.normals[tri[0]] +
+                               mesh_hit.u * m.normals[tri[1]] + mesh_hit.v * m.normals[tri[2]])
+                                  .normalized();
+          if (n.dot(dw) > 0.0f) n = -n;  // seen from inside a thin part: light its near side
+          const auto material =
+              static_cast<size_t>(m.triangle_material[static_cast<size_t>(mesh_hit.triangle)]);
+          const Eigen::Vector3f albedo = shade_mesh_material(subject.looks[material], p);
+          const float lambert = std::max(0.0f, n.dot(sun_w));
+          const float facing = 0.75f + 0.25f * std::max(0.0f, -n.dot(dw));
+          Eigen::Vector3f rgb =
+              albedo.cwiseProduct(light) * ((env.ambient + env.sun * lambert) * facing);
+          if (lab) lab[x] = m.triangle_segment[static_cast<size_t>(mesh_hit.triangle)];
+          const float vig = 1.0f - env.vignette * rr * rr;
+          rgb *= 255.0f * vig;
+          out[3 * x] = static_cast<uint8_t>(std::clamp(rgb.z(), 0.0f, 255.0f));
+          out[3 * x + 1] = static_cast<uint8_t>(std::clamp(rgb.y(), 0.0f, 255.0f));
+          out[3 * x + 2] = static_cast<uint8_t>(std::clamp(rgb.x(), 0.0f, 255.0f));
+          continue;
+        }
+        for (int c : in.mesh ? kNoCandidates : candidates) {
           const float t = hit_capsule(d, caps[static_cast<size_t>(c)]);
           if (t > 1e-4f && t < best_t) {
             best_t = t;
@@ -472,9 +554,35 @@ int intersect_capsules(const std::vector<Capsule>& capsules_in_cam, const Eigen:
   return best;
 }
 
+namespace {
+
+// Whether the mesh lies between the camera and a joint. The joint is inside the body, so the ray
+// always passes through the flesh around it: hits on the segments that meet at the joint, within
+// kOwnFlesh of it, do not count.
+bool mesh_occludes(const PosedMesh& mesh, const Eigen::Isometry3d& T_world_from_cam,
+                   const BodyPose& pose, int joint) {
+  constexpr float kOwnFlesh = 0.15f;  // metres: more than any limb's radius, less than a forearm
+  const Eigen::Vector3f origin = T_world_from_cam.translation().cast<float>();
+  const Eigen::Vector3f to_joint = pose.p_world[static_cast<size_t>(joint)].cast<float>() - origin;
+  const float distance = to_joint.norm();
+  const Eigen::Vector3f d = to_joint / distance;
+  float t_min = 1e-4f;
+  for (int step = 0; step < 64; ++step) {
+    TriangleBvh::Hit hit;
+    if (!mesh.bvh.intersect(origin, d, t_min, distance, hit)) return false;
+    const int segment = mesh.triangle_segment[static_cast<size_t>(hit.triangle)];
+    if (distance - hit.t > kOwnFlesh || !mesh_segment_meets_joint(segment, joint)) return true;
+    t_min = hit.t + 1e-4f;
+  }
+  return false;
+}
+
+}  // namespace
+
 ViewGroundTruth compute_ground_truth(const CameraModel& camera,
                                      const Eigen::Isometry3d& T_world_from_cam,
-                                     const BodyPose& pose, const std::vector<Capsule>& capsules) {
+                                     const BodyPose& pose, const std::vector<Capsule>& capsules,
+                                     const PosedMesh* mesh) {
   ViewGroundTruth gt;
   gt.T_world_from_cam = T_world_from_cam;
   const Eigen::Isometry3d T_cam_from_world = T_world_from_cam.inverse();
@@ -492,8 +600,12 @@ ViewGroundTruth compute_ground_truth(const CameraModel& camera,
     const double r = (proj.pixel - camera.principal_point()).norm();
     gt.in_view[j] =
         proj.valid && (camera.image_circle_radius() <= 0 || r <= camera.image_circle_radius());
-    double t = 0.0;
-    gt.occluded[j] = intersect_capsules(in_cam, p, p.norm(), t, &p) >= 0;
+    if (mesh) {
+      gt.occluded[j] = mesh_occludes(*mesh, T_world_from_cam, pose, joints[j]);
+    } else {
+      double t = 0.0;
+      gt.occluded[j] = intersect_capsules(in_cam, p, p.norm(), t, &p) >= 0;
+    }
   }
   gt.p_pelvis_in_cam = T_cam_from_world * pose.p_world[kPelvis];
   gt.pelvis_2d = camera.project(gt.p_pelvis_in_cam).pixel;

@@ -10,6 +10,7 @@
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/sim/gltf.hpp>
 #include <ego3dpose/sim/procedural.hpp>
 #include <ego3dpose/sim/synth.hpp>
 
@@ -141,6 +142,11 @@ void SynthConfig::load(ConfigReader& reader) {
   reader.get("augment", augment);
   reader.get("threads", threads);
   reader.check(threads > 0, "threads", "must be positive");
+  reader.get("body", body);
+  reader.check(body == "capsules" || body == "mesh", "body", "must be capsules or mesh");
+  reader.get("body_meshes", body_meshes);
+  reader.check(body != "mesh" || !body_meshes.empty(), "body_meshes",
+               "must name at least one .glb file when body is mesh");
   ConfigReader m = reader.child("mount");
   std::vector<double> device;
   m.get("device_in_head", device);
@@ -204,6 +210,10 @@ SynthGenerator::SynthGenerator(const SynthConfig& config, const StereoRig& rig,
   masks_[1] = rays_[1]->mask();
   maps_ = load_joint_maps(default_synth_config_dir());
   load_library();
+  if (config_.body == "mesh") {
+    for (const auto& path : config_.body_meshes)
+      meshes_.emplace_back(load_glb(path));
+  }
   if (library_.empty() && !config_.procedural) {
     throw std::invalid_argument("synth: no motion files found and procedural motion is off");
   }
@@ -373,6 +383,8 @@ Sequence SynthGenerator::make_sequence(int index) const {
   seq.environment = random_environment(seed_, environment_index, lo, hi);
   seq.T_head_from_device = head_from_device(config_.mount, seq.subject,
                                             mix(seed_, static_cast<uint64_t>(subject_index)));
+  // A subject keeps its mesh in every sequence (no random draw: the plan stays as without).
+  if (!meshes_.empty()) seq.body_mesh = subject_index % static_cast<int>(meshes_.size());
   return seq;
 }
 
@@ -381,6 +393,11 @@ RenderedFrame SynthGenerator::render_frame(const Sequence& seq, size_t frame, bo
   RenderedFrame out;
   out.pose = seq.clip.frames.at(seq.frame_indices.at(frame));
   const std::vector<Capsule> capsules = body_capsules(seq.subject, out.pose);
+  PosedMesh mesh;
+  if (seq.body_mesh >= 0) {
+    pose_mesh(meshes_.at(static_cast<size_t>(seq.body_mesh)), seq.subject, out.pose, mesh);
+  }
+  const PosedMesh* mesh_in = seq.body_mesh >= 0 ? &mesh : nullptr;
   out.T_world_from_device = world_from_head(out.pose) * seq.T_head_from_device;
   for (int eye = 0; eye < 2; ++eye) {
     const auto e = static_cast<size_t>(eye);
@@ -388,11 +405,12 @@ RenderedFrame SynthGenerator::render_frame(const Sequence& seq, size_t frame, bo
     in.T_world_from_cam =
         out.T_world_from_device * (eye == 0 ? rig_.T_device_from_left : rig_.T_device_from_right);
     in.capsules = &capsules;
+    in.mesh = mesh_in;
     in.subject = &seq.subject;
     in.environment = &seq.environment;
     render_view(*rays_[e], in, out.images[e], with_labels ? &out.labels[e] : nullptr);
     out.views[e] =
-        compute_ground_truth(rays_[e]->camera(), in.T_world_from_cam, out.pose, capsules);
+        compute_ground_truth(rays_[e]->camera(), in.T_world_from_cam, out.pose, capsules, mesh_in);
     if (augment && config_.augment) {
       std::mt19937_64 rng(mix(mix(seed_, static_cast<uint64_t>(seq.index)), frame * 2 + e));
       augment_image(out.images[e], config_.augment_options, rng, &masks_[e]);

@@ -45,6 +45,9 @@ enum MeshSegment : int {
   kNumMeshSegments
 };
 
+// Whether `segment`'s bone ends at body joint `joint` (its flesh surrounds the joint).
+bool mesh_segment_meets_joint(int segment, int joint);
+
 class MeshBody {
  public:
   // Throws MeshError naming the file when its skeleton lacks a joint our body needs (the

@@ -22,6 +22,8 @@
 
 #include <ego3dpose/core/camera.hpp>
 #include <ego3dpose/sim/body.hpp>
+#include <ego3dpose/sim/mesh_body.hpp>
+#include <ego3dpose/sim/triangle_bvh.hpp>
 
 namespace ego3dpose::sim {
 
@@ -86,14 +88,31 @@ class CameraRays {
   std::vector<Tile> tiles_;
 };
 
+// A mesh body posed for one frame, world frame, ready for ray casting: what the views show
+// instead of the capsules when a mesh is given (the capsules still cast the floor shadows).
+struct PosedMesh {
+  std::vector<Eigen::Vector3f> positions;
+  std::vector<Eigen::Vector3f> normals;
+  const std::vector<std::array<uint32_t, 3>>* triangles = nullptr;
+  std::vector<uint8_t> triangle_segment;   // MeshSegment
+  std::vector<uint8_t> triangle_material;  // Material, from the subject's clothing
+  TriangleBvh bvh;
+};
+
+// Poses the body for a subject (its bone lengths come with the pose; its girth and clothing from
+// the subject) and builds the BVH.
+void pose_mesh(const MeshBody& body, const Subject& subject, const BodyPose& pose, PosedMesh& out);
+
 struct RenderInputs {
   Eigen::Isometry3d T_world_from_cam = Eigen::Isometry3d::Identity();
   const std::vector<Capsule>* capsules = nullptr;
+  const PosedMesh* mesh = nullptr;  // when set, the body is this mesh
   const Subject* subject = nullptr;
   const Environment* environment = nullptr;
 };
 
-// Label value of background pixels in the label image (body pixels hold the capsule index).
+// Label value of background pixels in the label image (body pixels hold the capsule index, or the
+// MeshSegment for a mesh body).
 inline constexpr uint8_t kBackgroundLabel = 255;
 
 // Renders one view into `bgr` (CV_8UC3, the camera's size) and, when given, `labels` (CV_8UC1).
@@ -119,9 +138,12 @@ struct ViewGroundTruth {
   }
 };
 
+// Occlusion from the capsules, or from the mesh when given: a joint is occluded when the mesh lies
+// between the camera and it, other than the flesh of its own segments around it.
 ViewGroundTruth compute_ground_truth(const CameraModel& camera,
                                      const Eigen::Isometry3d& T_world_from_cam,
-                                     const BodyPose& pose, const std::vector<Capsule>& capsules);
+                                     const BodyPose& pose, const std::vector<Capsule>& capsules,
+                                     const PosedMesh* mesh = nullptr);
 
 // Photometric augmentation of a rendered 8-bit BGR image (in place).
 struct AugmentOptions {

@@ -19,6 +19,7 @@
 
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/sim/body.hpp>
+#include <ego3dpose/sim/mesh_body.hpp>
 #include <ego3dpose/sim/renderer.hpp>
 #include <ego3dpose/sim/retarget.hpp>
 
@@ -48,6 +49,10 @@ struct SynthConfig {
   bool mirror = true;
   double speed_min = 0.8, speed_max = 1.25;
   double noise_rad = 0.02;
+  // "capsules" (the default) or "mesh": human-looking bodies, each subject one of body_meshes
+  // (binary glTF, skinned on the UE mannequin skeleton: ../shared/data/body/*.glb).
+  std::string body = "capsules";
+  std::vector<std::string> body_meshes;
   HeadMount mount;
   SubjectOptions subject_options;
   bool augment = true;
@@ -66,6 +71,7 @@ struct Sequence {
   Subject subject;
   Environment environment;
   Eigen::Isometry3d T_head_from_device = Eigen::Isometry3d::Identity();
+  int body_mesh = -1;                 // index into body_meshes; −1: capsules
   std::vector<size_t> frame_indices;  // clip frames used, one per dataset frame
   // Relative folder like UnrealEgo's: <environment>/<subject>/<category>/<motion>_<index>.
   std::string relative_path() const;
@@ -118,6 +124,7 @@ class SynthGenerator {
   uint64_t seed_;
   std::vector<JointMap> maps_;
   std::vector<LibraryClip> library_;
+  std::vector<MeshBody> meshes_;
 };
 
 // Native camera model for a sensor name: the rig camera itself ("1024x1024"), or padded
