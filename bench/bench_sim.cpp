@@ -1,5 +1,6 @@
 // Synthetic-data rendering throughput: stereo pairs per second at 256×256 (the direct path the
-// trainer uses) and at the native 1024×1024, with both cores (--benchmark_filter=.../threads:2).
+// trainer uses), with capsule and with mesh bodies (../shared/data/body), and at the native
+// 1024×1024, with both cores (--benchmark_filter=.../threads:2).
 // EGO3DPOSE_BENCH_DUMP=<dir> also writes one rendered pair there as PNG, for a look.
 #include <atomic>
 #include <cstdlib>
@@ -25,10 +26,17 @@ std::string rig_path() {
 }
 
 struct Fixture {
-  explicit Fixture(bool direct256) {
+  Fixture(bool direct256, bool mesh) {
     rig = load_rig(rig_path());
     sim::SynthConfig config;
     config.frames_per_sequence = 64;
+    if (mesh) {
+      const auto body = std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() /
+                        "shared" / "data" / "body";
+      config.body = "mesh";
+      config.body_meshes = {(body / "human-male.glb").string(),
+                            (body / "human-female.glb").string()};
+    }
     std::unique_ptr<CameraModel> left, right;
     if (direct256) {
       preproc::PreprocConfig pc;
@@ -46,7 +54,7 @@ struct Fixture {
       sequences.push_back(generator->make_sequence(i));
     if (const char* dir = std::getenv("EGO3DPOSE_BENCH_DUMP")) {
       const auto frame = generator->render_frame(sequences[0], 10);
-      const std::string tag = direct256 ? "256" : "native";
+      const std::string tag = std::string(direct256 ? "256" : "native") + (mesh ? "_mesh" : "");
       cv::imwrite(std::string(dir) + "/bench_left_" + tag + ".png", frame.images[0]);
       cv::imwrite(std::string(dir) + "/bench_right_" + tag + ".png", frame.images[1]);
     }
@@ -56,16 +64,20 @@ struct Fixture {
   std::vector<sim::Sequence> sequences;
 };
 
-Fixture& fixture(bool direct256) {
-  static Fixture f256(true);
+Fixture& fixture(bool direct256, bool mesh = false) {
+  if (mesh) {
+    static Fixture f256_mesh(true, true);
+    return f256_mesh;
+  }
+  static Fixture f256(true, false);
   if (direct256) return f256;
-  static Fixture native(false);
+  static Fixture native(false, false);
   return native;
 }
 
 // One stereo pair per iteration: render both views, ground truth and augmentation.
-void render_pairs(benchmark::State& state, bool direct256) {
-  Fixture& f = fixture(direct256);
+void render_pairs(benchmark::State& state, bool direct256, bool mesh = false) {
+  Fixture& f = fixture(direct256, mesh);
   size_t k = static_cast<size_t>(state.thread_index()) * 7;
   for (auto _ : state) {
     const auto& seq = f.sequences[k % f.sequences.size()];
@@ -78,6 +90,9 @@ void render_pairs(benchmark::State& state, bool direct256) {
 
 void BM_StereoPair256(benchmark::State& state) {
   render_pairs(state, true);
+}
+void BM_StereoPair256Mesh(benchmark::State& state) {
+  render_pairs(state, true, true);
 }
 void BM_StereoPairNative1024(benchmark::State& state) {
   render_pairs(state, false);
@@ -92,6 +107,11 @@ void BM_MakeSequence(benchmark::State& state) {
 }
 
 BENCHMARK(BM_StereoPair256)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StereoPair256Mesh)
+    ->Threads(1)
+    ->Threads(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StereoPairNative1024)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MakeSequence)->Unit(benchmark::kMillisecond);
 
