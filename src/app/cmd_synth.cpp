@@ -43,6 +43,7 @@ struct SynthArgs {
   int frames = 0;
   uint64_t seed = 0;
   std::string config;
+  std::string rig;  // --rig: instead of the config's
   bool sequence = false;
   int threads = 0;
   int sheet_frames = 16;
@@ -103,7 +104,7 @@ std::vector<data::JointState> states_of(const data::FrameRecord& r, int view) {
 
 void run_synth(const SynthArgs& args) {
   auto logger = log::get("sim");
-  SynthSetup setup = load_synth_setup(args.config);
+  SynthSetup setup = load_synth_setup(args.config, args.rig);
   sim::SynthConfig& config = setup.config;
   if (args.threads > 0) config.threads = args.threads;
   if (args.sequence) {
@@ -292,6 +293,10 @@ void add_synth_command(CLI::App& app) {
   cmd->add_option("--seed", args->seed, "Random seed (the same seed gives the same dataset)")
       ->required();
   cmd->add_option("--config", args->config, "Synth config (default config/synth/default.yaml)");
+  cmd->add_option("--rig", args->rig,
+                  "Render through this rig file instead of the config's (your own headset: "
+                  "docs/own-headset.md)")
+      ->check(CLI::ExistingFile);
   cmd->add_flag("--sequence", args->sequence,
                 "One continuous take in the EuRoC/TUM-VI layout (mav0/cam0, cam1) for replay");
   cmd->add_option("--threads", args->threads, "Worker threads (default: the config's)");

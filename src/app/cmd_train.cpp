@@ -133,6 +133,8 @@ std::unique_ptr<SampleSource> make_stream(ConfigReader& data, const std::string&
   RenderedStreamOptions options;
   st.require("synth_config", options.synth_config);
   options.synth_config = resolve_config_path(config_file, options.synth_config);
+  st.get("rig", options.rig);  // instead of the synth config's (a per-rig fine-tune)
+  if (!options.rig.empty()) options.rig = resolve_config_path(config_file, options.rig);
   int64_t seed = 0;
   st.require("seed", seed);
   st.check(seed >= 0, "seed", "must not be negative");

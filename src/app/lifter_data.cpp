@@ -359,6 +359,9 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   synth_config = synth_config.empty()
                      ? (fs::path(sim::default_synth_config_dir()) / "benchmark.yaml").string()
                      : resolve_config_path(config_file, synth_config);
+  std::string synth_rig;  // instead of the synth config's (a per-rig fine-tune)
+  mo.get("rig", synth_rig);
+  if (!synth_rig.empty()) synth_rig = resolve_config_path(config_file, synth_rig);
   int64_t synth_seed = 2027;
   mo.get("seed", synth_seed);
   int first_sequence = 1000000;
@@ -462,7 +465,7 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
         errors.median_error_px(JointViewState::kOccluded),
         error_neighbours > 0 ? fmt::format("one of the {} frames nearest in pose", error_neighbours)
                              : std::string("any frame"));
-    SynthSetup setup = load_synth_setup(synth_config);
+    SynthSetup setup = load_synth_setup(synth_config, synth_rig);
     const std::unique_ptr<CameraModel> sim_left =
         network_input_camera(*setup.render[0], 0, model.image_size);
     const std::unique_ptr<CameraModel> sim_right =

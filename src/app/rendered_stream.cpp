@@ -34,7 +34,7 @@ RenderedStreamSource::RenderedStreamSource(const RenderedStreamOptions& options,
   if (options_.samples_per_epoch == 0) {
     throw std::invalid_argument("rendered stream: samples_per_epoch must be positive");
   }
-  SynthSetup setup = load_synth_setup(options_.synth_config);
+  SynthSetup setup = load_synth_setup(options_.synth_config, options_.rig);
   generator_ =
       std::make_unique<sim::SynthGenerator>(setup.config, setup.rig, std::move(setup.render[0]),
                                             std::move(setup.render[1]), options_.seed);

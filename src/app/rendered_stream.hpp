@@ -22,6 +22,7 @@ namespace ego3dpose::app {
 
 struct RenderedStreamOptions {
   std::string synth_config;  // "" = config/synth/default.yaml
+  std::string rig;           // "" = the synth config's
   uint64_t seed = 0;         // the synth seed: with the config, it fixes subjects and splits
   // Sequences from this index on; pick it beyond the dataset's so no streamed frame is one that
   // the dataset holds (the benchmark renders sequences 0..674).

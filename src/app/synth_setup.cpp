@@ -20,7 +20,7 @@ std::string resolve(const std::string& path, const fs::path& base) {
 
 }  // namespace
 
-SynthSetup load_synth_setup(const std::string& path) {
+SynthSetup load_synth_setup(const std::string& path, const std::string& rig_override) {
   SynthSetup s;
   fs::path config_dir = sim::default_synth_config_dir();
   const std::string config_path = path.empty() ? (config_dir / "default.yaml").string() : path;
@@ -37,6 +37,7 @@ SynthSetup load_synth_setup(const std::string& path) {
     p = resolve(p, config_dir);
   for (auto& p : s.config.body_meshes)
     p = resolve(p, config_dir);
+  if (!rig_override.empty()) s.config.rig = fs::absolute(rig_override).lexically_normal().string();
   s.config.rig =
       s.config.rig.empty()
           ? (fs::path(sim::default_synth_config_dir()) / ".." / "rigs" / "glasses-kb-1024.yaml")

@@ -22,8 +22,10 @@ struct SynthSetup {
   std::array<std::unique_ptr<CameraModel>, 2> render;  // models of the images rendered
 };
 
-// `config_path` empty: config/synth/default.yaml. Throws ConfigError naming a missing file.
-SynthSetup load_synth_setup(const std::string& config_path);
+// `config_path` empty: config/synth/default.yaml. `rig_override`, when not empty, replaces the
+// config's `rig:` (a path as given, relative to the working folder): the same motion, subjects
+// and splits through another rig. Throws ConfigError naming a missing file.
+SynthSetup load_synth_setup(const std::string& config_path, const std::string& rig_override = "");
 
 // The models of the S×S network inputs that preprocessing makes from images of `stored`
 // (the data loader's crop, so lifter geometry and loader agree).
