@@ -21,8 +21,7 @@ constexpr std::array<const char*, 2> kSide{"left", "right"};
 
 using Intrinsics = Eigen::Matrix<double, kIntrinsics, 1>;
 
-// A camera for projecting during the fit: every ray maps (no field-of-view limit, no circle).
-KannalaBrandtCamera fit_camera(const Intrinsics& v, const CameraImageInfo& image) {
+KannalaBrandtCamera::Params to_params(const Intrinsics& v, const CameraImageInfo& image) {
   KannalaBrandtCamera::Params p;
   p.width = image.width;
   p.height = image.height;
@@ -34,6 +33,14 @@ KannalaBrandtCamera fit_camera(const Intrinsics& v, const CameraImageInfo& image
   p.k2 = v[5];
   p.k3 = v[6];
   p.k4 = v[7];
+  p.image_circle_radius = image.circle_radius;
+  return p;
+}
+
+// A camera for projecting during the fit: every ray maps (no field-of-view limit, no circle).
+KannalaBrandtCamera fit_camera(const Intrinsics& v, const CameraImageInfo& image) {
+  KannalaBrandtCamera::Params p = to_params(v, image);
+  p.image_circle_radius = 0.0;
   p.max_incidence_angle = M_PI;
   return KannalaBrandtCamera(p);
 }
@@ -360,22 +367,6 @@ Eigen::Isometry3d medoid(const std::vector<Eigen::Isometry3d>& transforms) {
     }
   }
   return transforms[best];
-}
-
-KannalaBrandtCamera::Params to_params(const Intrinsics& v, const CameraImageInfo& image) {
-  KannalaBrandtCamera::Params p;
-  p.width = image.width;
-  p.height = image.height;
-  p.fx = v[0];
-  p.fy = v[1];
-  p.cx = v[2];
-  p.cy = v[3];
-  p.k1 = v[4];
-  p.k2 = v[5];
-  p.k3 = v[6];
-  p.k4 = v[7];
-  p.image_circle_radius = image.circle_radius;
-  return p;
 }
 
 int count_used(const std::vector<Block>& blocks, int camera) {

@@ -5,6 +5,8 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
+#include <limits>
+#include <type_traits>
 
 #include <Eigen/Geometry>
 #include <fmt/format.h>
@@ -25,6 +27,19 @@ uint32_t read_u32(const std::vector<char>& bytes, size_t offset) {
   uint32_t v = 0;
   std::memcpy(&v, bytes.data() + offset, sizeof v);
   return v;
+}
+
+// One accessor component; normalized integers map to [0, 1] or [−1, 1] as glTF defines.
+template <typename T>
+double component(const char* p, bool normalized) {
+  T x;
+  std::memcpy(&x, p, sizeof x);
+  if constexpr (std::is_floating_point_v<T>) {
+    return static_cast<double>(x);
+  } else {
+    if (!normalized) return static_cast<double>(x);
+    return std::max(static_cast<double>(x) / std::numeric_limits<T>::max(), -1.0);
+  }
 }
 
 // glTF (y up, the asset facing +z, +x its left) to the sim world (z up, x forward, y left).
@@ -116,42 +131,24 @@ class Reader {
         const char* p = bin_.data() + start + i * stride + static_cast<size_t>(c) * component_size;
         double v = 0.0;
         switch (component_type) {
-          case 5120: {
-            int8_t x;
-            std::memcpy(&x, p, 1);
-            v = normalized ? std::max(x / 127.0, -1.0) : x;
+          case 5120:
+            v = component<int8_t>(p, normalized);
             break;
-          }
-          case 5121: {
-            uint8_t x;
-            std::memcpy(&x, p, 1);
-            v = normalized ? x / 255.0 : x;
+          case 5121:
+            v = component<uint8_t>(p, normalized);
             break;
-          }
-          case 5122: {
-            int16_t x;
-            std::memcpy(&x, p, 2);
-            v = normalized ? std::max(x / 32767.0, -1.0) : x;
+          case 5122:
+            v = component<int16_t>(p, normalized);
             break;
-          }
-          case 5123: {
-            uint16_t x;
-            std::memcpy(&x, p, 2);
-            v = normalized ? x / 65535.0 : x;
+          case 5123:
+            v = component<uint16_t>(p, normalized);
             break;
-          }
-          case 5125: {
-            uint32_t x;
-            std::memcpy(&x, p, 4);
-            v = x;
+          case 5125:
+            v = component<uint32_t>(p, normalized);
             break;
-          }
-          default: {
-            float x;
-            std::memcpy(&x, p, 4);
-            v = x;
+          default:
+            v = component<float>(p, normalized);
             break;
-          }
         }
         if (!std::isfinite(v)) fail(where + " holds a value that is not a finite number");
         out[i * static_cast<size_t>(components) + static_cast<size_t>(c)] = v;
