@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Fine-tunes the shipped model for another rig (docs/own-headset.md, "Fine-tune for your rig"):
-#   1. renders a dataset through the rig (a synth config whose `rig:` is yours),
+#   1. renders a dataset through the rig (the benchmark's motion and subjects through RIG, or a
+#      synth config SYNTH whose `rig:` is yours),
 #   2. scores the shipped model on it as it is,
 #   3. continues stage 1 from the shipped weights on a stream of new frames rendered through the
 #      rig (config/train/stage1-stream.yaml),
@@ -9,6 +10,7 @@
 #   5. scores the result on the same splits.
 # Every step resumes or is skipped when its output exists, so the same command continues a run.
 #
+#   RIG=config/rigs/my-rig.yaml DATA=/work/datasets/my-rig RUNS=runs/my-rig scripts/finetune_rig.sh
 #   SYNTH=config/synth/benchmark-helmet.yaml DATA=/work/datasets/helmet-8k RUNS=runs/helmet \
 #     scripts/finetune_rig.sh
 #
@@ -17,7 +19,18 @@
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=${BIN:-$repo/build/bin/ego3dpose}
-synth=$(realpath "${SYNTH:?SYNTH=a synth config whose rig is yours}")
+if [ -n "${RIG:-}" ]; then
+  synth=$repo/config/synth/benchmark.yaml
+  rig=$(realpath "$RIG")
+  synth_args=(--config "$synth" --rig "$rig")
+  stream_args=(--set data.stream.synth_config="$synth" --set data.stream.rig="$rig")
+  motion_args=(--set motion.synth_config="$synth" --set motion.rig="$rig")
+else
+  synth=$(realpath "${SYNTH:?RIG=your rig file, or SYNTH=a synth config whose rig is yours}")
+  synth_args=(--config "$synth")
+  stream_args=(--set data.stream.synth_config="$synth")
+  motion_args=(--set motion.synth_config="$synth")
+fi
 data=${DATA:?DATA=the rig dataset folder (rendered when missing)}
 runs=${RUNS:?RUNS=the output folder}
 shipped=$(realpath "${MODEL:-$repo/models/ego3dpose-lite.ckpt}")
@@ -27,8 +40,8 @@ log() { echo "$(date +%T) $*" | tee -a "$runs/finetune.log"; }
 seconds_since() { echo $(($(date +%s) - $1)); }
 
 if [ ! -f "$data/test.txt" ]; then
-  log "rendering ${FRAMES:-8000} frames through $synth into $data"
-  "$bin" synth --config "$synth" --out "$data" --frames "${FRAMES:-8000}" --seed 2027 \
+  log "rendering ${FRAMES:-8000} frames (${synth_args[*]}) into $data"
+  "$bin" synth "${synth_args[@]}" --out "$data" --frames "${FRAMES:-8000}" --seed 2027 \
     > "$runs/synth.log" 2>&1
 fi
 for split in validation test; do
@@ -42,11 +55,11 @@ done
 start=$(date +%s)
 stage1=$runs/stage1/stage1.ckpt
 if [ ! -f "$stage1" ]; then
-  log "stage 1: $epochs x 800 steps from $shipped on frames rendered through $synth"
+  log "stage 1: $epochs x 800 steps from $shipped on frames rendered as ${synth_args[*]}"
   # The lifter keys as the shipped model's (config/train/lifter.yaml), so that its weights load;
   # stage 1 trains only the heatmap network, and the lifter is trained again below.
   "$bin" train --config "$repo/config/train/stage1-stream.yaml" --data "$data" \
-    --out "$runs/stage1" --init "$shipped" --set data.stream.synth_config="$synth" \
+    --out "$runs/stage1" --init "$shipped" "${stream_args[@]}" \
     --set train.stage1.niter="$epochs" --set model.lifter.history=8 \
     --set model.lifter.history_interval_s=0.0666667 --set model.lifter.mirror_average=true \
     >> "$runs/stage1.log" 2>&1
@@ -60,7 +73,7 @@ if [ ! -f "$runs/lifter/model.ckpt" ]; then
     --mirror-average --out "$runs/keypoints/validation.kpt" > "$runs/keypoints-validation.log" 2>&1
   "$bin" train --config "$repo/config/train/lifter.yaml" --data "$data" --out "$runs/lifter" \
     --init "$stage1" --set data.keypoints_dir="$runs/keypoints" \
-    --set motion.synth_config="$synth" > "$runs/lifter.log" 2>&1
+    "${motion_args[@]}" > "$runs/lifter.log" 2>&1
   echo $(($(seconds_since "$lifter_start"))) > "$runs/lifter/train_seconds"
 fi
 for split in validation test; do
