@@ -3,8 +3,10 @@
 #   1. renders a dataset through the rig (the benchmark's motion and subjects through RIG, or a
 #      synth config SYNTH whose `rig:` is yours),
 #   2. scores the shipped model on it as it is,
-#   3. continues stage 1 from the shipped weights on a stream of new frames rendered through the
-#      rig (config/train/stage1-stream.yaml),
+#   3. with STAGE1_EPOCHS > 0, continues stage 1 from the shipped weights on a stream of new
+#      frames rendered through the rig (config/train/stage1-stream.yaml); by default stage 1 is
+#      kept (on the second rig of docs/own-headset.md it added 0.1 mm test, 1.9 mm validation,
+#      for 38 of the 47 minutes),
 #   4. trains the geometric lifter again on the new stage 1's keypoints and the rig's rays
 #      (config/train/lifter.yaml),
 #   5. scores the result on the same splits.
@@ -14,8 +16,8 @@
 #   SYNTH=config/synth/benchmark-helmet.yaml DATA=/work/datasets/helmet-8k RUNS=runs/helmet \
 #     scripts/finetune_rig.sh
 #
-# STAGE1_EPOCHS (default 2) epochs of 800 steps of batch 16 for stage 1; FRAMES (default 8000) for
-# the rendered dataset; BIN the ego3dpose binary.
+# STAGE1_EPOCHS (default 0) epochs of 800 steps of batch 16 for stage 1; FRAMES (default 8000) for
+# the rendered dataset; MODEL the model to start from; BIN the ego3dpose binary.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=${BIN:-$repo/build/bin/ego3dpose}
@@ -34,7 +36,7 @@ fi
 data=${DATA:?DATA=the rig dataset folder (rendered when missing)}
 runs=${RUNS:?RUNS=the output folder}
 shipped=$(realpath "${MODEL:-$repo/models/ego3dpose-lite.ckpt}")
-epochs=${STAGE1_EPOCHS:-2}
+epochs=${STAGE1_EPOCHS:-0}
 mkdir -p "$runs"
 log() { echo "$(date +%T) $*" | tee -a "$runs/finetune.log"; }
 seconds_since() { echo $(($(date +%s) - $1)); }
@@ -54,7 +56,9 @@ done
 
 start=$(date +%s)
 stage1=$runs/stage1/stage1.ckpt
-if [ ! -f "$stage1" ]; then
+if [ "$epochs" = 0 ]; then
+  stage1=$shipped  # the lifter alone learns the rig's rays
+elif [ ! -f "$stage1" ]; then
   log "stage 1: $epochs x 800 steps from $shipped on frames rendered as ${synth_args[*]}"
   # The lifter keys as the shipped model's (config/train/lifter.yaml), so that its weights load;
   # stage 1 trains only the heatmap network, and the lifter is trained again below.
@@ -83,4 +87,4 @@ for split in validation test; do
   fi
   log "fine-tuned model on $split: $(grep -m1 '^all' "$runs/after-$split.log")"
 done
-log "model: $runs/lifter/model.ckpt (stage 1 $(cat "$runs/stage1/train_seconds" 2>/dev/null || echo ?) s, lifter $(cat "$runs/lifter/train_seconds" 2>/dev/null || echo ?) s)"
+log "model: $runs/lifter/model.ckpt (stage 1 $(cat "$runs/stage1/train_seconds" 2>/dev/null || echo 0) s, lifter $(cat "$runs/lifter/train_seconds" 2>/dev/null || echo ?) s)"
