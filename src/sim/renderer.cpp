@@ -429,31 +429,8 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
         float best_t = 1e30f;
         int best = -1;
         TriangleBvh::Hit mesh_hit;
-        if (in.mesh && !candidates.empty() &&
-            in.mesh->bvh.intersect(o_w, R_wc * d, 1e-4f, 1e30f, mesh_hit)) {
-          const PosedMesh& m = *in.mesh;
-          const auto& tri = (*m.triangles)[static_cast<size_t>(mesh_hit.triangle)];
-          const Eigen::Vector3f dw = R_wc * d;
-          const Eigen::Vector3f p = o_w + mesh_hit.t * dw;
-          Eigen::Vector3f n = ((1.0f - mesh_hit.u - mesh_hit.v) * m.normals[tri[0]] +
-                               mesh_hit.u * m.normals[tri[1]] + mesh_hit.v * m.normals[tri[2]])
-                                  .normalized();
-          if (n.dot(dw) > 0.0f) n = -n;  // seen from inside a thin part: light its near side
-          const auto material =
-              static_cast<size_t>(m.triangle_material[static_cast<size_t>(mesh_hit.triangle)]);
-          const Eigen::Vector3f albedo = shade_mesh_material(subject.looks[material], p);
-          const float lambert = std::max(0.0f, n.dot(sun_w));
-          const float facing = 0.75f + 0.25f * std::max(0.0f, -n.dot(dw));
-          Eigen::Vector3f rgb =
-              albedo.cwiseProduct(light) * ((env.ambient + env.sun * lambert) * facing);
-          if (lab) lab[x] = m.triangle_segment[static_cast<size_t>(mesh_hit.triangle)];
-          const float vig = 1.0f - env.vignette * rr * rr;
-          rgb *= 255.0f * vig;
-          out[3 * x] = static_cast<uint8_t>(std::clamp(rgb.z(), 0.0f, 255.0f));
-          out[3 * x + 1] = static_cast<uint8_t>(std::clamp(rgb.y(), 0.0f, 255.0f));
-          out[3 * x + 2] = static_cast<uint8_t>(std::clamp(rgb.x(), 0.0f, 255.0f));
-          continue;
-        }
+        const bool on_mesh = in.mesh && !candidates.empty() &&
+                             in.mesh->bvh.intersect(o_w, R_wc * d, 1e-4f, 1e30f, mesh_hit);
         for (int c : in.mesh ? kNoCandidates : candidates) {
           const float t = hit_capsule(d, caps[static_cast<size_t>(c)]);
           if (t > 1e-4f && t < best_t) {
@@ -462,7 +439,23 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
           }
         }
         Eigen::Vector3f rgb;
-        if (best >= 0) {
+        if (on_mesh) {
+          const PosedMesh& m = *in.mesh;
+          const auto triangle = static_cast<size_t>(mesh_hit.triangle);
+          const auto& tri = (*m.triangles)[triangle];
+          const Eigen::Vector3f dw = R_wc * d;
+          const Eigen::Vector3f p = o_w + mesh_hit.t * dw;
+          Eigen::Vector3f n = ((1.0f - mesh_hit.u - mesh_hit.v) * m.normals[tri[0]] +
+                               mesh_hit.u * m.normals[tri[1]] + mesh_hit.v * m.normals[tri[2]])
+                                  .normalized();
+          if (n.dot(dw) > 0.0f) n = -n;  // seen from inside a thin part: light its near side
+          const Eigen::Vector3f albedo =
+              shade_mesh_material(subject.looks[m.triangle_material[triangle]], p);
+          const float lambert = std::max(0.0f, n.dot(sun_w));
+          const float facing = 0.75f + 0.25f * std::max(0.0f, -n.dot(dw));
+          rgb = albedo.cwiseProduct(light) * ((env.ambient + env.sun * lambert) * facing);
+          if (lab) lab[x] = m.triangle_segment[triangle];
+        } else if (best >= 0) {
           const CamCapsule& k = caps[static_cast<size_t>(best)];
           const Eigen::Vector3f p = best_t * d;
           float s = k.baba > 0 ? std::clamp((p - k.a).dot(k.ba) * k.inv_baba, 0.0f, 1.0f) : 0.0f;
