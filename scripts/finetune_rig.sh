@@ -40,19 +40,23 @@ epochs=${STAGE1_EPOCHS:-0}
 mkdir -p "$runs"
 log() { echo "$(date +%T) $*" | tee -a "$runs/finetune.log"; }
 seconds_since() { echo $(($(date +%s) - $1)); }
+# score NAME MODEL: NAME-validation.json and NAME-test.json (kept when they exist), logged.
+score() {
+  for split in validation test; do
+    if [ ! -f "$runs/$1-$split.json" ]; then
+      "$bin" eval --model "$2" --data "$data" --split "$split" \
+        --json "$runs/$1-$split.json" > "$runs/$1-$split.log" 2>&1
+    fi
+    log "$1 on $split: $(grep -m1 '^all' "$runs/$1-$split.log")"
+  done
+}
 
 if [ ! -f "$data/test.txt" ]; then
   log "rendering ${FRAMES:-8000} frames (${synth_args[*]}) into $data"
   "$bin" synth "${synth_args[@]}" --out "$data" --frames "${FRAMES:-8000}" --seed 2027 \
     > "$runs/synth.log" 2>&1
 fi
-for split in validation test; do
-  if [ ! -f "$runs/before-$split.json" ]; then
-    "$bin" eval --model "$shipped" --data "$data" --split "$split" \
-      --json "$runs/before-$split.json" > "$runs/before-$split.log" 2>&1
-  fi
-  log "shipped model on $split: $(grep -m1 '^all' "$runs/before-$split.log")"
-done
+score before "$shipped"
 
 start=$(date +%s)
 stage1=$runs/stage1/stage1.ckpt
@@ -80,11 +84,5 @@ if [ ! -f "$runs/lifter/model.ckpt" ]; then
     "${motion_args[@]}" > "$runs/lifter.log" 2>&1
   echo $(($(seconds_since "$lifter_start"))) > "$runs/lifter/train_seconds"
 fi
-for split in validation test; do
-  if [ ! -f "$runs/after-$split.json" ]; then
-    "$bin" eval --model "$runs/lifter/model.ckpt" --data "$data" --split "$split" \
-      --json "$runs/after-$split.json" > "$runs/after-$split.log" 2>&1
-  fi
-  log "fine-tuned model on $split: $(grep -m1 '^all' "$runs/after-$split.log")"
-done
+score after "$runs/lifter/model.ckpt"
 log "model: $runs/lifter/model.ckpt (stage 1 $(cat "$runs/stage1/train_seconds" 2>/dev/null || echo 0) s, lifter $(cat "$runs/lifter/train_seconds" 2>/dev/null || echo ?) s)"

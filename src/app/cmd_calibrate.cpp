@@ -301,30 +301,24 @@ struct RenderArgs {
 void render_views(const RenderArgs& args, const calib::CalibrationTarget& target) {
   const StereoRig rig = load_rig(args.rig);
   constexpr int kPixelsPerSquare = 48;
-  sim::PlanarTarget planar;
-  planar.texture = target.draw(kPixelsPerSquare, 1);
-  planar.metres_per_pixel = target.spec().square_m / kPixelsPerSquare;
-  planar.origin_px = {kPixelsPerSquare, kPixelsPerSquare};
+  const sim::PlanarTarget planar = sim::printed_target(target.draw(kPixelsPerSquare, 1),
+                                                       target.spec().square_m, kPixelsPerSquare, 1);
   sim::TargetPoseRange range;
   range.max_angle_rad = args.max_angle_deg * M_PI / 180.0;
   range.min_distance_m = args.min_distance_m;
   range.max_distance_m = args.max_distance_m;
   const auto poses =
       sim::random_target_poses(args.views, target.width_m(), target.height_m(), range, args.seed);
-  const Eigen::Isometry3d T_right_from_left = rig.T_left_from_right().inverse();
   fs::create_directories(fs::path(args.out) / "left");
   fs::create_directories(fs::path(args.out) / "right");
   for (size_t i = 0; i < poses.size(); ++i) {
     sim::PlanarRenderOptions options;
     options.noise_std = args.noise;
     options.seed = args.seed * 100000 + 2 * i;
+    const auto images = sim::render_planar_target_stereo(rig, poses[i], planar, options);
     const std::string file = fmt::format("{:04d}.png", i);
-    write_image_atomically((fs::path(args.out) / "left" / file).string(),
-                           sim::render_planar_target(*rig.left, poses[i], planar, options));
-    options.seed += 1;
-    write_image_atomically(
-        (fs::path(args.out) / "right" / file).string(),
-        sim::render_planar_target(*rig.right, T_right_from_left * poses[i], planar, options));
+    write_image_atomically((fs::path(args.out) / "left" / file).string(), images[0]);
+    write_image_atomically((fs::path(args.out) / "right" / file).string(), images[1]);
   }
   std::cout << fmt::format("rendered {} stereo views of the {} through {} into {}\n", poses.size(),
                            target.describe(), args.rig, args.out);

@@ -94,6 +94,28 @@ cv::Mat render_planar_target(const CameraModel& camera, const Eigen::Isometry3d&
   return out;
 }
 
+PlanarTarget printed_target(cv::Mat texture, double square_m, int pixels_per_square,
+                            int margin_squares) {
+  PlanarTarget target;
+  target.texture = std::move(texture);
+  target.metres_per_pixel = square_m / pixels_per_square;
+  const double margin_px = static_cast<double>(margin_squares) * pixels_per_square;
+  target.origin_px = {margin_px, margin_px};
+  return target;
+}
+
+std::array<cv::Mat, 2> render_planar_target_stereo(const StereoRig& rig,
+                                                   const Eigen::Isometry3d& T_left_from_target,
+                                                   const PlanarTarget& target,
+                                                   PlanarRenderOptions options) {
+  std::array<cv::Mat, 2> images;
+  images[0] = render_planar_target(*rig.left, T_left_from_target, target, options);
+  options.seed += 1;
+  images[1] = render_planar_target(
+      *rig.right, rig.T_left_from_right().inverse() * T_left_from_target, target, options);
+  return images;
+}
+
 std::vector<Eigen::Isometry3d> random_target_poses(int count, double width_m, double height_m,
                                                    const TargetPoseRange& range, uint64_t seed) {
   std::mt19937_64 rng(seed);

@@ -381,7 +381,6 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
   const auto& radius = rays.radius();
   std::vector<int> candidates;
   candidates.reserve(caps.size());
-  static const std::vector<int> kNoCandidates;
   // Body shadows on the floor: each capsule's bounding sphere, pushed along the sun onto z = 0,
   // bounds its shadow by a circle (stretched by 1 / sun elevation).
   const Eigen::Vector3f sun_w = env.sun_direction_world.cast<float>();
@@ -431,15 +430,17 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
         TriangleBvh::Hit mesh_hit;
         const bool on_mesh = in.mesh && !candidates.empty() &&
                              in.mesh->bvh.intersect(o_w, R_wc * d, 1e-4f, 1e30f, mesh_hit);
-        for (int c : in.mesh ? kNoCandidates : candidates) {
-          const float t = hit_capsule(d, caps[static_cast<size_t>(c)]);
-          if (t > 1e-4f && t < best_t) {
-            best_t = t;
-            best = c;
+        if (!in.mesh) {  // a mesh body is the mesh alone
+          for (int c : candidates) {
+            const float t = hit_capsule(d, caps[static_cast<size_t>(c)]);
+            if (t > 1e-4f && t < best_t) {
+              best_t = t;
+              best = c;
+            }
           }
         }
         Eigen::Vector3f rgb;
-        if (on_mesh) {
+        if (on_mesh && in.mesh && in.mesh->triangles) {
           const PosedMesh& m = *in.mesh;
           const auto triangle = static_cast<size_t>(mesh_hit.triangle);
           const auto& tri = (*m.triangles)[triangle];

@@ -18,10 +18,8 @@ constexpr double kDeg = M_PI / 180.0;
 void expect_ids_match_positions(const CalibrationTarget& target, const Eigen::Isometry3d& pose,
                                 size_t min_corners) {
   const StereoRig rig = test::make_test_rig(640, 160.0, 0.1, 0.0, 0.0);
-  sim::PlanarTarget planar;
-  planar.texture = target.draw(48, 1);
-  planar.metres_per_pixel = target.spec().square_m / 48;
-  planar.origin_px = {48, 48};
+  const sim::PlanarTarget planar =
+      sim::printed_target(target.draw(48, 1), target.spec().square_m, 48, 1);
   const cv::Mat image = sim::render_planar_target(*rig.left, pose, planar);
   const TargetObservation found = target.detect(image);
   ASSERT_GE(found.size(), min_corners);

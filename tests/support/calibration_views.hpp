@@ -61,11 +61,8 @@ inline std::vector<RenderedPair> render_target_views(const StereoRig& rig,
                                                      int count, const sim::TargetPoseRange& range,
                                                      uint64_t seed, double noise_std = 1.5) {
   constexpr int kPixelsPerSquare = 48;
-  sim::PlanarTarget planar;
-  planar.texture = target.draw(kPixelsPerSquare, 1);
-  planar.metres_per_pixel = target.spec().square_m / kPixelsPerSquare;
-  planar.origin_px = {kPixelsPerSquare, kPixelsPerSquare};
-  const Eigen::Isometry3d T_right_from_left = rig.T_left_from_right().inverse();
+  const sim::PlanarTarget planar = sim::printed_target(target.draw(kPixelsPerSquare, 1),
+                                                       target.spec().square_m, kPixelsPerSquare, 1);
   std::vector<RenderedPair> pairs;
   const auto poses =
       sim::random_target_poses(count, target.width_m(), target.height_m(), range, seed);
@@ -73,13 +70,8 @@ inline std::vector<RenderedPair> render_target_views(const StereoRig& rig,
     sim::PlanarRenderOptions options;
     options.noise_std = noise_std;
     options.seed = seed * 1000 + 2 * i;
-    RenderedPair pair;
-    pair.T_left_from_target = poses[i];
-    pair.left = sim::render_planar_target(*rig.left, poses[i], planar, options);
-    options.seed += 1;
-    pair.right =
-        sim::render_planar_target(*rig.right, T_right_from_left * poses[i], planar, options);
-    pairs.push_back(std::move(pair));
+    const auto images = sim::render_planar_target_stereo(rig, poses[i], planar, options);
+    pairs.push_back({images[0], images[1], poses[i]});
   }
   return pairs;
 }

@@ -4,6 +4,7 @@
 //
 // Thread contract: render_planar_target is a pure function, safe from several threads at once.
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -11,6 +12,7 @@
 #include <opencv2/core/mat.hpp>
 
 #include <ego3dpose/core/camera.hpp>
+#include <ego3dpose/core/rig.hpp>
 
 namespace ego3dpose::sim {
 
@@ -21,6 +23,11 @@ struct PlanarTarget {
   // the texture's columns, y along its rows, z into the print.
   Eigen::Vector2d origin_px = Eigen::Vector2d::Zero();
 };
+
+// A target from its printed image: `pixels_per_square` per square of `square_m` metres, the
+// pattern inside a margin of `margin_squares` squares (CalibrationTarget::draw's layout).
+PlanarTarget printed_target(cv::Mat texture, double square_m, int pixels_per_square,
+                            int margin_squares);
 
 struct PlanarRenderOptions {
   int supersample = 3;       // samples per pixel along each axis (anti-aliasing)
@@ -34,6 +41,13 @@ struct PlanarRenderOptions {
 // view).
 cv::Mat render_planar_target(const CameraModel& camera, const Eigen::Isometry3d& T_cam_from_target,
                              const PlanarTarget& target, const PlanarRenderOptions& options = {});
+
+// The target seen by both cameras of a rig: the left image with options.seed's noise, the right
+// with options.seed + 1's.
+std::array<cv::Mat, 2> render_planar_target_stereo(const StereoRig& rig,
+                                                   const Eigen::Isometry3d& T_left_from_target,
+                                                   const PlanarTarget& target,
+                                                   PlanarRenderOptions options);
 
 // Poses (camera from target) of a width × height target that a person waving a board in front of
 // a camera would produce: the target's centre in directions spread evenly over the cap up to
