@@ -143,10 +143,14 @@ void SynthConfig::load(ConfigReader& reader) {
   reader.get("threads", threads);
   reader.check(threads > 0, "threads", "must be positive");
   reader.get("body", body);
-  reader.check(body == "capsules" || body == "mesh", "body", "must be capsules or mesh");
+  reader.check(body == "capsules" || body == "mesh" || body == "mixed", "body",
+               "must be capsules, mesh or mixed");
   reader.get("body_meshes", body_meshes);
-  reader.check(body != "mesh" || !body_meshes.empty(), "body_meshes",
-               "must name at least one .glb file when body is mesh");
+  reader.check(body == "capsules" || !body_meshes.empty(), "body_meshes",
+               "must name at least one .glb file when body is mesh or mixed");
+  reader.get("mesh_fraction", mesh_fraction);
+  reader.check(mesh_fraction >= 0 && mesh_fraction <= 1, "mesh_fraction",
+               "must be between 0 and 1");
   ConfigReader m = reader.child("mount");
   std::vector<double> device;
   m.get("device_in_head", device);
@@ -210,7 +214,7 @@ SynthGenerator::SynthGenerator(const SynthConfig& config, const StereoRig& rig,
   masks_[1] = rays_[1]->mask();
   maps_ = load_joint_maps(default_synth_config_dir());
   load_library();
-  if (config_.body == "mesh") {
+  if (config_.body != "capsules") {
     for (const auto& path : config_.body_meshes)
       meshes_.emplace_back(load_glb(path));
   }
@@ -277,6 +281,14 @@ void SynthGenerator::load_library() {
 
 Split SynthGenerator::sequence_split(int index) const {
   return split_of("sequence:" + std::to_string(seed_) + ":" + std::to_string(index));
+}
+
+bool SynthGenerator::uses_mesh_body(int sequence_index) const {
+  if (config_.body != "mixed") return config_.body == "mesh";
+  // The first draw of a generator seeded by (seed, sequence): mix() alone is too weak a hash
+  // for consecutive indices (their values cluster).
+  std::mt19937_64 draw(mix(mix(seed_, 0x6d657368ULL), static_cast<uint64_t>(sequence_index)));
+  return std::uniform_real_distribution<double>(0.0, 1.0)(draw) < config_.mesh_fraction;
 }
 
 Sequence SynthGenerator::make_sequence(int index) const {
@@ -383,8 +395,10 @@ Sequence SynthGenerator::make_sequence(int index) const {
   seq.environment = random_environment(seed_, environment_index, lo, hi);
   seq.T_head_from_device = head_from_device(config_.mount, seq.subject,
                                             mix(seed_, static_cast<uint64_t>(subject_index)));
-  // A subject keeps its mesh in every sequence (no random draw: the plan stays as without).
-  if (!meshes_.empty()) seq.body_mesh = subject_index % static_cast<int>(meshes_.size());
+  // A subject keeps its mesh in every sequence. Neither this nor the mixed draw takes from rng,
+  // so every body setting plans the same motions, subjects and rooms.
+  if (!meshes_.empty() && uses_mesh_body(index))
+    seq.body_mesh = subject_index % static_cast<int>(meshes_.size());
   return seq;
 }
 

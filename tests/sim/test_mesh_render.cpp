@@ -1,6 +1,6 @@
 // Synthetic views with mesh bodies: a subject keeps its mesh, the images show the body exactly
 // where its pixels' rays hit the posed mesh (the renderer's tile culling loses nothing), and the
-// same seed renders the same images.
+// same seed renders the same images; mixed bodies change only the look of the planned sequences.
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
@@ -13,13 +13,15 @@ namespace {
 
 const std::string kBody = std::string(EGO3DPOSE_SHARED_DIR) + "/data/body/";
 
-std::unique_ptr<SynthGenerator> mesh_generator(uint64_t seed) {
+std::unique_ptr<SynthGenerator> mesh_generator(uint64_t seed, const std::string& body = "mesh",
+                                               double mesh_fraction = 0.5) {
   const StereoRig rig =
       load_rig(std::string(EGO3DPOSE_SOURCE_DIR) + "/config/rigs/glasses-kb-1024.yaml");
   SynthConfig c;
   c.frames_per_sequence = 4;
   c.motion_paths.clear();  // procedural motion only
-  c.body = "mesh";
+  c.body = body;
+  c.mesh_fraction = mesh_fraction;
   c.body_meshes = {kBody + "human-male.glb", kBody + "human-female.glb"};
   auto camera = [&](const CameraModel& native) {
     return preproc::ViewPreprocessor(preproc::plan_egocap_crop(native, 256, false),
@@ -85,6 +87,31 @@ TEST(MeshRender, TheSameSeedRendersTheSameImagesAndASubjectKeepsItsMesh) {
       }
     }
   }
+}
+
+TEST(MeshRender, MixedBodiesDrawEachSequencesLookWithoutChangingThePlan) {
+  const auto capsules = mesh_generator(9, "capsules");
+  const auto mixed = mesh_generator(9, "mixed", 0.5);
+  const auto all_mesh = mesh_generator(9, "mixed", 1.0);
+  const auto no_mesh = mesh_generator(9, "mixed", 0.0);
+  const int sequences = 40;
+  int with_mesh = 0;
+  for (int index = 0; index < sequences; ++index) {
+    const Sequence c = capsules->make_sequence(index);
+    const Sequence m = mixed->make_sequence(index);
+    // The same motion, subject, room and placement as with capsules: only the look differs.
+    EXPECT_EQ(m.motion_id, c.motion_id);
+    EXPECT_EQ(m.subject.id, c.subject.id);
+    ASSERT_EQ(m.clip.frames.size(), c.clip.frames.size());
+    EXPECT_EQ(m.clip.frames.back().p_world[0], c.clip.frames.back().p_world[0]);
+    EXPECT_EQ(c.body_mesh, -1);
+    with_mesh += m.body_mesh >= 0 ? 1 : 0;
+    EXPECT_GE(all_mesh->make_sequence(index).body_mesh, 0);
+    EXPECT_EQ(no_mesh->make_sequence(index).body_mesh, -1);
+  }
+  // Binomial(40, 0.5): outside 10..30 with probability below 0.2 %; the draw is fixed by the seed.
+  EXPECT_GT(with_mesh, 10);
+  EXPECT_LT(with_mesh, 30);
 }
 
 }  // namespace

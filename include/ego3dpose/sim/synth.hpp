@@ -49,10 +49,12 @@ struct SynthConfig {
   bool mirror = true;
   double speed_min = 0.8, speed_max = 1.25;
   double noise_rad = 0.02;
-  // "capsules" (the default) or "mesh": human-looking bodies, each subject one of body_meshes
-  // (binary glTF, skinned on the UE mannequin skeleton: ../shared/data/body/*.glb).
+  // "capsules" (the default), "mesh": human-looking bodies, each subject one of body_meshes
+  // (binary glTF, skinned on the UE mannequin skeleton: ../shared/data/body/*.glb), or "mixed":
+  // each sequence is drawn with mesh bodies with probability mesh_fraction, else with capsules.
   std::string body = "capsules";
   std::vector<std::string> body_meshes;
+  double mesh_fraction = 0.5;  // body: mixed only
   HeadMount mount;
   SubjectOptions subject_options;
   bool augment = true;
@@ -116,6 +118,7 @@ class SynthGenerator {
     std::string category, unrealego_category;
   };
   void load_library();
+  bool uses_mesh_body(int sequence_index) const;
 
   SynthConfig config_;
   StereoRig rig_;
