@@ -51,7 +51,8 @@ struct TrainArgs {
   std::string out;
   std::string data;              // --data: data.root, data.kind dataset
   std::string init;              // --init: train.init_checkpoint
-  std::vector<std::string> set;  // --set KEY=VALUE, after --data and --init
+  std::string device;            // --device: train.device
+  std::vector<std::string> set;  // --set KEY=VALUE, after --data, --init and --device
   int nproc = 1;                 // --nproc: local data-parallel workers
 };
 
@@ -67,6 +68,7 @@ void launch_local_workers(const TrainArgs& args) {
     worker_args.insert(worker_args.end(), {"--data", args.data});
   }
   if (!args.init.empty()) worker_args.insert(worker_args.end(), {"--init", args.init});
+  if (!args.device.empty()) worker_args.insert(worker_args.end(), {"--device", args.device});
   for (const std::string& s : args.set)
     worker_args.insert(worker_args.end(), {"--set", s});
   const LaunchResult result = launch_workers(this_executable(), worker_args, args.nproc);
@@ -196,6 +198,7 @@ void run_train(const TrainArgs& args) {
     overrides.emplace_back("train.init_checkpoint",
                            yaml_string(std::filesystem::absolute(args.init).string()));
   }
+  if (!args.device.empty()) overrides.emplace_back("train.device", yaml_string(args.device));
   for (auto& o : parse_set_options(args.set))
     overrides.push_back(std::move(o));
   ConfigReader root = ConfigReader::from_file(args.config, overrides);
@@ -263,6 +266,9 @@ void add_train_command(CLI::App& app) {
                   "Start from this checkpoint's weights (sets train.init_checkpoint): fine-tune "
                   "the shipped model for your rig, docs/own-headset.md")
       ->check(CLI::ExistingFile);
+  cmd->add_option("--device", args->device,
+                  "cpu, cuda or cuda:N (sets train.device); data-parallel, cuda gives each local "
+                  "worker its own GPU (cuda:LOCAL_RANK)");
   add_set_option(*cmd, args->set);
   cmd->add_option("--nproc", args->nproc,
                   "Data-parallel: start this many local worker processes (train.batch_size is "

@@ -109,4 +109,68 @@ std::vector<size_t> rank_share(const std::vector<size_t>& global_batch, int rank
   return {first, first + static_cast<std::ptrdiff_t>(share)};
 }
 
+std::string training_device(const std::string& requested, const DistributedEnv& env,
+                            int cuda_devices) {
+  if (requested == "cpu") return requested;
+  int index = -1;  // "cuda": the local rank's
+  if (requested.rfind("cuda:", 0) == 0) {
+    const char* begin = requested.data() + 5;
+    const char* end = requested.data() + requested.size();
+    const auto [ptr, ec] = std::from_chars(begin, end, index);
+    if (ec != std::errc() || ptr != end || begin == end || index < 0) index = -2;
+  } else if (requested != "cuda") {
+    index = -2;
+  }
+  if (index == -2) {
+    throw std::invalid_argument(
+        fmt::format("'{}' is not a device: use cpu, cuda or cuda:N", requested));
+  }
+  if (cuda_devices <= 0) {
+    throw std::invalid_argument(
+        fmt::format("{}: no CUDA device is visible (this libtorch is built without CUDA, or "
+                    "CUDA_VISIBLE_DEVICES hides them all); use cpu",
+                    requested));
+  }
+  if (index < 0) {
+    if (env.local_rank >= cuda_devices) {
+      throw std::invalid_argument(fmt::format(
+          "cuda: local worker {} of {} needs its own GPU and {} {} visible: start at most {} "
+          "workers on this machine",
+          env.local_rank, env.local_world_size, cuda_devices, cuda_devices == 1 ? "is" : "are",
+          cuda_devices));
+    }
+    return fmt::format("cuda:{}", env.local_rank);
+  }
+  if (index >= cuda_devices) {
+    throw std::invalid_argument(fmt::format("{}: only {} CUDA device{} visible (cuda:0..cuda:{})",
+                                            requested, cuda_devices,
+                                            cuda_devices == 1 ? " is" : "s are", cuda_devices - 1));
+  }
+  if (env.local_world_size > 1) {
+    throw std::invalid_argument(fmt::format(
+        "{} would put all {} workers of this machine on one GPU: use cuda (one GPU per local "
+        "worker, cuda:LOCAL_RANK)",
+        requested, env.local_world_size));
+  }
+  return requested;
+}
+
+std::string collective_backend(const std::string& requested, bool device_is_cuda,
+                               bool nccl_available) {
+  if (requested == "gloo") return requested;
+  if (requested == "auto") return device_is_cuda && nccl_available ? "nccl" : "gloo";
+  if (requested != "nccl") {
+    throw std::invalid_argument(
+        fmt::format("'{}' is not a c10d group: use auto, gloo or nccl", requested));
+  }
+  if (!nccl_available) {
+    throw std::invalid_argument(
+        "nccl: this libtorch has no NCCL group (it is built without CUDA); use gloo or auto");
+  }
+  if (!device_is_cuda) {
+    throw std::invalid_argument("nccl all-reduces GPU tensors only: set train.device to cuda");
+  }
+  return requested;
+}
+
 }  // namespace ego3dpose

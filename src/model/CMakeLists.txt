@@ -39,3 +39,10 @@ ego3dpose_module(model_train
   SOURCES ${model_train_sources}
   PUBLIC_DEPS ego3dpose::model
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
+# A CUDA build of libtorch has c10d's NCCL group (data_parallel.cpp); Debian's has the header
+# but not the code, so it is used only when TorchConfig found CUDA libraries.
+if(TORCH_CUDA_LIBRARIES AND EXISTS
+   "${TORCH_INSTALL_PREFIX}/include/torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp")
+  message(STATUS "data-parallel training: NCCL group for GPUs")
+  target_compile_definitions(ego3dpose_model_train PUBLIC EGO3DPOSE_WITH_NCCL USE_C10D_NCCL)
+endif()

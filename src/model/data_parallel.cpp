@@ -5,6 +5,10 @@
 #include <fmt/format.h>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
+#ifdef EGO3DPOSE_WITH_NCCL
+#include <c10/cuda/CUDAFunctions.h>
+#include <torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp>
+#endif
 
 #include <ego3dpose/core/logging.hpp>
 
@@ -20,8 +24,15 @@ std::string first_line(const std::exception& e) {
 
 }  // namespace
 
-DataParallel::DataParallel(const DistributedEnv& env, std::chrono::milliseconds timeout)
-    : env_(env), timeout_(timeout) {
+DataParallel::DataParallel(const DistributedEnv& env, std::chrono::milliseconds timeout,
+                           torch::Device device, Backend backend)
+    : env_(env), timeout_(timeout), device_(device), backend_(backend) {
+  if (backend == Backend::kNccl && (!kHaveNcclGroup || !device.is_cuda())) {
+    throw std::invalid_argument(fmt::format(
+        "data-parallel: the NCCL group needs a CUDA device and a libtorch built with NCCL "
+        "(device {}, NCCL {})",
+        device.str(), kHaveNcclGroup ? "present" : "absent"));
+  }
   const std::string where = fmt::format("{}:{}", env.master_addr, env.master_port);
   try {
     c10d::TCPStoreOptions store_options;
@@ -31,21 +42,42 @@ DataParallel::DataParallel(const DistributedEnv& env, std::chrono::milliseconds 
     store_options.waitWorkers = true;
     store_options.timeout = timeout;
     auto store = c10::make_intrusive<c10d::TCPStore>(env.master_addr, store_options);
-    auto options = c10d::ProcessGroupGloo::Options::create(timeout);
-    // Gloo's own connections go to the address this machine reaches the store by: loopback for
-    // local workers, the node's address on a cluster.
-    options->devices.push_back(env.master_addr == "127.0.0.1" || env.master_addr == "localhost"
-                                   ? c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1")
-                                   : c10d::ProcessGroupGloo::createDefaultDevice());
-    group_ = c10::make_intrusive<c10d::ProcessGroupGloo>(store, env.rank, env.world_size, options);
+    if (backend == Backend::kGloo) {
+      auto options = c10d::ProcessGroupGloo::Options::create(timeout);
+      // Gloo's own connections go to the address this machine reaches the store by: loopback
+      // for local workers, the node's address on a cluster.
+      options->devices.push_back(env.master_addr == "127.0.0.1" || env.master_addr == "localhost"
+                                     ? c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1")
+                                     : c10d::ProcessGroupGloo::createDefaultDevice());
+      group_ =
+          c10::make_intrusive<c10d::ProcessGroupGloo>(store, env.rank, env.world_size, options);
+    } else {
+#ifdef EGO3DPOSE_WITH_NCCL
+      // Without blocking waits an NCCL collective's wait() only orders the streams, and a dead
+      // or hung peer would hang this worker: with them, wait() throws after the timeout, as
+      // Gloo's does. The variable is read when the group is made; a user's setting wins.
+      ::setenv(c10d::NCCL_BLOCKING_WAIT, "1", 0);
+      c10::cuda::set_device(device.index());
+      auto options = c10d::ProcessGroupNCCL::Options::create();
+      options->timeout = timeout;
+      group_ =
+          c10::make_intrusive<c10d::ProcessGroupNCCL>(store, env.rank, env.world_size, options);
+#endif
+    }
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format(
         "data-parallel rendezvous at {} (MASTER_ADDR:MASTER_PORT) as rank {} of {} failed: {}",
         where, env.rank, env.world_size, first_line(e)));
   }
-  log::get("model")->info("data-parallel: rank {} of {} joined at {} (Gloo, timeout {} s)",
+  log::get("model")->info("data-parallel: rank {} of {} joined at {} ({} on {}, timeout {} s)",
                           env.rank, env.world_size, where,
+                          backend == Backend::kNccl ? "NCCL" : "Gloo", device.str(),
                           std::chrono::duration<double>(timeout).count());
+}
+
+torch::Tensor DataParallel::on_group_device(const torch::Tensor& tensor) const {
+  if (backend_ == Backend::kNccl && !tensor.is_cuda()) return tensor.to(device_);
+  return tensor;
 }
 
 DataParallel::~DataParallel() = default;
@@ -75,7 +107,7 @@ c10::intrusive_ptr<c10d::Work> DataParallel::start_sum(torch::Tensor& tensor) {
 void DataParallel::broadcast(const std::vector<torch::Tensor>& tensors) {
   for (const torch::Tensor& t : tensors) {
     // c10d takes a list of replicas of one tensor, so each goes on its own.
-    std::vector<torch::Tensor> one{t};
+    std::vector<torch::Tensor> one{on_group_device(t)};
     c10::intrusive_ptr<c10d::Work> work;
     try {
       work = group_->broadcast(one);
@@ -84,6 +116,7 @@ void DataParallel::broadcast(const std::vector<torch::Tensor>& tensors) {
                                            env_.rank, env_.world_size, first_line(e)));
     }
     wait(work, "broadcast");
+    if (!one[0].is_same(t)) t.copy_(one[0]);
   }
 }
 
@@ -100,13 +133,15 @@ void DataParallel::broadcast(torch::nn::Module& module) {
 void DataParallel::average(const std::vector<torch::Tensor>& tensors) {
   torch::NoGradGuard no_grad;
   for (torch::Tensor t : tensors) {
-    wait(start_sum(t), "all-reduce");
+    torch::Tensor reduced = on_group_device(t);
+    wait(start_sum(reduced), "all-reduce");
+    if (!reduced.is_same(t)) t.copy_(reduced);
     t.div_(env_.world_size);
   }
 }
 
 double DataParallel::sum(double value) {
-  torch::Tensor t = torch::tensor({value}, torch::kDouble);
+  torch::Tensor t = on_group_device(torch::tensor({value}, torch::kDouble));
   wait(start_sum(t), "all-reduce");
   return t.item<double>();
 }

@@ -4,8 +4,10 @@
 // Each worker process holds a whole replica of the network and trains on its share of every
 // global batch (rank_share, core/distributed_env.hpp); gradients are averaged over the workers
 // before each optimiser step, so every replica takes the same step and the parameters stay
-// equal. The group is c10d's Gloo group (CPU tensors; the one Debian's libtorch has), met through
-// a TCPStore served by rank 0 at MASTER_ADDR:MASTER_PORT; the all-reduce is Gloo's.
+// equal. The group is c10d's Gloo group (CPU tensors, and CUDA ones through host memory; the
+// only one Debian's libtorch has) or, in a CUDA build of libtorch, its NCCL group (GPU tensors
+// only: the few CPU tensors we reduce, such as loss sums, are staged through the worker's GPU).
+// Workers meet through a TCPStore served by rank 0 at MASTER_ADDR:MASTER_PORT.
 //
 // Failure: every collective is bounded by the group's timeout. A worker that exits closes its
 // connections and the others' next collective fails at once ("Connection closed by peer"); one
@@ -29,13 +31,25 @@ class Work;
 
 namespace ego3dpose::model {
 
+// Whether this build has c10d's NCCL group (a CUDA build of libtorch; src/model/CMakeLists.txt).
+#ifdef EGO3DPOSE_WITH_NCCL
+inline constexpr bool kHaveNcclGroup = true;
+#else
+inline constexpr bool kHaveNcclGroup = false;
+#endif
+
 // Thread contract: thread-bound (the training thread); the gradient hooks of GradientAverager
 // run on it too (libtorch runs CPU backward on the calling thread).
 class DataParallel {
  public:
+  enum class Backend { kGloo, kNccl };
+
   // Joins the rendezvous (rank 0 serves the store; the others wait up to `timeout` for it) and
-  // the Gloo group. Throws std::runtime_error naming the address when it cannot.
-  DataParallel(const DistributedEnv& env, std::chrono::milliseconds timeout);
+  // the group. `device` is where this worker's tensors live (NCCL: its own GPU). Throws
+  // std::runtime_error naming the address when it cannot, std::invalid_argument for NCCL
+  // without a CUDA device or in a libtorch without NCCL.
+  DataParallel(const DistributedEnv& env, std::chrono::milliseconds timeout,
+               torch::Device device = torch::kCPU, Backend backend = Backend::kGloo);
   ~DataParallel();
   DataParallel(const DataParallel&) = delete;
   DataParallel& operator=(const DataParallel&) = delete;
@@ -61,8 +75,13 @@ class DataParallel {
   void wait(const c10::intrusive_ptr<c10d::Work>& work, const char* what);
 
  private:
+  // `tensor` as the group can reduce it: itself, or (NCCL, a CPU tensor) a copy on the device.
+  torch::Tensor on_group_device(const torch::Tensor& tensor) const;
+
   DistributedEnv env_;
   std::chrono::milliseconds timeout_;
+  torch::Device device_;
+  Backend backend_;
   c10::intrusive_ptr<c10d::ProcessGroup> group_;
 };
 

@@ -165,6 +165,10 @@ void TrainerConfig::load(ConfigReader& reader) {
           "must be at least 1 and divide train.batch_size");
   t.get("distributed_timeout_s", distributed_timeout_s);
   t.check(distributed_timeout_s > 0.0, "distributed_timeout_s", "must be positive");
+  t.get("distributed_backend", distributed_backend);
+  t.check(distributed_backend == "auto" || distributed_backend == "gloo" ||
+              distributed_backend == "nccl",
+          "distributed_backend", "must be auto, gloo or nccl, got '" + distributed_backend + "'");
   t.get("loader_threads", loader_threads);
   t.check(loader_threads >= 0, "loader_threads", "must not be negative");
   t.get("log_every", log_every);
@@ -217,6 +221,7 @@ std::string TrainerConfig::to_json() const {
                 {"channels_last", channels_last},
                 {"batch_split", batch_split},
                 {"distributed_timeout_s", distributed_timeout_s},
+                {"distributed_backend", distributed_backend},
                 {"loader_threads", loader_threads},
                 {"log_every", log_every},
                 {"resume", resume},
@@ -280,7 +285,18 @@ struct Trainer::Impl {
     weights = config.losses ? *config.losses : LossWeights{};
     parts = variant_parts(config.model.variant);
     parents = config.model.skeleton().parents();
-    device = torch::Device(config.device);
+    device = torch::Device(worker_device(config));
+  }
+
+  // train.device for this worker: "cuda" is the local rank's GPU.
+  static std::string worker_device(const TrainerConfig& c) {
+    const int gpus =
+        torch::cuda::is_available() ? static_cast<int>(torch::cuda::device_count()) : 0;
+    try {
+      return training_device(c.device, c.distributed, gpus);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(fmt::format("train.device: {}", e.what()));
+    }
   }
 
   // The batch's tensors; they take over the gathered buffers (no copy on the CPU).
@@ -852,17 +868,18 @@ struct Trainer::Impl {
   TrainSummary run() {
     torch::set_num_threads(config.threads);
     if (config.distributed.distributed()) {
-      if (device.type() != torch::kCPU) {
-        throw std::invalid_argument(fmt::format(
-            "train.device {}: data-parallel training runs on CPUs (Gloo); this libtorch has "
-            "no NCCL group",
-            config.device));
+      std::string backend;
+      try {
+        backend = collective_backend(config.distributed_backend, device.is_cuda(), kHaveNcclGroup);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(fmt::format("train.distributed_backend: {}", e.what()));
       }
       // One worker reports; the others speak only of trouble.
       if (!config.distributed.is_rank0()) log->set_level(spdlog::level::warn);
       dp = std::make_unique<DataParallel>(
           config.distributed,
-          std::chrono::milliseconds(static_cast<int64_t>(config.distributed_timeout_s * 1000.0)));
+          std::chrono::milliseconds(static_cast<int64_t>(config.distributed_timeout_s * 1000.0)),
+          device, backend == "nccl" ? DataParallel::Backend::kNccl : DataParallel::Backend::kGloo);
     }
     fs::create_directories(out_dir);
     build_network();

@@ -44,9 +44,11 @@ struct Outcome {
   std::string output;
 };
 
+// The child sees no GPU (CUDA_VISIBLE_DEVICES empty), so every machine runs these tests alike.
 Outcome run_cli(const std::vector<std::string>& args, const std::string& log) {
   const pid_t pid = ::fork();
   if (pid == 0) {
+    ::setenv("CUDA_VISIBLE_DEVICES", "", 1);
     std::vector<std::string> owned{EGO3DPOSE_CLI};
     owned.insert(owned.end(), args.begin(), args.end());
     std::vector<char*> argv;
@@ -103,12 +105,13 @@ std::pair<double, double> compare(const std::string& a, const std::string& b,
 
 TEST(TrainDataParallel, TwoWorkersEndWithTheWeightsOfOneProcessOnTheSameGlobalBatches) {
   test::TempDir dir;
-  const Outcome two = train(dir, "two", {"--nproc", "2"});
+  const Outcome two = train(dir, "two", {"--nproc", "2", "--device", "cpu"});
   ASSERT_EQ(two.code, 0) << two.output;
   const Outcome one = train(dir, "one", {"--set", "train.batch_split=2"});
   ASSERT_EQ(one.code, 0) << one.output;
   // Rank 0 alone wrote the run's files and reported; the other worker said nothing at info.
   EXPECT_NE(two.output.find("data-parallel: rank 0 of 2 joined"), std::string::npos) << two.output;
+  EXPECT_NE(two.output.find("(Gloo on cpu"), std::string::npos) << two.output;
   EXPECT_EQ(two.output.find("rank 1 of 2 joined"), std::string::npos) << two.output;
   EXPECT_EQ(two.output.find("config:"), two.output.rfind("config:")) << two.output;
 
@@ -134,6 +137,21 @@ TEST(TrainDataParallel, AFailingWorkerStopsTheRunNamingIt) {
   EXPECT_NE(o.code, 0);
   EXPECT_NE(o.output.find("does not split into 2 worker(s)"), std::string::npos) << o.output;
   EXPECT_NE(o.output.find("a worker failed"), std::string::npos) << o.output;
+}
+
+TEST(TrainDataParallel, DevicesAndGroupsThatCannotBeHadAreRefusedNamingTheKey) {
+  test::TempDir dir;
+  // No GPU is visible: each worker names train.device and why, and the launcher the failure.
+  const Outcome gpu = train(dir, "gpu", {"--nproc", "2", "--device", "cuda"});
+  EXPECT_NE(gpu.code, 0);
+  EXPECT_NE(gpu.output.find("train.device: cuda: no CUDA device is visible"), std::string::npos)
+      << gpu.output;
+  EXPECT_NE(gpu.output.find("a worker failed"), std::string::npos) << gpu.output;
+  // NCCL on CPU tensors (or in a libtorch without it) is refused before any rendezvous.
+  const Outcome nccl =
+      train(dir, "nccl", {"--nproc", "2", "--set", "train.distributed_backend=nccl"});
+  EXPECT_NE(nccl.code, 0);
+  EXPECT_NE(nccl.output.find("train.distributed_backend: nccl"), std::string::npos) << nccl.output;
 }
 
 TEST(TrainDataParallel, ARunResumesAtAnotherWorldSize) {

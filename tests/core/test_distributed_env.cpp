@@ -110,5 +110,64 @@ TEST(RankShare, SharesAreDisjointAndTogetherTheGlobalBatchInOrder) {
   EXPECT_THROW(rank_share(batch, 2, 2), std::invalid_argument);
 }
 
+DistributedEnv local_worker(int local_rank, int local_world_size) {
+  DistributedEnv env;
+  env.world_size = env.local_world_size = local_world_size;
+  env.rank = env.local_rank = local_rank;
+  return env;
+}
+
+std::string device_error(const std::string& requested, const DistributedEnv& env, int gpus) {
+  try {
+    training_device(requested, env, gpus);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(TrainingDevice, OneGpuPerLocalWorkerAndClearRefusals) {
+  const DistributedEnv single;
+  EXPECT_EQ(training_device("cpu", single, 0), "cpu");
+  EXPECT_EQ(training_device("cpu", local_worker(1, 2), 4), "cpu");
+  EXPECT_EQ(training_device("cuda", single, 1), "cuda:0");
+  EXPECT_EQ(training_device("cuda:2", single, 4), "cuda:2");
+  // Local ranks take their own GPUs, whatever their global rank.
+  for (int local = 0; local < 4; ++local)
+    EXPECT_EQ(training_device("cuda", local_worker(local, 4), 4), "cuda:" + std::to_string(local));
+  DistributedEnv second_node = local_worker(1, 2);
+  second_node.rank = 3;
+  second_node.world_size = 4;
+  EXPECT_EQ(training_device("cuda", second_node, 2), "cuda:1");
+  // One worker per machine may name its GPU.
+  DistributedEnv one_per_node;
+  one_per_node.rank = 1;
+  one_per_node.world_size = 2;
+  EXPECT_EQ(training_device("cuda:1", one_per_node, 2), "cuda:1");
+
+  EXPECT_THAT(device_error("cuda", single, 0), testing::HasSubstr("no CUDA device is visible"));
+  EXPECT_THAT(device_error("cuda:0", local_worker(0, 2), 0),
+              testing::HasSubstr("no CUDA device is visible"));
+  EXPECT_THAT(device_error("cuda", local_worker(2, 3), 2),
+              testing::HasSubstr("local worker 2 of 3 needs its own GPU and 2 are visible"));
+  EXPECT_THAT(device_error("cuda:1", local_worker(0, 2), 2),
+              testing::HasSubstr("would put all 2 workers of this machine on one GPU"));
+  EXPECT_THAT(device_error("cuda:4", single, 4), testing::HasSubstr("only 4 CUDA devices"));
+  for (const char* bad : {"gpu", "cuda:", "cuda:x", "cuda:-1", "CPU"})
+    EXPECT_THAT(device_error(bad, single, 2), testing::HasSubstr("is not a device")) << bad;
+}
+
+TEST(CollectiveBackend, NcclOnGpusWhenThereElseGloo) {
+  EXPECT_EQ(collective_backend("auto", false, false), "gloo");
+  EXPECT_EQ(collective_backend("auto", false, true), "gloo");
+  EXPECT_EQ(collective_backend("auto", true, false), "gloo");  // Gloo moves CUDA tensors itself
+  EXPECT_EQ(collective_backend("auto", true, true), "nccl");
+  EXPECT_EQ(collective_backend("gloo", true, true), "gloo");
+  EXPECT_EQ(collective_backend("nccl", true, true), "nccl");
+  EXPECT_THROW(collective_backend("nccl", true, false), std::invalid_argument);
+  EXPECT_THROW(collective_backend("nccl", false, true), std::invalid_argument);
+  EXPECT_THROW(collective_backend("mpi", false, false), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace ego3dpose

@@ -758,7 +758,8 @@ TEST(Trainer, ConfigErrorsNameTheKey) {
   for (const char* bad :
        {"train: {batch_size: 0}", "train: {stage2: {optimizer: sgd}}", "model: {variant: fancy}",
         "train: {stages: three}", "train: {stage2: {schedule: step}}",
-        "train: {loader_threads: -1}", "train: {stage1: {final_lr_fraction: 2}}"}) {
+        "train: {loader_threads: -1}", "train: {stage1: {final_lr_fraction: 2}}",
+        "train: {device: gpu}", "train: {distributed_backend: mpi}"}) {
     ConfigReader r = ConfigReader::from_string(bad, "bad.yaml");
     TrainerConfig t;
     try {

@@ -47,4 +47,21 @@ struct DistributedEnv {
 // resumed at another world size continues the same sequence of global batches.
 std::vector<size_t> rank_share(const std::vector<size_t>& global_batch, int rank, int world_size);
 
+// The device a worker trains on, for a requested "cpu", "cuda" or "cuda:N" (train.device,
+// `train --device`) when `cuda_devices` GPUs are visible:
+// - "cpu" stays "cpu";
+// - "cuda" is "cuda:LOCAL_RANK": one GPU per local worker (a single process takes cuda:0);
+// - "cuda:N" is that GPU, for a single process or one worker per machine (several local
+//   workers on one GPU would share it, so that is refused).
+// Throws std::invalid_argument saying why (no GPU visible, fewer GPUs than local workers...).
+std::string training_device(const std::string& requested, const DistributedEnv& env,
+                            int cuda_devices);
+
+// The c10d group for a requested "auto", "gloo" or "nccl" (train.distributed_backend) on a
+// device: auto is NCCL on GPUs when this libtorch has it, else Gloo (which also all-reduces CUDA
+// tensors, through host memory). Throws std::invalid_argument when NCCL is asked for and cannot
+// be had (no NCCL in this libtorch, or a CPU device) or the name is unknown.
+std::string collective_backend(const std::string& requested, bool device_is_cuda,
+                               bool nccl_available);
+
 }  // namespace ego3dpose

@@ -76,7 +76,9 @@ struct TrainerConfig {
   std::string stages = "both";  // "stage1", "stage2" or "both"
   int batch_size = 16;
   uint64_t seed = 0;
-  std::string device = "cpu";  // "cpu", "cuda", "cuda:N"
+  // "cpu", "cuda" (data-parallel: cuda:LOCAL_RANK, one GPU per local worker) or "cuda:N";
+  // core/distributed_env.hpp training_device.
+  std::string device = "cpu";
   int threads = 2;
   // Parameters and images in channels-last (NHWC) memory, oneDNN's fast layout on CPU: with
   // the thin, large maps of EgoGlass's body-part branch a training step is ~2.5x faster. Off by
@@ -128,6 +130,9 @@ struct TrainerConfig {
   // trains on its share of it (rank_share) and the gradients are averaged.
   DistributedEnv distributed;
   double distributed_timeout_s = 300.0;  // train.distributed_timeout_s: any collective's bound
+  // train.distributed_backend: "auto" (NCCL on GPUs when libtorch has it, else Gloo), "gloo"
+  // or "nccl" (core/distributed_env.hpp collective_backend).
+  std::string distributed_backend = "auto";
   // train.batch_split: each worker's share of a step runs as this many micro-batches whose
   // gradients add up. One process with batch_split N takes the step N workers take, BatchNorm
   // included (its statistics are each micro-batch's, as they are each worker's share's).
