@@ -2,7 +2,7 @@
 # Reproduces the shipped model (docs/model-card.md, "training") from nothing: stage 1 is trained
 # from scratch on a never-repeating stream of rendered frames, the temporal geometric lifter is
 # trained on top of it, and the result is scored on validation and test.
-#   scripts/train_shipped_model.sh               (about 2 h 20 min of both cores, ~5 GB of renders)
+#   scripts/train_shipped_model.sh               (about 3 h 50 min of both cores, ~5 GB of renders)
 #   DATASETS=/big/disk RUNS=runs/shipped scripts/train_shipped_model.sh
 # Steps (each skipped when its output exists; run it again after a stop and stage 1 resumes from
 # its last epoch):
@@ -12,10 +12,13 @@
 #    on frames rendered as it trains (the benchmark's config and seed, sequences beyond the
 #    rendered ones), one warm-up and cosine schedule, a validation and a resume point after each
 #    of its 10 epochs;
-# 3. the temporal lifter (config/train/lifter.yaml: windows of 9 consecutive frames, simulated
+# 3. stage 1 continued on both looks with config/train/stage1-stream-mixed.yaml: 8,000 steps on
+#    frames of the benchmark's plan rendered as it trains, half of the sequences with
+#    human-looking mesh bodies (config/synth/mixed-bodies.yaml), half with capsules;
+# 4. the temporal lifter (config/train/lifter.yaml: windows of 9 consecutive frames, simulated
 #    keypoints with pose augmentation and stage 1's keypoints of every training frame, chosen on
 #    stage 1's mirror-averaged keypoints of the validation split: docs/model.md "Temporal
-#    lifting", "Mirror averaging") on the new stage 1; 4. eval on validation and test.
+#    lifting", "Mirror averaging") on the new stage 1; 5. eval on validation and test.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=${BIN:-$repo/build/bin/ego3dpose}
@@ -35,6 +38,12 @@ if [ ! -f "$stage1" ]; then
     --out "$runs/stage1" >> "$runs/stage1.log" 2>&1
 fi
 
+looks=$runs/stage1-mixed/stage1.ckpt
+if [ ! -f "$looks" ]; then
+  "$bin" train --config "$repo/config/train/stage1-stream-mixed.yaml" --data "$bench" \
+    --out "$runs/stage1-mixed" --init "$stage1" >> "$runs/stage1-mixed.log" 2>&1
+fi
+stage1=$looks
 if [ ! -f "$runs/lifter/model.ckpt" ]; then
   mkdir -p "$runs/keypoints"
   "$bin" keypoints --model "$stage1" --data "$bench" --split validation --threads 2 \
