@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Fine-tunes the shipped model for another rig (docs/own-headset.md, "Fine-tune for your rig"):
 #   1. renders a dataset through the rig (the benchmark's motion and subjects through RIG, or a
-#      synth config SYNTH whose `rig:` is yours),
+#      synth config SYNTH whose `rig:` is yours, or SYNTH's settings through RIG when both are
+#      given: SYNTH=config/synth/mixed-bodies.yaml RIG=... renders both looks through your rig),
 #   2. scores the shipped model on it as it is,
 #   3. with STAGE1_EPOCHS > 0, continues stage 1 from the shipped weights on a stream of new
 #      frames rendered through the rig (config/train/stage1-stream.yaml); by default stage 1 is
@@ -22,7 +23,7 @@ set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=${BIN:-$repo/build/bin/ego3dpose}
 if [ -n "${RIG:-}" ]; then
-  synth=$repo/config/synth/benchmark.yaml
+  synth=$(realpath "${SYNTH:-$repo/config/synth/benchmark.yaml}")
   rig=$(realpath "$RIG")
   synth_args=(--config "$synth" --rig "$rig")
   stream_args=(--set data.stream.synth_config="$synth" --set data.stream.rig="$rig")
