@@ -16,7 +16,8 @@
 #    frames of the benchmark's plan rendered as it trains, half of the sequences with
 #    human-looking mesh bodies (config/synth/mixed-bodies.yaml), half with capsules;
 # 4. the temporal lifter (config/train/lifter.yaml: windows of 9 consecutive frames, simulated
-#    keypoints with pose augmentation and stage 1's keypoints of every training frame, chosen on
+#    keypoints with pose augmentation and stage 1's keypoints of every training frame, and of the
+#    training frames of mesh-8k, the first 8,000 frames of the same plan with mesh bodies, chosen on
 #    stage 1's mirror-averaged keypoints of the validation split: docs/model.md "Temporal
 #    lifting", "Mirror averaging") on the new stage 1; 5. eval on validation and test.
 set -euo pipefail
@@ -25,6 +26,7 @@ bin=${BIN:-$repo/build/bin/ego3dpose}
 datasets=${DATASETS:-/work/datasets}
 runs=${RUNS:-$repo/runs/shipped}
 bench=$datasets/bench-27k
+mesh=$datasets/mesh-8k
 mkdir -p "$runs"
 
 if [ ! -f "$bench/test.txt" ]; then
@@ -45,12 +47,18 @@ if [ ! -f "$looks" ]; then
 fi
 stage1=$looks
 if [ ! -f "$runs/lifter/model.ckpt" ]; then
+  if [ ! -f "$mesh/test.txt" ]; then
+    "$bin" synth --config "$repo/config/synth/mesh-bodies.yaml" --out "$mesh" --frames 8000 \
+      --seed 2027 > "$runs/synth-mesh.log" 2>&1
+  fi
   mkdir -p "$runs/keypoints"
   "$bin" keypoints --model "$stage1" --data "$bench" --split validation --threads 2 \
     --mirror-average --out "$runs/keypoints/validation.kpt" > "$runs/keypoints-validation.log" 2>&1
+  "$bin" keypoints --model "$stage1" --data "$mesh" --split train --threads 2 \
+    --mirror-average --out "$runs/keypoints/mesh-train.kpt" > "$runs/keypoints-mesh.log" 2>&1
   "$bin" train --config "$repo/config/train/lifter.yaml" --data "$bench" --out "$runs/lifter" \
     --set train.init_checkpoint="$stage1" --set data.keypoints_dir="$runs/keypoints" \
-    > "$runs/lifter.log" 2>&1
+    --set "data.extra_train_keypoints=[$runs/keypoints/mesh-train.kpt]" > "$runs/lifter.log" 2>&1
 fi
 
 for split in validation test; do
