@@ -112,18 +112,20 @@ std::vector<size_t> rank_share(const std::vector<size_t>& global_batch, int rank
 std::string training_device(const std::string& requested, const DistributedEnv& env,
                             int cuda_devices) {
   if (requested == "cpu") return requested;
-  int index = -1;  // "cuda": the local rank's
+  const auto not_a_device = [&] {
+    return std::invalid_argument(
+        fmt::format("'{}' is not a device: use cpu, cuda or cuda:N", requested));
+  };
+  std::optional<int> index;  // unset for "cuda": the local rank's
   if (requested.rfind("cuda:", 0) == 0) {
     const char* begin = requested.data() + 5;
     const char* end = requested.data() + requested.size();
-    const auto [ptr, ec] = std::from_chars(begin, end, index);
-    if (ec != std::errc() || ptr != end || begin == end || index < 0) index = -2;
+    int parsed = -1;
+    const auto [ptr, ec] = std::from_chars(begin, end, parsed);
+    if (ec != std::errc() || ptr != end || begin == end || parsed < 0) throw not_a_device();
+    index = parsed;
   } else if (requested != "cuda") {
-    index = -2;
-  }
-  if (index == -2) {
-    throw std::invalid_argument(
-        fmt::format("'{}' is not a device: use cpu, cuda or cuda:N", requested));
+    throw not_a_device();
   }
   if (cuda_devices <= 0) {
     throw std::invalid_argument(
@@ -131,7 +133,7 @@ std::string training_device(const std::string& requested, const DistributedEnv& 
                     "CUDA_VISIBLE_DEVICES hides them all); use cpu",
                     requested));
   }
-  if (index < 0) {
+  if (!index) {
     if (env.local_rank >= cuda_devices) {
       throw std::invalid_argument(fmt::format(
           "cuda: local worker {} of {} needs its own GPU and {} {} visible: start at most {} "
@@ -141,7 +143,7 @@ std::string training_device(const std::string& requested, const DistributedEnv& 
     }
     return fmt::format("cuda:{}", env.local_rank);
   }
-  if (index >= cuda_devices) {
+  if (*index >= cuda_devices) {
     throw std::invalid_argument(fmt::format("{}: only {} CUDA device{} visible (cuda:0..cuda:{})",
                                             requested, cuda_devices,
                                             cuda_devices == 1 ? " is" : "s are", cuda_devices - 1));

@@ -287,7 +287,8 @@ bool SynthGenerator::uses_mesh_body(int sequence_index) const {
   if (config_.body != "mixed") return config_.body == "mesh";
   // The first draw of a generator seeded by (seed, sequence): mix() alone is too weak a hash
   // for consecutive indices (their values cluster).
-  std::mt19937_64 draw(mix(mix(seed_, 0x6d657368ULL), static_cast<uint64_t>(sequence_index)));
+  constexpr uint64_t kMeshDrawSalt = 0x6d657368ULL;  // "mesh": apart from the seed's other uses
+  std::mt19937_64 draw(mix(mix(seed_, kMeshDrawSalt), static_cast<uint64_t>(sequence_index)));
   return std::uniform_real_distribution<double>(0.0, 1.0)(draw) < config_.mesh_fraction;
 }
 
