@@ -1,6 +1,7 @@
 // `ego3dpose eval --model FILE --data DIR [--split test] [--json OUT] [--set KEY=VALUE]...`:
 // MPJPE and PA-MPJPE of a checkpoint on a dataset split, overall, per motion category and per
-// joint (the layout of the paper's Table 1), in millimetres.
+// joint (the layout of the paper's Table 1), in millimetres. `--split test,unseen` scores several
+// splits side by side, with each one's MPJPE over the first's.
 //
 // The options are the keys of a small config that `--set` overrides (applied last):
 //   data: {root: --data, split: --split, rig: camera models of the stored images ("" = the
@@ -14,6 +15,7 @@
 #include <iostream>
 #include <map>
 #include <numeric>
+#include <sstream>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -195,15 +197,15 @@ void write_cdf(const std::string& path, const std::vector<double>& errors, const
   std::cerr << "error CDF: " << path << "\n";
 }
 
-void run(const EvalArgs& args) {
-  const EvalSettings settings = load_settings(args);
-  model::PoseEstimator estimator(settings.estimator);
+// One split's scores: printed, and returned as the JSON layout of a single-split run.
+nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSettings& settings,
+                              const std::string& split, const std::string& cdf_path) {
   data::SourceOptions options;
   options.preproc.output_size = estimator.image_size();
   options.rig_path = settings.rig;
-  const auto source = data::DatasetSource::open(settings.root, settings.split, options);
+  const auto source = data::DatasetSource::open(settings.root, split, options);
   if (source->size() == 0)
-    throw std::runtime_error(settings.root + ": the " + settings.split + " split is empty");
+    throw std::runtime_error(settings.root + ": the " + split + " split is empty");
   std::optional<std::string> rig_mismatch;
   if (const auto trained = estimator.lifter_geometry()) {
     // Scoring a model on images of cameras it was not trained for is a measurement worth making
@@ -239,7 +241,7 @@ void run(const EvalArgs& args) {
 
   const auto overall = accumulator.overall();
   std::cout << fmt::format("{} on {} ({} split, {} frames)\n", settings.estimator.checkpoint,
-                           settings.root, settings.split, overall.frames);
+                           settings.root, split, overall.frames);
   std::cout << fmt::format("{:<34} {:>7} {:>10} {:>12}\n", "category", "frames", "MPJPE mm",
                            "PA-MPJPE mm");
   std::cout << fmt::format("{:<34} {:>7} {:>10.1f} {:>12.1f}\n", "all", overall.frames,
@@ -263,19 +265,72 @@ void run(const EvalArgs& args) {
         peak_summary["mean_px"].get<double>(), peak_summary["within_8px_percent"].get<double>(),
         peak_summary["within_16px_percent"].get<double>(), estimator.image_size());
   }
-  if (!args.json.empty()) {
-    nlohmann::json out;
-    out["model"] = settings.estimator.checkpoint;
-    out["data"] = settings.root;
-    out["split"] = settings.split;
-    out["overall"] = summary_json(overall, skeleton, joints);
-    if (!peak_summary.is_null()) out["heatmap_peaks"] = peak_summary;
-    if (rig_mismatch) out["rig_mismatch"] = *rig_mismatch;
-    for (const auto& [name, s] : categories)
-      out["categories"][name] = summary_json(s, skeleton, joints);
-    write_file_atomically(args.json, out.dump(2) + "\n");
+  nlohmann::json out;
+  out["model"] = settings.estimator.checkpoint;
+  out["data"] = settings.root;
+  out["split"] = split;
+  out["overall"] = summary_json(overall, skeleton, joints);
+  if (!peak_summary.is_null()) out["heatmap_peaks"] = peak_summary;
+  if (rig_mismatch) out["rig_mismatch"] = *rig_mismatch;
+  for (const auto& [name, s] : categories)
+    out["categories"][name] = summary_json(s, skeleton, joints);
+  if (!cdf_path.empty()) write_cdf(cdf_path, accumulator.all_joint_errors_mm(), skeleton, joints);
+  return out;
+}
+
+// "test,unseen" → {"test", "unseen"}; empty names are refused.
+std::vector<std::string> split_list(const std::string& text) {
+  std::vector<std::string> names;
+  std::stringstream in(text);
+  std::string name;
+  while (std::getline(in, name, ',')) {
+    if (name.empty())
+      throw ConfigError("eval options: data.split: '" + text + "' has an empty name");
+    if (std::find(names.begin(), names.end(), name) != names.end())
+      throw ConfigError("eval options: data.split: '" + text + "' names " + name + " twice");
+    names.push_back(name);
   }
-  if (!args.cdf.empty()) write_cdf(args.cdf, accumulator.all_joint_errors_mm(), skeleton, joints);
+  if (names.empty()) throw ConfigError("eval options: data.split: is empty");
+  return names;
+}
+
+void run(const EvalArgs& args) {
+  const EvalSettings settings = load_settings(args);
+  const std::vector<std::string> splits = split_list(settings.split);
+  model::PoseEstimator estimator(settings.estimator);
+  if (splits.size() == 1) {
+    const nlohmann::json out = evaluate_split(estimator, settings, splits[0], args.cdf);
+    if (!args.json.empty()) write_file_atomically(args.json, out.dump(2) + "\n");
+    return;
+  }
+  // Several splits side by side (e.g. test,unseen): each one's scores, then how far each falls
+  // behind the first (the unseen benchmark's ratio, docs/datasets.md).
+  nlohmann::json out;
+  out["model"] = settings.estimator.checkpoint;
+  out["data"] = settings.root;
+  out["split"] = settings.split;
+  for (const std::string& split : splits) {
+    const std::string cdf =
+        args.cdf.empty()
+            ? std::string()
+            : (std::filesystem::path(args.cdf).parent_path() /
+               (std::filesystem::path(args.cdf).stem().string() + "-" + split + ".png"))
+                  .string();
+    out["splits"][split] = evaluate_split(estimator, settings, split, cdf);
+    std::cout << "\n";
+  }
+  const double first = out["splits"][splits[0]]["overall"]["mpjpe_mm"].get<double>();
+  std::cout << fmt::format("{:<12} {:>10} {:>12} {:>12}\n", "split", "MPJPE mm", "PA-MPJPE mm",
+                           fmt::format("/ {}", splits[0]));
+  for (const std::string& split : splits) {
+    const nlohmann::json& overall = out["splits"][split]["overall"];
+    const double ratio = overall["mpjpe_mm"].get<double>() / first;
+    std::cout << fmt::format("{:<12} {:>10.1f} {:>12.1f} {:>12.3f}\n", split,
+                             overall["mpjpe_mm"].get<double>(),
+                             overall["pa_mpjpe_mm"].get<double>(), ratio);
+    if (split != splits[0]) out["mpjpe_ratio_to_" + splits[0]][split] = ratio;
+  }
+  if (!args.json.empty()) write_file_atomically(args.json, out.dump(2) + "\n");
 }
 
 }  // namespace
@@ -286,7 +341,10 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--model", args->model, "Checkpoint")->required()->check(CLI::ExistingFile);
   cmd->add_option("--data", args->data, "Dataset root (UnrealEgo layout; data.root)")
       ->check(CLI::ExistingDirectory);
-  cmd->add_option("--split", args->split, "train, validation or test")->capture_default_str();
+  cmd->add_option("--split", args->split,
+                  "train, validation, test or unseen (held-out takes); several, comma-separated, "
+                  "are scored side by side")
+      ->capture_default_str();
   cmd->add_option("--json", args->json, "Also write the results as JSON");
   cmd->add_option("--cdf", args->cdf, "Also draw the per-joint error CDF as a PNG");
   cmd->add_option("--threads", args->threads, "Network threads")->capture_default_str();

@@ -147,8 +147,8 @@ void add_keypoints_command(CLI::App& app) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--data", args->data, "Dataset folder (UnrealEgo layout)")
       ->check(CLI::ExistingDirectory);
-  cmd->add_option("--split", args->split, "train, validation or test")
-      ->check(CLI::IsMember({"train", "validation", "test"}));
+  cmd->add_option("--split", args->split, "train, validation, test or unseen (held-out takes)")
+      ->check(CLI::IsMember({"train", "validation", "test", "unseen"}));
   cmd->add_option("--out", args->out, "Keypoint file to write");
   cmd->add_option("--from", args->from,
                   "Report on this keypoint file (and the model's lifter) instead of computing one")

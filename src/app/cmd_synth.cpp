@@ -230,10 +230,14 @@ void run_synth(const SynthArgs& args) {
     t.join();
   if (!first_error.empty()) throw std::runtime_error(first_error);
 
-  std::array<std::vector<std::string>, 3> splits;
+  std::array<std::vector<std::string>, sim::kNumSplits> splits;
   for (size_t s = 0; s < seq_paths.size(); ++s)
     splits[static_cast<size_t>(seq_splits[s])].push_back(seq_paths[s]);
-  for (sim::Split sp : {sim::Split::kTrain, sim::Split::kValidation, sim::Split::kTest}) {
+  const std::vector<std::string> unseen_takes = generator.unseen_take_ids();
+  for (sim::Split sp :
+       {sim::Split::kTrain, sim::Split::kValidation, sim::Split::kTest, sim::Split::kUnseen}) {
+    // unseen.txt only where the config holds takes out (the older benchmarks have none).
+    if (sp == sim::Split::kUnseen && unseen_takes.empty()) continue;
     data::write_split(args.out, sim::split_name(sp), splits[static_cast<size_t>(sp)]);
   }
 
@@ -270,15 +274,28 @@ void run_synth(const SynthArgs& args) {
   manifest["motion_clips_from_files"] = generator.library_size();
   manifest["split_sequences"] = {
       {"train", splits[0].size()}, {"validation", splits[1].size()}, {"test", splits[2].size()}};
+  // Which takes each split's motion comes from (procedural motion aside): the record that the
+  // unseen takes are in no other split.
+  nlohmann::json takes;
+  for (sim::Split sp :
+       {sim::Split::kTrain, sim::Split::kValidation, sim::Split::kTest, sim::Split::kUnseen}) {
+    takes[sim::split_name(sp)] = generator.take_ids(sp);
+  }
+  manifest["split_takes"] = takes;
+  if (!unseen_takes.empty()) {
+    manifest["split_sequences"]["unseen"] = splits[3].size();
+    manifest["unseen_takes"] = unseen_takes;
+  }
   manifest["rendered_this_run"] = progress.rendered();
   manifest["pairs_per_second_this_run"] = progress.rate();
   write_file_atomically((fs::path(args.out) / "manifest.json").string(), manifest.dump(2) + "\n");
   std::cout << fmt::format(
-      "{} frames in {} sequences at {}x{} in {} (train/validation/test sequences {}/{}/{}); "
-      "rendered {} this run at {:.1f} pairs/s; contact sheet {}\n",
-      args.frames, num_seq, width, height, args.out, splits[0].size(), splits[1].size(),
-      splits[2].size(), progress.rendered(), progress.rate(),
-      (fs::path(args.out) / "contact_sheet.png").string());
+      "{} frames in {} sequences at {}x{} in {} (train/validation/test{} sequences "
+      "{}/{}/{}{}); rendered {} this run at {:.1f} pairs/s; contact sheet {}\n",
+      args.frames, num_seq, width, height, args.out, unseen_takes.empty() ? "" : "/unseen",
+      splits[0].size(), splits[1].size(), splits[2].size(),
+      unseen_takes.empty() ? std::string() : fmt::format("/{}", splits[3].size()),
+      progress.rendered(), progress.rate(), (fs::path(args.out) / "contact_sheet.png").string());
 }
 
 }  // namespace

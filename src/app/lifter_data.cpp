@@ -364,6 +364,14 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   if (!synth_rig.empty()) synth_rig = resolve_config_path(config_file, synth_rig);
   int64_t synth_seed = 2027;
   mo.get("seed", synth_seed);
+  // Instead of the synth config's: the share of its training takes the motion samples may use
+  // (the take-count ablation, scripts/experiments/take_fraction.sh). Unset: the config's.
+  double train_take_fraction = -1.0;
+  if (mo.has("train_take_fraction")) {
+    mo.get("train_take_fraction", train_take_fraction);
+    mo.check(train_take_fraction > 0.0 && train_take_fraction <= 1.0, "train_take_fraction",
+             "must be in (0, 1]");
+  }
   int first_sequence = 1000000;
   mo.get("first_sequence", first_sequence);
   mo.check(first_sequence >= 0, "first_sequence", "must not be negative");
@@ -466,6 +474,7 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
         error_neighbours > 0 ? fmt::format("one of the {} frames nearest in pose", error_neighbours)
                              : std::string("any frame"));
     SynthSetup setup = load_synth_setup(synth_config, synth_rig);
+    if (train_take_fraction > 0.0) setup.config.train_take_fraction = train_take_fraction;
     const std::unique_ptr<CameraModel> sim_left =
         network_input_camera(*setup.render[0], 0, model.image_size);
     const std::unique_ptr<CameraModel> sim_right =
@@ -493,6 +502,9 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
     auto generator = std::make_unique<sim::SynthGenerator>(
         setup.config, setup.rig, std::move(setup.render[0]), std::move(setup.render[1]),
         static_cast<uint64_t>(synth_seed));
+    log->info(
+        "motion samples from {} training takes (train_take_fraction {}) and procedural motion",
+        generator->take_ids(sim::Split::kTrain).size(), setup.config.train_take_fraction);
     pool = std::make_unique<SimulatedKeypointPool>(
         std::move(generator), std::array<const CameraModel*, 2>{sim_left.get(), sim_right.get()},
         std::move(errors), static_cast<size_t>(pool_size), first_sequence, producers,

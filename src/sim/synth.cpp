@@ -51,6 +51,25 @@ std::string sanitize(const std::string& text) {
   return out.empty() ? "motion" : out;
 }
 
+// One CSV line's fields; double quotes group commas (no escaped quotes in these files).
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> fields;
+  std::string field;
+  bool quoted = false;
+  for (char c : line) {
+    if (c == '"') {
+      quoted = !quoted;
+    } else if (c == ',' && !quoted) {
+      fields.push_back(field);
+      field.clear();
+    } else if (c != '\r') {
+      field += c;
+    }
+  }
+  fields.push_back(field);
+  return fields;
+}
+
 // cmu_index.csv: "Subject","Trial #","Motion Description",... → {"001_01": description}.
 std::map<std::string, std::string> read_cmu_index(const fs::path& file) {
   std::map<std::string, std::string> out;
@@ -58,20 +77,7 @@ std::map<std::string, std::string> read_cmu_index(const fs::path& file) {
   std::string line;
   std::getline(in, line);  // header
   while (std::getline(in, line)) {
-    std::vector<std::string> fields;
-    std::string field;
-    bool quoted = false;
-    for (char c : line) {
-      if (c == '"') {
-        quoted = !quoted;
-      } else if (c == ',' && !quoted) {
-        fields.push_back(field);
-        field.clear();
-      } else {
-        field += c;
-      }
-    }
-    fields.push_back(field);
+    const std::vector<std::string> fields = csv_fields(line);
     if (fields.size() < 3) continue;
     try {
       char key[32];
@@ -80,6 +86,30 @@ std::map<std::string, std::string> read_cmu_index(const fs::path& file) {
     } catch (const std::exception&) {
       continue;
     }
+  }
+  return out;
+}
+
+// index.csv (mocap/cmu-cgspeed): take_id,subject,trial,description,... → {take_id: description}.
+std::map<std::string, std::string> read_take_index(const fs::path& file) {
+  std::map<std::string, std::string> out;
+  std::ifstream in(file);
+  std::string line;
+  if (!std::getline(in, line)) return out;
+  const std::vector<std::string> header = csv_fields(line);
+  const auto column = [&](const char* name) {
+    return static_cast<size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  };
+  const size_t id_column = column("take_id"), description_column = column("description");
+  if (id_column >= header.size() || description_column >= header.size()) {
+    log::get("sim")->warn("{}: no take_id and description columns; descriptions not read",
+                          file.string());
+    return out;
+  }
+  while (std::getline(in, line)) {
+    const std::vector<std::string> fields = csv_fields(line);
+    if (fields.size() > std::max(id_column, description_column) && !fields[id_column].empty())
+      out[fields[id_column]] = fields[description_column];
   }
   return out;
 }
@@ -102,8 +132,39 @@ const char* split_name(Split split) {
       return "validation";
     case Split::kTest:
       return "test";
+    case Split::kUnseen:
+      return "unseen";
   }
   return "train";
+}
+
+namespace {
+// fnmatch-style `*` and `?` (no character classes), iteratively with one backtrack point.
+bool glob_match(const std::string& pattern, const std::string& text) {
+  size_t p = 0, t = 0, star = std::string::npos, resume = 0;
+  while (t < text.size()) {
+    if (p < pattern.size() && (pattern[p] == '?' || pattern[p] == text[t])) {
+      ++p;
+      ++t;
+    } else if (p < pattern.size() && pattern[p] == '*') {
+      star = p++;
+      resume = t;
+    } else if (star != std::string::npos) {
+      p = star + 1;
+      t = ++resume;
+    } else {
+      return false;
+    }
+  }
+  while (p < pattern.size() && pattern[p] == '*')
+    ++p;
+  return p == pattern.size();
+}
+}  // namespace
+
+bool matches_any_pattern(const std::string& name, const std::vector<std::string>& patterns) {
+  return std::any_of(patterns.begin(), patterns.end(),
+                     [&](const std::string& pattern) { return glob_match(pattern, name); });
 }
 
 Split split_of(const std::string& identity) {
@@ -139,6 +200,15 @@ void SynthConfig::load(ConfigReader& reader) {
   reader.check(speed_min > 0 && speed_max >= speed_min, "speed_max",
                "needs 0 < speed_min <= speed_max");
   reader.get("noise_rad", noise_rad);
+  reader.get("unseen_takes", unseen_takes);
+  for (const std::string& pattern : unseen_takes)
+    reader.check(!pattern.empty(), "unseen_takes", "must not hold an empty pattern");
+  reader.get("unseen_fraction", unseen_fraction);
+  reader.check(unseen_fraction > 0 && unseen_fraction < 1, "unseen_fraction",
+               "must be between 0 and 1 (exclusive)");
+  reader.get("train_take_fraction", train_take_fraction);
+  reader.check(train_take_fraction > 0 && train_take_fraction <= 1, "train_take_fraction",
+               "must be in (0, 1]");
   reader.get("augment", augment);
   reader.get("threads", threads);
   reader.check(threads > 0, "threads", "must be positive");
@@ -239,6 +309,10 @@ void SynthGenerator::load_library() {
         for (auto& [k, v] : read_cmu_index(p / "cmu_index.csv"))
           descriptions[k] = v;
       }
+      if (fs::exists(p / "index.csv")) {
+        for (auto& [k, v] : read_take_index(p / "index.csv"))
+          descriptions[k] = v;
+      }
       std::vector<fs::path> found;
       for (const auto& f : fs::directory_iterator(p)) {
         const std::string name = f.path().filename().string();
@@ -270,16 +344,52 @@ void SynthGenerator::load_library() {
       clip.category = sanitize(name);
       clip.unrealego_category = unrealego_category_for(description);
       clip.motion = std::move(motion);
+      if (matches_any_pattern(clip.id, config_.unseen_takes)) {
+        clip.split = Split::kUnseen;
+      } else {
+        clip.split = split_of("motion:" + clip.id);
+        // The take-count ablation keeps a stable share of the training takes.
+        if (clip.split == Split::kTrain && config_.train_take_fraction < 1.0 &&
+            static_cast<double>(mix(fnv1a("take-share:" + clip.id), 29) % 1000000) >=
+                1e6 * config_.train_take_fraction) {
+          continue;
+        }
+      }
       library_.push_back(std::move(clip));
     } catch (const std::exception& e) {
       logger->warn("motion file skipped: {}", e.what());
     }
   }
-  logger->info("motion library: {} clips from files, procedural {}", library_.size(),
-               config_.procedural ? "on" : "off");
+  has_unseen_ = std::any_of(library_.begin(), library_.end(),
+                            [](const LibraryClip& c) { return c.split == Split::kUnseen; });
+  if (!config_.unseen_takes.empty() && !has_unseen_) {
+    logger->warn("unseen_takes: no motion file matches; the unseen split stays empty");
+  }
+  logger->info("motion library: {} clips from files ({} held out as unseen), procedural {}",
+               library_.size(), unseen_take_ids().size(), config_.procedural ? "on" : "off");
+}
+
+std::vector<std::string> SynthGenerator::take_ids(Split split) const {
+  std::vector<std::string> ids;
+  for (const auto& c : library_) {
+    if (c.split == split) ids.push_back(c.id);
+  }
+  std::sort(ids.begin(), ids.end());
+  return ids;
+}
+
+std::vector<std::string> SynthGenerator::unseen_take_ids() const {
+  return take_ids(Split::kUnseen);
 }
 
 Split SynthGenerator::sequence_split(int index) const {
+  if (has_unseen_) {
+    // Its own draw, so the other splits keep their 80 / 10 / 10 shares of the rest.
+    const uint64_t bucket =
+        mix(fnv1a("unseen-sequence:" + std::to_string(seed_) + ":" + std::to_string(index)), 23) %
+        1000000;
+    if (static_cast<double>(bucket) < 1e6 * config_.unseen_fraction) return Split::kUnseen;
+  }
   return split_of("sequence:" + std::to_string(seed_) + ":" + std::to_string(index));
 }
 
@@ -299,12 +409,14 @@ Sequence SynthGenerator::make_sequence(int index) const {
   seq.index = index;
   seq.split = sequence_split(index);
 
-  // Subject of this split.
+  // Subject of this split. Unseen takes are worn by the test split's subjects, so the unseen
+  // split differs from test in its motion alone.
+  const Split subject_split = seq.split == Split::kUnseen ? Split::kTest : seq.split;
   std::vector<int> pool;
   for (int s = 0; s < config_.subjects; ++s) {
     char id[16];
     std::snprintf(id, sizeof id, "S%03d", s);
-    if (split_of(std::string("subject:") + id) == seq.split) pool.push_back(s);
+    if (split_of(std::string("subject:") + id) == subject_split) pool.push_back(s);
   }
   if (pool.empty()) {
     // Too few subjects for this split: make one beyond the configured count, so subjects are
@@ -312,7 +424,7 @@ Sequence SynthGenerator::make_sequence(int index) const {
     for (int s = config_.subjects; pool.empty(); ++s) {
       char id[16];
       std::snprintf(id, sizeof id, "S%03d", s);
-      if (split_of(std::string("subject:") + id) == seq.split) pool.push_back(s);
+      if (split_of(std::string("subject:") + id) == subject_split) pool.push_back(s);
     }
   }
   const int subject_index = pool[static_cast<size_t>(rng() % pool.size())];
@@ -326,9 +438,12 @@ Sequence SynthGenerator::make_sequence(int index) const {
 
   std::vector<const LibraryClip*> files;
   for (const auto& c : library_) {
-    if (split_of("motion:" + c.id) == seq.split) files.push_back(&c);
+    if (c.split == seq.split) files.push_back(&c);
   }
-  const bool from_file = !files.empty() && (!config_.procedural || u(rng) < config_.mocap_fraction);
+  // The unseen split is its takes only (procedural motion is in every other split's pool).
+  const bool from_file =
+      !files.empty() &&
+      (!config_.procedural || u(rng) < config_.mocap_fraction || seq.split == Split::kUnseen);
   if (from_file) {
     const LibraryClip& c = *files[static_cast<size_t>(rng() % files.size())];
     const auto need = static_cast<size_t>(std::ceil(static_cast<double>(out_frames) * speed)) + 2;

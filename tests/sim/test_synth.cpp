@@ -55,6 +55,99 @@ TEST(Splits, NoMotionOrSubjectIsSharedBetweenSplits) {
   EXPECT_GT(counts[Split::kTest], 10);
 }
 
+TEST(Splits, TakePatternsMatchWholeStems) {
+  EXPECT_TRUE(matches_any_pattern("006_12", {"006_*"}));
+  EXPECT_TRUE(matches_any_pattern("Boxing_Toes", {"002_*", "Boxing_Toes"}));
+  EXPECT_TRUE(matches_any_pattern("01_03", {"0?_0?"}));
+  EXPECT_TRUE(matches_any_pattern("a_b_c", {"*_*_c"}));
+  EXPECT_FALSE(matches_any_pattern("1006_12", {"006_*"}));  // the whole stem, not a part
+  EXPECT_FALSE(matches_any_pattern("006", {"006_*"}));
+  EXPECT_FALSE(matches_any_pattern("Boxing_Toes2", {"Boxing_Toes"}));
+  EXPECT_FALSE(matches_any_pattern("anything", {}));
+}
+
+// Debian's assimp-testmodels takes (setup.sh installs them): 01_01, 01_03 and Boxing_Toes.
+const char* kAssimpBvh = "/usr/share/assimp/models/BVH";
+
+SynthGenerator small_generator(const SynthConfig& config, uint64_t seed) {
+  const StereoRig rig = default_rig();
+  auto small = [](const CameraModel& c) {
+    return preproc::ViewPreprocessor(preproc::plan_egocap_crop(c, 64, false),
+                                     preproc::PreprocConfig{})
+        .output_camera(c);
+  };
+  return SynthGenerator(config, rig, small(*rig.left), small(*rig.right), seed);
+}
+
+TEST(Splits, UnseenTakesAreInNoOtherSplitAndWornByTestSubjects) {
+  if (!std::filesystem::exists(kAssimpBvh)) GTEST_SKIP() << "no " << kAssimpBvh;
+  SynthConfig config;
+  config.motion_paths = {kAssimpBvh};
+  config.unseen_takes = {"01_03"};
+  config.unseen_fraction = 0.25;
+  config.subjects = 30;
+  const SynthGenerator gen = small_generator(config, 77);
+  EXPECT_EQ(gen.unseen_take_ids(), std::vector<std::string>{"01_03"});
+  for (Split other : {Split::kTrain, Split::kValidation, Split::kTest}) {
+    const auto ids = gen.take_ids(other);
+    EXPECT_EQ(std::count(ids.begin(), ids.end(), "01_03"), 0) << split_name(other);
+  }
+  std::map<std::string, std::set<Split>> subject_splits;
+  std::map<Split, int> counts;
+  for (int i = 0; i < 200; ++i) {
+    const Sequence seq = gen.make_sequence(i);
+    EXPECT_EQ(seq.split, gen.sequence_split(i));
+    ++counts[seq.split];
+    subject_splits[seq.subject.id].insert(seq.split);
+    // Every unseen sequence is the held-out take (never procedural), and no other one is.
+    EXPECT_EQ(seq.split == Split::kUnseen, seq.motion_id == "motion:01_03") << seq.motion_id;
+  }
+  EXPECT_GT(counts[Split::kUnseen], 30);  // 25 % of 200, drawn
+  EXPECT_LT(counts[Split::kUnseen], 70);
+  EXPECT_GT(counts[Split::kTrain], 100);
+  for (const auto& [id, splits] : subject_splits) {
+    // Unseen takes are worn by the test split's subjects only: a body seen in training never
+    // appears in the unseen split.
+    if (splits.count(Split::kUnseen)) {
+      EXPECT_EQ(splits.count(Split::kTrain) + splits.count(Split::kValidation), 0u) << id;
+    }
+  }
+  EXPECT_EQ(std::string(split_name(Split::kUnseen)), "unseen");
+}
+
+TEST(Splits, NoUnseenTakeLeavesThePlanAsItWas) {
+  if (!std::filesystem::exists(kAssimpBvh)) GTEST_SKIP() << "no " << kAssimpBvh;
+  // The benchmarks rendered before the unseen split existed must render the same again.
+  SynthConfig config;
+  config.motion_paths = {kAssimpBvh};
+  const SynthGenerator before = small_generator(config, 5);
+  config.unseen_takes = {"no_such_take_*"};
+  const SynthGenerator after = small_generator(config, 5);
+  EXPECT_TRUE(after.unseen_take_ids().empty());
+  for (int i = 0; i < 60; ++i) {
+    const Sequence a = before.make_sequence(i), b = after.make_sequence(i);
+    ASSERT_EQ(a.split, b.split) << i;
+    EXPECT_EQ(a.motion_id, b.motion_id) << i;
+    EXPECT_EQ(a.subject.id, b.subject.id) << i;
+    EXPECT_EQ(a.clip.frames.back().p_world[kHead], b.clip.frames.back().p_world[kHead]) << i;
+  }
+}
+
+TEST(Splits, TrainTakeFractionKeepsAStableShareOfTrainingTakes) {
+  if (!std::filesystem::exists(kAssimpBvh)) GTEST_SKIP() << "no " << kAssimpBvh;
+  SynthConfig config;
+  config.motion_paths = {kAssimpBvh};
+  const SynthGenerator all = small_generator(config, 5);
+  const auto train = all.take_ids(Split::kTrain);
+  ASSERT_FALSE(train.empty());
+  config.train_take_fraction = 1e-6;  // keeps (almost surely) none of them
+  const SynthGenerator none = small_generator(config, 5);
+  EXPECT_TRUE(none.take_ids(Split::kTrain).empty());
+  // Validation and test keep all of theirs.
+  EXPECT_EQ(none.take_ids(Split::kValidation), all.take_ids(Split::kValidation));
+  EXPECT_EQ(none.take_ids(Split::kTest), all.take_ids(Split::kTest));
+}
+
 TEST(Sensor, EgoCapSizeKeepsTheLensAndCentresIt) {
   const StereoRig rig = default_rig();
   const auto cam = sensor_camera(*rig.left, "1280x1024");
@@ -102,6 +195,12 @@ TEST(Config, LoadsAndRejectsBadValuesNamingTheKey) {
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("synth.yaml"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("image_mode"), std::string::npos) << e.what();
+  }
+  for (const char* text :
+       {"unseen_fraction: 1.5\n", "train_take_fraction: 0\n", "unseen_takes: [\"\"]\n"}) {
+    ConfigReader reader = ConfigReader::from_string(text, "synth.yaml");
+    SynthConfig d;
+    EXPECT_THROW(d.load(reader), ConfigError) << text;
   }
 }
 

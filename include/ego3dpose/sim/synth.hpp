@@ -4,7 +4,9 @@
 //
 // Sequences are planned deterministically from (seed, sequence index), so any sequence can be
 // (re)made on its own: generation is resumable and parallel. Splits are by motion and subject:
-// every motion and every subject belongs to exactly one of train / validation / test.
+// every motion and every subject belongs to exactly one of train / validation / test, and takes
+// named in `unseen_takes` to none of them but to a fourth split, unseen (docs/datasets.md
+// "The unseen-motion benchmark").
 //
 // Thread contract: a SynthGenerator is immutable after construction; make_sequence and
 // render_frame may run on several threads at once.
@@ -29,10 +31,16 @@ class ConfigReader;
 
 namespace ego3dpose::sim {
 
-enum class Split { kTrain, kValidation, kTest };
-const char* split_name(Split split);  // "train", "validation", "test"
-// The split of a motion or subject identity (a stable hash: ~80 / 10 / 10 %).
+// kUnseen: sequences of held-out takes (SynthConfig::unseen_takes) on the test split's subjects;
+// nothing of those takes is in any other split.
+enum class Split { kTrain, kValidation, kTest, kUnseen };
+constexpr int kNumSplits = 4;
+const char* split_name(Split split);  // "train", "validation", "test", "unseen"
+// The split of a motion or subject identity (a stable hash: ~80 / 10 / 10 % of train /
+// validation / test).
 Split split_of(const std::string& identity);
+// Whether a take name (a motion file's stem) matches one of the glob patterns (`*`, `?`).
+bool matches_any_pattern(const std::string& name, const std::vector<std::string>& patterns);
 
 struct SynthConfig {
   std::string rig;                       // rig file; "" = config/rigs/glasses-kb-1024.yaml
@@ -49,6 +57,15 @@ struct SynthConfig {
   bool mirror = true;
   double speed_min = 0.8, speed_max = 1.25;
   double noise_rad = 0.02;
+  // Held-out takes: motion files whose stem matches one of these glob patterns (e.g. "006_*",
+  // every take of CMU subject 6) form the unseen split and are in no other (not in training's
+  // frames, nor in the lifter's motion samples, which plan training-split sequences). A share
+  // `unseen_fraction` of the sequences is drawn from them. Empty: no unseen split.
+  std::vector<std::string> unseen_takes;
+  double unseen_fraction = 0.1;
+  // Share of the training split's takes that training may use (a take-count ablation: 0.25,
+  // 0.5, 1); the others are dropped from every split. 1: all of them.
+  double train_take_fraction = 1.0;
   // "capsules" (the default), "mesh": human-looking bodies, each subject one of body_meshes
   // (binary glTF, skinned on the UE mannequin skeleton: ../shared/data/body/*.glb), or "mixed":
   // each sequence is drawn with mesh bodies with probability mesh_fraction, else with capsules.
@@ -108,17 +125,23 @@ class SynthGenerator {
   }
   const StereoRig& rig() const { return rig_; }
   size_t library_size() const { return library_.size(); }
+  // Stems of the library's held-out takes (the unseen split's), sorted.
+  std::vector<std::string> unseen_take_ids() const;
+  // Stems of the library's takes in a split (train, validation, test or unseen), sorted.
+  std::vector<std::string> take_ids(Split split) const;
   const SynthConfig& config() const { return config_; }
 
  private:
   struct LibraryClip {
     std::string id;  // file stem (split identity)
+    Split split = Split::kTrain;
     SourceMotion motion;
     const JointMap* map = nullptr;
     std::string category, unrealego_category;
   };
   void load_library();
   bool uses_mesh_body(int sequence_index) const;
+  bool has_unseen_ = false;  // some library clip is held out (the unseen split is drawn)
 
   SynthConfig config_;
   StereoRig rig_;
