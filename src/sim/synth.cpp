@@ -238,6 +238,21 @@ void SynthConfig::load(ConfigReader& reader) {
   s.get("proportion_jitter", subject_options.proportion_jitter);
   s.get("min_thickness", subject_options.min_thickness);
   s.get("max_thickness", subject_options.max_thickness);
+  ConfigReader fx = reader.child("camera_effects");
+  fx.get("enabled", camera_effects.enabled);
+  fx.get("exposure_min_s", camera_effects.exposure_min_s);
+  fx.get("exposure_max_s", camera_effects.exposure_max_s);
+  fx.check(camera_effects.exposure_min_s > 0 &&
+               camera_effects.exposure_max_s >= camera_effects.exposure_min_s &&
+               camera_effects.exposure_max_s < 0.2,
+           "exposure_max_s", "needs 0 < exposure_min_s <= exposure_max_s < 0.2 seconds");
+  fx.get("read_noise_max", camera_effects.read_noise_max);
+  fx.check(camera_effects.read_noise_max >= 0, "read_noise_max", "must not be negative");
+  fx.get("shot_noise_max", camera_effects.shot_noise_max);
+  fx.check(camera_effects.shot_noise_max >= 0, "shot_noise_max", "must not be negative");
+  fx.get("exposure_drift", camera_effects.exposure_drift);
+  fx.check(camera_effects.exposure_drift >= 0 && camera_effects.exposure_drift < 1,
+           "exposure_drift", "must be in [0, 1)");
   ConfigReader a = reader.child("augment_options");
   a.get("noise_std_max", augment_options.noise_std_max);
   a.get("blur_probability", augment_options.blur_probability);
@@ -280,6 +295,10 @@ SynthGenerator::SynthGenerator(const SynthConfig& config, const StereoRig& rig,
   }
   rays_[0] = std::make_unique<CameraRays>(*render_left);
   rays_[1] = std::make_unique<CameraRays>(*render_right);
+  if (config_.camera_effects.enabled) {
+    rotation_blur_[0] = std::make_unique<RotationBlur>(*render_left);
+    rotation_blur_[1] = std::make_unique<RotationBlur>(*render_right);
+  }
   masks_[0] = rays_[0]->mask();
   masks_[1] = rays_[1]->mask();
   maps_ = load_joint_maps(default_synth_config_dir());
@@ -542,11 +561,40 @@ RenderedFrame SynthGenerator::render_frame(const Sequence& seq, size_t frame, bo
     out.views[e] =
         compute_ground_truth(rays_[e]->camera(), in.T_world_from_cam, out.pose, capsules, mesh_in);
     if (augment && config_.augment) {
+      if (config_.camera_effects.enabled)
+        apply_camera_effects(seq, frame, eye, in.T_world_from_cam, out.images[e]);
       std::mt19937_64 rng(mix(mix(seed_, static_cast<uint64_t>(seq.index)), frame * 2 + e));
       augment_image(out.images[e], config_.augment_options, rng, &masks_[e]);
     }
   }
   return out;
+}
+
+void SynthGenerator::apply_camera_effects(const Sequence& seq, size_t frame, int eye,
+                                          const Eigen::Isometry3d& T_world_from_cam,
+                                          cv::Mat& image) const {
+  // The take's exposure and noise: one draw per sequence, apart from the plan's own streams.
+  constexpr uint64_t kEffectsSalt = 0x65787073ULL;  // "exps"
+  std::mt19937_64 take_rng(mix(mix(seed_, kEffectsSalt), static_cast<uint64_t>(seq.index)));
+  const TakeCameraEffects take = draw_take_effects(config_.camera_effects, take_rng);
+  // The head's angular velocity at this frame (the cameras turn with it), from the clip's
+  // neighbouring frames, in this camera's frame.
+  const size_t i = seq.frame_indices.at(frame);
+  const size_t a = i + 1 < seq.clip.frames.size() ? i : (i > 0 ? i - 1 : i);
+  const size_t b = std::min(a + 1, seq.clip.frames.size() - 1);
+  Eigen::Vector3d omega_world = Eigen::Vector3d::Zero();
+  if (b > a) {
+    const Eigen::AngleAxisd turn(seq.clip.frames[b].R_world_head *
+                                 seq.clip.frames[a].R_world_head.conjugate());
+    omega_world = turn.angle() * turn.axis() * seq.clip.fps;
+  }
+  const Eigen::Vector3d omega_cam = T_world_from_cam.linear().transpose() * omega_world;
+  rotation_blur_[static_cast<size_t>(eye)]->apply(image, omega_cam, take.exposure_s);
+  const double t_s = static_cast<double>(i) / seq.clip.fps;
+  image.convertTo(image, CV_8UC3, take.gain_at(t_s));
+  add_sensor_noise(image, take.read_noise, take.shot_noise,
+                   mix(mix(seed_, kEffectsSalt + 1), static_cast<uint64_t>(seq.index) * 4096 +
+                                                         frame * 2 + static_cast<uint64_t>(eye)));
 }
 
 }  // namespace ego3dpose::sim

@@ -21,6 +21,7 @@
 
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/sim/body.hpp>
+#include <ego3dpose/sim/camera_effects.hpp>
 #include <ego3dpose/sim/mesh_body.hpp>
 #include <ego3dpose/sim/renderer.hpp>
 #include <ego3dpose/sim/retarget.hpp>
@@ -76,6 +77,9 @@ struct SynthConfig {
   SubjectOptions subject_options;
   bool augment = true;
   AugmentOptions augment_options;
+  // Motion blur from head rotation, signal-dependent sensor noise and auto-exposure drift
+  // (sim/camera_effects.hpp), applied with the augmentation; off unless `camera_effects.enabled`.
+  CameraEffectsOptions camera_effects;
   int threads = 2;
 
   void load(ConfigReader& reader);
@@ -141,12 +145,15 @@ class SynthGenerator {
   };
   void load_library();
   bool uses_mesh_body(int sequence_index) const;
+  void apply_camera_effects(const Sequence& seq, size_t frame, int eye,
+                            const Eigen::Isometry3d& T_world_from_cam, cv::Mat& image) const;
   bool has_unseen_ = false;  // some library clip is held out (the unseen split is drawn)
 
   SynthConfig config_;
   StereoRig rig_;
   std::array<std::unique_ptr<CameraRays>, 2> rays_;
   std::array<cv::Mat, 2> masks_;
+  std::array<std::unique_ptr<RotationBlur>, 2> rotation_blur_;  // camera_effects only
   uint64_t seed_;
   std::vector<JointMap> maps_;
   std::vector<LibraryClip> library_;
