@@ -34,6 +34,10 @@ packages=(
   liblo-tools
   # libFuzzer for the fuzz targets (scripts/fuzz.sh, -DEGO3DPOSE_FUZZ=ON with clang)
   clang libclang-rt-14-dev
+  # Photographs for the synthetic rooms and outdoor scenes (docs/datasets.md "Photographs"):
+  # floors and walls from UFO:AI's texture pack (unpacked below), skies and landscapes from
+  # lomiri-wallpapers-16.04 and extremetuxracer-data
+  ufoai-textures lomiri-wallpapers-16.04 extremetuxracer-data unzip
   # Debian's libtorch links the reference BLAS by default (~6.5 GFLOP/s for a 4096^2 sgemm on
   # a 2-core machine); OpenBLAS through the BLAS alternatives gives 150-250 GFLOP/s, and every
   # Linear layer goes through BLAS.
@@ -70,6 +74,25 @@ if [ -z "${SKIP_APT:-}" ]; then
     target=$(update-alternatives --list "$alt" 2>/dev/null | grep openblas-openmp | head -n 1 || true)
     if [ -n "$target" ]; then as_root update-alternatives --set "$alt" "$target" >/dev/null; fi
   done
+fi
+
+# UFO:AI's floor and wall photographs come in one zip (.pk3): the groups the synth configs name
+# are unpacked once into data/photos/ufoai (EGO3DPOSE_PHOTOS elsewhere), through a temporary
+# folder so an interrupted unpack is never taken for a finished one.
+photos=${EGO3DPOSE_PHOTOS:-$repo/data/photos}
+pk3=/usr/share/games/ufoai/base/0textures.pk3
+if [ -f "$pk3" ] && [ ! -f "$photos/ufoai/.unpacked" ]; then
+  rm -rf "$photos/ufoai.partial"
+  mkdir -p "$photos/ufoai.partial"
+  unzip -q -o "$pk3" 'textures/tex_buildings/*' 'textures/tex_mattn/*' 'textures/tex_nature/*' \
+    'textures/tex_streets/*' 'textures/tex_material/*' 'textures/tex_terrain/*' \
+    'textures/tex_dirt/*' 'textures/tex_pics/*' 'textures/tex_base/lab_*' \
+    'textures/tex_base/wall*' 'textures/tex_misc/laminate*' 'textures/tex_furniture/jap_carpet*' \
+    -x '*_nm.png' '*_gm.*' '*_sm.*' '*_g.png' -d "$photos/ufoai.partial"
+  touch "$photos/ufoai.partial/.unpacked"
+  rm -rf "$photos/ufoai"
+  mv "$photos/ufoai.partial" "$photos/ufoai"
+  echo "setup: unpacked UFO:AI's photographs into $photos/ufoai"
 fi
 
 # ccache keyed on paths relative to the checkout, so a fresh clone (CI) reuses earlier builds.
