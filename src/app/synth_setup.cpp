@@ -37,6 +37,11 @@ SynthSetup load_synth_setup(const std::string& path, const std::string& rig_over
     p = resolve(p, config_dir);
   for (auto& p : s.config.body_meshes)
     p = resolve(p, config_dir);
+  for (auto* list : {&s.config.photos.floors, &s.config.photos.grounds, &s.config.photos.walls,
+                     &s.config.photos.skies}) {
+    for (auto& p : *list)
+      p = resolve(p, config_dir);
+  }
   if (!rig_override.empty()) s.config.rig = fs::absolute(rig_override).lexically_normal().string();
   s.config.rig =
       s.config.rig.empty()

@@ -8,6 +8,7 @@
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/sim/photo_library.hpp>
+#include <ego3dpose/sim/renderer.hpp>
 #include <ego3dpose/sim/synth.hpp>
 
 namespace ego3dpose::sim {
@@ -70,7 +71,42 @@ void load_list(const std::vector<std::string>& entries, const std::string& confi
   }
 }
 
+// A seamless tile: the photo at half size beside its mirror images (2×2), turned and tinted.
+cv::Mat seamless_tile(const cv::Mat& rgb, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  cv::Mat half;
+  cv::resize(rgb, half, cv::Size(rgb.cols / 2, rgb.rows / 2), 0, 0, cv::INTER_AREA);
+  const int turns = static_cast<int>(rng() % 4);
+  for (int t = 0; t < turns; ++t)
+    cv::rotate(half, half, cv::ROTATE_90_CLOCKWISE);
+  cv::Mat right, bottom, both, top_row, bottom_row, tile;
+  cv::flip(half, right, 1);
+  cv::flip(half, bottom, 0);
+  cv::flip(half, both, -1);
+  cv::hconcat(half, right, top_row);
+  cv::hconcat(bottom, both, bottom_row);
+  cv::vconcat(top_row, bottom_row, tile);
+  const cv::Scalar tint(0.9 + 0.2 * u(rng), 0.9 + 0.2 * u(rng), 0.9 + 0.2 * u(rng));
+  cv::multiply(tile, tint, tile);
+  return tile;
+}
+
 }  // namespace
+
+void dress_with_photos(Environment& env, const PhotoLibrary& photos, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const std::vector<cv::Mat>& preferred = env.indoor ? photos.floors() : photos.grounds();
+  const std::vector<cv::Mat>& floors =
+      preferred.empty() ? (env.indoor ? photos.grounds() : photos.floors()) : preferred;
+  if (!floors.empty()) {
+    env.floor_texture = seamless_tile(floors[rng() % floors.size()], rng);
+    env.floor_tile_m = env.indoor ? 0.8 + 1.2 * u(rng) : 1.0 + 2.0 * u(rng);
+  }
+  if (!photos.walls().empty()) {
+    env.wall_texture = seamless_tile(photos.walls()[rng() % photos.walls().size()], rng);
+    env.wall_tile_m = 1.0 + 2.0 * u(rng);
+  }
+}
 
 void PhotoLibraryConfig::load(ConfigReader& reader) {
   reader.get("floors", floors);

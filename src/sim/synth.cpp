@@ -238,6 +238,8 @@ void SynthConfig::load(ConfigReader& reader) {
   s.get("proportion_jitter", subject_options.proportion_jitter);
   s.get("min_thickness", subject_options.min_thickness);
   s.get("max_thickness", subject_options.max_thickness);
+  ConfigReader ph = reader.child("photos");
+  photos.load(ph);
   ConfigReader fx = reader.child("camera_effects");
   fx.get("enabled", camera_effects.enabled);
   fx.get("exposure_min_s", camera_effects.exposure_min_s);
@@ -299,6 +301,7 @@ SynthGenerator::SynthGenerator(const SynthConfig& config, const StereoRig& rig,
     rotation_blur_[0] = std::make_unique<RotationBlur>(*render_left);
     rotation_blur_[1] = std::make_unique<RotationBlur>(*render_right);
   }
+  if (config_.photos.fraction > 0) photos_ = PhotoLibrary::load(config_.photos, "");
   masks_[0] = rays_[0]->mask();
   masks_[1] = rays_[1]->mask();
   maps_ = load_joint_maps(default_synth_config_dir());
@@ -528,6 +531,15 @@ Sequence SynthGenerator::make_sequence(int index) const {
   }
   const int environment_index = static_cast<int>(rng() % 50);
   seq.environment = random_environment(seed_, environment_index, lo, hi);
+  if (!photos_.empty()) {
+    // Per room, from its own stream: a room keeps its photographs in every sequence, and the
+    // plan's other draws are untouched.
+    constexpr uint64_t kPhotoSalt = 0x70686f74ULL;  // "phot"
+    std::mt19937_64 photo_rng(
+        mix(mix(seed_, kPhotoSalt), static_cast<uint64_t>(environment_index)));
+    if (std::uniform_real_distribution<double>(0.0, 1.0)(photo_rng) < config_.photos.fraction)
+      dress_with_photos(seq.environment, photos_, photo_rng);
+  }
   seq.T_head_from_device = head_from_device(config_.mount, seq.subject,
                                             mix(seed_, static_cast<uint64_t>(subject_index)));
   // A subject keeps its mesh in every sequence. Neither this nor the mixed draw takes from rng,

@@ -8,7 +8,11 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/preproc/preprocess.hpp>
 #include <ego3dpose/sim/photo_library.hpp>
+#include <ego3dpose/sim/renderer.hpp>
+#include <ego3dpose/sim/synth.hpp>
 
 #include "support/temp_dir.hpp"
 
@@ -75,6 +79,83 @@ TEST(PhotoLibrary, UnreadableImagesAreSkippedAndEmptyListsNameTheirKey) {
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("texture_size"), std::string::npos) << e.what();
   }
+}
+
+// The mean colour of a texture, RGB.
+cv::Scalar mean_rgb(const cv::Mat& texture) {
+  return cv::mean(texture);
+}
+
+TEST(PhotoLibrary, DressesRoomsWithSeamlessTintedPhotos) {
+  test::TempDir dir;
+  // A floor photo with a gradient (so turning and mirroring show), a ground and a wall photo.
+  cv::Mat gradient(64, 64, CV_8UC3);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x)
+      gradient.at<cv::Vec3b>(y, x) = cv::Vec3b(0, static_cast<uint8_t>(4 * x), 200);  // BGR
+  ASSERT_TRUE(cv::imwrite(dir.file("floor.png"), gradient));
+  write_image(dir.path() / "ground.png", 64, 64, {0, 160, 0});
+  write_image(dir.path() / "wall.png", 64, 64, {180, 0, 0});
+  PhotoLibraryConfig config;
+  config.floors = {dir.file("floor.png")};
+  config.grounds = {dir.file("ground.png")};
+  config.walls = {dir.file("wall.png")};
+  config.texture_size = 64;
+  const PhotoLibrary library = PhotoLibrary::load(config, "");
+
+  Environment room;
+  room.indoor = true;
+  std::mt19937_64 rng(4);
+  dress_with_photos(room, library, rng);
+  ASSERT_EQ(room.floor_texture.size(), cv::Size(64, 64));
+  EXPECT_NEAR(mean_rgb(room.floor_texture)[0], 200, 200 * 0.11) << "red from the floor photo";
+  EXPECT_NEAR(mean_rgb(room.wall_texture)[2], 180, 180 * 0.11) << "blue from the wall photo";
+  EXPECT_GE(room.floor_tile_m, 0.8);
+  EXPECT_LE(room.floor_tile_m, 2.0);
+  // Seamless: the tile's opposite edges are mirror images, so they meet without a step.
+  const cv::Mat& t = room.floor_texture;
+  EXPECT_EQ(cv::norm(t.col(0), t.col(63), cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(t.row(0), t.row(63), cv::NORM_INF), 0.0);
+
+  Environment outdoors;
+  outdoors.indoor = false;
+  std::mt19937_64 rng2(4);
+  dress_with_photos(outdoors, library, rng2);
+  EXPECT_NEAR(mean_rgb(outdoors.floor_texture)[1], 160, 160 * 0.11) << "outdoors: the ground";
+}
+
+TEST(PhotoLibrary, TheGeneratorDressesItsShareOfRoomsTheSameEveryTime) {
+  test::TempDir dir;
+  write_image(dir.path() / "floor.png", 64, 64, {0, 0, 250});
+  const StereoRig rig =
+      load_rig(std::string(EGO3DPOSE_SOURCE_DIR) + "/config/rigs/glasses-kb-1024.yaml");
+  auto small = [](const CameraModel& c) {
+    return preproc::ViewPreprocessor(preproc::plan_egocap_crop(c, 64, false),
+                                     preproc::PreprocConfig{})
+        .output_camera(c);
+  };
+  SynthConfig config;
+  config.motion_paths.clear();
+  const SynthGenerator plain(config, rig, small(*rig.left), small(*rig.right), 3);
+  config.photos.floors = {dir.file("floor.png")};
+  config.photos.grounds = {dir.file("floor.png")};
+  config.photos.fraction = 0.5;
+  config.photos.texture_size = 64;
+  const SynthGenerator dressed(config, rig, small(*rig.left), small(*rig.right), 3);
+  int with_photo = 0;
+  for (int i = 0; i < 40; ++i) {
+    const Sequence a = plain.make_sequence(i), b = dressed.make_sequence(i);
+    EXPECT_EQ(a.motion_id, b.motion_id) << "photos leave the plan as it was";
+    EXPECT_EQ(a.environment.name, b.environment.name);
+    const bool photo = b.environment.floor_texture.size() == cv::Size(64, 64) &&
+                       mean_rgb(b.environment.floor_texture)[0] > 200;
+    with_photo += photo ? 1 : 0;
+    const Sequence again = dressed.make_sequence(i);
+    EXPECT_EQ(cv::norm(again.environment.floor_texture, b.environment.floor_texture, cv::NORM_INF),
+              0.0);
+  }
+  EXPECT_GT(with_photo, 5);
+  EXPECT_LT(with_photo, 35);
 }
 
 TEST(PhotoLibrary, ReadsThePhotographsSetupUnpacks) {

@@ -12,6 +12,7 @@
 //
 // Thread contract: a PhotoLibrary is immutable after loading; read it from any thread.
 
+#include <random>
 #include <string>
 #include <vector>
 
@@ -61,5 +62,12 @@ class PhotoLibrary {
 
 // The image files an entry names (see above), sorted; none when it names nothing.
 std::vector<std::string> expand_photo_entry(const std::string& entry);
+
+struct Environment;
+// Dresses a room in photographs: an indoor floor photo (an outdoor ground photo outdoors; either
+// set stands in when the other is empty) and a wall photo, each drawn from the library, turned
+// by a multiple of 90° and tinted slightly, made seamless by mirroring (2×2 at half size) and
+// laid at a real-world scale (a repeat of 0.8–2 m indoors, 1–3 m outdoors and on walls).
+void dress_with_photos(Environment& env, const PhotoLibrary& photos, std::mt19937_64& rng);
 
 }  // namespace ego3dpose::sim

@@ -23,6 +23,7 @@
 #include <ego3dpose/sim/body.hpp>
 #include <ego3dpose/sim/camera_effects.hpp>
 #include <ego3dpose/sim/mesh_body.hpp>
+#include <ego3dpose/sim/photo_library.hpp>
 #include <ego3dpose/sim/renderer.hpp>
 #include <ego3dpose/sim/retarget.hpp>
 
@@ -80,6 +81,9 @@ struct SynthConfig {
   // Motion blur from head rotation, signal-dependent sensor noise and auto-exposure drift
   // (sim/camera_effects.hpp), applied with the augmentation; off unless `camera_effects.enabled`.
   CameraEffectsOptions camera_effects;
+  // Photographs on the floors and walls of a share `photos.fraction` of the rooms and outdoor
+  // scenes (sim/photo_library.hpp); none: the procedural textures alone.
+  PhotoLibraryConfig photos;
   int threads = 2;
 
   void load(ConfigReader& reader);
@@ -154,6 +158,7 @@ class SynthGenerator {
   std::array<std::unique_ptr<CameraRays>, 2> rays_;
   std::array<cv::Mat, 2> masks_;
   std::array<std::unique_ptr<RotationBlur>, 2> rotation_blur_;  // camera_effects only
+  PhotoLibrary photos_;                                         // photos.fraction > 0 only
   uint64_t seed_;
   std::vector<JointMap> maps_;
   std::vector<LibraryClip> library_;
