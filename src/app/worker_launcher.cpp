@@ -9,6 +9,7 @@
 #include <string_view>
 
 #include <fmt/format.h>
+#include <pthread.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -44,16 +45,32 @@ pid_t start_worker(const std::string& program, const std::vector<std::string>& a
   for (std::string& a : owned)
     argv.push_back(a.data());
   argv.push_back(nullptr);
+  // Until it execs, a child would run the launcher's forwarding handler for SIGINT/SIGTERM and
+  // so survive a stop sent then (a worker sleeping on after a peer failed). So the signals are
+  // blocked across fork; the child puts the default actions back before unblocking them, and a
+  // stop that came in between then ends it.
+  sigset_t stops, old_mask;
+  ::sigemptyset(&stops);
+  ::sigaddset(&stops, SIGINT);
+  ::sigaddset(&stops, SIGTERM);
+  ::pthread_sigmask(SIG_BLOCK, &stops, &old_mask);
   const pid_t pid = ::fork();
-  if (pid < 0) {
-    throw std::runtime_error(fmt::format("train --nproc: cannot start worker {}: fork: {}",
-                                         env.rank, std::strerror(errno)));
-  }
   if (pid == 0) {
+    struct sigaction default_action {};
+    default_action.sa_handler = SIG_DFL;
+    ::sigaction(SIGINT, &default_action, nullptr);
+    ::sigaction(SIGTERM, &default_action, nullptr);
+    ::pthread_sigmask(SIG_SETMASK, &old_mask, nullptr);
     for (const auto& [name, value] : env.variables())
       ::setenv(name.c_str(), value.c_str(), 1);
     ::execv(program.c_str(), argv.data());
     ::_exit(127);  // exec failed: the launcher reports the code
+  }
+  const int fork_errno = errno;
+  ::pthread_sigmask(SIG_SETMASK, &old_mask, nullptr);
+  if (pid < 0) {
+    throw std::runtime_error(fmt::format("train --nproc: cannot start worker {}: fork: {}",
+                                         env.rank, std::strerror(fork_errno)));
   }
   return pid;
 }
