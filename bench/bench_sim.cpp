@@ -1,6 +1,7 @@
 // Synthetic-data rendering throughput: stereo pairs per second at 256×256 (the direct path the
-// trainer uses), with capsule and with mesh bodies (../shared/data/body), and at the native
-// 1024×1024, with both cores (--benchmark_filter=.../threads:2).
+// trainer uses), with capsule bodies, the glTF mesh bodies and MakeHuman bodies
+// (../shared/data/body, ../shared/data/body/makehuman), and at the native 1024×1024, with both
+// cores (--benchmark_filter=.../threads:2).
 // EGO3DPOSE_BENCH_DUMP=<dir> also writes one rendered pair there as PNG, for a look.
 #include <atomic>
 #include <cstdlib>
@@ -25,17 +26,22 @@ std::string rig_path() {
       .string();
 }
 
+enum class Look { kCapsules, kMesh, kMakeHuman };
+
 struct Fixture {
-  Fixture(bool direct256, bool mesh) {
+  Fixture(bool direct256, Look look) {
     rig = load_rig(rig_path());
     sim::SynthConfig config;
     config.frames_per_sequence = 64;
-    if (mesh) {
-      const auto body = std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() /
-                        "shared" / "data" / "body";
+    const auto body = std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() /
+                      "shared" / "data" / "body";
+    if (look == Look::kMesh) {
       config.body = "mesh";
       config.body_meshes = {(body / "human-male.glb").string(),
                             (body / "human-female.glb").string()};
+    } else if (look == Look::kMakeHuman) {
+      config.body = "makehuman";
+      config.makehuman_pack = (body / "makehuman").string();
     }
     std::unique_ptr<CameraModel> left, right;
     if (direct256) {
@@ -52,9 +58,15 @@ struct Fixture {
         std::make_unique<sim::SynthGenerator>(config, rig, std::move(left), std::move(right), 1);
     for (int i = 0; i < 8; ++i)
       sequences.push_back(generator->make_sequence(i));
+    // Bodies are built once per subject and kept: build them before timing.
+    for (const auto& seq : sequences)
+      generator->render_frame(seq, 0);
     if (const char* dir = std::getenv("EGO3DPOSE_BENCH_DUMP")) {
       const auto frame = generator->render_frame(sequences[0], 10);
-      const std::string tag = std::string(direct256 ? "256" : "native") + (mesh ? "_mesh" : "");
+      const std::string tag =
+          std::string(direct256 ? "256" : "native") + (look == Look::kMesh        ? "_mesh"
+                                                       : look == Look::kMakeHuman ? "_makehuman"
+                                                                                  : "");
       cv::imwrite(std::string(dir) + "/bench_left_" + tag + ".png", frame.images[0]);
       cv::imwrite(std::string(dir) + "/bench_right_" + tag + ".png", frame.images[1]);
     }
@@ -64,20 +76,24 @@ struct Fixture {
   std::vector<sim::Sequence> sequences;
 };
 
-Fixture& fixture(bool direct256, bool mesh = false) {
-  if (mesh) {
-    static Fixture f256_mesh(true, true);
+Fixture& fixture(bool direct256, Look look = Look::kCapsules) {
+  if (look == Look::kMesh) {
+    static Fixture f256_mesh(true, Look::kMesh);
     return f256_mesh;
   }
-  static Fixture f256(true, false);
+  if (look == Look::kMakeHuman) {
+    static Fixture f256_makehuman(true, Look::kMakeHuman);
+    return f256_makehuman;
+  }
+  static Fixture f256(true, Look::kCapsules);
   if (direct256) return f256;
-  static Fixture native(false, false);
+  static Fixture native(false, Look::kCapsules);
   return native;
 }
 
 // One stereo pair per iteration: render both views, ground truth and augmentation.
-void render_pairs(benchmark::State& state, bool direct256, bool mesh = false) {
-  Fixture& f = fixture(direct256, mesh);
+void render_pairs(benchmark::State& state, bool direct256, Look look = Look::kCapsules) {
+  Fixture& f = fixture(direct256, look);
   size_t k = static_cast<size_t>(state.thread_index()) * 7;
   for (auto _ : state) {
     const auto& seq = f.sequences[k % f.sequences.size()];
@@ -92,7 +108,10 @@ void BM_StereoPair256(benchmark::State& state) {
   render_pairs(state, true);
 }
 void BM_StereoPair256Mesh(benchmark::State& state) {
-  render_pairs(state, true, true);
+  render_pairs(state, true, Look::kMesh);
+}
+void BM_StereoPair256MakeHuman(benchmark::State& state) {
+  render_pairs(state, true, Look::kMakeHuman);
 }
 void BM_StereoPairNative1024(benchmark::State& state) {
   render_pairs(state, false);
@@ -108,6 +127,11 @@ void BM_MakeSequence(benchmark::State& state) {
 
 BENCHMARK(BM_StereoPair256)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StereoPair256Mesh)
+    ->Threads(1)
+    ->Threads(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StereoPair256MakeHuman)
     ->Threads(1)
     ->Threads(2)
     ->UseRealTime()

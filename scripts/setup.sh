@@ -19,6 +19,8 @@ packages=(
   libtorch-dev libopencv-dev libeigen3-dev libspdlog-dev libfmt-dev libboost-dev
   libgtest-dev libgmock-dev libbenchmark-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
   libturbojpeg0-dev
+  # zlib: the MakeHuman pack's gzipped morph targets (src/sim/makehuman_formats.cpp)
+  zlib1g-dev
   # Gloo's headers: c10d's ProcessGroupGloo (data-parallel training, src/model/data_parallel.cpp)
   # includes them; libtorch already links the library
   libgloo-dev

@@ -42,6 +42,7 @@ SynthSetup load_synth_setup(const std::string& path, const std::string& rig_over
     for (auto& p : *list)
       p = resolve(p, config_dir);
   }
+  s.config.makehuman_pack = resolve(s.config.makehuman_pack, config_dir);
   if (!rig_override.empty()) s.config.rig = fs::absolute(rig_override).lexically_normal().string();
   s.config.rig =
       s.config.rig.empty()

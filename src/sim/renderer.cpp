@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -225,6 +226,7 @@ void pose_mesh(const MeshBody& body, const Subject& subject, const BodyPose& pos
   body.pose(pose, subject.thickness, out.positions, &out.normals);
   const auto& mesh = body.mesh();
   out.triangles = &mesh.triangles;
+  out.surface = nullptr;
   out.triangle_segment.resize(mesh.triangles.size());
   out.triangle_material.resize(mesh.triangles.size());
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
@@ -233,6 +235,77 @@ void pose_mesh(const MeshBody& body, const Subject& subject, const BodyPose& pos
     out.triangle_material[t] = static_cast<uint8_t>(segment_material(segment, subject));
   }
   out.bvh.build(out.positions, mesh.triangles);
+}
+
+void pose_mesh(const MeshBody& body, const MeshSurface& surface, double girth, const BodyPose& pose,
+               PosedMesh& out) {
+  body.pose(pose, girth, out.positions, &out.normals);
+  const auto& mesh = body.mesh();
+  out.triangles = &mesh.triangles;
+  out.surface = &surface;
+  out.triangle_segment.resize(mesh.triangles.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t)
+    out.triangle_segment[t] = body.vertex_segment()[mesh.triangles[t][0]];
+  out.triangle_material.assign(mesh.triangles.size(), static_cast<uint8_t>(Material::kSkin));
+  out.bvh.build(out.positions, mesh.triangles, TriangleBvh::Split::kSurfaceArea);
+}
+
+namespace {
+
+// The nearest hit in (t_min, t_max) that is not a transparent texel of an alpha-tested card.
+bool nearest_opaque(const PosedMesh& mesh, const Eigen::Vector3f& origin,
+                    const Eigen::Vector3f& direction, float t_min, float t_max,
+                    TriangleBvh::Hit& hit, float footprint_per_m, const std::vector<int>* roots) {
+  // Hair is a few layers of cards; past this many transparent hits the ray is taken as missed.
+  constexpr int kMaxTransparentHits = 16;
+  float from = t_min;
+  for (int card = 0; card < kMaxTransparentHits; ++card) {
+    if (!(roots ? mesh.bvh.intersect(origin, direction, from, t_max, hit, *roots)
+                : mesh.bvh.intersect(origin, direction, from, t_max, hit))) {
+      return false;
+    }
+    if (!mesh.surface) return true;
+    const auto triangle = static_cast<size_t>(hit.triangle);
+    const MeshSurface& s = *mesh.surface;
+    const SurfaceMaterial& m = s.materials[s.triangle_material[triangle]];
+    if (!m.alpha_test) return true;
+    const auto& uv = s.triangle_uvs[triangle];
+    const Eigen::Vector2f st = (1.0f - hit.u - hit.v) * uv[0] + hit.u * uv[1] + hit.v * uv[2];
+    const float lod = footprint_per_m > 0.0f ? s.lod(triangle, hit.t * footprint_per_m) : 0.0f;
+    if (m.texture->sample(st.x(), st.y(), lod)[3] >= 0.5f) return true;
+    from = hit.t;  // exclusive: the next hit lies beyond this card
+  }
+  return false;
+}
+
+}  // namespace
+
+bool intersect_mesh(const PosedMesh& mesh, const Eigen::Vector3f& origin,
+                    const Eigen::Vector3f& direction, float t_min, float t_max,
+                    TriangleBvh::Hit& hit, float footprint_per_m, const std::vector<int>* roots) {
+  if (!nearest_opaque(mesh, origin, direction, t_min, t_max, hit, footprint_per_m, roots)) {
+    return false;
+  }
+  if (!mesh.surface) return true;
+  // Skin or a shoe poking through the clothes over it: a higher layer just behind the hit shows
+  // instead. Less than a finger's thickness, so a hand in front of the chest stays a hand.
+  constexpr float kLayerDepth = 0.012f;  // metres
+  constexpr int kTopLayer = 3;
+  const MeshSurface& s = *mesh.surface;
+  int layer = s.materials[s.triangle_material[static_cast<size_t>(hit.triangle)]].layer;
+  TriangleBvh::Hit behind;
+  float from = hit.t;
+  const float until = std::min(t_max, hit.t + kLayerDepth);
+  while (layer < kTopLayer &&
+         nearest_opaque(mesh, origin, direction, from, until, behind, footprint_per_m, roots)) {
+    const int l = s.materials[s.triangle_material[static_cast<size_t>(behind.triangle)]].layer;
+    if (l > layer) {
+      hit = behind;
+      layer = l;
+    }
+    from = behind.t;
+  }
+  return true;
 }
 
 Environment random_environment(uint64_t seed, int index, const Eigen::Vector2d& region_min,
@@ -296,6 +369,26 @@ CameraRays::CameraRays(const CameraModel& camera, int tile_size)
       rays_[i] = ray.normalized().cast<float>();
       radius_[i] = static_cast<float>(r / norm_r);
       ++valid_count_;
+    }
+  }
+  // Footprints: the widest angle to a neighbouring pixel's ray.
+  pixel_angle_.assign(n, 0.0f);
+  for (int y = 0; y < height_; ++y) {
+    for (int x = 0; x < width_; ++x) {
+      const size_t i =
+          static_cast<size_t>(y) * static_cast<size_t>(width_) + static_cast<size_t>(x);
+      if (radius_[i] < 0) continue;
+      float widest = 0.0f;
+      for (const auto& [dx, dy] :
+           {std::pair{1, 0}, std::pair{-1, 0}, std::pair{0, 1}, std::pair{0, -1}}) {
+        const int nx = x + dx, ny = y + dy;
+        if (nx < 0 || ny < 0 || nx >= width_ || ny >= height_) continue;
+        const size_t j =
+            static_cast<size_t>(ny) * static_cast<size_t>(width_) + static_cast<size_t>(nx);
+        if (radius_[j] < 0) continue;
+        widest = std::max(widest, std::acos(std::clamp(rays_[i].dot(rays_[j]), -1.0f, 1.0f)));
+      }
+      pixel_angle_[i] = widest;
     }
   }
   for (int y0 = 0; y0 < height_; y0 += tile_size) {
@@ -379,6 +472,7 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
   const Eigen::Vector3f light = env.light_rgb;
   const auto& ray_table = rays.rays();
   const auto& radius = rays.radius();
+  const auto& pixel_angle = rays.pixel_angle();
   std::vector<int> candidates;
   candidates.reserve(caps.size());
   // Body shadows on the floor: each capsule's bounding sphere, pushed along the sun onto z = 0,
@@ -403,13 +497,59 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
     }
   }
 
+  // Textured (MakeHuman) bodies are culled per tile by their BVH's subtrees instead: hair and
+  // loose clothes reach beyond the capsules' margin, and the camera sits inside the head
+  // capsule's bound, which culls nothing. The subtrees' bounding spheres, in the camera frame.
+  // (Mesh bodies without a surface keep the capsule culling: their renders stay as they were.)
+  constexpr int kMeshCullSubtrees = 192;
+  const bool cull_by_subtrees = in.mesh && in.mesh->surface;
+  std::vector<int> subtrees, tile_subtrees;
+  std::vector<Eigen::Vector3f> subtree_dir;
+  std::vector<float> subtree_angle;
+  if (cull_by_subtrees) {
+    subtrees = in.mesh->bvh.cut(kMeshCullSubtrees);
+    // Farthest first: the BVH searches the last first, and a near hit prunes the far subtrees.
+    std::vector<float> distance(in.mesh->bvh.node_count());
+    for (int node : subtrees) {
+      Eigen::Vector3f centre;
+      float r = 0.0f;
+      in.mesh->bvh.node_sphere(node, centre, r);
+      distance[static_cast<size_t>(node)] = (centre - o_w).norm() - r;
+    }
+    std::sort(subtrees.begin(), subtrees.end(), [&](int a, int b) {
+      return distance[static_cast<size_t>(a)] > distance[static_cast<size_t>(b)];
+    });
+    const Eigen::Matrix3f R_cw = R_wc.transpose();
+    for (int node : subtrees) {
+      Eigen::Vector3f centre;
+      float r = 0.0f;
+      in.mesh->bvh.node_sphere(node, centre, r);
+      const Eigen::Vector3f c = R_cw * (centre - o_w);
+      const float dist = c.norm();
+      if (dist <= r * 1.0001f) {
+        subtree_angle.push_back(4.0f);  // the camera is inside: every ray
+        subtree_dir.push_back(Eigen::Vector3f::UnitZ());
+      } else {
+        subtree_angle.push_back(std::asin(r / dist));
+        subtree_dir.push_back(c / dist);
+      }
+    }
+  }
+
   for (const auto& tile : rays.tiles()) {
     candidates.clear();
+    tile_subtrees.clear();
     if (tile.any_valid) {
       for (size_t i = 0; i < caps.size(); ++i) {
         const float limit = cap_angle[i] + tile.half_angle;
         if (limit >= static_cast<float>(M_PI) || tile.axis.dot(cap_dir[i]) >= std::cos(limit)) {
           candidates.push_back(static_cast<int>(i));
+        }
+      }
+      for (size_t k = 0; k < subtrees.size(); ++k) {
+        const float limit = subtree_angle[k] + tile.half_angle;
+        if (limit >= static_cast<float>(M_PI) || tile.axis.dot(subtree_dir[k]) >= std::cos(limit)) {
+          tile_subtrees.push_back(subtrees[k]);
         }
       }
     }
@@ -428,8 +568,12 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
         float best_t = 1e30f;
         int best = -1;
         TriangleBvh::Hit mesh_hit;
-        const bool on_mesh = in.mesh && !candidates.empty() &&
-                             in.mesh->bvh.intersect(o_w, R_wc * d, 1e-4f, 1e30f, mesh_hit);
+        const bool on_mesh =
+            cull_by_subtrees
+                ? !tile_subtrees.empty() && intersect_mesh(*in.mesh, o_w, R_wc * d, 1e-4f, 1e30f,
+                                                           mesh_hit, pixel_angle[i], &tile_subtrees)
+                : in.mesh && !candidates.empty() &&
+                      intersect_mesh(*in.mesh, o_w, R_wc * d, 1e-4f, 1e30f, mesh_hit);
         if (!in.mesh) {  // a mesh body is the mesh alone
           for (int c : candidates) {
             const float t = hit_capsule(d, caps[static_cast<size_t>(c)]);
@@ -450,8 +594,20 @@ void render_view(const CameraRays& rays, const RenderInputs& in, cv::Mat& bgr, c
                                mesh_hit.u * m.normals[tri[1]] + mesh_hit.v * m.normals[tri[2]])
                                   .normalized();
           if (n.dot(dw) > 0.0f) n = -n;  // seen from inside a thin part: light its near side
-          const Eigen::Vector3f albedo =
-              shade_mesh_material(subject.looks[m.triangle_material[triangle]], p);
+          Eigen::Vector3f albedo;
+          if (m.surface) {
+            // The texture at the hit, its mip level from the ray's footprint on the surface
+            // (wider where the surface is seen obliquely; at most two levels for that).
+            const MeshSurface& s = *m.surface;
+            const auto& uv = s.triangle_uvs[triangle];
+            const Eigen::Vector2f st =
+                (1.0f - mesh_hit.u - mesh_hit.v) * uv[0] + mesh_hit.u * uv[1] + mesh_hit.v * uv[2];
+            const float cos_in = std::max(0.25f, -n.dot(dw));
+            const float lod = s.lod(triangle, mesh_hit.t * pixel_angle[i] / cos_in);
+            albedo = s.materials[s.triangle_material[triangle]].albedo(st.x(), st.y(), lod);
+          } else {
+            albedo = shade_mesh_material(subject.looks[m.triangle_material[triangle]], p);
+          }
           const float lambert = std::max(0.0f, n.dot(sun_w));
           const float facing = 0.75f + 0.25f * std::max(0.0f, -n.dot(dw));
           rgb = albedo.cwiseProduct(light) * ((env.ambient + env.sun * lambert) * facing);
@@ -563,7 +719,7 @@ bool mesh_occludes(const PosedMesh& mesh, const Eigen::Isometry3d& T_world_from_
   float t_min = 1e-4f;
   for (int step = 0; step < 64; ++step) {
     TriangleBvh::Hit hit;
-    if (!mesh.bvh.intersect(origin, d, t_min, distance, hit)) return false;
+    if (!intersect_mesh(mesh, origin, d, t_min, distance, hit)) return false;
     const int segment = mesh.triangle_segment[static_cast<size_t>(hit.triangle)];
     if (distance - hit.t > kOwnFlesh || !mesh_segment_meets_joint(segment, joint)) return true;
     t_min = hit.t + 1e-4f;

@@ -213,14 +213,26 @@ void SynthConfig::load(ConfigReader& reader) {
   reader.get("threads", threads);
   reader.check(threads > 0, "threads", "must be positive");
   reader.get("body", body);
-  reader.check(body == "capsules" || body == "mesh" || body == "mixed", "body",
-               "must be capsules, mesh or mixed");
+  reader.check(body == "capsules" || body == "mesh" || body == "makehuman" || body == "mixed",
+               "body", "must be capsules, mesh, makehuman or mixed");
   reader.get("body_meshes", body_meshes);
-  reader.check(body == "capsules" || !body_meshes.empty(), "body_meshes",
-               "must name at least one .glb file when body is mesh or mixed");
   reader.get("mesh_fraction", mesh_fraction);
   reader.check(mesh_fraction >= 0 && mesh_fraction <= 1, "mesh_fraction",
                "must be between 0 and 1");
+  reader.check(
+      !(body == "mesh" || (body == "mixed" && mesh_fraction > 0)) || !body_meshes.empty(),
+      "body_meshes",
+      "must name at least one .glb file when body is mesh, or mixed with mesh_fraction > 0");
+  reader.get("makehuman_pack", makehuman_pack);
+  reader.get("makehuman_fraction", makehuman_fraction);
+  reader.check(makehuman_fraction >= 0 && mesh_fraction + makehuman_fraction <= 1 + 1e-9,
+               "makehuman_fraction",
+               "must be at least 0, with mesh_fraction + makehuman_fraction <= 1");
+  reader.check(!(body == "makehuman" || (body == "mixed" && makehuman_fraction > 0)) ||
+                   !makehuman_pack.empty(),
+               "makehuman_pack",
+               "must name the MakeHuman pack's folder when body is makehuman, or mixed with "
+               "makehuman_fraction > 0");
   ConfigReader m = reader.child("mount");
   std::vector<double> device;
   m.get("device_in_head", device);
@@ -306,9 +318,13 @@ SynthGenerator::SynthGenerator(const SynthConfig& config, const StereoRig& rig,
   masks_[1] = rays_[1]->mask();
   maps_ = load_joint_maps(default_synth_config_dir());
   load_library();
-  if (config_.body != "capsules") {
+  if (config_.body == "mesh" || config_.body == "mixed") {
     for (const auto& path : config_.body_meshes)
       meshes_.emplace_back(load_glb(path));
+  }
+  if (config_.body == "makehuman" || (config_.body == "mixed" && config_.makehuman_fraction > 0)) {
+    makehuman_ = std::make_unique<MakeHumanBodyCache>(
+        std::make_shared<const MakeHumanPack>(config_.makehuman_pack), seed_);
   }
   if (library_.empty() && !config_.procedural) {
     throw std::invalid_argument("synth: no motion files found and procedural motion is off");
@@ -415,13 +431,19 @@ Split SynthGenerator::sequence_split(int index) const {
   return split_of("sequence:" + std::to_string(seed_) + ":" + std::to_string(index));
 }
 
-bool SynthGenerator::uses_mesh_body(int sequence_index) const {
-  if (config_.body != "mixed") return config_.body == "mesh";
+SynthGenerator::BodyLook SynthGenerator::body_look(int sequence_index) const {
+  if (config_.body == "mesh") return BodyLook::kMesh;
+  if (config_.body == "makehuman") return BodyLook::kMakeHuman;
+  if (config_.body != "mixed") return BodyLook::kCapsules;
   // The first draw of a generator seeded by (seed, sequence): mix() alone is too weak a hash
   // for consecutive indices (their values cluster).
   constexpr uint64_t kMeshDrawSalt = 0x6d657368ULL;  // "mesh": apart from the seed's other uses
   std::mt19937_64 draw(mix(mix(seed_, kMeshDrawSalt), static_cast<uint64_t>(sequence_index)));
-  return std::uniform_real_distribution<double>(0.0, 1.0)(draw) < config_.mesh_fraction;
+  const double x = std::uniform_real_distribution<double>(0.0, 1.0)(draw);
+  if (x < config_.mesh_fraction) return BodyLook::kMesh;
+  // MakeHuman's share comes after the mesh share, so without it the draw is as it was.
+  if (x < config_.mesh_fraction + config_.makehuman_fraction) return BodyLook::kMakeHuman;
+  return BodyLook::kCapsules;
 }
 
 Sequence SynthGenerator::make_sequence(int index) const {
@@ -544,8 +566,10 @@ Sequence SynthGenerator::make_sequence(int index) const {
                                             mix(seed_, static_cast<uint64_t>(subject_index)));
   // A subject keeps its mesh in every sequence. Neither this nor the mixed draw takes from rng,
   // so every body setting plans the same motions, subjects and rooms.
-  if (!meshes_.empty() && uses_mesh_body(index))
+  const BodyLook look = body_look(index);
+  if (!meshes_.empty() && look == BodyLook::kMesh)
     seq.body_mesh = subject_index % static_cast<int>(meshes_.size());
+  seq.makehuman_body = makehuman_ && look == BodyLook::kMakeHuman;
   return seq;
 }
 
@@ -555,10 +579,15 @@ RenderedFrame SynthGenerator::render_frame(const Sequence& seq, size_t frame, bo
   out.pose = seq.clip.frames.at(seq.frame_indices.at(frame));
   const std::vector<Capsule> capsules = body_capsules(seq.subject, out.pose);
   PosedMesh mesh;
-  if (seq.body_mesh >= 0) {
+  std::shared_ptr<const MakeHumanBody> human;  // kept while the frame renders
+  if (seq.makehuman_body) {
+    // Its shape carries the subject's build, so the skin is not widened again (girth 1).
+    human = makehuman_->get(seq.subject);
+    pose_mesh(human->body, human->surface, 1.0, out.pose, mesh);
+  } else if (seq.body_mesh >= 0) {
     pose_mesh(meshes_.at(static_cast<size_t>(seq.body_mesh)), seq.subject, out.pose, mesh);
   }
-  const PosedMesh* mesh_in = seq.body_mesh >= 0 ? &mesh : nullptr;
+  const PosedMesh* mesh_in = seq.body_mesh >= 0 || human ? &mesh : nullptr;
   out.T_world_from_device = world_from_head(out.pose) * seq.T_head_from_device;
   for (int eye = 0; eye < 2; ++eye) {
     const auto e = static_cast<size_t>(eye);

@@ -69,5 +69,46 @@ TEST(TriangleBvh, FindsWhatTestingEveryTriangleFinds) {
   EXPECT_GE(agreed, hits - 2);  // ties at shared edges may name either triangle
 }
 
+// The surface-area split finds the same hits, and so does a search of a cut's subtrees: all of
+// them, or (as the renderer culls per tile) those whose bounding spheres the ray comes near.
+TEST(TriangleBvh, SurfaceAreaSplitsAndSubtreeSearchesFindTheSameHits) {
+  const SkinnedMesh mesh =
+      load_glb(std::string(EGO3DPOSE_SHARED_DIR) + "/data/body/human-female.glb");
+  TriangleBvh median, sah;
+  median.build(mesh.positions, mesh.triangles);
+  sah.build(mesh.positions, mesh.triangles, TriangleBvh::Split::kSurfaceArea);
+  EXPECT_EQ(sah.triangle_count(), mesh.triangles.size());
+  const std::vector<int> cut = sah.cut(100);
+  EXPECT_EQ(cut.size(), 100u);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  int hits = 0;
+  for (int r = 0; r < 1000; ++r) {
+    const Eigen::Vector3f target(0.1f * u(rng), 0.9f * u(rng), 0.9f + 0.9f * u(rng));
+    const Eigen::Vector3f origin =
+        target + 2.0f * Eigen::Vector3f(u(rng), u(rng), u(rng)).normalized();
+    const Eigen::Vector3f d = (target - origin).normalized();
+    TriangleBvh::Hit a, b, c, e;
+    const bool found = median.intersect(origin, d, 1e-6f, 1e30f, a);
+    ASSERT_EQ(sah.intersect(origin, d, 1e-6f, 1e30f, b), found) << "ray " << r;
+    ASSERT_EQ(sah.intersect(origin, d, 1e-6f, 1e30f, c, cut), found) << "ray " << r;
+    std::vector<int> near;
+    for (int node : cut) {
+      Eigen::Vector3f centre;
+      float radius = 0.0f;
+      sah.node_sphere(node, centre, radius);
+      const Eigen::Vector3f to = centre - origin;
+      if ((to - to.dot(d) * d).norm() <= radius) near.push_back(node);
+    }
+    ASSERT_EQ(sah.intersect(origin, d, 1e-6f, 1e30f, e, near), found) << "ray " << r;
+    if (!found) continue;
+    ++hits;
+    EXPECT_NEAR(b.t, a.t, 1e-5f);
+    EXPECT_NEAR(c.t, a.t, 1e-5f);
+    EXPECT_NEAR(e.t, a.t, 1e-5f);
+  }
+  EXPECT_GT(hits, 250);
+}
+
 }  // namespace
 }  // namespace ego3dpose::sim

@@ -2,7 +2,10 @@
 // Ray-cast renderer for the synthetic egocentric views: one ray per pixel through the camera
 // model (a ray table precomputed once per camera), intersected with the body's capsules (so
 // self-occlusion is exact) and a textured room or open ground under a sky, shaded with one sun
-// and ambient light; the image circle is black outside and darkens towards its edge.
+// and ambient light; the image circle is black outside and darkens towards its edge. Or, instead
+// of the capsules, a posed mesh body through its BVH: coloured by segment from the subject's
+// clothing (the glTF meshes), or textured (MakeHuman bodies: each hit's UVs interpolated, the
+// texture sampled trilinearly at the mip level of the ray's footprint, sim/texture.hpp).
 //
 // Also the per-view ground truth (3D joints in the OpenCV camera frame, 2D joints, in-view and
 // occlusion flags) computed with the same camera model and the same capsules.
@@ -23,6 +26,7 @@
 #include <ego3dpose/core/camera.hpp>
 #include <ego3dpose/sim/body.hpp>
 #include <ego3dpose/sim/mesh_body.hpp>
+#include <ego3dpose/sim/texture.hpp>
 #include <ego3dpose/sim/triangle_bvh.hpp>
 
 namespace ego3dpose::sim {
@@ -75,6 +79,9 @@ class CameraRays {
     return radius_;
   }  // r / image-circle radius; <0 invalid
   const std::vector<Tile>& tiles() const { return tiles_; }
+  // Per pixel: the angle (radians) between its ray and its neighbours' (the larger of the two
+  // directions), the ray's footprint per metre of distance; 0 outside the image circle.
+  const std::vector<float>& pixel_angle() const { return pixel_angle_; }
   // CV_8UC1, 255 where a pixel has a ray (inside the image circle), else 0.
   cv::Mat mask() const;
 
@@ -85,23 +92,43 @@ class CameraRays {
   size_t valid_count_ = 0;
   std::vector<Eigen::Vector3f> rays_;
   std::vector<float> radius_;
+  std::vector<float> pixel_angle_;
   std::vector<Tile> tiles_;
 };
 
 // A mesh body posed for one frame, world frame, ready for ray casting: what the views show
 // instead of the capsules when a mesh is given (the capsules still cast the floor shadows).
+// With a `surface` (MakeHuman bodies), each triangle is drawn with its textured material
+// instead (sim/texture.hpp), and triangles of alpha-tested materials (hair cards) let rays
+// through where their texture is transparent.
 struct PosedMesh {
   std::vector<Eigen::Vector3f> positions;
   std::vector<Eigen::Vector3f> normals;
   const std::vector<std::array<uint32_t, 3>>* triangles = nullptr;
   std::vector<uint8_t> triangle_segment;   // MeshSegment
   std::vector<uint8_t> triangle_material;  // Material, from the subject's clothing
+  const MeshSurface* surface = nullptr;    // parallel to the triangles; borrowed
   TriangleBvh bvh;
 };
 
 // Poses the body for a subject (its bone lengths come with the pose; its girth and clothing from
 // the subject) and builds the BVH.
 void pose_mesh(const MeshBody& body, const Subject& subject, const BodyPose& pose, PosedMesh& out);
+// Poses a textured body (its look is `surface`, which must outlive `out`); `girth` as in
+// MeshBody::pose.
+void pose_mesh(const MeshBody& body, const MeshSurface& surface, double girth, const BodyPose& pose,
+               PosedMesh& out);
+
+// The nearest hit of a ray on the posed mesh that its surface does not let through: a hit on
+// an alpha-tested material where the texture (at level of detail for a footprint of
+// `footprint_per_m` radians, 0: the finest) is transparent is passed and the ray goes on; where
+// skin or a shoe pokes through the clothes over it (a higher SurfaceMaterial::layer within about
+// a centimetre behind), the clothes are the hit. With `roots`, only those BVH subtrees are
+// searched (TriangleBvh::intersect).
+bool intersect_mesh(const PosedMesh& mesh, const Eigen::Vector3f& origin,
+                    const Eigen::Vector3f& direction, float t_min, float t_max,
+                    TriangleBvh::Hit& hit, float footprint_per_m = 0.0f,
+                    const std::vector<int>* roots = nullptr);
 
 struct RenderInputs {
   Eigen::Isometry3d T_world_from_cam = Eigen::Isometry3d::Identity();

@@ -22,6 +22,7 @@
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/sim/body.hpp>
 #include <ego3dpose/sim/camera_effects.hpp>
+#include <ego3dpose/sim/makehuman.hpp>
 #include <ego3dpose/sim/mesh_body.hpp>
 #include <ego3dpose/sim/photo_library.hpp>
 #include <ego3dpose/sim/renderer.hpp>
@@ -71,9 +72,15 @@ struct SynthConfig {
   // "capsules" (the default), "mesh": human-looking bodies, each subject one of body_meshes
   // (binary glTF, skinned on the UE mannequin skeleton: ../shared/data/body/*.glb), or "mixed":
   // each sequence is drawn with mesh bodies with probability mesh_fraction, else with capsules.
+  // "makehuman": every subject its own MakeHuman body (shape, skin, outfit, shoes, hair; see
+  // sim/makehuman.hpp) from the pack in `makehuman_pack` (../shared/data/body/makehuman). With
+  // body: mixed, a share `makehuman_fraction` of the sequences is drawn with those bodies (after
+  // the mesh share, from the same draw: 0, the default, leaves the mixed draw as it was).
   std::string body = "capsules";
   std::vector<std::string> body_meshes;
   double mesh_fraction = 0.5;  // body: mixed only
+  std::string makehuman_pack;
+  double makehuman_fraction = 0.0;  // body: mixed only
   HeadMount mount;
   SubjectOptions subject_options;
   bool augment = true;
@@ -99,6 +106,7 @@ struct Sequence {
   Environment environment;
   Eigen::Isometry3d T_head_from_device = Eigen::Isometry3d::Identity();
   int body_mesh = -1;                 // index into body_meshes; −1: capsules
+  bool makehuman_body = false;        // drawn as the subject's MakeHuman body
   std::vector<size_t> frame_indices;  // clip frames used, one per dataset frame
   // Relative folder like UnrealEgo's: <environment>/<subject>/<category>/<motion>_<index>.
   std::string relative_path() const;
@@ -148,7 +156,8 @@ class SynthGenerator {
     std::string category, unrealego_category;
   };
   void load_library();
-  bool uses_mesh_body(int sequence_index) const;
+  enum class BodyLook { kCapsules, kMesh, kMakeHuman };
+  BodyLook body_look(int sequence_index) const;
   void apply_camera_effects(const Sequence& seq, size_t frame, int eye,
                             const Eigen::Isometry3d& T_world_from_cam, cv::Mat& image) const;
   bool has_unseen_ = false;  // some library clip is held out (the unseen split is drawn)
@@ -163,6 +172,7 @@ class SynthGenerator {
   std::vector<JointMap> maps_;
   std::vector<LibraryClip> library_;
   std::vector<MeshBody> meshes_;
+  std::unique_ptr<MakeHumanBodyCache> makehuman_;  // body: makehuman (or mixed with a share)
 };
 
 // Native camera model for a sensor name: the rig camera itself ("1024x1024"), or padded
