@@ -1,6 +1,6 @@
 # The held-out benchmark's plan (config/synth/benchmark-heldout.yaml) in the looks stage 1 learns
-# after its capsule start: both body looks (half mesh bodies), photographs on floors and walls,
-# and the camera effects. Stage 1 streams its training split
+# after its capsule start: every body look (MakeHuman people in clothes, the glTF meshes and
+# capsules), photographs on floors and walls, and the camera effects. Stage 1 streams its training split
 # (config/train/heldout/stage1-looks.yaml); rendered, it is the benchmark's "looks" variant:
 #   build/bin/ego3dpose synth --config config/synth/benchmark-heldout-looks.yaml \
 #       --out /work/datasets/heldout-looks-8k --frames 8000 --seed 2027
@@ -30,8 +30,10 @@ speed_min: 0.8
 speed_max: 1.25
 noise_rad: 0.02
 threads: 2
-body: mixed
-mesh_fraction: 0.5
+body: mixed                  # per sequence: MakeHuman people 45 %, glTF meshes 25 %, capsules 30 %
+mesh_fraction: 0.25
+makehuman_fraction: 0.45
+makehuman_pack: ../../../shared/data/body/makehuman
 body_meshes:
   - ../../../shared/data/body/human-male.glb
   - ../../../shared/data/body/human-female.glb
