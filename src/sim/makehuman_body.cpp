@@ -10,6 +10,8 @@
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/sim/makehuman.hpp>
 
+#include "stable_hash.hpp"
+
 namespace ego3dpose::sim {
 namespace {
 
@@ -156,23 +158,6 @@ int joint_of_bone(const MhSkeleton& skeleton, const std::string& bone) {
 // y left): a cyclic permutation, a proper rotation.
 Eigen::Vector3f to_sim(const Eigen::Vector3f& p) {
   return Eigen::Vector3f(0.1f * p.z(), 0.1f * p.x(), 0.1f * p.y());
-}
-
-uint64_t mix(uint64_t a, uint64_t b) {
-  uint64_t x = a ^ (b + 0x9E3779B97F4A7C15ULL + (a << 6) + (a >> 2));
-  x ^= x >> 33;
-  x *= 0xff51afd7ed558ccdULL;
-  x ^= x >> 33;
-  return x;
-}
-
-uint64_t fnv1a(const std::string& s) {
-  uint64_t h = 1469598103934665603ULL;
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ULL;
-  }
-  return h;
 }
 
 std::vector<fs::path> sorted_entries(const fs::path& folder, bool directories) {

@@ -14,27 +14,12 @@
 #include <ego3dpose/sim/procedural.hpp>
 #include <ego3dpose/sim/synth.hpp>
 
+#include "stable_hash.hpp"
+
 namespace ego3dpose::sim {
 namespace {
 
 namespace fs = std::filesystem;
-
-uint64_t fnv1a(const std::string& s) {
-  uint64_t h = 1469598103934665603ULL;
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ULL;
-  }
-  return h;
-}
-
-uint64_t mix(uint64_t a, uint64_t b) {
-  uint64_t x = a ^ (b + 0x9E3779B97F4A7C15ULL + (a << 6) + (a >> 2));
-  x ^= x >> 33;
-  x *= 0xff51afd7ed558ccdULL;
-  x ^= x >> 33;
-  return x;
-}
 
 std::string sanitize(const std::string& text) {
   std::string out;
