@@ -7,9 +7,9 @@
 
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
+#include <ego3dpose/sim/name_pattern.hpp>
 #include <ego3dpose/sim/photo_library.hpp>
 #include <ego3dpose/sim/renderer.hpp>
-#include <ego3dpose/sim/synth.hpp>
 
 namespace ego3dpose::sim {
 namespace {

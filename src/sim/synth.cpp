@@ -123,35 +123,6 @@ const char* split_name(Split split) {
   return "train";
 }
 
-namespace {
-// fnmatch-style `*` and `?` (no character classes), iteratively with one backtrack point.
-bool glob_match(const std::string& pattern, const std::string& text) {
-  size_t p = 0, t = 0, star = std::string::npos, resume = 0;
-  while (t < text.size()) {
-    if (p < pattern.size() && (pattern[p] == '?' || pattern[p] == text[t])) {
-      ++p;
-      ++t;
-    } else if (p < pattern.size() && pattern[p] == '*') {
-      star = p++;
-      resume = t;
-    } else if (star != std::string::npos) {
-      p = star + 1;
-      t = ++resume;
-    } else {
-      return false;
-    }
-  }
-  while (p < pattern.size() && pattern[p] == '*')
-    ++p;
-  return p == pattern.size();
-}
-}  // namespace
-
-bool matches_any_pattern(const std::string& name, const std::vector<std::string>& patterns) {
-  return std::any_of(patterns.begin(), patterns.end(),
-                     [&](const std::string& pattern) { return glob_match(pattern, name); });
-}
-
 Split split_of(const std::string& identity) {
   const uint64_t bucket = mix(fnv1a(identity), 17) % 10;
   return bucket == 0 ? Split::kTest : bucket == 1 ? Split::kValidation : Split::kTrain;

@@ -24,6 +24,7 @@
 #include <ego3dpose/sim/camera_effects.hpp>
 #include <ego3dpose/sim/makehuman.hpp>
 #include <ego3dpose/sim/mesh_body.hpp>
+#include <ego3dpose/sim/name_pattern.hpp>
 #include <ego3dpose/sim/photo_library.hpp>
 #include <ego3dpose/sim/renderer.hpp>
 #include <ego3dpose/sim/retarget.hpp>
@@ -42,8 +43,6 @@ const char* split_name(Split split);  // "train", "validation", "test", "unseen"
 // The split of a motion or subject identity (a stable hash: ~80 / 10 / 10 % of train /
 // validation / test).
 Split split_of(const std::string& identity);
-// Whether a take name (a motion file's stem) matches one of the glob patterns (`*`, `?`).
-bool matches_any_pattern(const std::string& name, const std::vector<std::string>& patterns);
 
 struct SynthConfig {
   std::string rig;                       // rig file; "" = config/rigs/glasses-kb-1024.yaml
