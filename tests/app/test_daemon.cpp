@@ -93,9 +93,10 @@ struct Fixture {
     checkpoint = dir.file("tiny.ckpt");
     model::save_model(checkpoint, info, net);
 
-    tcp_port = test::free_port();
-    json_port = test::free_port();
-    ws_port = test::free_port();
+    const std::vector<uint16_t> ports = test::free_ports(3);
+    tcp_port = ports[0];
+    json_port = ports[1];
+    ws_port = ports[2];
     config = dir.write("ego3dpose.yaml", "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
                                              "/config/rigs/glasses-kb-1024.yaml\n"
                                              "preproc: {output_size: 64}\n"

@@ -54,7 +54,8 @@ std::string write_rig(test::TempDir& dir) {
 struct DaemonUnderTest {
   test::TempDir dir;
   capture::V4l2Emulator kernel{capture::EmulatorClock::kReal};
-  uint16_t tcp_port = test::free_port(), json_port = test::free_port(), ws_port = test::free_port();
+  std::vector<uint16_t> ports = test::free_ports(3);
+  uint16_t tcp_port = ports[0], json_port = ports[1], ws_port = ports[2];
   std::unique_ptr<test::FakeSystemd> systemd;
   std::thread thread;
   std::atomic<int> exit_code{-1};
