@@ -75,9 +75,14 @@ publish:
   websocket_enabled: true   # JSON text frames, for browsers
   websocket_port: 7452
   max_clients: 16           # over all servers; more are refused with a message
+  max_clients_per_address: 8  # one remote host's share (0 = no limit; 127.0.0.1 and ::1 exempt)
+  reserved_clients_per_port: 4  # slots each enabled port keeps, so no port starves another
   queue_depth: 8            # poses queued per client before the oldest is dropped
   drain_timeout_ms: 500     # on stop: time clients get to receive what is queued
-  handshake_timeout_ms: 5000  # WebSocket upgrade
+  write_timeout_ms: 2000    # a client that takes no byte for this long is cut off (0 = never)
+  handshake_timeout_ms: 3000  # a request on the WebSocket port (upgrade or viewer file) is complete
+  max_pending_requests: 64  # requests not yet complete, over all hosts (oldest cut off beyond)
+  max_pending_requests_per_address: 16  # one host's share of them
   send_buffer_bytes: 32768  # per-client socket buffer (small: stale poses wait in our queue)
   viewer_enabled: true      # the viewer page at http://127.0.0.1:7452/ (docs/clients.md)
   viewer_root: ""           # its files; "" = <bin>/../share/ego3dpose/viewer beside the daemon

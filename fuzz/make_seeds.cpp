@@ -153,7 +153,11 @@ void wire_seeds() {
     seed("client_message", "json_" + std::to_string(i), j);
     stream += b + j;
   }
+  // Issue 38: a repeated key is a bad message, not the last value winning.
+  const std::string repeated = "{\"type\":\"ping\",\"type\":\"subscribe\",\"token\":1}";
+  seed("client_message", "regression_repeated_key", repeated);
   seed("client_stream", "mixed", stream);
+  seed("client_stream", "regression_repeated_key", std::string(1, '\x03') + repeated + "\n");
   seed("client_stream", "json_lines",
        std::string(1, '\x00') + encode_json(client[0]) + "\n  " + encode_json(client[1]));
 

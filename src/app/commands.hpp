@@ -17,6 +17,8 @@ void add_bench_command(CLI::App& app);
 void add_bench_pipeline_command(CLI::App& app);
 // Adds `bench smoothing` to the `bench` command: call after add_bench_command.
 void add_bench_smoothing_command(CLI::App& app);
+// Adds `bench clients` to the `bench` command: call after add_bench_command.
+void add_bench_clients_command(CLI::App& app);
 void add_record_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_plot_command(CLI::App& app);

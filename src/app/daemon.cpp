@@ -26,16 +26,15 @@
 #include "sources.hpp"
 
 namespace ego3dpose::app {
-namespace {
 
-// publish.viewer_root left empty: the bundle beside the executable, where both the build tree
-// (build/bin → build/share) and `cmake --install` (PREFIX/bin → PREFIX/share) put it.
 std::string default_viewer_root() {
   std::error_code ec;
   const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
   if (ec) return "";
   return (exe.parent_path().parent_path() / "share" / "ego3dpose" / "viewer").string();
 }
+
+namespace {
 
 ConfigReader::Overrides overrides_of(const DaemonOptions& o) {
   ConfigReader::Overrides out;

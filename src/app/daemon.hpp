@@ -41,4 +41,8 @@ struct DaemonOptions {
 // failures. Never throws.
 int run_daemon(const DaemonOptions& options);
 
+// publish.viewer_root left empty: the bundle beside the executable, where both the build tree
+// (build/bin → build/share) and `cmake --install` (PREFIX/bin → PREFIX/share) put it.
+std::string default_viewer_root();
+
 }  // namespace ego3dpose::app

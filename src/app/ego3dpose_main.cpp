@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   ego3dpose::app::add_bench_command(app);
   ego3dpose::app::add_bench_pipeline_command(app);
   ego3dpose::app::add_bench_smoothing_command(app);
+  ego3dpose::app::add_bench_clients_command(app);
   ego3dpose::app::add_synth_command(app);
   ego3dpose::app::add_probe_command(app);
   ego3dpose::app::add_keypoints_command(app);

@@ -76,13 +76,18 @@ void configure(const LoggingConfig& config) {
 }
 
 bool Limiter::allow(int64_t now_ns, uint64_t& suppressed) {
-  if (last_ns_ != INT64_MIN && now_ns - last_ns_ < interval_ns_) {
+  if (window_start_ns_ == INT64_MIN || now_ns - window_start_ns_ >= interval_ns_) {
+    window_start_ns_ = now_ns;
+    passed_in_window_ = 0;
+  }
+  if (passed_in_window_ >= burst_) {
     ++held_;
+    ++total_held_;
     return false;
   }
+  ++passed_in_window_;
   suppressed = held_;
   held_ = 0;
-  last_ns_ = now_ns;
   return true;
 }
 

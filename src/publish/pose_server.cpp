@@ -16,6 +16,7 @@
 #include <ego3dpose/publish/pose_server.hpp>
 
 #include "session.hpp"
+#include "socket_info.hpp"
 
 namespace ego3dpose::publish {
 
@@ -23,28 +24,51 @@ namespace {
 
 // A refused or misbehaving client gets this long to read our error message and close.
 constexpr auto kLingerTimeout = std::chrono::milliseconds(1000);
-// Beyond this many sockets (refused ones still lingering included) new connections are closed
-// without a message, so a connection flood cannot grow memory.
+// Beyond this many sockets (refused ones still lingering included) over max_clients and
+// max_pending_requests, new connections are closed without a message, so a connection flood
+// cannot grow memory.
 constexpr size_t kMaxSocketsOverLimit = 64;
 constexpr auto kAcceptRetry = std::chrono::milliseconds(100);
 constexpr size_t kReadChunkBytes = 4096;
+// A client whose write has waited this long is not reading now: when the slot it holds is the
+// one a new client needs, the new client gets it (write_timeout_ms would end it soon anyway).
+constexpr int64_t kEvictStalledAfterNs = 500'000'000;
+// How often writes are checked against write_timeout_ms.
+constexpr auto kSweepPeriod = std::chrono::milliseconds(100);
+// Lines of one LogKind per interval before the rest are counted instead.
+constexpr int64_t kLogIntervalNs = 10'000'000'000;
+constexpr uint32_t kLogBurst = 5;
 
-std::string endpoint_text(const tcp::socket& socket) {
+Peer peer_of(const tcp::socket& socket) {
   error_code ec;
   const tcp::endpoint remote = socket.remote_endpoint(ec);
-  if (ec) return "unknown peer";
-  if (remote.address().is_v6())
-    return fmt::format("[{}]:{}", remote.address().to_string(), remote.port());
-  return fmt::format("{}:{}", remote.address().to_string(), remote.port());
+  if (ec) return {"unknown peer", "unknown"};
+  asio::ip::address address = remote.address();
+  if (address.is_v6() && address.to_v6().is_v4_mapped()) {
+    address = asio::ip::make_address_v4(asio::ip::v4_mapped, address.to_v6());
+  }
+  if (address.is_v4()) {
+    return {fmt::format("{}:{}", address.to_string(), remote.port()), address.to_string()};
+  }
+  // One IPv6 host commonly holds a whole /64: it is counted as one.
+  asio::ip::address_v6::bytes_type bytes = address.to_v6().to_bytes();
+  std::fill(bytes.begin() + 8, bytes.end(), 0);
+  const std::string key =
+      address.is_loopback() ? address.to_string() : asio::ip::address_v6(bytes).to_string() + "/64";
+  return {fmt::format("[{}]:{}", address.to_string(), remote.port()), key};
+}
+
+// This machine's own processes: not held to max_clients_per_address (PublishConfig).
+bool is_own_host(const std::string& address_key) {
+  return address_key == "127.0.0.1" || address_key == "::1";
 }
 
 // Plain TCP: binary frames or JSON lines, depending on the session's format.
 class TcpSession final : public Session {
  public:
-  TcpSession(ServerCore& core, tcp::socket socket, std::string peer, Transport transport,
-             bool counted)
+  TcpSession(ServerCore& core, tcp::socket socket, Peer peer, Transport transport)
       : Session(core, std::move(peer), transport,
-                transport == Transport::kTcp ? Format::kBinary : Format::kJson, counted),
+                transport == Transport::kTcp ? Format::kBinary : Format::kJson),
         socket_(std::move(socket)),
         linger_(core.io()) {}
 
@@ -107,6 +131,8 @@ class TcpSession final : public Session {
     socket_.close(ec);
   }
 
+  int native_socket() override { return socket_.native_handle(); }
+
   std::shared_ptr<TcpSession> shared_this() {
     return std::static_pointer_cast<TcpSession>(shared_from_this());
   }
@@ -148,23 +174,69 @@ OutgoingPtr make_outgoing(const ServerMessage& message, bool binary, bool json) 
   return out;
 }
 
-std::shared_ptr<Session> make_tcp_session(ServerCore& core, tcp::socket socket, std::string peer,
-                                          Transport transport, bool counted) {
-  return std::make_shared<TcpSession>(core, std::move(socket), std::move(peer), transport, counted);
+std::shared_ptr<Session> make_tcp_session(ServerCore& core, tcp::socket socket, Peer peer,
+                                          Transport transport) {
+  return std::make_shared<TcpSession>(core, std::move(socket), std::move(peer), transport);
+}
+
+std::string slot_refusal(const PublishConfig& config, const SlotCounts& counts, Transport transport,
+                         const std::string& address_key) {
+  const auto max_clients = static_cast<uint32_t>(std::max(config.max_clients, 0));
+  if (counts.total >= max_clients) {
+    return fmt::format("client limit of {} reached; try again later", config.max_clients);
+  }
+  if (config.max_clients_per_address > 0 && !is_own_host(address_key)) {
+    const auto it = counts.per_address.find(address_key);
+    const uint32_t used = it == counts.per_address.end() ? 0 : it->second;
+    if (used >= static_cast<uint32_t>(config.max_clients_per_address)) {
+      return fmt::format("client limit of {} per address reached for {}; try again later",
+                         config.max_clients_per_address, address_key);
+    }
+  }
+  // Slots the other enabled ports keep and have not filled; at most max_clients / ports each, so
+  // a small max_clients still serves every port.
+  const bool enabled[3] = {config.tcp_enabled, config.json_enabled, config.websocket_enabled};
+  const uint32_t ports = static_cast<uint32_t>(enabled[0]) + enabled[1] + enabled[2];
+  const uint32_t reserve =
+      std::min(static_cast<uint32_t>(std::max(config.reserved_clients_per_port, 0)),
+               ports > 0 ? max_clients / ports : 0);
+  uint32_t kept_by_others = 0;
+  for (size_t t = 0; t < 3; ++t) {
+    if (t == static_cast<size_t>(transport) || !enabled[t]) continue;
+    kept_by_others += reserve - std::min(reserve, counts.per_transport[t]);
+  }
+  if (max_clients - counts.total <= kept_by_others) {
+    return fmt::format(
+        "client limit of {} reached for {} clients (the other ports keep {} slots); try again "
+        "later",
+        max_clients - kept_by_others, transport_name(transport), kept_by_others);
+  }
+  return {};
+}
+
+std::map<std::string, uint64_t> connection_counters(const ServerStats& stats) {
+  return {{"accepted", stats.accepted},
+          {"refused", stats.refused},
+          {"refused_address", stats.refused_address},
+          {"refused_port", stats.refused_port},
+          {"bad", stats.bad_clients},
+          {"stalled", stats.stalled},
+          {"evicted", stats.evicted},
+          {"requests_cut", stats.requests_cut},
+          {"handshake_timeouts", stats.handshake_timeouts},
+          {"log_lines_suppressed", stats.log_lines_suppressed}};
 }
 
 // ---- Session: the per-client queue policy
 // ----------------------------------------------------------
 
-Session::Session(ServerCore& core, std::string peer, Transport transport, Format format,
-                 bool counted)
+Session::Session(ServerCore& core, Peer peer, Transport transport, Format format)
     : core_(core),
       log_(core.log()),
       peer_(std::move(peer)),
       transport_(transport),
-      format_(format),
-      holds_slot_(counted) {
-  stats_.peer = peer_;
+      format_(format) {
+  stats_.peer = peer_.text;
   stats_.transport = transport_;
   stats_.format = format_;
 }
@@ -176,9 +248,33 @@ ClientStats Session::stats() const {
   return s;
 }
 
+int64_t Session::stalled_ns(int64_t now_ns) {
+  if (!writing_ || state_ == State::kClosed) return 0;
+  if (const std::optional<uint64_t> acked = bytes_acked(native_socket());
+      acked && *acked != bytes_acked_) {
+    // A big message (a preview frame) still on its way: progress (the first look only learns
+    // where the count stands).
+    if (bytes_acked_ != 0) progress_ns_ = now_ns;
+    bytes_acked_ = *acked;
+  }
+  return std::max<int64_t>(0, now_ns - progress_ns_);
+}
+
+void Session::cut_off_stalled(int64_t stalled_for_ns, const char* why) {
+  std::string suffix;
+  if (core_.log_allowed(LogKind::kStalled, suffix)) {
+    log_->warn("client {} ({}) took no bytes for {:.1f} s, cutting it off ({}){}", peer(),
+               transport_name(transport_), static_cast<double>(stalled_for_ns) * 1e-9, why, suffix);
+  }
+  discard_unsent_on_close(native_socket());
+  finish(fmt::format("cut off: not reading ({})", why));
+}
+
 void Session::begin() {
   if (state_ != State::kStarting) return;
-  if (holds_slot_) {
+  const std::string why = core_.claim_slot(*this);
+  if (why.empty()) {
+    holds_slot_ = true;
     state_ = State::kOpen;
     announced_ = true;
     queue_.push_back({core_.hello(), MessageType::kHello});
@@ -187,8 +283,6 @@ void Session::begin() {
     return;
   }
   state_ = State::kClosing;
-  const std::string why =
-      fmt::format("client limit of {} reached; try again later", core_.config().max_clients);
   queue_.push_back(
       {make_outgoing(ErrorMessage{ErrorCode::kClientLimit, why}, true, true), MessageType::kError});
   close_after_queue(CloseKind::kRefused);
@@ -254,6 +348,7 @@ void Session::write_next() {
     in_flight_ = std::move(next.message);
     in_flight_type_ = next.type;
     writing_ = true;
+    progress_ns_ = monotonic_now_ns();
     write_message(bytes, format_ == Format::kBinary);
   }
 }
@@ -285,7 +380,7 @@ void Session::on_stream_bytes(const uint8_t* data, size_t size) {
     }
     offset += scan.consumed;
     if (scan.status == ScanStatus::kIgnored) {
-      log_->debug("client {} ({}): ignored a message of an unknown type", peer_,
+      log_->debug("client {} ({}): ignored a message of an unknown type", peer(),
                   transport_name(transport_));
     } else if (scan.status == ScanStatus::kMessage) {
       handle(*scan.message);
@@ -307,7 +402,7 @@ void Session::on_message(std::string_view bytes) {
   } else if (scan.status == ScanStatus::kMessage) {
     handle(*scan.message);
   } else {
-    log_->debug("client {} ({}): ignored a message of an unknown type", peer_,
+    log_->debug("client {} ({}): ignored a message of an unknown type", peer(),
                 transport_name(transport_));
   }
 }
@@ -321,7 +416,7 @@ void Session::on_input_ended() {
     reject("message cut off by the end of the input");
     return;
   }
-  log_->debug("client {} ({}) closed its sending side; serving it until it closes", peer_,
+  log_->debug("client {} ({}) closed its sending side; serving it until it closes", peer(),
               transport_name(transport_));
 }
 
@@ -372,7 +467,7 @@ void Session::handle(const ClientMessage& message) {
     });
     if (!hello_queued) queue_.push_front({core_.hello(), MessageType::kHello});
   }
-  log_->debug("client {} ({}): subscribe format={} max_rate_hz={} status={} frames={}", peer_,
+  log_->debug("client {} ({}): subscribe format={} max_rate_hz={} status={} frames={}", peer(),
               transport_name(transport_), format_name(format_), max_rate_hz_, status_enabled_,
               frames_enabled_);
   write_next();
@@ -381,7 +476,7 @@ void Session::handle(const ClientMessage& message) {
 void Session::set_frames(bool on) {
   if (transport_ != Transport::kWebSocket) {
     if (on)
-      log_->debug("client {} ({}): preview frames are for WebSocket clients only", peer_,
+      log_->debug("client {} ({}): preview frames are for WebSocket clients only", peer(),
                   transport_name(transport_));
     return;
   }
@@ -411,8 +506,11 @@ void Session::reject_oversized() {
 }
 
 void Session::reject(const std::string& why, CloseKind kind) {
-  log_->warn("client {} ({}) sent a bad message, disconnecting it: {}", peer_,
-             transport_name(transport_), why);
+  std::string suffix;
+  if (core_.log_allowed(LogKind::kBadMessage, suffix)) {
+    log_->warn("client {} ({}) sent a bad message, disconnecting it: {}{}", peer(),
+               transport_name(transport_), why, suffix);
+  }
   core_.count_bad_client();
   leave_open();
   state_ = State::kClosing;
@@ -445,7 +543,7 @@ void Session::close_after_queue(CloseKind kind) {
 void Session::leave_open() {
   set_frames(false);
   if (holds_slot_) {
-    core_.client_left(announced_);
+    core_.client_left(*this, announced_);
     holds_slot_ = false;
     announced_ = false;
   }
@@ -458,12 +556,15 @@ void Session::finish(const std::string& reason) {
   leave_open();
   state_ = State::kClosed;
   abort_transport();
+  std::string suffix;
   if ((was_client || stats_.poses_sent > 0) && !http_request_) {
-    log_->info("client {} ({}) {}; sent {} poses, dropped {}, rate-limited {}", peer_,
-               transport_name(transport_), reason, stats_.poses_sent, stats_.poses_dropped,
-               stats_.poses_rate_limited);
+    if (core_.log_allowed(LogKind::kLeft, suffix)) {
+      log_->info("client {} ({}) {}; sent {} poses, dropped {}, rate-limited {}{}", peer(),
+                 transport_name(transport_), reason, stats_.poses_sent, stats_.poses_dropped,
+                 stats_.poses_rate_limited, suffix);
+    }
   } else {
-    log_->debug("client {} ({}) {}", peer_, transport_name(transport_), reason);
+    log_->debug("client {} ({}) {}", peer(), transport_name(transport_), reason);
   }
   core_.session_closed(this);
 }
@@ -475,10 +576,21 @@ ServerCore::ServerCore(PublishConfig config, HelloMessage hello)
     : config_(std::move(config)),
       hello_(make_outgoing(hello, true, true)),
       log_(log::get("publish")),
+      sweep_timer_(io_),
       drain_timer_(io_),
       handoff_capacity_(std::max<size_t>(64, static_cast<size_t>(config_.queue_depth))) {
   handoff_poses_.reserve(handoff_capacity_);
   draining_poses_.reserve(handoff_capacity_);
+  log_limiters_.fill(log::Limiter(kLogIntervalNs, kLogBurst));
+}
+
+bool ServerCore::log_allowed(LogKind kind, std::string& suffix) {
+  if (log::Limiter& limiter = log_limiters_[static_cast<size_t>(kind)];
+      !limiter.allow(monotonic_now_ns(), suffix)) {
+    ++log_lines_suppressed_;
+    return false;
+  }
+  return true;
 }
 
 ServerCore::~ServerCore() {
@@ -559,17 +671,24 @@ void ServerCore::on_accept(Listener& listener, const error_code& ec, tcp::socket
   if (stopping_ || ec == asio::error::operation_aborted) return;
   if (ec) {
     // E.g. EMFILE: retry shortly instead of spinning on the same error.
-    log_->warn("accept on port {} failed: {}", port(listener.transport), ec.message());
+    std::string suffix;
+    if (log_allowed(LogKind::kAcceptFailed, suffix)) {
+      log_->warn("accept on port {} failed: {}{}", port(listener.transport), ec.message(), suffix);
+    }
     listener.retry.expires_after(kAcceptRetry);
     listener.retry.async_wait([this, &listener](const error_code& wait_ec) {
       if (!wait_ec && !stopping_) accept_next(listener);
     });
     return;
   }
-  const std::string peer = endpoint_text(socket);
-  if (sessions_.size() >= static_cast<size_t>(config_.max_clients) + kMaxSocketsOverLimit) {
+  Peer peer = peer_of(socket);
+  const bool websocket = listener.transport == Transport::kWebSocket;
+  if (websocket) make_room_for_request(peer.address_key);
+  if (sessions_.size() >= static_cast<size_t>(config_.max_clients) +
+                              static_cast<size_t>(config_.max_pending_requests) +
+                              kMaxSocketsOverLimit) {
     ++refused_;
-    log_->debug("closing connection from {} at once: too many sockets", peer);
+    log_->debug("closing connection from {} at once: too many sockets", peer.text);
     error_code close_ec;
     socket.close(close_ec);
     accept_next(listener);
@@ -580,24 +699,135 @@ void ServerCore::on_accept(Listener& listener, const error_code& ec, tcp::socket
   if (config_.send_buffer_bytes > 0) {
     socket.set_option(asio::socket_base::send_buffer_size(config_.send_buffer_bytes), opt_ec);
   }
-  const bool counted = slots_used_ < static_cast<uint32_t>(config_.max_clients);
-  if (counted) {
-    ++slots_used_;
-    ++accepted_;
-    log_->info("client {} connected ({}), {} of {} client slots in use", peer,
-               transport_name(listener.transport), slots_used_, config_.max_clients);
-  } else {
-    ++refused_;
-    log_->warn("refusing client {} ({}): client limit of {} reached", peer,
-               transport_name(listener.transport), config_.max_clients);
-  }
+  const std::string address_key = peer.address_key;
   std::shared_ptr<Session> session =
-      listener.transport == Transport::kWebSocket
-          ? make_websocket_session(*this, std::move(socket), peer, counted)
-          : make_tcp_session(*this, std::move(socket), peer, listener.transport, counted);
+      websocket ? make_websocket_session(*this, std::move(socket), std::move(peer))
+                : make_tcp_session(*this, std::move(socket), std::move(peer), listener.transport);
   sessions_.emplace(session.get(), session);
+  if (websocket) {
+    // Until its request is complete it is pending: no client slot, one of max_pending_requests.
+    pending_at_[session.get()] = pending_.insert(pending_.end(), session.get());
+    ++pending_per_address_[address_key];
+  }
+  arm_sweep();
   session->start();
   accept_next(listener);
+}
+
+void ServerCore::make_room_for_request(const std::string& address_key) {
+  const auto per_address =
+      static_cast<uint32_t>(std::max(config_.max_pending_requests_per_address, 1));
+  const auto it = pending_per_address_.find(address_key);
+  if (it != pending_per_address_.end() && it->second >= per_address) {
+    for (Session* oldest : pending_) {
+      if (oldest->address_key() == address_key) {
+        cut_request(oldest);
+        break;
+      }
+    }
+  }
+  if (pending_.size() >= static_cast<size_t>(std::max(config_.max_pending_requests, 1))) {
+    cut_request(pending_.front());
+  }
+}
+
+void ServerCore::cut_request(Session* session) {
+  ++requests_cut_;
+  std::string suffix;
+  if (log_allowed(LogKind::kRequestCut, suffix)) {
+    log_->warn(
+        "cutting off the oldest pending request, from {}, to make room for a newer one "
+        "(publish.max_pending_requests, max_pending_requests_per_address){}",
+        session->peer(), suffix);
+  }
+  request_done(session);
+  session->finish("request cut off to make room for newer ones");
+}
+
+void ServerCore::request_done(Session* session) {
+  const auto it = pending_at_.find(session);
+  if (it == pending_at_.end()) return;
+  pending_.erase(it->second);
+  pending_at_.erase(it);
+  const auto count = pending_per_address_.find(session->address_key());
+  if (count != pending_per_address_.end() && --count->second == 0)
+    pending_per_address_.erase(count);
+}
+
+std::string ServerCore::claim_slot(Session& session) {
+  const Transport transport = session.transport();
+  const std::string& address = session.address_key();
+  std::string why = slot_refusal(config_, slots_, transport, address);
+  // A limit held by a client that is not reading: the newcomer takes that client's slot.
+  for (int attempt = 0; !why.empty() && attempt < 3; ++attempt) {
+    const int64_t now = monotonic_now_ns();
+    Session* victim = nullptr;
+    int64_t longest = kEvictStalledAfterNs - 1;
+    for (const auto& [raw, other] : sessions_) {
+      if (!other->holds_slot() || raw == &session) continue;
+      const int64_t stalled = other->stalled_ns(now);
+      if (stalled <= longest) continue;
+      SlotCounts without = slots_;  // would its slot be one this newcomer may have?
+      --without.total;
+      --without.per_transport[static_cast<size_t>(other->transport())];
+      --without.per_address[other->address_key()];
+      if (!slot_refusal(config_, without, transport, address).empty()) continue;
+      victim = raw;
+      longest = stalled;
+    }
+    if (victim == nullptr) break;
+    ++evicted_;
+    ++stalled_;
+    victim->cut_off_stalled(longest, "its slot was needed by a new client");
+    why = slot_refusal(config_, slots_, transport, address);
+  }
+  std::string suffix;
+  if (!why.empty()) {
+    ++refused_;
+    if (why.find("per address") != std::string::npos) ++refused_address_;
+    if (why.find("other ports keep") != std::string::npos) ++refused_port_;
+    if (log_allowed(LogKind::kRefused, suffix)) {
+      log_->warn("refusing client {} ({}): {}{}", session.peer(), transport_name(transport), why,
+                 suffix);
+    }
+    return why;
+  }
+  ++slots_.total;
+  ++slots_.per_transport[static_cast<size_t>(transport)];
+  ++slots_.per_address[address];
+  ++accepted_;
+  if (log_allowed(LogKind::kConnected, suffix)) {
+    log_->info("client {} connected ({}), {} of {} client slots in use{}", session.peer(),
+               transport_name(transport), slots_.total, config_.max_clients, suffix);
+  }
+  return {};
+}
+
+void ServerCore::arm_sweep() {
+  if (sweep_armed_ || stopping_) return;
+  sweep_armed_ = true;
+  sweep_timer_.expires_after(kSweepPeriod);
+  sweep_timer_.async_wait([this](const error_code& ec) {
+    sweep_armed_ = false;
+    if (ec || stopping_) return;
+    sweep_stalled();
+    if (!sessions_.empty()) arm_sweep();
+  });
+}
+
+void ServerCore::sweep_stalled() {
+  if (config_.write_timeout_ms <= 0) return;
+  const int64_t limit_ns = static_cast<int64_t>(config_.write_timeout_ms) * 1'000'000;
+  const int64_t now = monotonic_now_ns();
+  std::vector<std::pair<std::shared_ptr<Session>, int64_t>> stalled;
+  for (const auto& [raw, session] : sessions_) {
+    if (const int64_t waited = session->stalled_ns(now); waited >= limit_ns)
+      stalled.emplace_back(session, waited);
+  }
+  for (const auto& [session, waited] : stalled) {
+    ++stalled_;
+    session->cut_off_stalled(waited, "publish.write_timeout_ms");
+  }
 }
 
 void ServerCore::client_announced() {
@@ -608,8 +838,13 @@ void ServerCore::client_announced() {
   clients_changed_.notify_all();
 }
 
-void ServerCore::client_left(bool announced) {
-  --slots_used_;
+void ServerCore::client_left(const Session& session, bool announced) {
+  --slots_.total;
+  --slots_.per_transport[static_cast<size_t>(session.transport())];
+  if (const auto it = slots_.per_address.find(session.address_key());
+      it != slots_.per_address.end() && --it->second == 0) {
+    slots_.per_address.erase(it);
+  }
   if (announced) {
     {
       std::lock_guard<std::mutex> lock(clients_mutex_);
@@ -630,6 +865,7 @@ bool ServerCore::wait_for_clients_at_most(uint32_t count, std::chrono::milliseco
 }
 
 void ServerCore::session_closed(Session* session) {
+  request_done(session);
   sessions_.erase(session);
   maybe_finish_stop();
 }
@@ -702,6 +938,9 @@ void ServerCore::drain_handoff() {
     }
     if (status) {
       status->clients = clients_.load();
+      ServerStats counters;
+      fill_counters(counters);
+      status->connections = connection_counters(counters);
       const OutgoingPtr message = make_outgoing(*status, true, true);
       for (const auto& [raw, session] : sessions_)
         session->deliver(message);
@@ -721,6 +960,7 @@ void ServerCore::drain_handoff() {
 
 void ServerCore::begin_stop() {
   stopping_ = true;
+  sweep_timer_.cancel();
   {
     std::lock_guard<std::mutex> lock(handoff_mutex_);
     accepting_handoff_ = false;
@@ -755,14 +995,26 @@ void ServerCore::maybe_finish_stop() {
   if (stopping_ && sessions_.empty()) drain_timer_.cancel();
 }
 
-ServerStats ServerCore::collect_stats() const {
-  ServerStats s;
+void ServerCore::fill_counters(ServerStats& s) const {
   s.clients = clients_.load();
   s.accepted = accepted_.load();
   s.refused = refused_.load();
+  s.refused_address = refused_address_.load();
+  s.refused_port = refused_port_.load();
   s.bad_clients = bad_clients_.load();
+  s.stalled = stalled_.load();
+  s.evicted = evicted_.load();
+  s.requests_cut = requests_cut_.load();
+  s.handshake_timeouts = handshake_timeouts_.load();
+  s.log_lines_suppressed = log_lines_suppressed_.load();
   s.poses_published = poses_published_.load();
   s.handoff_drops = handoff_drops_.load();
+}
+
+ServerStats ServerCore::collect_stats() const {
+  ServerStats s;
+  fill_counters(s);
+  s.pending_requests = static_cast<uint32_t>(pending_.size());
   for (const auto& [raw, session] : sessions_) {
     if (session->open()) s.per_client.push_back(session->stats());
   }
@@ -776,12 +1028,7 @@ ServerStats ServerCore::stats() {
   asio::post(io_, [this, promise] { promise->set_value(collect_stats()); });
   if (future.wait_for(std::chrono::seconds(1)) == std::future_status::ready) return future.get();
   ServerStats s;  // the io thread is stuck: counters only
-  s.clients = clients_.load();
-  s.accepted = accepted_.load();
-  s.refused = refused_.load();
-  s.bad_clients = bad_clients_.load();
-  s.poses_published = poses_published_.load();
-  s.handoff_drops = handoff_drops_.load();
+  fill_counters(s);
   return s;
 }
 

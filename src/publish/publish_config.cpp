@@ -31,6 +31,16 @@ void PublishConfig::load(ConfigReader& reader) {
   check_port(reader, "websocket_port", websocket_port);
   reader.get("max_clients", max_clients);
   reader.check(max_clients >= 1 && max_clients <= 10000, "max_clients", "must be 1..10000");
+  reader.get("max_clients_per_address", max_clients_per_address);
+  reader.check(max_clients_per_address >= 0 && max_clients_per_address <= 10000,
+               "max_clients_per_address", "must be 0 (no limit) ..10000");
+  reader.get("reserved_clients_per_port", reserved_clients_per_port);
+  const int ports = static_cast<int>(tcp_enabled) + static_cast<int>(json_enabled) +
+                    static_cast<int>(websocket_enabled);
+  reader.check(reserved_clients_per_port >= 0 && reserved_clients_per_port * ports <= max_clients,
+               "reserved_clients_per_port",
+               "must be 0.. max_clients / enabled ports (" + std::to_string(max_clients) + " / " +
+                   std::to_string(ports) + "): each enabled port keeps this many of max_clients");
   reader.get("queue_depth", queue_depth);
   reader.check(queue_depth >= 1 && queue_depth <= 4096, "queue_depth", "must be 1..4096 poses");
   reader.get("drain_timeout_ms", drain_timeout_ms);
@@ -39,6 +49,16 @@ void PublishConfig::load(ConfigReader& reader) {
   reader.get("handshake_timeout_ms", handshake_timeout_ms);
   reader.check(handshake_timeout_ms >= 100 && handshake_timeout_ms <= 600000,
                "handshake_timeout_ms", "must be 100..600000 ms");
+  reader.get("max_pending_requests", max_pending_requests);
+  reader.check(max_pending_requests >= 1 && max_pending_requests <= 10000, "max_pending_requests",
+               "must be 1..10000");
+  reader.get("max_pending_requests_per_address", max_pending_requests_per_address);
+  reader.check(max_pending_requests_per_address >= 1 &&
+                   max_pending_requests_per_address <= max_pending_requests,
+               "max_pending_requests_per_address", "must be 1..max_pending_requests");
+  reader.get("write_timeout_ms", write_timeout_ms);
+  reader.check(write_timeout_ms == 0 || (write_timeout_ms >= 100 && write_timeout_ms <= 600000),
+               "write_timeout_ms", "must be 0 (never) or 100..600000 ms");
   reader.get("send_buffer_bytes", send_buffer_bytes);
   reader.check(
       send_buffer_bytes == 0 || (send_buffer_bytes >= 4096 && send_buffer_bytes <= (64 << 20)),
@@ -75,9 +95,14 @@ YAML::Node PublishConfig::to_yaml() const {
   node["websocket_enabled"] = websocket_enabled;
   node["websocket_port"] = websocket_port;
   node["max_clients"] = max_clients;
+  node["max_clients_per_address"] = max_clients_per_address;
+  node["reserved_clients_per_port"] = reserved_clients_per_port;
   node["queue_depth"] = queue_depth;
   node["drain_timeout_ms"] = drain_timeout_ms;
   node["handshake_timeout_ms"] = handshake_timeout_ms;
+  node["max_pending_requests"] = max_pending_requests;
+  node["max_pending_requests_per_address"] = max_pending_requests_per_address;
+  node["write_timeout_ms"] = write_timeout_ms;
   node["send_buffer_bytes"] = send_buffer_bytes;
   node["viewer_enabled"] = viewer_enabled;
   node["viewer_root"] = viewer_root;

@@ -4,11 +4,13 @@
 // Thread contract: everything here runs on the server's single io thread, except the hand-off
 // members of ServerCore marked "any thread".
 
+#include <array>
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <limits>
+#include <list>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -25,6 +27,7 @@
 #include <spdlog/spdlog.h>
 
 #include <ego3dpose/core/clock.hpp>
+#include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/publish/pose_server.hpp>
 
 namespace ego3dpose::publish {
@@ -52,6 +55,27 @@ class ServerCore;
 // Why a session closes once its queue is written.
 enum class CloseKind { kRefused, kBadMessage, kTooBig, kShutdown };
 
+// Who is at the other end: "address:port" for logs, and the key per-address limits count by
+// (the address; an IPv6 client by its /64, which one host can fill with addresses).
+struct Peer {
+  std::string text;
+  std::string address_key;
+};
+
+// Lines that a flood of connections would otherwise repeat without bound; each kind passes a few
+// lines per interval and counts the rest (ServerStats::log_lines_suppressed).
+enum class LogKind : uint8_t {
+  kConnected,
+  kLeft,
+  kRefused,
+  kBadMessage,
+  kBadRequest,
+  kStalled,
+  kRequestCut,
+  kAcceptFailed,
+  kCount
+};
+
 using ego3dpose::monotonic_now_ns;  // core's clock
 // Whether a message `since_ns` after the last one sent comes too soon for `rate_hz` (max_rate_hz,
 // preview_rate_hz).
@@ -60,7 +84,7 @@ bool too_soon_for_rate(int64_t since_ns, float rate_hz);
 // One client connection. The base class owns the queue policy; subclasses own the transport.
 class Session : public std::enable_shared_from_this<Session> {
  public:
-  Session(ServerCore& core, std::string peer, Transport transport, Format format, bool counted);
+  Session(ServerCore& core, Peer peer, Transport transport, Format format);
   virtual ~Session() = default;
   Session(const Session&) = delete;
   Session& operator=(const Session&) = delete;
@@ -76,8 +100,18 @@ class Session : public std::enable_shared_from_this<Session> {
   void finish(const std::string& reason);
 
   bool open() const { return state_ == State::kOpen; }
+  bool holds_slot() const { return holds_slot_; }
   Format format() const { return format_; }
+  Transport transport() const { return transport_; }
+  const std::string& address_key() const { return peer_.address_key; }
+  const std::string& peer() const { return peer_.text; }
   ClientStats stats() const;
+  // How long a write has waited without a byte taken by the client (0 when none is waiting):
+  // progress is a write completing, or the peer acknowledging more bytes (TCP_INFO).
+  int64_t stalled_ns(int64_t now_ns);
+  // A write waited write_timeout_ms, or a new client needs this stalled one's slot: cut off now,
+  // without a message (it is not reading one), the kernel's unsent bytes discarded.
+  void cut_off_stalled(int64_t stalled_for_ns, const char* why);
 
  protected:
   // Writes one message; the subclass calls on_write_done() when it completes.
@@ -87,9 +121,13 @@ class Session : public std::enable_shared_from_this<Session> {
   virtual void close_transport(CloseKind kind) = 0;
   // Close the socket now (called by finish()).
   virtual void abort_transport() = 0;
+  // The socket, for TCP_INFO and SO_LINGER.
+  virtual int native_socket() = 0;
 
   // Subclass hooks.
-  void begin();  // transport ready: queue the hello, or the refusal for an uncounted session
+  // Transport ready: claim a client slot (ServerCore::claim_slot) and queue the hello, or the
+  // refusal that says which limit was reached.
+  void begin();
   void on_write_done(const error_code& ec, size_t bytes);
   void on_stream_bytes(const uint8_t* data, size_t size);  // TCP: framing + parse
   void on_message(std::string_view bytes);                 // WebSocket: one whole message
@@ -106,7 +144,6 @@ class Session : public std::enable_shared_from_this<Session> {
   void mark_http() { http_request_ = true; }
   bool discarding_input() const { return state_ != State::kOpen; }
   bool finished() const { return state_ == State::kClosed; }
-  const std::string& peer() const { return peer_; }
 
   ServerCore& core_;
   std::shared_ptr<spdlog::logger> log_;
@@ -127,15 +164,17 @@ class Session : public std::enable_shared_from_this<Session> {
   void write_next();
   void set_frames(bool on);  // preview frames: WebSocket clients only
 
-  std::string peer_;
+  Peer peer_;
   Transport transport_;
   Format format_;
-  bool holds_slot_;         // counted against max_clients
-  bool announced_ = false;  // counted in client_count()
+  bool holds_slot_ = false;  // counted against max_clients
+  bool announced_ = false;   // counted in client_count()
   State state_ = State::kStarting;
   std::optional<CloseKind> close_when_empty_;
   bool transport_closing_ = false;  // close_transport() was called
   bool writing_ = false;
+  int64_t progress_ns_ = 0;   // last sign of the client taking bytes (while writing_)
+  uint64_t bytes_acked_ = 0;  // TCP_INFO's count when last looked at (0: not yet)
   bool status_enabled_ = true;
   bool frames_enabled_ = false;  // counted in ServerCore::frame_viewers
   bool http_request_ = false;
@@ -150,10 +189,21 @@ class Session : public std::enable_shared_from_this<Session> {
 };
 
 // Creates the WebSocket session (websocket_session.cpp keeps Beast out of the other files).
-std::shared_ptr<Session> make_websocket_session(ServerCore& core, tcp::socket socket,
-                                                std::string peer, bool counted);
-std::shared_ptr<Session> make_tcp_session(ServerCore& core, tcp::socket socket, std::string peer,
-                                          Transport transport, bool counted);
+std::shared_ptr<Session> make_websocket_session(ServerCore& core, tcp::socket socket, Peer peer);
+std::shared_ptr<Session> make_tcp_session(ServerCore& core, tcp::socket socket, Peer peer,
+                                          Transport transport);
+
+// Client slots in use, as the admission rules count them (io thread).
+struct SlotCounts {
+  uint32_t total = 0;
+  std::array<uint32_t, 3> per_transport{};
+  std::map<std::string, uint32_t> per_address;
+};
+// Why a client on `transport` from `address_key` may not have a slot now (empty: it may): the
+// total (max_clients), one host's share (max_clients_per_address), or the slots the other
+// enabled ports keep for themselves (reserved_clients_per_port). Pure, for tests.
+std::string slot_refusal(const PublishConfig& config, const SlotCounts& counts, Transport transport,
+                         const std::string& address_key);
 
 class ServerCore {
  public:
@@ -177,10 +227,20 @@ class ServerCore {
   const OutgoingPtr& hello() const { return hello_; }
   asio::io_context& io() { return io_; }
   const std::shared_ptr<spdlog::logger>& log() const { return log_; }
+  // Whether a line of this kind may go to the log now; `suffix` says how many were held back.
+  bool log_allowed(LogKind kind, std::string& suffix);
   void session_closed(Session* session);
   void count_bad_client() { ++bad_clients_; }
-  void client_announced();           // a counted session queued its hello
-  void client_left(bool announced);  // a counted session stopped receiving poses
+  void count_handshake_timeout() { ++handshake_timeouts_; }
+  void count_stalled() { ++stalled_; }
+  // A slot for `session`, or why not (then nothing is claimed). When the limit that stands in
+  // the way is held by a client stalled for kEvictStalledAfter, that client is cut off and its
+  // slot given to this one.
+  std::string claim_slot(Session& session);
+  void client_announced();                                   // a counted session queued its hello
+  void client_left(const Session& session, bool announced);  // it stopped receiving poses
+  // A pending request (the WebSocket port before its upgrade, or an HTTP reply) is done with.
+  void request_done(Session* session);
   void frame_viewer_changed(bool added) { added ? ++frame_viewers_ : --frame_viewers_; }
 
   uint16_t port(Transport transport) const { return ports_[static_cast<size_t>(transport)]; }
@@ -203,6 +263,14 @@ class ServerCore {
   void begin_stop();
   void maybe_finish_stop();
   ServerStats collect_stats() const;
+  void fill_counters(ServerStats& s) const;
+  // Room for a new request from `address_key`: the oldest pending request of that address, or
+  // of all, is cut off when its share or the total is full.
+  void make_room_for_request(const std::string& address_key);
+  void cut_request(Session* session);
+  // Every sweep_period: cut off clients whose writes waited write_timeout_ms.
+  void sweep_stalled();
+  void arm_sweep();
 
   PublishConfig config_;
   OutgoingPtr hello_;
@@ -212,7 +280,14 @@ class ServerCore {
   std::thread thread_;
   std::vector<std::unique_ptr<Listener>> listeners_;
   std::map<Session*, std::shared_ptr<Session>> sessions_;  // io thread
-  uint32_t slots_used_ = 0;                                // io thread
+  SlotCounts slots_;                                       // io thread
+  // Pending requests in arrival order (the front is the oldest), and their count per address.
+  std::list<Session*> pending_;                                   // io thread
+  std::map<Session*, std::list<Session*>::iterator> pending_at_;  // io thread
+  std::map<std::string, uint32_t> pending_per_address_;           // io thread
+  asio::steady_timer sweep_timer_;
+  bool sweep_armed_ = false;
+  std::array<log::Limiter, static_cast<size_t>(LogKind::kCount)> log_limiters_;
   asio::steady_timer drain_timer_;
   bool stopping_ = false;  // io thread
   uint16_t ports_[3] = {0, 0, 0};
@@ -235,6 +310,13 @@ class ServerCore {
   std::atomic<uint64_t> accepted_{0};
   std::atomic<uint64_t> refused_{0};
   std::atomic<uint64_t> bad_clients_{0};
+  std::atomic<uint64_t> refused_address_{0};
+  std::atomic<uint64_t> refused_port_{0};
+  std::atomic<uint64_t> stalled_{0};
+  std::atomic<uint64_t> evicted_{0};
+  std::atomic<uint64_t> requests_cut_{0};
+  std::atomic<uint64_t> handshake_timeouts_{0};
+  std::atomic<uint64_t> log_lines_suppressed_{0};
   std::atomic<uint64_t> poses_published_{0};
   std::atomic<uint64_t> handoff_drops_{0};
   std::atomic<uint32_t> frame_viewers_{0};

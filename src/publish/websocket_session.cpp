@@ -25,6 +25,8 @@ namespace websocket = beast::websocket;
 
 constexpr size_t kMaxRequestHeaderBytes = 8 * 1024;
 constexpr size_t kMaxViewerFileBytes = 32 << 20;
+// Time to write an HTTP reply (a viewer file) once its request is read.
+constexpr auto kHttpReplyTimeout = std::chrono::seconds(10);
 
 struct HttpReply {
   http::status status = http::status::ok;
@@ -71,6 +73,14 @@ bool valid_websocket_key(std::string_view key) {
     if (kBase64.find(c) == std::string_view::npos) return false;
   }
   return std::string_view("AQgw").find(key[21]) != std::string_view::npos;  // 2 spare bits 0
+}
+
+// A header value for the log: printable ASCII, at most 100 characters.
+std::string printable(std::string_view text) {
+  std::string out(text.substr(0, 100));
+  for (char& c : out)
+    if (c < 0x20 || c > 0x7e) c = '?';
+  return out;
 }
 
 std::string lowercase(std::string_view text) {
@@ -141,8 +151,8 @@ HttpReply viewer_reply(const PublishConfig& config, std::string_view target) {
 
 class WebSocketSession final : public Session {
  public:
-  WebSocketSession(ServerCore& core, tcp::socket socket, std::string peer, bool counted)
-      : Session(core, std::move(peer), Transport::kWebSocket, Format::kJson, counted),
+  WebSocketSession(ServerCore& core, tcp::socket socket, Peer peer)
+      : Session(core, std::move(peer), Transport::kWebSocket, Format::kJson),
         ws_(std::move(socket)) {}
 
   void start() override {
@@ -165,6 +175,22 @@ class WebSocketSession final : public Session {
       return;
     }
     buffer_.consume(buffer_.size());
+    // A header that decides who may read poses (Origin) or which page is asked for (Host) must
+    // have one value: with two, a check of one and a use of the other could disagree.
+    for (const http::field field : {http::field::host, http::field::origin}) {
+      if (parser_->get().count(field) > 1) {
+        const std::string name(http::to_string(field));
+        core_.count_bad_client();
+        std::string suffix;
+        if (core_.log_allowed(LogKind::kBadRequest, suffix)) {
+          log_->warn("client {} (websocket): refused a request with {} {} headers{}", peer(),
+                     parser_->get().count(field), name, suffix);
+        }
+        refuse_http(parser_->get(), http::status::bad_request,
+                    "ego3dpose: the " + name + " header may appear only once\n");
+        return;
+      }
+    }
     if (websocket::is_upgrade(parser_->get())) {
       const auto& request = parser_->get();
       const auto target = request.target();
@@ -188,9 +214,12 @@ class WebSocketSession final : public Session {
       if (!origin.empty() &&
           !origin_allowed(core_.config(), std::string_view(origin.data(), origin.size()),
                           std::string_view(host.data(), host.size()))) {
-        log_->warn(
-            "client {} (websocket): refused a page from origin '{}' (publish.allowed_origins)",
-            peer(), std::string(origin));
+        std::string suffix;
+        if (core_.log_allowed(LogKind::kBadRequest, suffix)) {
+          log_->warn(
+              "client {} (websocket): refused a page from origin '{}' (publish.allowed_origins){}",
+              peer(), printable(std::string_view(origin.data(), origin.size())), suffix);
+        }
         refuse_http(request, http::status::forbidden,
                     "ego3dpose: pages from " + std::string(origin) +
                         " may not read poses; add the origin to publish.allowed_origins\n");
@@ -240,8 +269,11 @@ class WebSocketSession final : public Session {
       reply = text_reply(http::status::bad_request,
                          "ego3dpose: not an HTTP request (" + ec.message() + ")\n");
     }
-    log_->warn("client {} (websocket): bad HTTP request ({}), answered {}", peer(), ec.message(),
-               static_cast<unsigned>(reply.status));
+    std::string suffix;
+    if (core_.log_allowed(LogKind::kBadRequest, suffix)) {
+      log_->warn("client {} (websocket): bad HTTP request ({}), answered {}{}", peer(),
+                 ec.message(), static_cast<unsigned>(reply.status), suffix);
+    }
     core_.count_bad_client();
     mark_http();
     send_reply(request, std::move(reply), false);
@@ -276,6 +308,7 @@ class WebSocketSession final : public Session {
     response_->keep_alive(false);
     response_->content_length(reply.body.size());
     if (!head) response_->body() = std::move(reply.body);
+    beast::get_lowest_layer(ws_).expires_after(kHttpReplyTimeout);
     http::async_write(
         ws_.next_layer(), *response_, [self = shared_this()](const error_code& e, size_t) {
           if (e) {
@@ -308,15 +341,20 @@ class WebSocketSession final : public Session {
     if (finished()) return;
     if (ec) {
       // Not a WebSocket upgrade (or too slow to send one): garbage as far as we are concerned.
-      if (ec != beast::error::timeout && ec != asio::error::eof &&
-          ec != http::error::end_of_stream) {
-        log_->warn("client {} (websocket): handshake failed, disconnecting it: {}", peer(),
-                   ec.message());
+      if (ec == beast::error::timeout) {
+        core_.count_handshake_timeout();
+      } else if (ec != asio::error::eof && ec != http::error::end_of_stream) {
+        std::string suffix;
+        if (core_.log_allowed(LogKind::kBadRequest, suffix)) {
+          log_->warn("client {} (websocket): handshake failed, disconnecting it: {}{}", peer(),
+                     ec.message(), suffix);
+        }
         core_.count_bad_client();
       }
       finish("handshake failed (" + ec.message() + ")");
       return;
     }
+    core_.request_done(this);  // upgraded: now a client, which begin() finds a slot for
     // From here Beast's own timeouts apply (the close handshake); a quiet client is fine.
     beast::get_lowest_layer(ws_).expires_never();
     websocket::stream_base::timeout timeouts{};
@@ -339,9 +377,12 @@ class WebSocketSession final : public Session {
         // Invalid UTF-8 in a text message (1007), a bad frame (1002): RFC 6455 fails the
         // connection, and Beast has already sent the close frame, so no error message can go out.
         if (ec == websocket::condition::protocol_violation) {
-          self->log_->warn(
-              "client {} (websocket) broke the WebSocket protocol, disconnecting it: {}",
-              self->peer(), ec.message());
+          std::string suffix;
+          if (self->core_.log_allowed(LogKind::kBadMessage, suffix)) {
+            self->log_->warn(
+                "client {} (websocket) broke the WebSocket protocol, disconnecting it: {}{}",
+                self->peer(), ec.message(), suffix);
+          }
           self->core_.count_bad_client();
         }
         self->on_read_error(ec);
@@ -392,6 +433,8 @@ class WebSocketSession final : public Session {
 
   void abort_transport() override { beast::get_lowest_layer(ws_).close(); }
 
+  int native_socket() override { return beast::get_lowest_layer(ws_).socket().native_handle(); }
+
   std::shared_ptr<WebSocketSession> shared_this() {
     return std::static_pointer_cast<WebSocketSession>(shared_from_this());
   }
@@ -405,9 +448,8 @@ class WebSocketSession final : public Session {
 
 }  // namespace
 
-std::shared_ptr<Session> make_websocket_session(ServerCore& core, tcp::socket socket,
-                                                std::string peer, bool counted) {
-  return std::make_shared<WebSocketSession>(core, std::move(socket), std::move(peer), counted);
+std::shared_ptr<Session> make_websocket_session(ServerCore& core, tcp::socket socket, Peer peer) {
+  return std::make_shared<WebSocketSession>(core, std::move(socket), std::move(peer));
 }
 
 }  // namespace ego3dpose::publish

@@ -2,10 +2,12 @@
 // (fmt) so floats come out in their shortest round-tripping form; it is read with nlohmann::json
 // with exceptions off, and every field is type-checked before use.
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <type_traits>
+#include <vector>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -402,6 +404,15 @@ std::string encode_status_binary(const PipelineStatus& s) {
       w.str(reason);
       w.u64(count);
     }
+    // Appended in protocol 1 (issue 38): a reader that predates it stops at the drops.
+    const size_t connections = std::min(s.connections.size(), kMaxDropReasons);
+    w.u16(static_cast<uint16_t>(connections));
+    written = 0;
+    for (const auto& [name, count] : s.connections) {
+      if (written++ == connections) break;
+      w.str(name);
+      w.u64(count);
+    }
   });
 }
 
@@ -482,6 +493,16 @@ Result<ServerMessage> decode_status_payload(ByteReader& r) {
     s.drops[reason] = count;
   }
   if (!r.ok()) return Result<ServerMessage>::failure("status: payload truncated");
+  if (r.remaining() > 0) {  // the connection counters, from servers that send them
+    const size_t connections = r.u16();
+    if (connections > kMaxDropReasons)
+      return Result<ServerMessage>::failure("status: too many connection counters");
+    for (size_t i = 0; i < connections && r.ok(); ++i) {
+      std::string name = r.str();
+      s.connections[name] = r.u64();
+    }
+    if (!r.ok()) return Result<ServerMessage>::failure("status: payload truncated");
+  }
   return ServerMessage{std::move(s)};
 }
 
@@ -620,6 +641,15 @@ std::string encode_status_json(const PipelineStatus& s) {
   out.push_back('}');
   json_key(out, "clients");
   json_uint(out, s.clients);
+  if (!s.connections.empty()) {
+    json_key(out, "connections");
+    out.push_back('{');
+    for (const auto& [name, count] : s.connections) {
+      json_key(out, name);
+      json_uint(out, count);
+    }
+    out.push_back('}');
+  }
   out += "}\n";
   return out;
 }
@@ -704,6 +734,15 @@ Result<ServerMessage> decode_status_json(const Json& j) {
       return Result<ServerMessage>::failure("status: bad drop count");
     s.drops[reason] = count.get<uint64_t>();
   }
+  if (const Json* connections = member(j, "connections")) {  // absent from older servers
+    if (!connections->is_object() || connections->size() > kMaxDropReasons)
+      return Result<ServerMessage>::failure("status: \"connections\" is not an object");
+    for (const auto& [name, count] : connections->items()) {
+      if (!count.is_number_unsigned())
+        return Result<ServerMessage>::failure("status: bad connection count");
+      s.connections[name] = count.get<uint64_t>();
+    }
+  }
   return ServerMessage{std::move(s)};
 }
 
@@ -766,10 +805,52 @@ bool valid_rate(float hz) {
   return std::isfinite(hz) && hz >= 0.0f && hz <= kMaxRateHz;
 }
 
+// Parses untrusted JSON like parse_json(), and names the first key an object repeats: nlohmann
+// keeps the last value of a repeated key, so `{"type":"ping","type":"subscribe"}` would be taken
+// as a subscribe whichever value the client meant.
+Json parse_json_unique_keys(std::string_view text, std::string& repeated_key) {
+  if (text.find('\0') != std::string_view::npos) return Json(Json::value_t::discarded);
+  std::vector<std::vector<std::string>> keys_by_depth;  // keys of each open object
+  const auto check = [&](int /*depth*/, Json::parse_event_t event, Json& parsed) {
+    switch (event) {
+      case Json::parse_event_t::object_start:
+        keys_by_depth.emplace_back();
+        break;
+      case Json::parse_event_t::object_end:
+        if (!keys_by_depth.empty()) keys_by_depth.pop_back();
+        break;
+      case Json::parse_event_t::key: {
+        if (keys_by_depth.empty() || !parsed.is_string()) break;
+        std::vector<std::string>& keys = keys_by_depth.back();
+        const auto& key = parsed.get_ref<const std::string&>();
+        // A message is at most kMaxClientJsonBytes, so a linear search stays short.
+        if (repeated_key.empty() && std::find(keys.begin(), keys.end(), key) != keys.end()) {
+          repeated_key = key;
+        }
+        keys.push_back(key);
+        break;
+      }
+      default:
+        break;
+    }
+    return true;
+  };
+  return Json::parse(text.begin(), text.end(), check, /*allow_exceptions=*/false);
+}
+
 // A JSON client message (without its newline); `consumed` is filled in by the caller.
 Scan<ClientMessage> parse_client_json(std::string_view text) {
-  const Json j = parse_json(text);
+  std::string repeated_key;
+  const Json j = parse_json_unique_keys(text, repeated_key);
   if (j.is_discarded()) return scan_error<ClientMessage>("not valid JSON");
+  if (!repeated_key.empty()) {
+    // The key goes into the log and the error message: printable ASCII only, and short.
+    std::string shown = repeated_key.substr(0, 64);
+    for (char& c : shown)
+      if (c < 0x20 || c > 0x7e) c = '?';
+    return scan_error<ClientMessage>(
+        fmt::format("the key \"{}\" appears twice in one object", shown));
+  }
   std::string type;
   if (!j.is_object() || !read_string(j, "type", type)) {
     return scan_error<ClientMessage>("not a JSON object with a string \"type\"");

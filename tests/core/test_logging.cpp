@@ -31,6 +31,22 @@ TEST(LogLimiter, SuffixNamesHowManyWereSuppressed) {
   EXPECT_EQ(suffix, " (30 similar messages suppressed)");
 }
 
+TEST(LogLimiter, ABurstPassesUpToItsSizePerIntervalAndReportsWhatWasHeldBack) {
+  Limiter limiter(1'000, 3);
+  uint64_t suppressed = 99;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(limiter.allow(i, suppressed));
+    EXPECT_EQ(suppressed, 0u);
+  }
+  for (int i = 0; i < 5; ++i)
+    EXPECT_FALSE(limiter.allow(10 + i, suppressed));
+  EXPECT_TRUE(limiter.allow(1'000, suppressed));
+  EXPECT_EQ(suppressed, 5u);
+  EXPECT_TRUE(limiter.allow(1'001, suppressed));
+  EXPECT_EQ(suppressed, 0u);
+  EXPECT_EQ(limiter.total_suppressed(), 5u);
+}
+
 TEST(LogLimiter, ThirtyFramesASecondForAMinuteGiveAtMostOneLinePerInterval) {
   Limiter limiter;  // the default interval: 5 s
   int lines = 0;

@@ -172,11 +172,12 @@ TEST(PoseServerLoad, HundredMixedClientsGetEveryPoseNextToAStalledOneAndAFloodIs
     EXPECT_EQ(received[static_cast<size_t>(c)], want) << "client " << c << " lost poses";
   const ServerStats stats = server.stats();
   EXPECT_GE(stats.refused, 30u);
-  // The stall was real: exactly one client (the stalled one) lost poses.
+  // The stall was real: exactly one client (the stalled one) lost poses, or, once its socket had
+  // taken nothing for write_timeout_ms, was cut off.
   int dropping = 0;
   for (const ClientStats& c : stats.per_client)
     dropping += c.poses_dropped > 0 ? 1 : 0;
-  EXPECT_EQ(dropping, 1);
+  EXPECT_EQ(dropping + static_cast<int>(stats.stalled), 1);
   // The stalled client's queue is bounded: memory does not grow with what it does not read.
   // (Not under ASan, whose quarantine keeps every freed block resident for a while.)
 #if !defined(__SANITIZE_ADDRESS__)

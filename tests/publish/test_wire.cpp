@@ -51,6 +51,7 @@ PipelineStatus sample_status() {
   s.latency_p99_ms = 40.125;
   s.drops = {{"stale", 12}, {"corrupt", 1}, {"unpaired", 0}};
   s.clients = 3;
+  s.connections = {{"refused", 2}, {"stalled", 1}};
   return s;
 }
 
@@ -58,11 +59,16 @@ bool same_status(const PipelineStatus& a, const PipelineStatus& b) {
   return a.time_ns == b.time_ns && a.state == b.state && a.source == b.source &&
          a.frames_in_per_s == b.frames_in_per_s && a.frames_out_per_s == b.frames_out_per_s &&
          a.latency_p50_ms == b.latency_p50_ms && a.latency_p99_ms == b.latency_p99_ms &&
-         a.drops == b.drops && a.clients == b.clients;
+         a.drops == b.drops && a.clients == b.clients && a.connections == b.connections;
 }
 
 std::vector<ServerMessage> every_server_message() {
-  return {make_hello(unrealego_skeleton(), "ego3dpose test"), sample_pose(7), sample_status(),
+  PipelineStatus without_counters = sample_status();  // as a server before issue 38 sent it
+  without_counters.connections.clear();
+  return {make_hello(unrealego_skeleton(), "ego3dpose test"),
+          sample_pose(7),
+          sample_status(),
+          without_counters,
           PongMessage{0xfedcba9876543210ull, 123'456'789},
           ErrorMessage{ErrorCode::kClientLimit, "client limit of 2 reached"}};
 }
@@ -296,6 +302,23 @@ TEST(Wire, GarbageIsRejectedWithAReasonAsSoonAsItIsRecognisable) {
   EXPECT_EQ(parse_client_message("").status, ScanStatus::kError);
   EXPECT_EQ(parse_client_message("{\"type\":\"ping\"} x").status, ScanStatus::kError);
   EXPECT_EQ(parse_client_message("{\"type\":\"later\"}").status, ScanStatus::kIgnored);
+}
+
+TEST(Wire, AKeyRepeatedInOneObjectIsABadMessageNotTheLastValueWinning) {
+  // Issue 38: nlohmann would keep "subscribe" and no pong would be sent for the ping.
+  const Scan<ClientMessage> twice = scan_text("{\"type\":\"ping\",\"type\":\"subscribe\"}\n");
+  EXPECT_EQ(twice.status, ScanStatus::kError);
+  EXPECT_EQ(twice.error, "the key \"type\" appears twice in one object");
+  EXPECT_EQ(parse_client_message("{\"type\":\"subscribe\",\"status\":true,\"status\":false}").error,
+            "the key \"status\" appears twice in one object");
+  // The same key in two different objects is no repeat; an escaped spelling of it is one.
+  EXPECT_EQ(parse_client_message("{\"type\":\"later\",\"a\":{\"type\":1}}").status,
+            ScanStatus::kIgnored);
+  EXPECT_EQ(parse_client_message("{\"type\":\"ping\",\"t\\u0079pe\":\"ping\"}").status,
+            ScanStatus::kError);
+  // What is shown of the key is printable.
+  EXPECT_EQ(parse_client_message("{\"\\n\":1,\"\\n\":2,\"type\":\"ping\"}").error,
+            "the key \"?\" appears twice in one object");
 }
 
 TEST(Wire, RandomAndMutatedInputNeverCrashesOrOverreads) {

@@ -42,19 +42,28 @@ void configure(const LoggingConfig& config);
 // frame (a rejected frame, a failing stage): the journal gets a line every few seconds with the
 // count held back, not 30 lines a second.
 // Thread contract: thread-bound (one per logging thread and kind of message).
+// With a `burst`, up to that many messages per interval pass (each client connecting is worth a
+// line, a flood of them is not).
 class Limiter {
  public:
   Limiter() = default;
-  explicit Limiter(int64_t interval_ns) : interval_ns_(interval_ns) {}
-  // True when a message may be logged now; `suppressed` gets the count held back since the last.
+  explicit Limiter(int64_t interval_ns, uint32_t burst = 1)
+      : interval_ns_(interval_ns), burst_(burst < 1 ? 1 : burst) {}
+  // True when a message may be logged now; `suppressed` gets the count held back since the last
+  // message that passed.
   bool allow(int64_t now_ns, uint64_t& suppressed);
   // The same, with `suffix` set to " (N similar messages suppressed)" or "" for the line.
   bool allow(int64_t now_ns, std::string& suffix);
+  // Messages held back since the limiter was made.
+  uint64_t total_suppressed() const { return total_held_; }
 
  private:
   int64_t interval_ns_ = 5'000'000'000;
-  int64_t last_ns_ = INT64_MIN;
+  uint32_t burst_ = 1;
+  int64_t window_start_ns_ = INT64_MIN;  // the interval the passed messages are counted in
+  uint32_t passed_in_window_ = 0;
   uint64_t held_ = 0;
+  uint64_t total_held_ = 0;
 };
 
 }  // namespace log

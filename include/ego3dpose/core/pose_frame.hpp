@@ -67,6 +67,9 @@ struct PipelineStatus {
   double latency_p99_ms = 0.0;
   std::map<std::string, uint64_t> drops;  // by reason: stale, unpaired, corrupt, ...
   uint32_t clients = 0;
+  // The publisher's counters (refused, stalled, ...: docs/protocol.md "status"); filled in by
+  // the server, like `clients`.
+  std::map<std::string, uint64_t> connections;
 };
 
 }  // namespace ego3dpose

@@ -27,10 +27,13 @@ inline std::vector<uint16_t> free_loopback_ports(int count, int type = SOCK_STRE
     fds.push_back(fd);
     ports.push_back(ntohs(addr.sin_port));
   }
-  for (const int fd : fds) ::close(fd);
+  for (const int fd : fds)
+    ::close(fd);
   return ports;
 }
 
-inline uint16_t free_loopback_port(int type = SOCK_STREAM) { return free_loopback_ports(1, type)[0]; }
+inline uint16_t free_loopback_port(int type = SOCK_STREAM) {
+  return free_loopback_ports(1, type)[0];
+}
 
 }  // namespace ego3dpose::publish

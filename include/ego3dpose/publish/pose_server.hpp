@@ -13,6 +13,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -41,14 +42,25 @@ struct ClientStats {
 };
 
 struct ServerStats {
-  uint32_t clients = 0;  // connected and counted against max_clients
+  uint32_t clients = 0;           // connected and counted against max_clients
+  uint32_t pending_requests = 0;  // HTTP requests (WebSocket port) not yet answered or upgraded
   uint64_t accepted = 0;
-  uint64_t refused = 0;          // over max_clients
+  uint64_t refused = 0;          // a client limit was reached (any of the three below)
+  uint64_t refused_address = 0;  // of which: the host's max_clients_per_address
+  uint64_t refused_port = 0;     // of which: the slots other ports keep (reserved_clients_per_port)
   uint64_t bad_clients = 0;      // dropped for sending garbage
-  uint64_t poses_published = 0;  // handed to publish()
-  uint64_t handoff_drops = 0;    // dropped before the io thread saw them (it fell behind)
+  uint64_t stalled = 0;          // cut off: a write waited write_timeout_ms for the client to read
+  uint64_t evicted = 0;          // cut off while stalled, to give a new client its slot
+  uint64_t requests_cut = 0;     // pending requests cut off to make room for newer ones
+  uint64_t handshake_timeouts = 0;    // requests not complete within handshake_timeout_ms
+  uint64_t log_lines_suppressed = 0;  // repeated connection warnings held back (rate limit)
+  uint64_t poses_published = 0;       // handed to publish()
+  uint64_t handoff_drops = 0;         // dropped before the io thread saw them (it fell behind)
   std::vector<ClientStats> per_client;
 };
+
+// The counters of ServerStats that status messages carry ("connections" in docs/protocol.md).
+std::map<std::string, uint64_t> connection_counters(const ServerStats& stats);
 
 class ServerCore;
 

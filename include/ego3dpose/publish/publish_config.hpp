@@ -23,10 +23,24 @@ struct PublishConfig {
   int json_port = 7451;
   bool websocket_enabled = true;  // JSON text frames, for browsers
   int websocket_port = 7452;
-  int max_clients = 16;             // over all three servers; more are refused with a message
-  int queue_depth = 8;              // poses queued per client before the oldest is dropped
-  int drain_timeout_ms = 500;       // stop(): time clients get to receive what is queued
-  int handshake_timeout_ms = 5000;  // WebSocket upgrade
+  int max_clients = 16;  // over all three servers; more are refused with a message
+  // One remote host's share of max_clients (0 = no limit). An IPv6 host is counted by its /64.
+  // This machine's own processes (from 127.0.0.1 or ::1) are not limited by it: they all share
+  // that one address, and a local user running many clients raises only max_clients.
+  int max_clients_per_address = 8;
+  // Slots of max_clients that each enabled port keeps for its own clients, so a flood on one
+  // port (or many viewers) cannot starve the others.
+  int reserved_clients_per_port = 4;
+  int queue_depth = 8;         // poses queued per client before the oldest is dropped
+  int drain_timeout_ms = 500;  // stop(): time clients get to receive what is queued
+  // A request on the WebSocket port (an upgrade or a viewer file) must be complete within this;
+  // until it is, it holds no client slot but one of max_pending_requests.
+  int handshake_timeout_ms = 3000;
+  int max_pending_requests = 64;  // over all hosts; beyond, the oldest pending one is cut off
+  int max_pending_requests_per_address = 16;  // one host's share of them
+  // A client whose socket takes no byte for this long while a message waits is cut off (0 = never):
+  // a socket that is never read would otherwise hold its slot for ever.
+  int write_timeout_ms = 2000;
   // SO_SNDBUF of client sockets (0 = the system default, which grows to megabytes): kept small
   // so a slow client's backlog sits in our newest-wins queue, not as seconds of stale poses in
   // the kernel.
