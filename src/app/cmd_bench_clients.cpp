@@ -471,6 +471,7 @@ void run(const BenchClientsArgs& args) {
     report["attack_s"] = attack_s;
     report["attacker"] = args.attacker;
     report["reconnect"] = args.reconnect;
+    report["attacker_connections"] = attacker_connections;
     report["witness"] = {{"rate", during.rate},
                          {"largest_gap_ms", during.largest_gap_ms},
                          {"steady_rate", steady_witness.rate},
