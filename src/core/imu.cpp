@@ -1,3 +1,5 @@
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 
@@ -17,7 +19,83 @@ Eigen::Vector3d rotation_vector(const Eigen::Quaterniond& a, const Eigen::Quater
   return delta.axis() * angle;
 }
 
+// The second derivatives of a natural cubic spline through (t[i], y[i]) (tridiagonal solve).
+std::vector<double> natural_spline_moments(const std::vector<double>& t,
+                                           const std::vector<double>& y) {
+  const size_t n = t.size();
+  std::vector<double> m(n, 0.0), c(n, 0.0), d(n, 0.0);
+  for (size_t i = 1; i + 1 < n; ++i) {
+    const double h0 = t[i] - t[i - 1], h1 = t[i + 1] - t[i];
+    const double a = h0 / 6.0, b = (h0 + h1) / 3.0, cc = h1 / 6.0;
+    const double r = (y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0;
+    const double denom = b - a * c[i - 1];
+    c[i] = cc / denom;
+    d[i] = (r - a * d[i - 1]) / denom;
+  }
+  for (size_t i = n - 1; i-- > 1;)
+    m[i] = d[i] - c[i] * m[i + 1];
+  return m;
+}
+
+struct Spline {
+  std::vector<double> t, y, m;
+  double at(size_t k, double x) const {  // on the segment [t[k], t[k+1]]
+    const double h = t[k + 1] - t[k];
+    const double a = (t[k + 1] - x) / h, b = (x - t[k]) / h;
+    return a * y[k] + b * y[k + 1] +
+           ((a * a * a - a) * m[k] + (b * b * b - b) * m[k + 1]) * h * h / 6.0;
+  }
+};
+
 }  // namespace
+
+Trajectory spline_trajectory(const std::vector<int64_t>& times_ns,
+                             const std::vector<DevicePose>& poses) {
+  if (times_ns.size() < 2 || times_ns.size() != poses.size()) {
+    throw std::invalid_argument("spline_trajectory: need at least 2 poses, one per time");
+  }
+  std::vector<double> t(times_ns.size());
+  for (size_t i = 0; i < t.size(); ++i) {
+    if (i > 0 && times_ns[i] <= times_ns[i - 1])
+      throw std::invalid_argument("spline_trajectory: times must increase");
+    t[i] = static_cast<double>(times_ns[i] - times_ns[0]) * 1e-9;
+  }
+  std::array<Spline, 7> splines;  // x, y, z, qw, qx, qy, qz
+  Eigen::Quaterniond previous = poses.front().R_world_from_device;
+  for (auto& sp : splines)
+    sp.t = t;
+  for (const DevicePose& pose : poses) {
+    Eigen::Quaterniond q = pose.R_world_from_device.normalized();
+    if (q.coeffs().dot(previous.coeffs()) < 0) q.coeffs() *= -1.0;  // the nearer of ±q
+    previous = q;
+    const double values[7] = {pose.p_device_in_world.x(),
+                              pose.p_device_in_world.y(),
+                              pose.p_device_in_world.z(),
+                              q.w(),
+                              q.x(),
+                              q.y(),
+                              q.z()};
+    for (size_t c = 0; c < 7; ++c)
+      splines[c].y.push_back(values[c]);
+  }
+  for (auto& sp : splines)
+    sp.m = natural_spline_moments(sp.t, sp.y);
+  const int64_t t0 = times_ns.front();
+  return [splines, t0](int64_t t_ns) {
+    const std::vector<double>& knots = splines[0].t;
+    const double x = std::clamp(static_cast<double>(t_ns - t0) * 1e-9, knots.front(), knots.back());
+    const auto upper = std::upper_bound(knots.begin(), knots.end(), x);
+    const size_t k =
+        std::min(static_cast<size_t>(std::max<std::ptrdiff_t>(upper - knots.begin(), 1)) - 1,
+                 knots.size() - 2);
+    DevicePose pose;
+    pose.p_device_in_world = {splines[0].at(k, x), splines[1].at(k, x), splines[2].at(k, x)};
+    pose.R_world_from_device = Eigen::Quaterniond(splines[3].at(k, x), splines[4].at(k, x),
+                                                  splines[5].at(k, x), splines[6].at(k, x))
+                                   .normalized();
+    return pose;
+  };
+}
 
 ImuSample ideal_imu_sample(const Trajectory& trajectory, int64_t t_ns, int64_t step_ns) {
   const DevicePose before = trajectory(t_ns - step_ns);

@@ -64,6 +64,39 @@ TEST(Imu, CircularMotionReadsTheCentripetalAcceleration) {
   EXPECT_EQ(samples.back().t_ns, 1'000'000'000);
 }
 
+TEST(Imu, ASplineThroughThirtyPosesASecondGivesTheImuBetweenThem) {
+  // Fast head turns sampled as synth's frames are, 30 a second: the IMU read along the spline
+  // through them at 200 Hz is close to the one along the true motion.
+  const Trajectory truth = test::fast_head_turns();
+  std::vector<int64_t> times;
+  std::vector<DevicePose> poses;
+  for (int64_t t = 0; t <= 10'000'000'000; t += 33'333'333) {
+    times.push_back(t);
+    poses.push_back(truth(t));
+  }
+  const Trajectory spline = spline_trajectory(times, poses);
+  double gyro_sq = 0, accel_sq = 0, rate_sq = 0;
+  int n = 0;
+  for (int64_t t = 1'000'000'000; t < 9'000'000'000; t += 5'000'000) {
+    const ImuSample a = ideal_imu_sample(truth, t), b = ideal_imu_sample(spline, t);
+    gyro_sq += (a.gyro_rad_s - b.gyro_rad_s).squaredNorm();
+    accel_sq += (a.accel_m_s2 - b.accel_m_s2).squaredNorm();
+    rate_sq += a.gyro_rad_s.squaredNorm();
+    ++n;
+  }
+  const double gyro_rms_deg = std::sqrt(gyro_sq / n) / kDeg;
+  const double rate_rms_deg = std::sqrt(rate_sq / n) / kDeg;
+  EXPECT_LT(gyro_rms_deg, 0.02 * rate_rms_deg)
+      << gyro_rms_deg << " of " << rate_rms_deg << " deg/s";
+  EXPECT_LT(std::sqrt(accel_sq / n), 0.1) << "m/s^2";
+  // The poses themselves are passed through.
+  const DevicePose at = spline(times[40]);
+  EXPECT_NEAR((at.p_device_in_world - poses[40].p_device_in_world).norm(), 0.0, 1e-9);
+  EXPECT_NEAR(at.R_world_from_device.angularDistance(poses[40].R_world_from_device), 0.0, 1e-9);
+  EXPECT_THROW(spline_trajectory({0}, {DevicePose{}}), std::invalid_argument);
+  EXPECT_THROW(spline_trajectory({5, 5}, {DevicePose{}, DevicePose{}}), std::invalid_argument);
+}
+
 TEST(Imu, TheErrorModelHasTheNoiseDensityAndBiasWalkItIsGiven) {
   constexpr double kRate = 200.0;
   ImuSpec noise_only;

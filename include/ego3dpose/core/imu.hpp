@@ -37,6 +37,14 @@ struct DevicePose {
 // differentiable in position, once in rotation) for the IMU it implies to be meaningful.
 using Trajectory = std::function<DevicePose(int64_t t_ns)>;
 
+// A smooth trajectory through device poses sampled at `times_ns` (increasing; at least 2): a
+// natural cubic spline of the positions and of the quaternions' components (signs made
+// continuous, renormalised), so it is twice differentiable and an IMU along it is defined
+// between the samples (synth's 30 Hz frames, a recording's poses). Outside the samples it holds
+// the end pose. Throws std::invalid_argument for fewer than 2 samples or times not increasing.
+Trajectory spline_trajectory(const std::vector<int64_t>& times_ns,
+                             const std::vector<DevicePose>& poses);
+
 // What an ideal IMU rigidly on the device reads at t_ns: rates and acceleration by central
 // differences over `step_ns` (1 ms: well below the motion's time scales, far above rounding).
 ImuSample ideal_imu_sample(const Trajectory& trajectory, int64_t t_ns, int64_t step_ns = 1'000'000);
