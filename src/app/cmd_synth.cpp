@@ -26,6 +26,7 @@
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/contact_sheet.hpp>
 #include <ego3dpose/data/euroc.hpp>
+#include <ego3dpose/data/imu_csv.hpp>
 #include <ego3dpose/data/unrealego_format.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
 #include <ego3dpose/sim/synth.hpp>
@@ -164,6 +165,20 @@ void run_synth(const SynthArgs& args) {
       progress.add(1, true);
     }
     writer.finish();
+    // EuRoC's imu0/data.csv, on the frames' clock (frame f at 1 s + f / fps): the IMU's timeline
+    // is the motion's, which only matches when every motion frame is a frame.
+    if (config.imu.enabled && config.frame_stride == 1) {
+      std::vector<ImuSample> imu = generator.imu_samples(seq, static_cast<size_t>(args.frames));
+      for (ImuSample& s : imu)
+        s.t_ns += 1'000'000'000LL;
+      fs::create_directories(fs::path(args.out) / "mav0" / "imu0");
+      data::write_imu_csv((fs::path(args.out) / "mav0" / "imu0" / "data.csv").string(), imu);
+    } else if (config.imu.enabled) {
+      log::get("sim")->warn(
+          "synth --sequence: no imu0/data.csv (frame_stride {} plays the motion "
+          "faster than it was captured; set frame_stride: 1 for an IMU)",
+          config.frame_stride);
+    }
     nlohmann::json manifest = {{"generator", "ego3dpose synth --sequence"},
                                {"seed", args.seed},
                                {"frames", args.frames},
@@ -214,6 +229,13 @@ void run_synth(const SynthArgs& args) {
               static_cast<int64_t>(std::llround(1e9 * f * config.frame_stride / config.fps));
           data::write_frame_json(json.string(), frame_record(seq, frame, width, height, t));
           progress.add(1, true);
+        }
+        // The subject's IMU over the sequence's frames, on their timeline (deterministic, so a
+        // resumed run writes the same file again).
+        if (config.imu.enabled) {
+          fs::create_directories(dir / "imu0");
+          data::write_imu_csv((dir / "imu0" / "data.csv").string(),
+                              generator.imu_samples(seq, static_cast<size_t>(n)));
         }
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(error_mutex);

@@ -83,7 +83,9 @@ Trajectory spline_trajectory(const std::vector<int64_t>& times_ns,
   const int64_t t0 = times_ns.front();
   return [splines, t0](int64_t t_ns) {
     const std::vector<double>& knots = splines[0].t;
-    const double x = std::clamp(static_cast<double>(t_ns - t0) * 1e-9, knots.front(), knots.back());
+    // Past the ends the end segments' cubics go on (natural: no jump in acceleration), so a
+    // difference taken at the first or last pose stays smooth.
+    const double x = static_cast<double>(t_ns - t0) * 1e-9;
     const auto upper = std::upper_bound(knots.begin(), knots.end(), x);
     const size_t k =
         std::min(static_cast<size_t>(std::max<std::ptrdiff_t>(upper - knots.begin(), 1)) - 1,

@@ -223,6 +223,10 @@ void SynthConfig::load(ConfigReader& reader) {
   fx.get("exposure_drift", camera_effects.exposure_drift);
   fx.check(camera_effects.exposure_drift >= 0 && camera_effects.exposure_drift < 1,
            "exposure_drift", "must be in [0, 1)");
+  ConfigReader im = reader.child("imu");
+  im.get("enabled", imu.enabled);
+  im.get("rate_hz", imu.rate_hz);
+  im.check(imu.rate_hz >= 10.0 && imu.rate_hz <= 2000.0, "rate_hz", "must be 10..2000 Hz");
   ConfigReader a = reader.child("augment_options");
   a.get("noise_std_max", augment_options.noise_std_max);
   a.get("blur_probability", augment_options.blur_probability);
@@ -429,6 +433,7 @@ Sequence SynthGenerator::make_sequence(int index) const {
   }
   const int subject_index = pool[static_cast<size_t>(rng() % pool.size())];
   seq.subject = random_subject(seed_, subject_index, config_.subject_options);
+  seq.subject_index = subject_index;
 
   const size_t out_frames =
       static_cast<size_t>(config_.frames_per_sequence) * static_cast<size_t>(config_.frame_stride);
@@ -491,9 +496,14 @@ Sequence SynthGenerator::make_sequence(int index) const {
         "motion:proc_" + std::string(procedural_motion_name(type)) + "_" + std::to_string(variant);
   }
   if (config_.mirror && u(rng) < 0.5) seq.clip = mirrored(seq.clip);
+  // The IMU rides the motion without the per-frame noise below (see imu_samples()).
+  MotionClip clean = config_.imu.enabled ? seq.clip : MotionClip{};
   if (config_.noise_rad > 0) seq.clip = with_noise(seq.clip, config_.noise_rad, rng);
   const Eigen::Vector3d start = seq.clip.frames.front().p_world[kPelvis];
-  seq.clip = transformed(seq.clip, 2 * M_PI * u(rng), Eigen::Vector3d(-start.x(), -start.y(), 0));
+  const double heading = 2 * M_PI * u(rng);
+  seq.clip = transformed(seq.clip, heading, Eigen::Vector3d(-start.x(), -start.y(), 0));
+  if (config_.imu.enabled)
+    seq.imu_clip = transformed(clean, heading, Eigen::Vector3d(-start.x(), -start.y(), 0));
 
   for (int f = 0; f < config_.frames_per_sequence; ++f) {
     seq.frame_indices.push_back(
@@ -565,6 +575,68 @@ RenderedFrame SynthGenerator::render_frame(const Sequence& seq, size_t frame, bo
     }
   }
   return out;
+}
+
+std::vector<ImuSample> SynthGenerator::imu_samples(const Sequence& seq, size_t frames) const {
+  if (frames == 0 || seq.frame_indices.empty()) return {};
+  const size_t last_frame = std::min(frames, seq.frame_indices.size()) - 1;
+  const double clip_fps = seq.clip.fps > 0 ? seq.clip.fps : config_.fps;
+  const auto clip_ns = [&](size_t i) {
+    return static_cast<int64_t>(std::llround(1e9 * static_cast<double>(i) / clip_fps));
+  };
+  // The frames' timeline: frame f at f · frame_stride / fps, that is clip frame
+  // frame_indices[f] / fps while the clip lasts.
+  const int64_t t0 = clip_ns(seq.frame_indices.front());
+  const int64_t t1 = static_cast<int64_t>(
+      std::llround(1e9 * static_cast<double>(last_frame) * config_.frame_stride / config_.fps));
+  std::vector<int64_t> times;
+  std::vector<DevicePose> raw;
+  const MotionClip& motion = seq.imu_clip.frames.empty() ? seq.clip : seq.imu_clip;
+  for (size_t i = 0; i < motion.frames.size(); ++i) {
+    const Eigen::Isometry3d T = world_from_head(motion.frames[i]) * seq.T_head_from_device;
+    DevicePose pose;
+    pose.R_world_from_device = Eigen::Quaterniond(T.linear());
+    if (i > 0 && pose.R_world_from_device.coeffs().dot(raw.back().R_world_from_device.coeffs()) < 0)
+      pose.R_world_from_device.coeffs() *= -1.0;
+    pose.p_device_in_world = T.translation();
+    times.push_back(clip_ns(i));
+    raw.push_back(pose);
+  }
+  // The path is smoothed over a few frames (a Gaussian of 2 frames' σ): mocap's own jitter,
+  // differentiated twice at 30 Hz, would be accelerations no head makes.
+  constexpr int kRadius = 6;
+  constexpr double kSigma = 2.0;
+  std::vector<DevicePose> poses(raw.size());
+  for (size_t i = 0; i < raw.size(); ++i) {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero();
+    Eigen::Vector4d q = Eigen::Vector4d::Zero();
+    double total = 0;
+    // A symmetric window, narrower near the ends: a one-sided one would pull the path's ends
+    // inwards (a kink, tens of m/s² at a walk).
+    const int radius =
+        static_cast<int>(std::min<size_t>({static_cast<size_t>(kRadius), i, raw.size() - 1 - i}));
+    for (int d = -radius; d <= radius; ++d) {
+      const auto j = static_cast<std::ptrdiff_t>(i) + d;
+      const double w = std::exp(-0.5 * d * d / (kSigma * kSigma));
+      p += w * raw[static_cast<size_t>(j)].p_device_in_world;
+      q += w * raw[static_cast<size_t>(j)].R_world_from_device.coeffs();
+      total += w;
+    }
+    poses[i].p_device_in_world = p / total;
+    poses[i].R_world_from_device = Eigen::Quaterniond(q / total).normalized();
+  }
+  if (times.size() < 2) {  // a one-frame clip: the device stands still
+    times.push_back(times.back() + 1'000'000'000);
+    poses.push_back(poses.back());
+  }
+  const Trajectory path = spline_trajectory(times, poses);
+  constexpr uint64_t kImuSalt = 0x696d7530ULL;  // "imu0": apart from the plan's streams
+  ImuErrors unit(ImuSpec::bmi088(),
+                 mix(mix(seed_, kImuSalt), static_cast<uint64_t>(seq.subject_index)));
+  std::vector<ImuSample> samples = ideal_imu_samples(path, t0, t1, config_.imu.rate_hz);
+  for (ImuSample& s : samples)
+    s = unit.apply(s, 1.0 / config_.imu.rate_hz);
+  return samples;
 }
 
 void SynthGenerator::apply_camera_effects(const Sequence& seq, size_t frame, int eye,

@@ -93,6 +93,9 @@ TEST(Imu, ASplineThroughThirtyPosesASecondGivesTheImuBetweenThem) {
   const DevicePose at = spline(times[40]);
   EXPECT_NEAR((at.p_device_in_world - poses[40].p_device_in_world).norm(), 0.0, 1e-9);
   EXPECT_NEAR(at.R_world_from_device.angularDistance(poses[40].R_world_from_device), 0.0, 1e-9);
+  // At the first pose the IMU is as smooth as inside (no jump to a held end pose).
+  EXPECT_LT((ideal_imu_sample(spline, 0).accel_m_s2 - ideal_imu_sample(truth, 0).accel_m_s2).norm(),
+            1.0);
   EXPECT_THROW(spline_trajectory({0}, {DevicePose{}}), std::invalid_argument);
   EXPECT_THROW(spline_trajectory({5, 5}, {DevicePose{}, DevicePose{}}), std::invalid_argument);
 }

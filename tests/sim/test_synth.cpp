@@ -1,5 +1,7 @@
 // The generator's plan: splits by motion and subject, sequence layout, sensor models, config
 // and joint-map errors that name their file.
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -8,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <ego3dpose/core/attitude.hpp>
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
@@ -77,6 +80,40 @@ SynthGenerator small_generator(const SynthConfig& config, uint64_t seed) {
         .output_camera(c);
   };
   return SynthGenerator(config, rig, small(*rig.left), small(*rig.right), seed);
+}
+
+TEST(Imu, ASequencesImuAgreesWithItsFramesDevicePosesAndIsTheSubjects) {
+  // Issue 35: the samples cover the frames' timeline at rate_hz, and gravity tracked from them
+  // by the attitude filter matches each frame's device pose.
+  SynthConfig config;
+  config.frames_per_sequence = 40;
+  const SynthGenerator generator = small_generator(config, 2027);
+  const Sequence seq = generator.make_sequence(3);
+  const std::vector<ImuSample> samples = generator.imu_samples(seq, 40);
+  const double last_s = 39.0 * config.frame_stride / config.fps;
+  ASSERT_EQ(samples.size(), static_cast<size_t>(std::floor(last_s * config.imu.rate_hz)) + 1);
+  EXPECT_EQ(samples.front().t_ns, 0);
+  AttitudeFilter filter;
+  size_t next = 0;
+  double worst = 0;
+  for (size_t f = 0; f < 40; ++f) {
+    const auto t = static_cast<int64_t>(
+        std::llround(1e9 * static_cast<double>(f) * config.frame_stride / config.fps));
+    while (next < samples.size() && samples[next].t_ns <= t)
+      filter.update(samples[next++]);
+    if (t < 1'000'000'000) continue;  // levelling and learning the bias
+    const Eigen::Isometry3d T =
+        world_from_head(seq.clip.frames[seq.frame_indices[f]]) * seq.T_head_from_device;
+    const Eigen::Vector3d down = T.linear().transpose() * -Eigen::Vector3d::UnitZ();
+    worst = std::max(worst, std::acos(std::clamp(down.dot(filter.down_in_device()), -1.0, 1.0)));
+  }
+  // The frames' poses carry the per-frame motion noise the IMU's smoothed path does not: the
+  // two agree within a few degrees (0.5-2.4° in this sequence).
+  EXPECT_LT(worst * 180.0 / M_PI, 5.0);
+  // Deterministic, and the same unit (turn-on bias) for the same subject.
+  const std::vector<ImuSample> again = generator.imu_samples(seq, 40);
+  EXPECT_EQ(again.back().gyro_rad_s, samples.back().gyro_rad_s);
+  EXPECT_TRUE(generator.imu_samples(seq, 0).empty());
 }
 
 TEST(Splits, UnseenTakesAreInNoOtherSplitAndWornByTestSubjects) {

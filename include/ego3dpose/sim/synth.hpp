@@ -19,6 +19,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include <ego3dpose/core/imu.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/sim/body.hpp>
 #include <ego3dpose/sim/camera_effects.hpp>
@@ -90,6 +91,13 @@ struct SynthConfig {
   // Photographs on the floors and walls of a share `photos.fraction` of the rooms and outdoor
   // scenes (sim/photo_library.hpp); none: the procedural textures alone.
   PhotoLibraryConfig photos;
+  // The head-mounted IMU each sequence writes (imu0/data.csv; issue 35): sampled at `rate_hz`
+  // along the device's path through the mount, with the errors of a BMI088-class part drawn
+  // once per subject (core/imu.hpp).
+  struct Imu {
+    bool enabled = true;
+    double rate_hz = 200.0;
+  } imu;
   int threads = 2;
 
   void load(ConfigReader& reader);
@@ -101,7 +109,11 @@ struct Sequence {
   Split split = Split::kTrain;
   std::string motion_id;  // split identity of the motion
   MotionClip clip;        // retargeted to the subject, placed in the environment
+  // The same motion without the per-frame pose noise (noise_rad), which the images show but a
+  // head does not make: the IMU's path (imu.enabled only; empty otherwise).
+  MotionClip imu_clip;
   Subject subject;
+  int subject_index = 0;  // the subject's identity within the seed (its IMU errors, its mesh)
   Environment environment;
   Eigen::Isometry3d T_head_from_device = Eigen::Isometry3d::Identity();
   int body_mesh = -1;                 // index into body_meshes; −1: capsules
@@ -134,6 +146,11 @@ class SynthGenerator {
   Split sequence_split(int index) const;
   RenderedFrame render_frame(const Sequence& sequence, size_t frame, bool with_labels = false,
                              bool augment = true) const;
+  // What the subject's IMU (config.imu) reports from the sequence's first frame to frame
+  // `frames - 1`, on the frames' timeline (frame f at 1e9 · f · frame_stride / fps ns): the
+  // device's path is a spline through the clip's poses (every motion frame, not only the
+  // dataset's), so rates and accelerations are defined between frames.
+  std::vector<ImuSample> imu_samples(const Sequence& sequence, size_t frames) const;
 
   const CameraModel& render_camera(int eye) const {
     return rays_[static_cast<size_t>(eye)]->camera();
