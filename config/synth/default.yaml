@@ -39,3 +39,8 @@ augment_options:
   exposure_range: 0.35
   color_shift: 0.08
   jpeg_probability: 0.4
+# The head-mounted IMU each sequence writes to imu0/data.csv (docs/datasets.md "IMU"): a
+# BMI088-class unit per subject, along the device's path through the mount.
+imu:
+  enabled: true
+  rate_hz: 200
