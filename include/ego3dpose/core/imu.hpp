@@ -41,7 +41,8 @@ using Trajectory = std::function<DevicePose(int64_t t_ns)>;
 // natural cubic spline of the positions and of the quaternions' components (signs made
 // continuous, renormalised), so it is twice differentiable and an IMU along it is defined
 // between the samples (synth's 30 Hz frames, a recording's poses). Just past the ends the end
-// segments' cubics go on (for differences taken at the first and last pose). Throws std::invalid_argument for fewer than 2 samples or times not increasing.
+// segments' cubics go on (for differences taken at the first and last pose). Throws
+// std::invalid_argument for fewer than 2 samples or times not increasing.
 Trajectory spline_trajectory(const std::vector<int64_t>& times_ns,
                              const std::vector<DevicePose>& poses);
 
