@@ -8,8 +8,8 @@
 #include <algorithm>
 #include <chrono>
 #include <memory>
+#include <mutex>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -28,7 +28,7 @@
 #include <boost/asio/write.hpp>
 #pragma GCC diagnostic pop
 #include <gtest/gtest.h>
-#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/sinks/base_sink.h>
 
 #include <ego3dpose/publish/client.hpp>
 
@@ -137,19 +137,17 @@ class RawClient {
   std::vector<uint8_t> pending_;
 };
 
-// The publisher's log lines while it is alive.
+// The publisher's log lines while it is alive. The io thread writes them while the test reads:
+// both under the sink's mutex.
 class LogCapture {
  public:
-  LogCapture() : sink_(std::make_shared<spdlog::sinks::ostream_sink_mt>(lines_)) {
-    log::get("publish")->sinks().push_back(sink_);
-  }
+  LogCapture() : sink_(std::make_shared<Sink>()) { log::get("publish")->sinks().push_back(sink_); }
   ~LogCapture() {
     auto& sinks = log::get("publish")->sinks();
     sinks.erase(std::remove(sinks.begin(), sinks.end(), sink_), sinks.end());
   }
   int count(const std::string& text) {
-    sink_->flush();
-    const std::string all = lines_.str();
+    const std::string all = sink_->text();
     int n = 0;
     for (size_t at = all.find(text); at != std::string::npos; at = all.find(text, at + 1))
       ++n;
@@ -157,8 +155,24 @@ class LogCapture {
   }
 
  private:
-  std::ostringstream lines_;
-  std::shared_ptr<spdlog::sinks::ostream_sink_mt> sink_;
+  class Sink final : public spdlog::sinks::base_sink<std::mutex> {
+   public:
+    std::string text() {
+      std::lock_guard<std::mutex> lock(mutex_);
+      return text_;
+    }
+
+   protected:
+    void sink_it_(const spdlog::details::log_msg& msg) override {
+      text_.append(msg.payload.data(), msg.payload.size());
+      text_ += '\n';
+    }
+    void flush_() override {}
+
+   private:
+    std::string text_;
+  };
+  std::shared_ptr<Sink> sink_;
 };
 
 // Publishes a pose every `period` until `done()` or `limit`; true if done() came true.
