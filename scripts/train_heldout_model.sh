@@ -51,6 +51,13 @@ if [ ! -f "$stage1" ]; then
   "$bin" train --config "$repo/config/train/heldout/stage1-scratch.yaml" --data "$bench" \
     --out "$runs/stage1" "${parallel[@]}" >> "$runs/stage1.log" 2>&1
 fi
+# The looks stage's resume point, when an earlier session committed one (models/wip/README.md).
+looks_wip=$repo/models/wip/heldout-stage1-looks
+if [ ! -f "$runs/stage1-looks/stage1.ckpt" ] && [ ! -f "$runs/stage1-looks/last.ckpt" ] &&
+  [ -f "$looks_wip/last.ckpt" ]; then
+  mkdir -p "$runs/stage1-looks"
+  cp "$looks_wip/"* "$runs/stage1-looks/"
+fi
 if [ ! -f "$runs/stage1-looks/stage1.ckpt" ]; then
   "$bin" train --config "$repo/config/train/heldout/stage1-looks.yaml" --data "$bench" \
     --out "$runs/stage1-looks" --init "$stage1" "${parallel[@]}" >> "$runs/stage1-looks.log" 2>&1
