@@ -10,6 +10,7 @@
 
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/data/euroc.hpp>
+#include <ego3dpose/data/imu_csv.hpp>
 #include <ego3dpose/data/unrealego_format.hpp>
 
 namespace ego3dpose::data {
@@ -224,6 +225,8 @@ EurocSequence read_euroc(const std::string& root) {
   for (const auto& [t, name] : lists[1]) {
     if (!lists[0].count(t)) ++seq.unpaired;
   }
+  const fs::path imu = fs::path(root) / "mav0" / "imu0" / "data.csv";
+  if (fs::exists(imu)) seq.imu = read_imu_csv(imu.string());
   return seq;
 }
 

@@ -10,6 +10,7 @@
 
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/euroc.hpp>
+#include <ego3dpose/data/imu_csv.hpp>
 #include <ego3dpose/data/unrealego_format.hpp>
 
 namespace ego3dpose::data {
@@ -136,11 +137,10 @@ TEST(FrameJson, ErrorsNameTheFile) {
   const std::string joint =
       R"("hand_l": {"camera_left_pts3d": [1, 2, 3], "camera_left_pts2d": [1, 2],)"
       R"( "camera_right_pts3d": [1, 2, 3], "camera_right_pts2d": [1, 2], "camera_left_in_view": 7})";
-  for (const std::string& bad :
-       {std::string(R"({"units": 6.3e19, "joints": {}})"),
-        std::string(R"({"image_size": [1024, 4.4e100], "joints": {}})"),
-        std::string(R"({"image_size": [-3, 1024], "joints": {}})"),
-        "{\"joints\": {" + joint + "}}"}) {
+  for (const std::string& bad : {std::string(R"({"units": 6.3e19, "joints": {}})"),
+                                 std::string(R"({"image_size": [1024, 4.4e100], "joints": {}})"),
+                                 std::string(R"({"image_size": [-3, 1024], "joints": {}})"),
+                                 "{\"joints\": {" + joint + "}}"}) {
     const std::string m = message(bad);
     EXPECT_EQ(m.rfind("/data/seq/json/frame_7.json: ", 0), 0u) << bad << " -> " << m;
   }
@@ -219,6 +219,33 @@ TEST(Euroc, WriteThenReadASequence) {
   EXPECT_DOUBLE_EQ(dynamic_cast<const KannalaBrandtCamera&>(*s.rig.right).params().cx, 32.0);
   EXPECT_NEAR(s.rig.baseline_m(), 0.1, 1e-12);
   EXPECT_EQ(s.unpaired, 0u);
+  EXPECT_TRUE(s.imu.empty()) << "no imu0: a camera-only recording";
+  // With an IMU, its samples come with the sequence; a bad row names imu0/data.csv's line.
+  std::vector<ImuSample> imu(3);
+  for (size_t i = 0; i < imu.size(); ++i) {
+    imu[i].t_ns = 900 + 500 * static_cast<int64_t>(i);
+    imu[i].accel_m_s2 = {0, 0, kGravity};
+  }
+  fs::create_directories(root / "mav0" / "imu0");
+  write_imu_csv((root / "mav0" / "imu0" / "data.csv").string(), imu);
+  const EurocSequence with_imu = read_euroc(root.string());
+  ASSERT_EQ(with_imu.imu.size(), 3u);
+  EXPECT_EQ(with_imu.imu[2].t_ns, 1900);
+  {
+    std::ofstream csv(root / "mav0" / "imu0" / "data.csv", std::ios::app);
+    csv << "1800,0,0,0,0,0,9.8\n";  // before the last row
+  }
+  EXPECT_THROW(
+      {
+        try {
+          read_euroc(root.string());
+        } catch (const DatasetError& e) {
+          EXPECT_NE(std::string(e.what()).find("imu0/data.csv:5"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      DatasetError);
+  fs::remove(root / "mav0" / "imu0" / "data.csv");
   // A broken data.csv line is reported with file and line.
   {
     std::ofstream csv(root / "mav0" / "cam1" / "data.csv", std::ios::app);

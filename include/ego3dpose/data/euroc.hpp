@@ -6,6 +6,7 @@
 //   <root>/mav0/cam0/sensor.yaml          camera: TUM-VI style (pinhole + equidistant =
 //                                         Kannala–Brandt k1..k4, resolution, T_BS)
 //   <root>/mav0/cam1/...                  right camera likewise
+//   <root>/mav0/imu0/data.csv             the IMU, when the recording has one (data/imu_csv.hpp)
 //   <root>/mav0/ground_truth/<t_ns>.json  ours only: per-frame ground truth (our frame JSON)
 //
 // T_BS in sensor.yaml is the camera's pose in the body (device) frame: T_device_from_cam.
@@ -20,6 +21,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include <ego3dpose/core/imu.hpp>
 #include <ego3dpose/core/rig.hpp>
 
 namespace ego3dpose::data {
@@ -48,6 +50,7 @@ struct EurocSequence {
   std::array<std::vector<std::string>, 2> image_paths;
   std::vector<std::string> ground_truth_paths;  // "" where there is none
   size_t unpaired = 0;                          // images present in only one camera
+  std::vector<ImuSample> imu;  // mav0/imu0/data.csv, on the images' clock; empty without one
 };
 
 // Throws DatasetError naming the file that is missing or malformed.
