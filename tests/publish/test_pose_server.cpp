@@ -26,6 +26,8 @@
 
 #include <ego3dpose/publish/client.hpp>
 
+#include "support/publish_fixtures.hpp"
+
 namespace ego3dpose::publish {
 namespace {
 
@@ -36,16 +38,10 @@ using tcp = asio::ip::tcp;
 constexpr auto kTimeout = 5s;
 
 PublishConfig test_config() {
-  PublishConfig config;
-  config.tcp_port = 0;
-  config.json_port = 0;
-  config.websocket_port = 0;
-  return config;
+  return test::any_port_config();
 }
 
-HelloMessage test_hello() {
-  return make_hello(unrealego_skeleton(), "ego3dpose test");
-}
+using test::test_hello;
 
 std::shared_ptr<const PoseFrame> make_pose(uint64_t seq, int64_t capture_ns = 0) {
   auto p = std::make_shared<PoseFrame>();
