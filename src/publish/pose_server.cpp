@@ -179,18 +179,21 @@ std::shared_ptr<Session> make_tcp_session(ServerCore& core, tcp::socket socket, 
   return std::make_shared<TcpSession>(core, std::move(socket), std::move(peer), transport);
 }
 
-std::string slot_refusal(const PublishConfig& config, const SlotCounts& counts, Transport transport,
+SlotRefusal slot_refusal(const PublishConfig& config, const SlotCounts& counts, Transport transport,
                          const std::string& address_key) {
+  using Limit = SlotRefusal::Limit;
   const auto max_clients = static_cast<uint32_t>(std::max(config.max_clients, 0));
   if (counts.total >= max_clients) {
-    return fmt::format("client limit of {} reached; try again later", config.max_clients);
+    return {Limit::kTotal,
+            fmt::format("client limit of {} reached; try again later", config.max_clients)};
   }
   if (config.max_clients_per_address > 0 && !is_own_host(address_key)) {
     const auto it = counts.per_address.find(address_key);
     const uint32_t used = it == counts.per_address.end() ? 0 : it->second;
     if (used >= static_cast<uint32_t>(config.max_clients_per_address)) {
-      return fmt::format("client limit of {} per address reached for {}; try again later",
-                         config.max_clients_per_address, address_key);
+      return {Limit::kAddress,
+              fmt::format("client limit of {} per address reached for {}; try again later",
+                          config.max_clients_per_address, address_key)};
     }
   }
   // Slots the other enabled ports keep and have not filled; at most max_clients / ports each, so
@@ -206,10 +209,10 @@ std::string slot_refusal(const PublishConfig& config, const SlotCounts& counts, 
     kept_by_others += reserve - std::min(reserve, counts.per_transport[t]);
   }
   if (max_clients - counts.total <= kept_by_others) {
-    return fmt::format(
-        "client limit of {} reached for {} clients (the other ports keep {} slots); try again "
-        "later",
-        max_clients - kept_by_others, transport_name(transport), kept_by_others);
+    return {Limit::kPort,
+            fmt::format("client limit of {} reached for {} clients (the other ports keep {} "
+                        "slots); try again later",
+                        max_clients - kept_by_others, transport_name(transport), kept_by_others)};
   }
   return {};
 }
@@ -757,9 +760,9 @@ void ServerCore::request_done(Session* session) {
 std::string ServerCore::claim_slot(Session& session) {
   const Transport transport = session.transport();
   const std::string& address = session.address_key();
-  std::string why = slot_refusal(config_, slots_, transport, address);
+  SlotRefusal why = slot_refusal(config_, slots_, transport, address);
   // A limit held by a client that is not reading: the newcomer takes that client's slot.
-  for (int attempt = 0; !why.empty() && attempt < 3; ++attempt) {
+  for (int attempt = 0; why.refused() && attempt < 3; ++attempt) {
     const int64_t now = monotonic_now_ns();
     Session* victim = nullptr;
     int64_t longest = kEvictStalledAfterNs - 1;
@@ -771,7 +774,7 @@ std::string ServerCore::claim_slot(Session& session) {
       --without.total;
       --without.per_transport[static_cast<size_t>(other->transport())];
       --without.per_address[other->address_key()];
-      if (!slot_refusal(config_, without, transport, address).empty()) continue;
+      if (slot_refusal(config_, without, transport, address).refused()) continue;
       victim = raw;
       longest = stalled;
     }
@@ -782,15 +785,15 @@ std::string ServerCore::claim_slot(Session& session) {
     why = slot_refusal(config_, slots_, transport, address);
   }
   std::string suffix;
-  if (!why.empty()) {
+  if (why.refused()) {
     ++refused_;
-    if (why.find("per address") != std::string::npos) ++refused_address_;
-    if (why.find("other ports keep") != std::string::npos) ++refused_port_;
+    if (why.limit == SlotRefusal::Limit::kAddress) ++refused_address_;
+    if (why.limit == SlotRefusal::Limit::kPort) ++refused_port_;
     if (log_allowed(LogKind::kRefused, suffix)) {
-      log_->warn("refusing client {} ({}): {}{}", session.peer(), transport_name(transport), why,
-                 suffix);
+      log_->warn("refusing client {} ({}): {}{}", session.peer(), transport_name(transport),
+                 why.message, suffix);
     }
-    return why;
+    return why.message;
   }
   ++slots_.total;
   ++slots_.per_transport[static_cast<size_t>(transport)];

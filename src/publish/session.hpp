@@ -199,10 +199,17 @@ struct SlotCounts {
   std::array<uint32_t, 3> per_transport{};
   std::map<std::string, uint32_t> per_address;
 };
-// Why a client on `transport` from `address_key` may not have a slot now (empty: it may): the
+// Which limit keeps a client from a slot, and the text it is told.
+struct SlotRefusal {
+  enum class Limit { kNone, kTotal, kAddress, kPort };
+  Limit limit = Limit::kNone;
+  std::string message;
+  bool refused() const { return limit != Limit::kNone; }
+};
+// Why a client on `transport` from `address_key` may not have a slot now (kNone: it may): the
 // total (max_clients), one host's share (max_clients_per_address), or the slots the other
-// enabled ports keep for themselves (reserved_clients_per_port). Pure, for tests.
-std::string slot_refusal(const PublishConfig& config, const SlotCounts& counts, Transport transport,
+// enabled ports keep for themselves (reserved_clients_per_port). Pure.
+SlotRefusal slot_refusal(const PublishConfig& config, const SlotCounts& counts, Transport transport,
                          const std::string& address_key);
 
 class ServerCore {
