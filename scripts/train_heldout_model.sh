@@ -43,7 +43,7 @@ parallel=()
 if [ "$nproc" -gt 1 ]; then parallel=(--nproc "$nproc" --set train.threads=1); fi
 stage1=$runs/stage1/stage1.ckpt
 # A run started in an earlier session and committed at its resume point (models/wip/README.md).
-if [ ! -f "$stage1" ] && [ ! -f "$runs/stage1/last.ckpt" ] && [ -f "$repo/models/wip/heldout-stage1/last.ckpt" ]; then
+if [ ! -f "$stage1" ] && [ ! -f "$runs/stage1/last.ckpt" ] && [ -f "$repo/models/wip/heldout-stage1/stage1.ckpt" ]; then
   mkdir -p "$runs/stage1"
   cp "$repo/models/wip/heldout-stage1/"* "$runs/stage1/"
 fi
