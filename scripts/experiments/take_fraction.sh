@@ -12,7 +12,7 @@ bin=${BIN:-$repo/build/bin/ego3dpose}
 bench=${DATA:-/work/datasets/heldout-27k}
 runs=${RUNS:-$repo/runs/take-fraction}
 stage1=${STAGE1:-$repo/runs/heldout/stage1/stage1.ckpt}
-keypoints=${KEYPOINTS:-$repo/runs/heldout/keypoints}  # stage 1's, cached by the first run
+keypoints=${KEYPOINTS:-$repo/runs/heldout/keypoints-scratch}  # that stage 1's, cached by the first run
 fractions=${FRACTIONS:-0.25 0.5 1}
 mkdir -p "$runs" "$keypoints"
 for f in $fractions; do

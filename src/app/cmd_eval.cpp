@@ -9,12 +9,17 @@
 //   estimator: PoseEstimatorConfig's keys (checkpoint: --model, threads: --threads, device,
 //              channels_last, fold_batchnorm, mirror_average, warmup_runs)
 //   batch: --batch
+//   context: what a lifter with model.lifter.gravity_input / height_input is told besides the
+//            images (docs/model.md "Gravity and height"): {gravity: bool, height: bool (both
+//            false, or --context gravity,height), tilt_error_deg: 2.0 (the IMU's down, tilted
+//            per frame), height_error_m: 0.04 (the stated height's error, one per sequence)}
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <map>
 #include <numeric>
+#include <random>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
@@ -47,6 +52,7 @@ struct EvalArgs {
   std::string cdf;  // PNG of the per-joint error CDF
   int threads = 2;
   int batch = 8;
+  std::string context = "none";  // --context: none, gravity, height or gravity,height
   std::vector<std::string> set;  // --set KEY=VALUE
 };
 
@@ -57,6 +63,7 @@ struct EvalSettings {
   std::string split;
   std::string rig;
   int batch = 8;
+  model::LifterContextOptions context;
 };
 
 EvalSettings load_settings(const EvalArgs& args) {
@@ -67,6 +74,13 @@ EvalSettings load_settings(const EvalArgs& args) {
   options["estimator"]["checkpoint"] = args.model;
   options["estimator"]["threads"] = args.threads;
   options["batch"] = args.batch;
+  if (args.context != "none" && args.context != "gravity" && args.context != "height" &&
+      args.context != "gravity,height" && args.context != "height,gravity") {
+    throw ConfigError("--context: '" + args.context +
+                      "' is not none, gravity, height or gravity,height");
+  }
+  options["context"]["gravity"] = args.context.find("gravity") != std::string::npos;
+  options["context"]["height"] = args.context.find("height") != std::string::npos;
   YAML::Emitter text;
   text << options;
   ConfigReader reader =
@@ -81,6 +95,15 @@ EvalSettings load_settings(const EvalArgs& args) {
   data.get("rig", s.rig);
   reader.get("batch", s.batch);
   reader.check(s.batch >= 1, "batch", "must be at least 1");
+  ConfigReader context = reader.child("context");
+  context.get("gravity", s.context.gravity);
+  context.get("height", s.context.height);
+  context.get("tilt_error_deg", s.context.tilt_error_deg);
+  context.check(s.context.tilt_error_deg >= 0.0 && s.context.tilt_error_deg <= 45.0,
+                "tilt_error_deg", "must be in [0, 45] degrees");
+  context.get("height_error_m", s.context.height_error_m);
+  context.check(s.context.height_error_m >= 0.0 && s.context.height_error_m <= 0.5,
+                "height_error_m", "must be in [0, 0.5] m");
   reader.warn_unknown_keys();
   return s;
 }
@@ -197,6 +220,20 @@ void write_cdf(const std::string& path, const std::vector<double>& errors, const
   std::cerr << "error CDF: " << path << "\n";
 }
 
+// What the lifter was told, for the report: what was asked for and the model reads.
+std::string context_description(const model::LifterContextOptions& c,
+                                const model::PoseEstimator& estimator) {
+  const bool gravity = c.gravity && estimator.reads_gravity();
+  const bool height = c.height && estimator.reads_height();
+  std::string text = gravity && height ? "camera, gravity and height"
+                     : gravity         ? "camera and gravity"
+                     : height          ? "camera and height"
+                                       : "camera only";
+  if (gravity) text += fmt::format(", down tilted {:.1f}° RMS", c.tilt_error_deg);
+  if (height) text += fmt::format(", height ±{:.0f} mm", 1000.0 * c.height_error_m);
+  return text;
+}
+
 // One split's scores: printed, and returned as the JSON layout of a single-split run.
 nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSettings& settings,
                               const std::string& split, const std::string& cdf_path) {
@@ -224,24 +261,46 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
   const Skeleton& skeleton = unrealego_skeleton();
   const std::vector<int> joints = skeleton.evaluated_joints();
   metrics::MetricAccumulator accumulator(joints);
+  // A frame's tilt error is drawn from its id, a stated height's from its sequence (one person):
+  // the same figures on every run.
+  std::function<model::LifterContext(const StereoSample&)> context_of;
+  if (settings.context.gravity || settings.context.height) {
+    context_of = [&settings](const StereoSample& sample) {
+      const std::string sequence = sample.id.substr(0, sample.id.rfind('/'));
+      model::LifterContextOptions gravity = settings.context, height = settings.context;
+      gravity.height = false;
+      height.gravity = false;
+      std::mt19937_64 frame_rng(std::hash<std::string>{}(sample.id));
+      std::mt19937_64 sequence_rng(std::hash<std::string>{}(sequence));
+      model::LifterContext c = model::lifter_context_from_truth(
+          sample.down_left, sample.pose_local_m, gravity, frame_rng);
+      c.height_m = model::lifter_context_from_truth(sample.down_left, sample.pose_local_m, height,
+                                                    sequence_rng)
+                       .height_m;
+      return c;
+    };
+  }
   HeatmapPeakErrors peaks(skeleton, estimator.image_size(), estimator.image_size() / 4);
-  for_each_estimate(estimator, *source, settings.batch,
-                    [&](const StereoSample& sample, const model::PoseEstimate& estimate) {
-                      metrics::Pose pred(skeleton.num_joints(), 3), gt(skeleton.num_joints(), 3);
-                      for (int j = 0; j < skeleton.num_joints(); ++j) {
-                        for (int c = 0; c < 3; ++c) {
-                          const size_t i = static_cast<size_t>(j * 3 + c);
-                          pred(j, c) = estimate.joints_m[i];
-                          gt(j, c) = sample.pose_local_m[i];
-                        }
-                      }
-                      accumulator.add(sample.category, pred, gt);
-                      peaks.add(sample, estimate);
-                    });
+  for_each_estimate(
+      estimator, *source, settings.batch,
+      [&](const StereoSample& sample, const model::PoseEstimate& estimate) {
+        metrics::Pose pred(skeleton.num_joints(), 3), gt(skeleton.num_joints(), 3);
+        for (int j = 0; j < skeleton.num_joints(); ++j) {
+          for (int c = 0; c < 3; ++c) {
+            const size_t i = static_cast<size_t>(j * 3 + c);
+            pred(j, c) = estimate.joints_m[i];
+            gt(j, c) = sample.pose_local_m[i];
+          }
+        }
+        accumulator.add(sample.category, pred, gt);
+        peaks.add(sample, estimate);
+      },
+      context_of);
 
   const auto overall = accumulator.overall();
-  std::cout << fmt::format("{} on {} ({} split, {} frames)\n", settings.estimator.checkpoint,
-                           settings.root, split, overall.frames);
+  const std::string told = context_description(settings.context, estimator);
+  std::cout << fmt::format("{} on {} ({} split, {} frames; {})\n", settings.estimator.checkpoint,
+                           settings.root, split, overall.frames, told);
   std::cout << fmt::format("{:<34} {:>7} {:>10} {:>12}\n", "category", "frames", "MPJPE mm",
                            "PA-MPJPE mm");
   std::cout << fmt::format("{:<34} {:>7} {:>10.1f} {:>12.1f}\n", "all", overall.frames,
@@ -269,6 +328,7 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
   out["model"] = settings.estimator.checkpoint;
   out["data"] = settings.root;
   out["split"] = split;
+  out["context"] = told;
   out["overall"] = summary_json(overall, skeleton, joints);
   if (!peak_summary.is_null()) out["heatmap_peaks"] = peak_summary;
   if (rig_mismatch) out["rig_mismatch"] = *rig_mismatch;
@@ -298,6 +358,12 @@ void run(const EvalArgs& args) {
   const EvalSettings settings = load_settings(args);
   const std::vector<std::string> splits = split_list(settings.split);
   model::PoseEstimator estimator(settings.estimator);
+  if ((settings.context.gravity && !estimator.reads_gravity()) ||
+      (settings.context.height && !estimator.reads_height())) {
+    std::cerr << "warning: " << settings.estimator.checkpoint << " reads no "
+              << (settings.context.gravity && !estimator.reads_gravity() ? "gravity" : "height")
+              << " (model.lifter.gravity_input / height_input); it is scored without\n";
+  }
   if (splits.size() == 1) {
     const nlohmann::json out = evaluate_split(estimator, settings, splits[0], args.cdf);
     if (!args.json.empty()) write_file_atomically(args.json, out.dump(2) + "\n");
@@ -349,6 +415,11 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--cdf", args->cdf, "Also draw the per-joint error CDF as a PNG");
   cmd->add_option("--threads", args->threads, "Network threads")->capture_default_str();
   cmd->add_option("--batch", args->batch, "Pairs per forward pass")->capture_default_str();
+  cmd->add_option("--context", args->context,
+                  "What the lifter is told besides the images: none, gravity, height or "
+                  "gravity,height (the truth with an IMU's and a stated height's errors; "
+                  "context.* keys)")
+      ->capture_default_str();
   add_set_option(*cmd, args->set);
   cmd->callback([args] { run(*args); });
 }

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <numeric>
 
 #include <CLI/CLI.hpp>
@@ -38,18 +39,25 @@ struct KeypointsArgs {
   // same frames and poses.
   std::string simulate_errors_from;
   uint64_t seed = 1;
-  bool mirror_average = false;  // on even if the checkpoint's model has it off
+  bool mirror_average = false;   // on even if the checkpoint's model has it off
+  std::string context = "none";  // what the lifter is told: none, gravity, height, gravity,height
 };
 
 // Where the lifter's error goes: per joint, split by what the ground truth says the cameras see
 // of the joint (visible in at least one view, in view but occluded in both, out of both views).
-void print_lifter_errors(const std::string& model, const KeypointSet& set, int threads) {
-  const std::vector<float> errors = model::lifter_joint_errors_mm(model, set, threads);
+// Then the MPJPE per motion category.
+void print_lifter_errors(const std::string& model, const KeypointSet& set, int threads,
+                         const model::LifterContextOptions& context) {
+  const std::vector<float> errors = model::lifter_joint_errors_mm(model, set, threads, context);
   const Skeleton& skeleton = unrealego_skeleton();
   const auto nj = static_cast<size_t>(skeleton.num_joints());
   const std::vector<int>& heatmap_joints = skeleton.heatmap_joints();
   std::cout << fmt::format(
-      "lifter MPJPE on these keypoints: {:.2f} mm\n",
+      "lifter MPJPE on these keypoints ({}{}): {:.2f} mm\n",
+      context.gravity ? fmt::format("down tilted {:.1f}° RMS", context.tilt_error_deg)
+                      : std::string("no gravity"),
+      context.height ? fmt::format(", height ±{:.0f} mm", 1000.0 * context.height_error_m)
+                     : std::string(", no height"),
       std::accumulate(errors.begin(), errors.end(), 0.0) / static_cast<double>(errors.size()));
   std::cout << fmt::format("{:<14} {:>9} {:>20} {:>20} {:>20}\n", "joint", "all mm",
                            "seen mm (share)", "occluded mm (share)", "out of view mm (share)");
@@ -81,6 +89,18 @@ void print_lifter_errors(const std::string& model, const KeypointSet& set, int t
                         100.0 * static_cast<double>(count[c]) / static_cast<double>(set.size()));
     }
     std::cout << line << "\n";
+  }
+  std::map<std::string, std::pair<double, size_t>> categories;
+  for (size_t i = 0; i < set.size(); ++i) {
+    auto& [sum, count] = categories[set.at(i).category];
+    sum += std::accumulate(errors.begin() + static_cast<std::ptrdiff_t>(i * nj),
+                           errors.begin() + static_cast<std::ptrdiff_t>((i + 1) * nj), 0.0);
+    count += nj;
+  }
+  std::cout << fmt::format("{:<34} {:>7} {:>10}\n", "category", "frames", "MPJPE mm");
+  for (const auto& [name, sum_count] : categories) {
+    std::cout << fmt::format("{:<34} {:>7} {:>10.1f}\n", name, sum_count.second / nj,
+                             sum_count.first / static_cast<double>(sum_count.second));
   }
 }
 
@@ -132,7 +152,14 @@ void run_keypoints(const KeypointsArgs& args) {
                              args.simulate_errors_from, args.seed);
   }
   if (model::read_checkpoint(args.model).info.model.lifter.enabled) {
-    print_lifter_errors(args.model, set, args.threads);
+    model::LifterContextOptions context;
+    context.gravity = args.context.find("gravity") != std::string::npos;
+    context.height = args.context.find("height") != std::string::npos;
+    if (context.gravity) {
+      if (const size_t filled = fill_down_from_frames(set); filled > 0)
+        std::cout << fmt::format("down from the frames' JSON for {} samples\n", filled);
+    }
+    print_lifter_errors(args.model, set, args.threads, context);
   }
 }
 
@@ -161,6 +188,12 @@ void add_keypoints_command(CLI::App& app) {
   cmd->add_flag("--mirror-average", args->mirror_average,
                 "Average stage 1's maps with its maps of the mirrored pair (for a lifter with "
                 "model.lifter.mirror_average)");
+  cmd->add_option("--context", args->context,
+                  "What a lifter with gravity/height inputs is told when its error is reported: "
+                  "none, gravity, height or gravity,height (the truth with an IMU's and a stated "
+                  "height's errors, fixed seed)")
+      ->check(CLI::IsMember({"none", "gravity", "height", "gravity,height"}))
+      ->capture_default_str();
   cmd->add_option("--threads", args->threads, "libtorch threads")->check(CLI::PositiveNumber);
   cmd->add_option("--batch", args->batch, "Pairs per forward pass")->check(CLI::PositiveNumber);
   cmd->add_option("--every", args->every, "Only every N-th frame of the split")

@@ -8,10 +8,12 @@
 #include <fmt/format.h>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/gravity.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/loader.hpp>
+#include <ego3dpose/data/unrealego_format.hpp>
 #include <ego3dpose/model/lifter_trainer.hpp>
 
 #include "app_config.hpp"
@@ -23,7 +25,8 @@ namespace fs = std::filesystem;
 
 size_t for_each_estimate(
     model::PoseEstimator& estimator, const SampleSource& source, int batch_size,
-    const std::function<void(const StereoSample&, const model::PoseEstimate&)>& fn) {
+    const std::function<void(const StereoSample&, const model::PoseEstimate&)>& fn,
+    const std::function<model::LifterContext(const StereoSample&)>& context_of) {
   data::LoaderOptions lo;
   lo.batch_size = static_cast<size_t>(batch_size);
   lo.shuffle = false;
@@ -32,6 +35,7 @@ size_t for_each_estimate(
   loader.start_epoch(0);
   std::vector<StereoSample> batch;
   std::vector<float> input;
+  std::vector<model::LifterContext> contexts;
   const size_t per_pair = estimator.floats_per_pair();
   size_t done = 0;
   // A temporal lifter reads each frame's predecessors: a batch goes through in runs of one
@@ -59,7 +63,13 @@ size_t for_each_estimate(
         std::copy(batch[b].images[1].begin(), batch[b].images[1].end(),
                   input.begin() + static_cast<std::ptrdiff_t>(at + view));
       }
-      const auto estimates = estimator.estimate_batch(input.data(), static_cast<int>(end - first));
+      contexts.clear();
+      if (context_of) {
+        for (size_t b = first; b < end; ++b)
+          contexts.push_back(context_of(batch[b]));
+      }
+      const auto estimates =
+          estimator.estimate_batch(input.data(), static_cast<int>(end - first), false, contexts);
       for (size_t b = first; b < end; ++b)
         fn(batch[b], estimates[b - first]);
       first = end;
@@ -108,6 +118,7 @@ void fill_keypoint_sample(KeypointSample& k, const StereoSample& sample,
   }
   k.pose_local_m.assign(sample.pose_local_m.begin(), sample.pose_local_m.end());
   k.limb_directions.assign(sample.limb_directions.begin(), sample.limb_directions.end());
+  k.down_left.assign(sample.down_left.begin(), sample.down_left.end());
   k.category.assign(sample.category);
   k.id.assign(sample.id);
 }
@@ -130,6 +141,23 @@ void reserve_keypoint_sample(KeypointSample& k) {
 }
 
 }  // namespace
+
+size_t fill_down_from_frames(KeypointSet& set) {
+  size_t filled = 0;
+  for (KeypointSample& s : set.samples()) {
+    if (!s.down_left.empty()) continue;
+    const size_t slash = s.id.rfind('/');
+    if (slash == std::string::npos) continue;  // not a dataset frame: stays unknown
+    const std::string json =
+        (fs::path(s.id.substr(0, slash)) / "json" / (s.id.substr(slash + 1) + ".json")).string();
+    const data::FrameRecord frame = data::read_frame_json(json);
+    if (!frame.has_camera_poses) continue;
+    const Eigen::Vector3f down = down_in_camera(frame.T_world_from_cam[0].rotation());
+    s.down_left.assign(down.data(), down.data() + 3);
+    ++filled;
+  }
+  return filled;
+}
 
 KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEstimate& estimate) {
   KeypointSample k;
@@ -266,9 +294,11 @@ std::string mirror_mismatch(const std::string& file, bool file_mirror_averaged) 
 
 // Reads a split's keypoints from `file`, computing and caching them first if it is missing.
 // `mirror_average`: the lifter's setting, so that its keypoints are read as it will read them.
+// `with_down`: a lifter that reads gravity; a file written without down gets it from the frames
+// and is written again.
 KeypointSet cached_keypoints(const std::string& file, const std::string& model_path,
                              const std::string& root, const std::string& split, int threads,
-                             int every, bool mirror_average) {
+                             int every, bool mirror_average, bool with_down) {
   auto log = log::get("model");
   if (!fs::exists(file)) {
     log->info("computing stage 1's keypoints of the {} split of '{}' into '{}'", split, root, file);
@@ -285,9 +315,17 @@ KeypointSet cached_keypoints(const std::string& file, const std::string& model_p
                         estimator.image_size(), mirror_average);
   }
   bool file_mirror_averaged = false;
-  KeypointSet set = read_keypoint_file(file, nullptr, &file_mirror_averaged);
+  int image_size = 0;
+  KeypointSet set = read_keypoint_file(file, &image_size, &file_mirror_averaged);
   if (file_mirror_averaged != mirror_average) {
     throw std::invalid_argument(mirror_mismatch(file, file_mirror_averaged));
+  }
+  if (with_down) {
+    if (const size_t filled = fill_down_from_frames(set); filled > 0) {
+      log->info("'{}': down in the left camera for {} samples from their frames' JSON", file,
+                filled);
+      write_keypoint_file(file, set.samples(), image_size, mirror_average);
+    }
   }
   return set;
 }
@@ -422,21 +460,23 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   inputs.geometry = network_input_rays(*rig.left, *rig.right, rig.T_left_from_right(),
                                        model.image_size, model.lifter.ray_grid);
 
-  const KeypointSet validation =
-      cached_keypoints((fs::path(keypoints_dir) / "validation.kpt").string(), base, data_root,
-                       "validation", config.threads, 1, model.lifter.mirror_average);
+  const KeypointSet validation = cached_keypoints(
+      (fs::path(keypoints_dir) / "validation.kpt").string(), base, data_root, "validation",
+      config.threads, 1, model.lifter.mirror_average, model.lifter.gravity_input);
   const bool simulated = config.real_fraction < 1.0;
   KeypointSet train_keypoints;
   if (config.real_fraction > 0.0 || (simulated && errors_from_train)) {
     train_keypoints = cached_keypoints(
         (fs::path(keypoints_dir) / fmt::format("train-every{}.kpt", train_every)).string(), base,
-        data_root, "train", config.threads, train_every, model.lifter.mirror_average);
+        data_root, "train", config.threads, train_every, model.lifter.mirror_average,
+        model.lifter.gravity_input);
   }
   KeypointSet real_train;
   if (config.real_fraction > 0.0) {
     real_train = train_keypoints;
     for (const std::string& file : extra_train_keypoints) {
       KeypointSet extra = read_keypoints_of_size(d, "extra_train_keypoints", file, model);
+      if (model.lifter.gravity_input) fill_down_from_frames(extra);
       if (!extra.samples().empty() && !real_train.samples().empty() &&
           (extra.samples().front().uv[0].size() != real_train.samples().front().uv[0].size() ||
            extra.samples().front().pose_local_m.size() !=

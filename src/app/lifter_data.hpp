@@ -29,14 +29,21 @@ namespace ego3dpose::app {
 // `batch`), calling `fn` for each sample with its estimate; progress on stderr. Returns the
 // number of samples that could not be read (logged and skipped). For a temporal lifter each
 // sequence's frames go through in order, its history started afresh where a sequence starts
-// (sample ids "…/frame_N").
+// (sample ids "…/frame_N"). `context_of` (optional): what the lifter is told of each sample
+// besides its images (model::LifterContext).
 size_t for_each_estimate(
     model::PoseEstimator& estimator, const SampleSource& source, int batch,
-    const std::function<void(const StereoSample&, const model::PoseEstimate&)>& fn);
+    const std::function<void(const StereoSample&, const model::PoseEstimate&)>& fn,
+    const std::function<model::LifterContext(const StereoSample&)>& context_of = {});
 
 // One frame's keypoints: the estimate's sub-pixel 2D joints and peak values with the sample's
 // ground truth. Throws std::invalid_argument when either lacks them.
 KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEstimate& estimate);
+
+// Down in the left camera's frame for the samples of a keypoint file written before such files
+// kept it, from their frames' JSON (ids are "<sequence folder>/frame_N"; the frame's camera
+// poses). Returns how many samples it filled; throws data::DatasetError naming a missing file.
+size_t fill_down_from_frames(KeypointSet& set);
 
 // Stage 1's keypoints of every `every`-th frame of `source` (consecutive frames of a sequence
 // are nearly the same pose, so a subsample keeps most of the variety at a fraction of the time).

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string_view>
@@ -46,8 +47,13 @@ void write_keypoint_file(const std::string& path, const std::vector<KeypointSamp
   nlohmann::json header = {{"image_size", image_size}, {"heatmaps", l.heatmaps},
                            {"joints", l.joints},       {"limbs", l.limbs},
                            {"count", samples.size()},  {"mirror_averaged", mirror_averaged}};
+  // "down" is stored for every sample when any has it (NaN where one does not); files written
+  // before it existed have no such key.
+  const bool with_down = std::any_of(samples.begin(), samples.end(),
+                                     [](const KeypointSample& s) { return !s.down_left.empty(); });
+  header["down_left"] = with_down;
   std::vector<float> data;
-  data.reserve(samples.size() * l.floats());
+  data.reserve(samples.size() * (l.floats() + (with_down ? 3 : 0)));
   for (size_t i = 0; i < samples.size(); ++i) {
     const KeypointSample& s = samples[i];
     if (!consistent(s, l)) {
@@ -65,6 +71,16 @@ void write_keypoint_file(const std::string& path, const std::vector<KeypointSamp
     }
     data.insert(data.end(), s.pose_local_m.begin(), s.pose_local_m.end());
     data.insert(data.end(), s.limb_directions.begin(), s.limb_directions.end());
+    if (!with_down) continue;
+    if (s.down_left.empty()) {
+      data.insert(data.end(), 3, std::numeric_limits<float>::quiet_NaN());
+    } else if (s.down_left.size() == 3) {
+      data.insert(data.end(), s.down_left.begin(), s.down_left.end());
+    } else {
+      throw std::invalid_argument(path + ": sample " + std::to_string(i) + " ('" + s.id +
+                                  "') has " + std::to_string(s.down_left.size()) +
+                                  " down values, not 3");
+    }
   }
   std::string contents = std::string(kMagic) + "\n" + header.dump() + "\n";
   const size_t offset = contents.size();
@@ -86,6 +102,7 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size, bool* m
   nlohmann::json header;
   Layout l;
   size_t count = 0;
+  bool with_down = false;
   try {
     header = nlohmann::json::parse(header_line);
     l.heatmaps = header.at("heatmaps").get<size_t>();
@@ -98,6 +115,7 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size, bool* m
       *mirror_averaged = header.contains("mirror_averaged") &&
                          header.at("mirror_averaged") == nlohmann::json(true);
     }
+    with_down = header.contains("down_left") && header.at("down_left") == nlohmann::json(true);
     if (count > 0 &&
         (header.at("ids").size() != count || header.at("categories").size() != count)) {
       throw std::runtime_error("ids/categories do not match count");
@@ -105,7 +123,8 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size, bool* m
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": bad keypoint file header: " + e.what());
   }
-  std::vector<float> data(count * l.floats());
+  const size_t per_sample = l.floats() + (with_down ? 3 : 0);
+  std::vector<float> data(count * per_sample);
   in.read(reinterpret_cast<char*>(data.data()),
           static_cast<std::streamsize>(data.size() * sizeof(float)));
   if (static_cast<size_t>(in.gcount()) != data.size() * sizeof(float)) {
@@ -137,6 +156,14 @@ KeypointSet read_keypoint_file(const std::string& path, int* image_size, bool* m
     }
     take(s.pose_local_m, 3 * l.joints);
     take(s.limb_directions, 3 * l.limbs);
+    if (!with_down) continue;
+    take(s.down_left, 3);
+    if (std::isnan(s.down_left[0])) {
+      s.down_left.clear();
+    } else if (!(std::abs(Eigen::Map<const Eigen::Vector3f>(s.down_left.data()).norm() - 1.0F) <
+                 1e-3F)) {
+      throw std::runtime_error(path + ": sample '" + s.id + "' has a down vector that is not unit");
+    }
   }
   return KeypointSet(std::move(samples));
 }

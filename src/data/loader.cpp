@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include <ego3dpose/core/gravity.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/core/skeleton.hpp>
@@ -178,6 +179,10 @@ StereoSample sample_from_frame(const FrameRecord& rec, const std::array<cv::Mat,
   const std::vector<Eigen::Vector3d> local = pelvis_relative(rec, pts3d[0], ref.json_path);
   sample.pose_local_m = flatten(local);
   sample.limb_directions = targets::limb_orientations(skeleton, local);
+  if (rec.has_camera_poses) {
+    const Eigen::Vector3f down = down_in_camera(rec.T_world_from_cam[0].rotation());
+    sample.down_left.assign(down.data(), down.data() + 3);
+  }
   // The UnrealEgo id where there is one (ours record it; real UnrealEgo has it as the folder
   // above the motion), else our motion name.
   sample.category = !rec.unrealego_category.empty() ? rec.unrealego_category

@@ -186,15 +186,18 @@ FrameRecord frame_from_json(const json& j, const std::string& source) {
     f.T_world_from_device = read_pose(j["device"].value("T_world_from_device", json()),
                                       "device.T_world_from_device", source);
   }
+  int camera_poses = 0;
   for (int v = 0; v < 2; ++v) {
     if (j.contains(kViewNames[v])) {
       const json& cam = j[kViewNames[v]];
       if (cam.is_object() && cam.contains("T_world_from_cam")) {
         f.T_world_from_cam[static_cast<size_t>(v)] = read_pose(
             cam["T_world_from_cam"], std::string(kViewNames[v]) + ".T_world_from_cam", source);
+        ++camera_poses;
       }
     }
   }
+  f.has_camera_poses = camera_poses == 2;
   for (const auto& [name, e] : j["joints"].items()) {
     if (!e.is_object()) throw DatasetError(source + ": joints." + name + " is not an object");
     JointRecord r;

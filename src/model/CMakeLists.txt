@@ -1,14 +1,14 @@
 # src/model uses libtorch and core only (no OpenCV), so it also builds against a CUDA libtorch.
 # Three libraries:
-# - model_format: the torch-free model config and checkpoint container, built in every build,
-#   the sanitizer and fuzz builds included;
+# - model_format: the torch-free model config, the lifter's context row and the checkpoint
+#   container, built in every build, the sanitizer and fuzz builds included;
 # - model: what serving needs (the networks, checkpoints, the estimator, the lifter);
 # - model_train: what the tools add (training, losses, the optimiser, the benchmark).
 # The last two are left out of the sanitizer builds unless EGO3DPOSE_SANITIZE_TORCH (Debian's
 # libtorch is not built with sanitizers), and that build makes only the daemon's, so the split
 # keeps training code out of the daemon and out of the sanitizer build's compile time.
 set(model_format_sources ${CMAKE_CURRENT_SOURCE_DIR}/model_config.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp)
+    ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_format.cpp ${CMAKE_CURRENT_SOURCE_DIR}/lifter_context.cpp)
 ego3dpose_module(model_format
   SOURCES ${model_format_sources}
   PUBLIC_DEPS ego3dpose::core

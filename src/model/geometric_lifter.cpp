@@ -94,7 +94,7 @@ GeometricLifterImpl::GeometricLifterImpl(const LifterConfig& cfg, int64_t heatma
   right_origin = register_buffer("right_origin", torch::zeros({3}));
   pose_mean = register_buffer("pose_mean", torch::zeros({3 * joints}));
   pose_std = register_buffer("pose_std", torch::ones({3 * joints}));
-  const int64_t in = lifter_features_per_joint() * heatmaps * window();
+  const int64_t in = lifter_features_per_joint() * heatmaps * window() + context_features();
   for (int k = 0; k < std::max(1, config.members); ++k) {
     members.emplace_back(in, config, 3 * joints);
     if (k > 0) {
@@ -169,18 +169,32 @@ torch::Tensor GeometricLifterImpl::rays(const torch::Tensor& uv) const {
 }
 
 torch::Tensor GeometricLifterImpl::features(const torch::Tensor& uv,
-                                            const torch::Tensor& confidence) const {
+                                            const torch::Tensor& confidence,
+                                            const torch::Tensor& context) const {
+  torch::Tensor keypoints;
   if (uv.dim() == 5) {  // windows (B, T, 2, NH, 2): each frame's features, current frame first
     const int64_t b = uv.size(0), t = uv.size(1);
     if (t != window()) {
       throw std::invalid_argument("lifter: windows of " + std::to_string(t) +
                                   " frames, the model reads " + std::to_string(window()));
     }
-    return frame_features(uv.flatten(0, 1), confidence.flatten(0, 1)).view({b, -1});
+    keypoints = frame_features(uv.flatten(0, 1), confidence.flatten(0, 1)).view({b, -1});
+  } else {
+    const torch::Tensor one = frame_features(uv, confidence);
+    // A single frame for a temporal lifter: a still history, as where a stream starts.
+    keypoints = window() == 1 ? one : one.repeat({1, window()});
   }
-  const torch::Tensor one = frame_features(uv, confidence);
-  // A single frame for a temporal lifter: a still history, as where a stream starts.
-  return window() == 1 ? one : one.repeat({1, window()});
+  const int64_t c = context_features();
+  if (c == 0) return keypoints;
+  if (!context.defined()) {  // nothing known: every value and flag 0
+    return torch::cat({keypoints, torch::zeros({keypoints.size(0), c}, keypoints.options())}, 1);
+  }
+  if (context.dim() != 2 || context.size(0) != keypoints.size(0) || context.size(1) != c) {
+    throw std::invalid_argument("lifter: a context of shape " + c10::str(context.sizes()) +
+                                ", the model reads (" + std::to_string(keypoints.size(0)) + ", " +
+                                std::to_string(c) + ")");
+  }
+  return torch::cat({keypoints, context.to(keypoints.options())}, 1);
 }
 
 torch::Tensor GeometricLifterImpl::frame_features(const torch::Tensor& uv,
@@ -193,14 +207,15 @@ torch::Tensor GeometricLifterImpl::frame_features(const torch::Tensor& uv,
 }
 
 torch::Tensor GeometricLifterImpl::forward_standardised(const torch::Tensor& uv,
-                                                        const torch::Tensor& confidence) {
-  const std::vector<torch::Tensor> each = forward_members_standardised(uv, confidence);
+                                                        const torch::Tensor& confidence,
+                                                        const torch::Tensor& context) {
+  const std::vector<torch::Tensor> each = forward_members_standardised(uv, confidence, context);
   return each.size() == 1 ? each.front() : torch::stack(each).mean(0);
 }
 
 std::vector<torch::Tensor> GeometricLifterImpl::forward_members_standardised(
-    const torch::Tensor& uv, const torch::Tensor& confidence) {
-  const torch::Tensor x = features(uv, confidence);
+    const torch::Tensor& uv, const torch::Tensor& confidence, const torch::Tensor& context) {
+  const torch::Tensor x = features(uv, confidence, context);
   std::vector<torch::Tensor> out;
   for (LifterMlp& member : members)
     out.push_back(member->forward(x, is_training()));
@@ -216,9 +231,9 @@ torch::Tensor GeometricLifterImpl::pose_m(const torch::Tensor& standardised) con
   return (standardised * pose_std + pose_mean).view({standardised.size(0), num_joints, 3});
 }
 
-torch::Tensor GeometricLifterImpl::forward(const torch::Tensor& uv,
-                                           const torch::Tensor& confidence) {
-  return pose_m(forward_standardised(uv, confidence));
+torch::Tensor GeometricLifterImpl::forward(const torch::Tensor& uv, const torch::Tensor& confidence,
+                                           const torch::Tensor& context) {
+  return pose_m(forward_standardised(uv, confidence, context));
 }
 
 void GeometricLifterImpl::set_geometry(const LifterGeometry& geometry) {

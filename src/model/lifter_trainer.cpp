@@ -53,6 +53,16 @@ void LifterTrainerConfig::load(ConfigReader& r) {
   r.get("resume", resume);
   r.get("statistics_samples", statistics_samples);
   r.check(statistics_samples >= 2, "statistics_samples", "must be at least 2");
+  r.get("gravity_dropout", gravity_dropout);
+  r.check(gravity_dropout >= 0.0 && gravity_dropout <= 1.0, "gravity_dropout", "must be in [0, 1]");
+  r.get("height_dropout", height_dropout);
+  r.check(height_dropout >= 0.0 && height_dropout <= 1.0, "height_dropout", "must be in [0, 1]");
+  r.get("tilt_error_deg", context.tilt_error_deg);
+  r.check(context.tilt_error_deg >= 0.0 && context.tilt_error_deg <= 45.0, "tilt_error_deg",
+          "must be in [0, 45] degrees");
+  r.get("height_error_m", context.height_error_m);
+  r.check(context.height_error_m >= 0.0 && context.height_error_m <= 0.5, "height_error_m",
+          "must be in [0, 0.5] m");
 }
 
 std::string LifterTrainerConfig::to_json() const {
@@ -68,7 +78,11 @@ std::string LifterTrainerConfig::to_json() const {
                         {"seed", seed},
                         {"threads", threads},
                         {"resume", resume},
-                        {"statistics_samples", statistics_samples}}
+                        {"statistics_samples", statistics_samples},
+                        {"gravity_dropout", gravity_dropout},
+                        {"height_dropout", height_dropout},
+                        {"tilt_error_deg", context.tilt_error_deg},
+                        {"height_error_m", context.height_error_m}}
       .dump(2);
 }
 
@@ -78,13 +92,24 @@ struct KeypointBatch {
   torch::Tensor uv;          // (B, 2, NH, 2), or windows (B, T, 2, NH, 2)
   torch::Tensor confidence;  // (B, 2, NH), or (B, T, 2, NH)
   torch::Tensor pose_m;      // (B, J, 3): each window's current frame
+  torch::Tensor context;     // (B, lifter_context_features), undefined for a lifter without
+};
+
+// What a window's lifter is told besides its keypoints: `context` as asked, each part dropped
+// with its share (training), of the model's parts.
+struct ContextDraw {
+  const LifterConfig* lifter = nullptr;
+  LifterContextOptions options;
+  double gravity_dropout = 0.0;
+  double height_dropout = 0.0;
+  std::mt19937_64* rng = nullptr;
 };
 
 // `samples`: whole windows of `window` frames each, current frame first.
 KeypointBatch to_batch(const std::vector<const KeypointSample*>& samples, size_t window, int64_t nh,
-                       int64_t nj) {
+                       int64_t nj, const ContextDraw& draw) {
   const auto b = static_cast<int64_t>(samples.size() / window);
-  std::vector<float> uv, conf, pose;
+  std::vector<float> uv, conf, pose, context;
   uv.reserve(samples.size() * static_cast<size_t>(4 * nh));
   conf.reserve(samples.size() * static_cast<size_t>(2 * nh));
   pose.reserve(static_cast<size_t>(b * 3 * nj));
@@ -106,8 +131,21 @@ KeypointBatch to_batch(const std::vector<const KeypointSample*>& samples, size_t
                                               s->id, s->pose_local_m.size(), 3 * nj));
     }
     pose.insert(pose.end(), s->pose_local_m.begin(), s->pose_local_m.end());
+    if (draw.lifter == nullptr || lifter_context_features(*draw.lifter) == 0) continue;
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    LifterContextOptions options = draw.options;
+    options.gravity =
+        options.gravity && draw.lifter->gravity_input && u(*draw.rng) >= draw.gravity_dropout;
+    options.height =
+        options.height && draw.lifter->height_input && u(*draw.rng) >= draw.height_dropout;
+    const std::vector<float> row = lifter_context_row(
+        *draw.lifter, lifter_context_from_truth(s->down_left, s->pose_local_m, options, *draw.rng));
+    context.insert(context.end(), row.begin(), row.end());
   }
   KeypointBatch batch;
+  if (!context.empty()) {
+    batch.context = torch::tensor(context).view({-1, lifter_context_features(*draw.lifter)});
+  }
   const auto t = static_cast<int64_t>(window);
   batch.uv =
       t == 1 ? torch::tensor(uv).view({b, 2, nh, 2}) : torch::tensor(uv).view({b, t, 2, nh, 2});
@@ -131,9 +169,11 @@ torch::Tensor mpjpe_m(const torch::Tensor& pred, const torch::Tensor& gt) {
 // Each sample's per-joint errors (N×J, mm) of the lifter in eval mode; a temporal lifter reads
 // each sample's window of the samples before it (history_windows).
 std::vector<float> joint_errors_mm(GeometricLifter& lifter, const KeypointSource& source,
-                                   int64_t nh, int64_t nj) {
+                                   int64_t nh, int64_t nj, const LifterContextOptions& context) {
   lifter->eval();
   torch::NoGradGuard no_grad;
+  std::mt19937_64 rng(20270);  // the same errors every time: validations compare
+  ContextDraw draw{&lifter->config, context, 0.0, 0.0, &rng};
   const auto window = static_cast<size_t>(lifter->window());
   const std::vector<size_t> windows = history_windows(source, lifter->config.history);
   std::vector<float> out;
@@ -142,16 +182,18 @@ std::vector<float> joint_errors_mm(GeometricLifter& lifter, const KeypointSource
     std::vector<const KeypointSample*> samples;
     for (size_t i = first; i < std::min(source.size(), first + kBatch); ++i)
       append_window(source, windows, window, i, samples);
-    const KeypointBatch b = to_batch(samples, window, nh, nj);
+    const KeypointBatch b = to_batch(samples, window, nh, nj, draw);
     const torch::Tensor err =
-        ((lifter->forward(b.uv, b.confidence) - b.pose_m).norm(2, 2) * 1000.0).contiguous();
+        ((lifter->forward(b.uv, b.confidence, b.context) - b.pose_m).norm(2, 2) * 1000.0)
+            .contiguous();
     out.insert(out.end(), err.data_ptr<float>(), err.data_ptr<float>() + err.numel());
   }
   return out;
 }
 
-double evaluate(GeometricLifter& lifter, const KeypointSource& source, int64_t nh, int64_t nj) {
-  const std::vector<float> errors = joint_errors_mm(lifter, source, nh, nj);
+double evaluate(GeometricLifter& lifter, const KeypointSource& source, int64_t nh, int64_t nj,
+                const LifterContextOptions& context = {}) {
+  const std::vector<float> errors = joint_errors_mm(lifter, source, nh, nj, context);
   double sum = 0.0;
   for (float e : errors)
     sum += static_cast<double>(e);
@@ -175,21 +217,25 @@ std::string format_duration(double seconds) {
 
 }  // namespace
 
-double lifter_mpjpe_mm(const std::string& checkpoint, const KeypointSource& samples, int threads) {
+double lifter_mpjpe_mm(const std::string& checkpoint, const KeypointSource& samples, int threads,
+                       const LifterContextOptions& context) {
   torch::set_num_threads(threads);
   CheckpointInfo info;
   Ego3DPoseNet net = load_model(checkpoint, &info);
   if (!net->lifter) throw CheckpointError(checkpoint + ": the model has no geometric lifter");
-  return evaluate(net->lifter, samples, info.model.num_heatmaps(), info.model.num_joints());
+  return evaluate(net->lifter, samples, info.model.num_heatmaps(), info.model.num_joints(),
+                  context);
 }
 
 std::vector<float> lifter_joint_errors_mm(const std::string& checkpoint,
-                                          const KeypointSource& samples, int threads) {
+                                          const KeypointSource& samples, int threads,
+                                          const LifterContextOptions& context) {
   torch::set_num_threads(threads);
   CheckpointInfo info;
   Ego3DPoseNet net = load_model(checkpoint, &info);
   if (!net->lifter) throw CheckpointError(checkpoint + ": the model has no geometric lifter");
-  return joint_errors_mm(net->lifter, samples, info.model.num_heatmaps(), info.model.num_joints());
+  return joint_errors_mm(net->lifter, samples, info.model.num_heatmaps(), info.model.num_joints(),
+                         context);
 }
 
 LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelConfig& model,
@@ -300,17 +346,43 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
       want_real
           ? static_cast<size_t>(std::lround(config.real_fraction * static_cast<double>(batch)))
           : 0;
+  // Everything the model reads, with the configured errors; nothing dropped.
+  LifterContextOptions told = config.context;
+  told.gravity = model.lifter.gravity_input;
+  told.height = model.lifter.height_input;
+  const bool with_context = lifter_context_features(model.lifter) > 0;
+  // Validation MPJPE: a lifter with a context is chosen on the mean of its scores with
+  // everything and with nothing (it must serve both); `line` gets both, `record` their keys.
+  auto validate = [&](std::string& line, nlohmann::json& record) {
+    const double camera_mm = evaluate(lifter, *inputs.validation, nh, nj);
+    if (!with_context) {
+      line = fmt::format("validation MPJPE {:.2f} mm", camera_mm);
+      record["validation_mpjpe_mm"] = camera_mm;
+      return camera_mm;
+    }
+    const double told_mm = evaluate(lifter, *inputs.validation, nh, nj, told);
+    const double mean_mm = 0.5 * (camera_mm + told_mm);
+    line = fmt::format("validation MPJPE {:.2f} mm (camera only {:.2f}, with {} {:.2f})", mean_mm,
+                       camera_mm,
+                       told.height && told.gravity ? "gravity and height"
+                       : told.gravity              ? "gravity"
+                                                   : "height",
+                       told_mm);
+    record["validation_mpjpe_mm"] = mean_mm;
+    record["validation_camera_only_mm"] = camera_mm;
+    record["validation_with_context_mm"] = told_mm;
+    return mean_mm;
+  };
   if (inputs.validation != nullptr && inputs.validation->size() > 0) {
     // Where training starts (the mean pose, for a new lifter): the curve's first point.
-    const double mm = evaluate(lifter, *inputs.validation, nh, nj);
-    log->info("lifter step {}: validation MPJPE {:.2f} mm", start_step, mm);
-    loss_log << nlohmann::json{{"stage", "lifter"},
-                               {"step", start_step},
-                               {"elapsed_s", 0.0},
-                               {"validation_mpjpe_mm", mm}}
-                    .dump()
-             << "\n";
+    std::string line;
+    nlohmann::json record{{"stage", "lifter"}, {"step", start_step}, {"elapsed_s", 0.0}};
+    validate(line, record);
+    log->info("lifter step {}: {}", start_step, line);
+    loss_log << record.dump() << "\n";
   }
+  const ContextDraw training_draw{&lifter->config, told, config.gravity_dropout,
+                                  config.height_dropout, &rng};
   const auto t0 = std::chrono::steady_clock::now();
   double window_loss = 0.0;
   int window_steps = 0;
@@ -327,12 +399,13 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
     for (size_t i = 0; i < n_real; ++i)
       append_window(*inputs.real_train, real_windows, window, rng() % inputs.real_train->size(),
                     samples);
-    const KeypointBatch b = to_batch(samples, window, nh, nj);
+    const KeypointBatch b = to_batch(samples, window, nh, nj, training_draw);
     lifter->train();
     // Each member learns on its own (the mean of their losses): an ensemble of independent
     // estimates, not one wider network.
     torch::Tensor loss;
-    for (const torch::Tensor& member : lifter->forward_members_standardised(b.uv, b.confidence)) {
+    for (const torch::Tensor& member :
+         lifter->forward_members_standardised(b.uv, b.confidence, b.context)) {
       const torch::Tensor l = mpjpe_m(lifter->pose_m(member), b.pose_m);
       loss = loss.defined() ? loss + l : l;
     }
@@ -371,15 +444,11 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
     }
     if (done % config.validate_every == 0 || done == config.steps) {
       if (inputs.validation != nullptr && inputs.validation->size() > 0) {
-        const double mm = evaluate(lifter, *inputs.validation, nh, nj);
-        log->info("lifter step {}: validation MPJPE {:.2f} mm{}", done, mm,
-                  mm < best_mm ? " (best)" : "");
-        loss_log << nlohmann::json{{"stage", "lifter"},
-                                   {"step", done},
-                                   {"elapsed_s", elapsed},
-                                   {"validation_mpjpe_mm", mm}}
-                        .dump()
-                 << "\n";
+        std::string line;
+        nlohmann::json record{{"stage", "lifter"}, {"step", done}, {"elapsed_s", elapsed}};
+        const double mm = validate(line, record);
+        log->info("lifter step {}: {}{}", done, line, mm < best_mm ? " (best)" : "");
+        loss_log << record.dump() << "\n";
         loss_log.flush();
         if (mm < best_mm) {
           best_mm = mm;

@@ -225,6 +225,8 @@ void ModelConfig::load(ConfigReader& reader) {
   g.get("history_interval_s", lifter.history_interval_s);
   g.check(lifter.history_interval_s > 0.0 && lifter.history_interval_s <= 10.0,
           "history_interval_s", "must be in (0, 10] seconds");
+  g.get("gravity_input", lifter.gravity_input);
+  g.get("height_input", lifter.height_input);
   g.check(!lifter.mirror_average || variant_parts(variant).joint_heatmaps, "mirror_average",
           "averages joint heatmaps; variant '" + to_string(variant) + "' has none");
   g.check(
@@ -297,11 +299,18 @@ std::string ModelConfig::to_json() const {
                       {"matcher_latent", autoencoder.matcher_latent},
                       {"matcher_mlp", autoencoder.matcher_mlp},
                       {"pose_hidden", autoencoder.pose_hidden}};
-  j["lifter"] = {{"enabled", lifter.enabled},   {"hidden", lifter.hidden},
-                 {"blocks", lifter.blocks},     {"dropout", lifter.dropout},
-                 {"members", lifter.members},   {"peak_window", lifter.peak_window},
-                 {"ray_grid", lifter.ray_grid}, {"mirror_average", lifter.mirror_average},
-                 {"history", lifter.history},   {"history_interval_s", lifter.history_interval_s}};
+  j["lifter"] = {{"enabled", lifter.enabled},
+                 {"hidden", lifter.hidden},
+                 {"blocks", lifter.blocks},
+                 {"dropout", lifter.dropout},
+                 {"members", lifter.members},
+                 {"peak_window", lifter.peak_window},
+                 {"ray_grid", lifter.ray_grid},
+                 {"mirror_average", lifter.mirror_average},
+                 {"history", lifter.history},
+                 {"history_interval_s", lifter.history_interval_s},
+                 {"gravity_input", lifter.gravity_input},
+                 {"height_input", lifter.height_input}};
   j["normalisation"] = {{"image_mean", normalisation.image_mean},
                         {"image_std", normalisation.image_std},
                         {"pose_unit_m", normalisation.pose_unit_m}};
@@ -436,7 +445,9 @@ double forward_macs(const ModelConfig& c, bool reconstruct) {
   if (c.lifter.enabled) {
     const double hidden = c.lifter.hidden;
     return m + c.lifter.members *
-                   (lifter_features_per_joint() * nh * (1.0 + c.lifter.history) * hidden +
+                   ((lifter_features_per_joint() * nh * (1.0 + c.lifter.history) +
+                     lifter_context_features(c.lifter)) *
+                        hidden +
                     2.0 * c.lifter.blocks * hidden * hidden + hidden * 3 * c.num_joints());
   }
   double pose_in = 0;

@@ -692,7 +692,8 @@ torch::Tensor mirror_pose(const torch::Tensor& pose, const std::vector<int64_t>&
 }
 
 torch::Tensor Ego3DPoseNetImpl::mirror_averaged_lift(const torch::Tensor& uv,
-                                                     const torch::Tensor& confidence) {
+                                                     const torch::Tensor& confidence,
+                                                     const torch::Tensor& context) {
   if (mirrored_joints.empty()) {
     throw std::logic_error("mirror_averaged_lift: call set_mirror_average(true) first");
   }
@@ -704,16 +705,30 @@ torch::Tensor Ego3DPoseNetImpl::mirror_averaged_lift(const torch::Tensor& uv,
   mirrored_uv = mirrored_uv.view(uv.sizes());
   mirrored_confidence = mirrored_confidence.view(confidence.sizes());
   const int64_t b = uv.size(0);
-  const torch::Tensor poses = lifter->forward(torch::cat({uv, mirrored_uv}, 0),
-                                              torch::cat({confidence, mirrored_confidence}, 0));
+  torch::Tensor both_contexts;
+  if (context.defined()) {
+    torch::Tensor mirrored_context = context.clone();
+    if (config.lifter.gravity_input) {  // down comes first (lifter_context_row)
+      const torch::Tensor n =
+          (lifter->right_origin / lifter->right_origin.norm().clamp_min(1e-9)).to(context.dtype());
+      const torch::Tensor down = context.narrow(1, 0, 3);
+      mirrored_context.narrow(1, 0, 3).copy_(down - 2.0 * (down * n).sum(-1, true) * n);
+    }
+    both_contexts = torch::cat({context, mirrored_context}, 0);
+  }
+  const torch::Tensor poses =
+      lifter->forward(torch::cat({uv, mirrored_uv}, 0),
+                      torch::cat({confidence, mirrored_confidence}, 0), both_contexts);
   const torch::Tensor back =
       mirror_pose(poses.narrow(0, b, b), mirrored_joints, lifter->right_origin);
   return 0.5 * (poses.narrow(0, 0, b) + back);
 }
 
-torch::Tensor Ego3DPoseNetImpl::lift(const torch::Tensor& uv, const torch::Tensor& confidence) {
-  const torch::Tensor pose = config.lifter.mirror_average ? mirror_averaged_lift(uv, confidence)
-                                                          : lifter->forward(uv, confidence);
+torch::Tensor Ego3DPoseNetImpl::lift(const torch::Tensor& uv, const torch::Tensor& confidence,
+                                     const torch::Tensor& context) {
+  const torch::Tensor pose = config.lifter.mirror_average
+                                 ? mirror_averaged_lift(uv, confidence, context)
+                                 : lifter->forward(uv, confidence, context);
   return pose / config.normalisation.pose_unit_m;
 }
 

@@ -73,7 +73,7 @@ struct PoseEstimator::Impl {
   // A temporal lifter's pose for the batch's keypoints, each pair after the history and the
   // pairs before it in the batch; `capture_ns` (may be null): the pairs' capture times.
   torch::Tensor lift_with_history(const torch::Tensor& uv, const torch::Tensor& confidence,
-                                  const int64_t* capture_ns) {
+                                  const int64_t* capture_ns, const torch::Tensor& context) {
     const int h = history();
     const auto interval =
         static_cast<int64_t>(std::llround(info.model.lifter.history_interval_s * 1e9));
@@ -114,7 +114,23 @@ struct PoseEstimator::Impl {
       window_uv.push_back(torch::stack(frames_uv));
       window_confidence.push_back(torch::stack(frames_confidence));
     }
-    return net->lift(torch::stack(window_uv), torch::stack(window_confidence));
+    return net->lift(torch::stack(window_uv), torch::stack(window_confidence), context);
+  }
+
+  // The batch's context rows (B, lifter_context_features) on the device; undefined when the
+  // model reads none.
+  torch::Tensor context_tensor(const LifterContext* contexts, int batch) const {
+    const LifterConfig& lifter = info.model.lifter;
+    const int c = lifter_context_features(lifter);
+    if (!net->lifter || c == 0) return {};
+    std::vector<float> rows;
+    rows.reserve(static_cast<size_t>(batch * c));
+    for (int b = 0; b < batch; ++b) {
+      const std::vector<float> row =
+          lifter_context_row(lifter, contexts != nullptr ? contexts[b] : LifterContext{});
+      rows.insert(rows.end(), row.begin(), row.end());
+    }
+    return torch::tensor(rows).view({batch, c}).to(device);
   }
 
   void reset() {
@@ -124,7 +140,8 @@ struct PoseEstimator::Impl {
   }
 
   std::vector<PoseEstimate> run(const float* data, int batch, bool with_heatmaps,
-                                const int64_t* capture_ns = nullptr) {
+                                const int64_t* capture_ns = nullptr,
+                                const LifterContext* contexts = nullptr) {
     c10::InferenceMode inference;
     const int64_t s = info.model.image_size;
     // from_blob does not copy; the tensor is used only inside this call, while `data` lives.
@@ -135,13 +152,17 @@ struct PoseEstimator::Impl {
     torch::Tensor left = pairs.select(1, 0).to(device).contiguous(format);
     torch::Tensor right = pairs.select(1, 1).to(device).contiguous(format);
     Ego3DPoseOutput out;
-    if (history() > 0) {
+    const torch::Tensor context = context_tensor(contexts, batch);
+    if (history() > 0 || context.defined()) {
       // Stage 1 as forward() runs it; the lifter then reads the history instead of forward()'s
-      // still one.
+      // still one, and the context forward() does not know.
       net->stage1(left, right, out.joint_heatmaps, out.pe_heatmaps);
       heatmap_keypoints(out.joint_heatmaps, s, info.model.lifter.peak_window, out.keypoints_uv,
                         out.keypoint_confidence);
-      out.stage2.pose = lift_with_history(out.keypoints_uv, out.keypoint_confidence, capture_ns);
+      out.stage2.pose =
+          history() > 0
+              ? lift_with_history(out.keypoints_uv, out.keypoint_confidence, capture_ns, context)
+              : net->lift(out.keypoints_uv, out.keypoint_confidence, context);
     } else {
       out = net->forward(left, right, /*reconstruct=*/false);
     }
@@ -308,18 +329,34 @@ size_t PoseEstimator::floats_per_pair() const {
 }
 
 PoseEstimate PoseEstimator::estimate(const float* stereo_chw, bool with_heatmaps,
-                                     std::optional<int64_t> capture_ns) {
-  return impl_->run(stereo_chw, 1, with_heatmaps, capture_ns ? &*capture_ns : nullptr).front();
+                                     std::optional<int64_t> capture_ns,
+                                     const LifterContext& context) {
+  return impl_->run(stereo_chw, 1, with_heatmaps, capture_ns ? &*capture_ns : nullptr, &context)
+      .front();
+}
+
+bool PoseEstimator::reads_gravity() const {
+  return impl_->net->lifter && impl_->info.model.lifter.gravity_input;
+}
+bool PoseEstimator::reads_height() const {
+  return impl_->net->lifter && impl_->info.model.lifter.height_input;
 }
 
 void PoseEstimator::reset_history() {
   impl_->reset();
 }
 
-std::vector<PoseEstimate> PoseEstimator::estimate_batch(const float* stereo_chw, int batch,
-                                                        bool with_heatmaps) {
+std::vector<PoseEstimate> PoseEstimator::estimate_batch(
+    const float* stereo_chw, int batch, bool with_heatmaps,
+    const std::vector<LifterContext>& contexts) {
   if (batch < 1) throw std::invalid_argument("PoseEstimator::estimate_batch: batch must be ≥ 1");
-  return impl_->run(stereo_chw, batch, with_heatmaps);
+  if (!contexts.empty() && contexts.size() != static_cast<size_t>(batch)) {
+    throw std::invalid_argument(
+        "PoseEstimator::estimate_batch: " + std::to_string(contexts.size()) + " contexts for " +
+        std::to_string(batch) + " pairs");
+  }
+  return impl_->run(stereo_chw, batch, with_heatmaps, nullptr,
+                    contexts.empty() ? nullptr : contexts.data());
 }
 
 }  // namespace ego3dpose::model

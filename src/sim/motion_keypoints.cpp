@@ -2,6 +2,7 @@
 #include <random>
 #include <stdexcept>
 
+#include <ego3dpose/core/gravity.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/core/targets.hpp>
 #include <ego3dpose/sim/motion_keypoints.hpp>
@@ -91,12 +92,16 @@ std::vector<KeypointSample> MotionKeypointStream::samples_of(const Sequence& seq
     const std::vector<Capsule> capsules = body_capsules(seq.subject, pose);
     const Eigen::Isometry3d T_world_from_device = world_from_head(pose) * seq.T_head_from_device;
     std::array<ViewGroundTruth, 2> views;
+    Eigen::Matrix3d R_world_from_left = Eigen::Matrix3d::Identity();
     for (size_t eye = 0; eye < 2; ++eye) {
       const Eigen::Isometry3d T_world_from_cam =
           T_world_from_device * (eye == 0 ? rig.T_device_from_left : rig.T_device_from_right);
       views[eye] = compute_ground_truth(*cameras_[eye], T_world_from_cam, pose, capsules);
+      if (eye == 0) R_world_from_left = T_world_from_cam.rotation();
     }
     KeypointSample s = keypoint_sample_from_ground_truth(views);
+    const Eigen::Vector3f down = down_in_camera(R_world_from_left);
+    s.down_left.assign(down.data(), down.data() + 3);
     s.category =
         seq.clip.unrealego_category.empty() ? seq.clip.category : seq.clip.unrealego_category;
     s.id = "motion/" + seq.relative_path() + "/frame_" + std::to_string(f);

@@ -89,9 +89,10 @@ TEST(MotionKeypoints, EqualTheGroundTruthTheDatasetLoaderReadsBack) {
   EXPECT_EQ(compared, 30U);
 }
 
-TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
-  const test::TempDir& data = dataset_dir();
-  test::TempDir dir;
+// In `dir`: an untrained tiny stage 1 (base.ckpt), keypoints as a well-trained stage 1 would give
+// them (kp/validation.kpt, kp/extra.kpt), the synth config and a lifter config; returns the
+// lifter config's path.
+std::string prepare_lifter_run(const test::TempDir& data, const test::TempDir& dir) {
   // An untrained stage 1 with tiny widths at the dataset's 256-px input.
   model::ModelConfig base = model::ModelConfig::from_preset("lite");
   base.heatmap.trunk_width = 8;
@@ -142,6 +143,24 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
       "data: {keypoints_dir: kp, keypoints_every: 2, extra_train_keypoints: [kp/extra.kpt]}\n"
       "motion: {synth_config: synth.yaml, seed: 5, first_sequence: 1000, pool_size: 1000}\n");
   std::filesystem::copy_file(data.file("synth.yaml"), dir.file("synth.yaml"));
+  return config;
+}
+
+// The records of a run's loss log (one JSON object a line) that have `key`.
+std::vector<nlohmann::json> loss_log_records(const std::string& path, const std::string& key) {
+  std::ifstream log(path);
+  std::vector<nlohmann::json> out;
+  for (std::string line; std::getline(log, line);) {
+    auto j = nlohmann::json::parse(line);
+    if (j.contains(key)) out.push_back(std::move(j));
+  }
+  return out;
+}
+
+TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
+  const test::TempDir& data = dataset_dir();
+  test::TempDir dir;
+  const std::string config = prepare_lifter_run(data, dir);
   test::run_subcommand(add_train_command, {"train", "--config", config, "--data", data.file("data"),
                                            "--out", dir.file("run")});
   // It cached the training split's keypoints (every 2nd frame) and logged its progress.
@@ -287,6 +306,64 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
     for (float v : temporal.estimate(input.data()).joints_m)
       EXPECT_TRUE(std::isfinite(v));
   }
+}
+
+TEST(LifterTraining, AGravityAndHeightLifterLearnsToServeWithAndWithoutThem) {
+  const test::TempDir& data = dataset_dir();
+  test::TempDir dir;
+  const std::string config = prepare_lifter_run(data, dir);
+  // The rendered frames know their camera poses: the keypoints cached from them keep down.
+  const KeypointSet cached = read_keypoint_file(dir.file("kp/validation.kpt"));
+  for (const KeypointSample& s : cached.samples()) {
+    ASSERT_EQ(s.down_left.size(), 3U) << s.id;
+    EXPECT_NEAR(Eigen::Map<const Eigen::Vector3f>(s.down_left.data()).norm(), 1.0F, 1e-5F);
+  }
+  test::run_subcommand(
+      add_train_command,
+      {"train", "--config", config, "--data", data.file("data"), "--out", dir.file("run"), "--set",
+       "model.lifter.gravity_input=true", "--set", "model.lifter.height_input=true"});
+  // Validation scores it told nothing and told everything, and chooses on their mean.
+  const auto validations =
+      loss_log_records(dir.file("run/loss_log.jsonl"), "validation_camera_only_mm");
+  ASSERT_EQ(validations.size(), 3U);
+  for (const auto& v : validations) {
+    EXPECT_NEAR(v["validation_mpjpe_mm"].get<double>(),
+                0.5 * (v["validation_camera_only_mm"].get<double>() +
+                       v["validation_with_context_mm"].get<double>()),
+                1e-6);
+  }
+  EXPECT_LT(validations.back()["validation_camera_only_mm"].get<double>(),
+            0.8 * validations.front()["validation_camera_only_mm"].get<double>());
+  EXPECT_LT(validations.back()["validation_with_context_mm"].get<double>(),
+            0.8 * validations.front()["validation_with_context_mm"].get<double>());
+
+  model::PoseEstimatorConfig ec;
+  ec.checkpoint = dir.file("run/model.ckpt");
+  ec.threads = 1;
+  ec.warmup_runs = 0;
+  model::PoseEstimator estimator(ec);
+  EXPECT_TRUE(estimator.reads_gravity());
+  EXPECT_TRUE(estimator.reads_height());
+  const std::vector<float> input(estimator.floats_per_pair(), 0.1F);
+  model::LifterContext told;
+  told.down_left = Eigen::Vector3f(0.0F, 0.5F, 0.5F).normalized();
+  told.height_m = 1.9F;
+  const model::PoseEstimate with = estimator.estimate(input.data(), false, std::nullopt, told);
+  const model::PoseEstimate without = estimator.estimate(input.data());
+  double difference = 0.0;
+  for (size_t k = 0; k < with.joints_m.size(); ++k) {
+    ASSERT_TRUE(std::isfinite(with.joints_m[k]));
+    difference += static_cast<double>(std::abs(with.joints_m[k] - without.joints_m[k]));
+  }
+  EXPECT_GT(difference, 1e-3);  // it reads what it is told
+  // Batches take one context per pair, or none.
+  const std::vector<float> two(2 * estimator.floats_per_pair(), 0.1F);
+  const auto batch = estimator.estimate_batch(two.data(), 2, false, {told, {}});
+  for (size_t k = 0; k < with.joints_m.size(); ++k) {
+    EXPECT_NEAR(batch[0].joints_m[k], with.joints_m[k], 1e-5);
+    EXPECT_NEAR(batch[1].joints_m[k], without.joints_m[k], 1e-5);
+  }
+  EXPECT_THROW((void)estimator.estimate_batch(two.data(), 2, false, {told}), std::invalid_argument);
 }
 
 TEST(LifterTraining, AConfigWithoutTheLifterOrDataIsRefusedNamingTheKey) {

@@ -66,6 +66,41 @@ TEST(KeypointFile, RoundTripsEverySample) {
   }
 }
 
+TEST(KeypointFile, KeepsDownWhereASampleHasItAndReadsOlderFilesWithout) {
+  test::TempDir dir;
+  std::vector<KeypointSample> samples = {make_sample(1.5F, JointViewState::kVisible),
+                                         make_sample(-2.0F, JointViewState::kOccluded),
+                                         make_sample(0.5F, JointViewState::kVisible)};
+  samples[0].down_left = {0.0F, 0.6F, 0.8F};
+  samples[2].down_left = {0.0F, 1.0F, 0.0F};
+  write_keypoint_file(dir.file("d.kpt"), samples, 256);
+  const KeypointSet read = read_keypoint_file(dir.file("d.kpt"));
+  ASSERT_EQ(read.size(), 3U);
+  EXPECT_EQ(read.at(0).down_left, samples[0].down_left);
+  EXPECT_TRUE(read.at(1).down_left.empty());  // unknown stays unknown
+  EXPECT_EQ(read.at(2).down_left, samples[2].down_left);
+  EXPECT_EQ(read.at(2).pose_local_m, samples[2].pose_local_m);
+  // Without any down the file is as before, and reads back without.
+  samples[0].down_left.clear();
+  samples[2].down_left.clear();
+  write_keypoint_file(dir.file("plain.kpt"), samples, 256);
+  const KeypointSet plain = read_keypoint_file(dir.file("plain.kpt"));
+  for (const KeypointSample& s : plain.samples())
+    EXPECT_TRUE(s.down_left.empty());
+  EXPECT_LT(std::filesystem::file_size(dir.file("plain.kpt")),
+            std::filesystem::file_size(dir.file("d.kpt")));
+  // A down that is not unit length is a broken file.
+  samples[0].down_left = {0.0F, 2.0F, 0.0F};
+  write_keypoint_file(dir.file("bad.kpt"), samples, 256);
+  try {
+    (void)read_keypoint_file(dir.file("bad.kpt"));
+    FAIL() << "a down of length 2 accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(dir.file("bad.kpt")), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not unit"), std::string::npos) << e.what();
+  }
+}
+
 TEST(KeypointFile, ATruncatedOrForeignFileIsAnErrorNamingIt) {
   test::TempDir dir;
   const std::string path = dir.file("k.kpt");

@@ -77,6 +77,7 @@ TEST(DatasetSource, MakesPreprocessedSamplesWithTargets) {
   EXPECT_NEAR(s.pose_local_m[3 * 4 + 2], 0.50 - 0.40, 1e-6);
   EXPECT_EQ(s.limb_directions.size(), 14u * 3);
   EXPECT_EQ(s.category, "024");
+  EXPECT_TRUE(s.down_left.empty());  // a real UnrealEgo file has no camera poses: down unknown
   // The joint heatmap of joint 3 (channel 2) peaks where its 1024-pixel label lands at 64×64.
   const auto& hm = s.targets[0].joint_heatmaps;
   ASSERT_EQ(hm.size(), 15u * 64 * 64);
@@ -191,6 +192,11 @@ TEST(DatasetSource, ReadsOurLayoutWithItsRigFile) {
   pelvis.pts3d[0] = Eigen::Vector3d(0.0, 0.8, 0.2);
   pelvis.pts3d[1] = Eigen::Vector3d(-0.1, 0.8, 0.2);
   r.joints["pelvis"] = pelvis;
+  // The left camera looks level along the world's x (OpenCV axes: its y is the world's −z), so
+  // down is its +y; tilted 30° down about its x axis, down leans towards its optical axis.
+  r.T_world_from_cam[0].linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  r.T_world_from_cam[0].linear() =
+      r.T_world_from_cam[0].linear() * Eigen::AngleAxisd(-M_PI / 6, Eigen::Vector3d::UnitX());
   write_frame_json((seq / "json" / "frame_0.json").string(), r);
   const cv::Mat img(256, 256, CV_8UC3, cv::Scalar(0, 0, 0));
   cv::imwrite((seq / "fisheye_final_image" / "camera_left" / "frame_0.png").string(), img);
@@ -202,6 +208,10 @@ TEST(DatasetSource, ReadsOurLayoutWithItsRigFile) {
   EXPECT_EQ(s.category, "020");
   EXPECT_NEAR(s.pose_local_m[3 * 5 + 0], 0.05, 1e-6);
   EXPECT_NEAR(s.pose_local_m[3 * 5 + 1], -0.3, 1e-6);
+  ASSERT_EQ(s.down_left.size(), 3U);
+  EXPECT_NEAR(s.down_left[0], 0.0, 1e-6);
+  EXPECT_NEAR(s.down_left[1], std::cos(M_PI / 6), 1e-6);
+  EXPECT_NEAR(s.down_left[2], std::sin(M_PI / 6), 1e-6);
   // 256-pixel labels stay as they are: joint 5's heatmap (channel 4) peaks at ⌊p / 4⌋.
   const auto& hm = s.targets[1].joint_heatmaps;
   const auto begin = hm.begin() + 4 * 64 * 64;

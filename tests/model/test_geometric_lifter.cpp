@@ -7,6 +7,7 @@
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/core/targets.hpp>
+#include <ego3dpose/model/lifter_context.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/nn/geometric_lifter.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
@@ -425,6 +426,87 @@ TEST(MirrorAverage, MirroredKeypointsAndPoseAreThoseOfTheMirroredBody) {
           .max()
           .item<double>(),
       1e-6);
+}
+
+// A lifter whose output depends on its inputs (a new one starts at the mean pose).
+void randomise_lifter_output(GeometricLifter& lifter) {
+  torch::NoGradGuard no_grad;
+  for (LifterMlp& member : lifter->members)
+    member->output->weight.normal_(0.0, 0.3);
+}
+
+// Rows of lifter_context_row for `batch` frames with different downs and heights.
+torch::Tensor context_rows(const LifterConfig& lifter, int64_t batch) {
+  std::vector<float> rows;
+  for (int64_t b = 0; b < batch; ++b) {
+    LifterContext c;
+    c.down_left = Eigen::Vector3f(0.3F * static_cast<float>(b), 1.0F, 0.5F).normalized();
+    c.height_m = 1.6F + 0.1F * static_cast<float>(b);
+    const std::vector<float> row = lifter_context_row(lifter, c);
+    rows.insert(rows.end(), row.begin(), row.end());
+  }
+  return torch::tensor(rows).view({batch, lifter_context_features(lifter)});
+}
+
+TEST(GeometricLifter, ReadsItsContextAfterTheKeypointsAndUnknownAsZeros) {
+  ModelConfig config = tiny_lifter_config();
+  config.lifter.gravity_input = true;
+  config.lifter.height_input = true;
+  Ego3DPoseNet net = seeded_lifter_net(config, 4);
+  randomise_lifter_output(net->lifter);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const int64_t nh = config.num_heatmaps();
+  const torch::Tensor uv = torch::rand({3, 2, nh, 2}) * 63.0;
+  const torch::Tensor confidence = torch::rand({3, 2, nh});
+  const torch::Tensor context = context_rows(config.lifter, 3);
+  const torch::Tensor features = net->lifter->features(uv, confidence, context);
+  const int64_t keypoint_features = lifter_features_per_joint() * nh;
+  ASSERT_EQ(features.size(1), keypoint_features + 6);
+  EXPECT_TRUE(torch::equal(features.narrow(1, keypoint_features, 6), context));
+  EXPECT_TRUE(torch::equal(net->lifter->features(uv, confidence).narrow(1, keypoint_features, 6),
+                           torch::zeros({3, 6})));
+  // What it is told changes the pose; a context of another shape is refused.
+  EXPECT_FALSE(torch::allclose(net->lifter->forward(uv, confidence, context),
+                               net->lifter->forward(uv, confidence), 1e-3, 1e-4));
+  EXPECT_THROW((void)net->lifter->forward(uv, confidence, context.narrow(1, 0, 4)),
+               std::invalid_argument);
+  // A model without a context reads the keypoints alone, as before.
+  ModelConfig plain = tiny_lifter_config();
+  EXPECT_EQ(seeded_lifter_net(plain, 4)->lifter->features(uv, confidence).size(1),
+            keypoint_features);
+}
+
+// Mirror averaging lifts the mirror image of the pair too; the mirror image's down is the
+// pair's reflected through the plane between the cameras, so mirroring the whole input (both
+// keypoints and down) mirrors the pose.
+TEST(MirrorAverage, TheMirrorImageIsLiftedWithDownReflected) {
+  ModelConfig config = tiny_lifter_config();
+  config.lifter.mirror_average = true;
+  config.lifter.gravity_input = true;
+  config.lifter.height_input = true;
+  Ego3DPoseNet net = seeded_lifter_net(config, 6);
+  randomise_lifter_output(net->lifter);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const Skeleton& skeleton = unrealego_skeleton();
+  const int64_t nh = config.num_heatmaps();
+  const torch::Tensor uv = torch::rand({3, 2, nh, 2}) * 63.0;
+  const torch::Tensor confidence = torch::rand({3, 2, nh});
+  const torch::Tensor context = context_rows(config.lifter, 3);
+  torch::Tensor mirrored_uv, mirrored_confidence;
+  mirror_keypoints(uv, confidence, mirrored_heatmap_order(skeleton), 64, mirrored_uv,
+                   mirrored_confidence);
+  // The cameras sit along x (left_from_right): the mirror plane's normal is x.
+  torch::Tensor reflected = context.clone();
+  reflected.select(1, 0).neg_();
+  const torch::Tensor pose = net->lift(uv, confidence, context);
+  const torch::Tensor of_mirror = net->lift(mirrored_uv, mirrored_confidence, reflected);
+  const torch::Tensor expected =
+      mirror_pose(pose, mirrored_joint_order(skeleton), net->lifter->right_origin);
+  EXPECT_TRUE(torch::allclose(of_mirror, expected, 1e-4, 1e-5));
+  EXPECT_FALSE(
+      torch::allclose(net->lift(mirrored_uv, mirrored_confidence, context), expected, 1e-3, 1e-4));
 }
 
 TEST(MirrorAverage, AVariantWithoutJointHeatmapsIsRefusedNamingTheKey) {

@@ -1,5 +1,8 @@
+#include <cmath>
+
 #include <gtest/gtest.h>
 
+#include <ego3dpose/core/gravity.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
 #include <ego3dpose/sim/motion_keypoints.hpp>
@@ -53,9 +56,43 @@ TEST(MotionKeypoints, EqualTheRenderersGroundTruthForTheSameFrames) {
         rendered.views[0].p_joint_in_cam[0] - rendered.views[0].p_pelvis_in_cam;
     EXPECT_NEAR(got.pose_local_m[0], head.x(), 1e-6);
     EXPECT_NEAR(got.pose_local_m[2], head.z(), 1e-6);
+    // Down in the left camera's frame is the world's −z there.
+    ASSERT_EQ(got.down_left.size(), 3U);
+    const Eigen::Vector3d down =
+        rendered.views[0].T_world_from_cam.rotation().transpose() * Eigen::Vector3d(0.0, 0.0, -1.0);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(got.down_left[static_cast<size_t>(k)], down[k], 1e-6);
   }
   EXPECT_GT(visible, 0);
   EXPECT_GT(hidden, 0);
+}
+
+// The lifter's height input comes from the leg bones (core/gravity.hpp stature_from_pose); for
+// the simulator's subjects it tracks their height within their proportions' spread.
+TEST(MotionKeypoints, TheLegBonesTellTheSubjectsHeight) {
+  Fixture f;
+  MotionKeypointStream stream = f.stream(Split::kTrain);
+  double relative_error = 0.0;
+  double shortest = 10.0, tallest = 0.0, stature_of_shortest = 0.0, stature_of_tallest = 0.0;
+  constexpr int kSequences = 30;
+  for (int i = 0; i < kSequences; ++i) {
+    const Sequence seq = f.generator.make_sequence(i);
+    const std::vector<KeypointSample> samples = stream.samples_of(seq);
+    const double first = stature_from_pose(samples.front().pose_local_m);
+    EXPECT_NEAR(stature_from_pose(samples.back().pose_local_m), first, 1e-4);  // any pose
+    relative_error += std::abs(first / seq.subject.height_m - 1.0);
+    if (seq.subject.height_m < shortest) {
+      shortest = seq.subject.height_m;
+      stature_of_shortest = first;
+    }
+    if (seq.subject.height_m > tallest) {
+      tallest = seq.subject.height_m;
+      stature_of_tallest = first;
+    }
+  }
+  EXPECT_LT(relative_error / kSequences, 0.05);
+  ASSERT_GT(tallest - shortest, 0.2);
+  EXPECT_GT(stature_of_tallest, stature_of_shortest + 0.1);
 }
 
 TEST(MotionKeypoints, TheStreamKeepsToItsSplit) {

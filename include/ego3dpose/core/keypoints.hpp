@@ -34,6 +34,9 @@ struct KeypointSample {
   std::array<std::vector<JointViewState>, 2> gt_state;
   std::vector<float> pose_local_m;     // J×3, pelvis-relative, left camera's orientation
   std::vector<float> limb_directions;  // L×3
+  // Unit "down" in the left camera's frame (3 floats, the truth; the lifter's inputs add an
+  // attitude filter's error to it), or empty where the data does not say.
+  std::vector<float> down_left;
   std::string category;
   std::string id;
 };

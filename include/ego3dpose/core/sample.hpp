@@ -29,6 +29,9 @@ struct StereoSample {
   // source has no 2D labels.
   std::array<std::vector<float>, 2> joints_2d_px;
   std::array<std::vector<uint8_t>, 2> joint_states;
+  // Unit "down" in the left camera's frame (3 floats) where the dataset records the cameras' world
+  // poses (ours; core/gravity.hpp); empty where it does not (real UnrealEgo, EgoCap).
+  std::vector<float> down_left;
   std::string category;  // motion category id ("001".."030") or our own name
   std::string id;        // sequence/frame, for reports
 };

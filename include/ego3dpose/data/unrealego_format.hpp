@@ -51,6 +51,7 @@ struct FrameRecord {
   Eigen::Isometry3d T_world_from_device = Eigen::Isometry3d::Identity();
   std::array<Eigen::Isometry3d, 2> T_world_from_cam{Eigen::Isometry3d::Identity(),
                                                     Eigen::Isometry3d::Identity()};
+  bool has_camera_poses = false;   // both T_world_from_cam were in the file
   std::string category;            // our motion name
   std::string unrealego_category;  // "001".."030" or ""
   std::string subject, environment, motion;

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include <ego3dpose/core/keypoints.hpp>
+#include <ego3dpose/model/lifter_context.hpp>
 #include <ego3dpose/model/lifter_geometry.hpp>
 #include <ego3dpose/model/model_config.hpp>
 
@@ -43,8 +44,16 @@ struct LifterTrainerConfig {
   bool resume = true;
   // Poses used to estimate the output standardisation (drawn before training starts).
   int statistics_samples = 20000;
+  // A lifter with a context (model.lifter.gravity_input / height_input) learns to do without
+  // it too: the share of training windows whose down, and whose height, it is not told. The
+  // errors of what it is told (training and validation alike) are `context`'s; validation scores
+  // it both with everything it reads and with nothing, and chooses on the mean of the two.
+  double gravity_dropout = 0.3;
+  double height_dropout = 0.5;
+  LifterContextOptions context;  // its gravity/height flags are the model's; keys below
 
-  // Keys of the same names (section train.lifter). Errors name the key.
+  // Keys of the same names (section train.lifter; tilt_error_deg and height_error_m for
+  // `context`). Errors name the key.
   void load(ConfigReader& reader);
   std::string to_json() const;
 };
@@ -69,11 +78,14 @@ struct LifterTrainSummary {
   std::string model_path;
 };
 
-// MPJPE (mm) of a model's lifter on keypoint samples (stage 1 not run).
-double lifter_mpjpe_mm(const std::string& checkpoint, const KeypointSource& samples, int threads);
+// MPJPE (mm) of a model's lifter on keypoint samples (stage 1 not run), told what `context`
+// asks for of what the model reads (nothing by default), drawn with a fixed seed.
+double lifter_mpjpe_mm(const std::string& checkpoint, const KeypointSource& samples, int threads,
+                       const LifterContextOptions& context = {});
 // Each sample's per-joint errors (N×J, mm, reference joint order) of a model's lifter.
 std::vector<float> lifter_joint_errors_mm(const std::string& checkpoint,
-                                          const KeypointSource& samples, int threads);
+                                          const KeypointSource& samples, int threads,
+                                          const LifterContextOptions& context = {});
 
 // `model`: the architecture of the result; its lifter must be enabled and its stage-1 part must
 // match the base checkpoint's.

@@ -133,6 +133,11 @@ struct LifterConfig {
   // interval of its training sequences). 0: one frame at a time.
   int history = 0;
   double history_interval_s = 1.0 / 15.0;
+  // What the lifter may also read (docs/model.md "Gravity and height"; LifterContext): which way
+  // is down in the left camera's frame (from the headset's IMU) and the wearer's standing height.
+  // Each comes with a flag saying whether it is known, so one model serves with or without them.
+  bool gravity_input = false;
+  bool height_input = false;
 };
 
 struct ModelConfig {
@@ -178,6 +183,12 @@ struct ModelConfig {
 // (2) and the triangulated point (3).
 constexpr int lifter_features_per_joint() {
   return 11;
+}
+
+// Inputs of the geometric lifter besides the keypoints, once per pose (not per history frame):
+// down (3) and its flag with model.lifter.gravity_input, height and its flag with height_input.
+constexpr int lifter_context_features(const LifterConfig& lifter) {
+  return (lifter.gravity_input ? 4 : 0) + (lifter.height_input ? 2 : 0);
 }
 
 // Multiply-accumulates of the Conv, ConvTranspose and Linear layers of one forward pass for one

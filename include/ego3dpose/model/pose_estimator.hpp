@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include <ego3dpose/model/lifter_context.hpp>
 #include <ego3dpose/model/lifter_geometry.hpp>
 #include <ego3dpose/model/model_config.hpp>
 
@@ -92,12 +93,19 @@ class PoseEstimator {
   size_t floats_per_pair() const;
 
   // One pair: `stereo_chw` holds floats_per_pair() floats as preprocessing writes them.
-  // `capture_ns`: the pair's capture time, for a temporal lifter (below).
+  // `capture_ns`: the pair's capture time, for a temporal lifter (below). `context`: what is
+  // known of the frame besides its images, read by a lifter with model.lifter.gravity_input or
+  // height_input (ignored otherwise; nothing known by default).
   PoseEstimate estimate(const float* stereo_chw, bool with_heatmaps = false,
-                        std::optional<int64_t> capture_ns = std::nullopt);
-  // `batch` pairs, back to back.
+                        std::optional<int64_t> capture_ns = std::nullopt,
+                        const LifterContext& context = {});
+  // `batch` pairs, back to back; `contexts`: none, or one per pair.
   std::vector<PoseEstimate> estimate_batch(const float* stereo_chw, int batch,
-                                           bool with_heatmaps = false);
+                                           bool with_heatmaps = false,
+                                           const std::vector<LifterContext>& contexts = {});
+  // Whether the model reads down and height (model.lifter.gravity_input, height_input).
+  bool reads_gravity() const;
+  bool reads_height() const;
 
   // A temporal lifter (model.lifter.history > 0; docs/model.md "Temporal lifting") also reads
   // earlier frames' keypoints: every estimate*() call adds its pairs to the estimator's history.

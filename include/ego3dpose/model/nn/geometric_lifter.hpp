@@ -53,21 +53,28 @@ struct GeometricLifterImpl : torch::nn::Module {
   torch::Tensor rays(const torch::Tensor& uv) const;
   // One frame's features (B, NH · lifter_features_per_joint()).
   torch::Tensor frame_features(const torch::Tensor& uv, const torch::Tensor& confidence) const;
-  // The network's inputs (B, window() · NH · lifter_features_per_joint()). Keypoints are one
-  // frame's, uv (B, 2, NH, 2) and confidence (B, 2, NH), or windows of window() frames, current
-  // frame first: (B, T, 2, NH, 2) and (B, T, 2, NH). A temporal lifter given one frame reads it
-  // as a still history. Every method below that takes keypoints takes either form.
-  torch::Tensor features(const torch::Tensor& uv, const torch::Tensor& confidence) const;
+  // The network's inputs (B, window() · NH · lifter_features_per_joint() + context_features()).
+  // Keypoints are one frame's, uv (B, 2, NH, 2) and confidence (B, 2, NH), or windows of window()
+  // frames, current frame first: (B, T, 2, NH, 2) and (B, T, 2, NH). A temporal lifter given one
+  // frame reads it as a still history. `context`: (B, context_features()) rows of
+  // lifter_context_row (the current frame's); undefined reads as nothing known. Every method
+  // below that takes keypoints takes either form, and a context.
+  torch::Tensor features(const torch::Tensor& uv, const torch::Tensor& confidence,
+                         const torch::Tensor& context = {}) const;
+  int64_t context_features() const { return lifter_context_features(config); }
   // Frames the lifter reads: the current one and config.history earlier ones.
   int64_t window() const { return 1 + config.history; }
   // Standardised output (B, J·3), the mean of the members'; `pose_m` turns it into metres.
-  torch::Tensor forward_standardised(const torch::Tensor& uv, const torch::Tensor& confidence);
+  torch::Tensor forward_standardised(const torch::Tensor& uv, const torch::Tensor& confidence,
+                                     const torch::Tensor& context = {});
   // Every member's standardised output (training: each member has its own loss).
   std::vector<torch::Tensor> forward_members_standardised(const torch::Tensor& uv,
-                                                          const torch::Tensor& confidence);
+                                                          const torch::Tensor& confidence,
+                                                          const torch::Tensor& context = {});
   torch::Tensor pose_m(const torch::Tensor& standardised) const;  // (B, J, 3)
   // Pelvis-relative joints (B, J, 3) in metres, in the left camera's orientation.
-  torch::Tensor forward(const torch::Tensor& uv, const torch::Tensor& confidence);
+  torch::Tensor forward(const torch::Tensor& uv, const torch::Tensor& confidence,
+                        const torch::Tensor& context = {});
 
   // The inference form (networks.hpp, fold_batchnorm): every Linear + BatchNorm1d folded.
   void fold_batchnorm();

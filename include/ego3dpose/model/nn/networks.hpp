@@ -307,12 +307,16 @@ struct Ego3DPoseNetImpl : torch::nn::Module {
                                 torch::Tensor& joint, torch::Tensor& pe,
                                 torch::Tensor* mirrored = nullptr);
   // The lifter's pose (B, J, 3) averaged over the keypoints and those of the pair's mirror image,
-  // the second pose mirrored back (config.lifter.mirror_average).
-  torch::Tensor mirror_averaged_lift(const torch::Tensor& uv, const torch::Tensor& confidence);
+  // the second pose mirrored back (config.lifter.mirror_average). The mirror image's down is the
+  // pair's reflected through the same plane; its height is the pair's.
+  torch::Tensor mirror_averaged_lift(const torch::Tensor& uv, const torch::Tensor& confidence,
+                                     const torch::Tensor& context = {});
   // The lifter's pose (B, J, 3) in pose units, mirror-averaged when configured: forward()'s stage
   // 2. One frame's keypoints or windows of frames (GeometricLifterImpl::features); forward() gives
   // a temporal lifter the current frame alone (a still history), PoseEstimator its real history.
-  torch::Tensor lift(const torch::Tensor& uv, const torch::Tensor& confidence);
+  // `context`: GeometricLifterImpl::features'; forward() knows none.
+  torch::Tensor lift(const torch::Tensor& uv, const torch::Tensor& confidence,
+                     const torch::Tensor& context = {});
   // Switches config.lifter.mirror_average (PoseEstimatorConfig's override); on, it pairs the
   // skeleton's left and right joints once, and throws std::invalid_argument for a variant
   // without joint heatmaps or a skeleton whose joints do not pair up.
