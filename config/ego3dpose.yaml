@@ -98,6 +98,10 @@ smoothing:                # One Euro filter per joint, timed by capture timestam
   d_cutoff_hz: 1.0        # smoothing of the speed estimate
   reset_after_s: 0.5      # a longer gap (no signal) restarts the filter
 
+wearer:                   # who wears the headset (issue 35; docs/model.md "Gravity and height")
+  imu: auto               # auto: use the IMU a source has (an EuRoC recording's mav0/imu0); none
+  height_m: 0             # standing height in metres for a model that reads it; 0 = not given
+
 vmc:                      # VMC protocol (OSC over UDP) for VSeeFace, Warudo, VNyan (docs/clients.md)
   enabled: true
   host: 127.0.0.1         # the receiver (VMC "Performer" mode: we send, the avatar app listens)

@@ -28,6 +28,21 @@ YAML::Node SyntheticSourceConfig::to_yaml() const {
   return node;
 }
 
+void WearerConfig::load(ConfigReader& reader) {
+  reader.get("imu", imu);
+  reader.check(imu == "auto" || imu == "none", "imu", "must be auto or none, got '" + imu + "'");
+  reader.get("height_m", height_m);
+  reader.check(height_m == 0.0 || (height_m >= 0.5 && height_m <= 2.5), "height_m",
+               "must be 0 (not given) or a standing height in metres between 0.5 and 2.5");
+}
+
+YAML::Node WearerConfig::to_yaml() const {
+  YAML::Node node;
+  node["imu"] = imu;
+  node["height_m"] = height_m;
+  return node;
+}
+
 YAML::Node AppConfig::to_yaml() const {
   YAML::Node node;
   node["logging"] = logging.to_yaml();
@@ -45,6 +60,7 @@ YAML::Node AppConfig::to_yaml() const {
   if (model.mirror_average) m["mirror_average"] = *model.mirror_average;
   node["model"] = m;
   node["smoothing"] = smoothing.to_yaml();
+  node["wearer"] = wearer.to_yaml();
   node["publish"] = publish.to_yaml();
   node["vmc"] = vmc.to_yaml();
   node["pipeline"] = pipeline.to_yaml();
@@ -89,6 +105,8 @@ AppConfig load_app_config(const std::string& path,
   config.model.checkpoint = resolve_config_path(path, config.model.checkpoint);
   ConfigReader smoothing = root.child("smoothing");
   config.smoothing.load(smoothing);
+  ConfigReader wearer = root.child("wearer");
+  config.wearer.load(wearer);
   ConfigReader publish = root.child("publish");
   config.publish.load(publish);
   ConfigReader vmc = root.child("vmc");

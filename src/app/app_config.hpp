@@ -35,6 +35,17 @@ struct SyntheticSourceConfig {
   YAML::Node to_yaml() const;
 };
 
+// Who wears the headset and what it senses besides the cameras (issue 35; docs/config.md).
+struct WearerConfig {
+  // imu: "auto" reads the IMU a source has (an EuRoC recording's mav0/imu0), "none" ignores it.
+  std::string imu = "auto";
+  // Standing height (m), read by a model with model.lifter.height_input; 0 = not given.
+  double height_m = 0.0;
+
+  void load(ConfigReader& reader);
+  YAML::Node to_yaml() const;
+};
+
 struct AppConfig {
   LoggingConfig logging;
   // Calibration is kept apart from tuning: the rig file holds the cameras.
@@ -44,6 +55,7 @@ struct AppConfig {
   SyntheticSourceConfig synthetic;
   model::PoseEstimatorConfig model;
   SmoothingConfig smoothing;
+  WearerConfig wearer;
   publish::PublishConfig publish;
   publish::VmcConfig vmc;
   pipeline::PipelineConfig pipeline;

@@ -169,6 +169,14 @@ int run_daemon(const DaemonOptions& options) {
     }
 
     EstimatorModel model(estimator, config.smoothing);
+    model.set_wearer(setup.rig, config.wearer.height_m);
+    if (estimator.reads_gravity() && !setup.gravity) {
+      logger->info("the model reads gravity, but {} has no IMU: poses are camera-only",
+                   setup.source->describe());
+    }
+    if (estimator.reads_height() && config.wearer.height_m == 0.0) {
+      logger->info("the model reads the wearer's height; wearer.height_m is not given");
+    }
     ServerSink sink(server);
     std::vector<pipeline::PoseSink*> sinks{&sink};
     std::optional<VmcSink> vmc;
@@ -179,6 +187,10 @@ int run_daemon(const DaemonOptions& options) {
     }
     pipeline::Pipeline pipeline(*setup.source, preprocessor, model, sinks, config.pipeline,
                                 &notifier);
+    if (setup.gravity) {
+      pipeline.set_gravity_source(setup.gravity.get());
+      logger->info("down from {}", setup.gravity->describe());
+    }
     const auto started = pipeline.start();
     if (!started.ok) {
       logger->error("source {} did not start: {}", setup.source->describe(), started.message);

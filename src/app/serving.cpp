@@ -36,7 +36,15 @@ std::optional<std::string> implausible_pose(const PoseFrame& pose) {
 
 void EstimatorModel::estimate(const float* input, PoseFrame& out) {
   // The capture time orders a temporal lifter's history (PoseEstimator::reset_history).
-  const model::PoseEstimate e = estimator_.estimate(input, false, out.times.capture_ns);
+  model::LifterContext context;
+  if (left_from_device_ && out.has_down()) {
+    const Eigen::Vector3d down(static_cast<double>(out.down_device[0]),
+                               static_cast<double>(out.down_device[1]),
+                               static_cast<double>(out.down_device[2]));
+    context.down_left = (*left_from_device_ * down).normalized().cast<float>();
+  }
+  context.height_m = height_m_;
+  const model::PoseEstimate e = estimator_.estimate(input, false, out.times.capture_ns, context);
   std::copy_n(e.joints_m.begin(), std::min(e.joints_m.size(), out.joints_m.size()),
               out.joints_m.begin());
   std::copy_n(e.limb_directions.begin(),
@@ -67,6 +75,12 @@ void EstimatorModel::estimate(const float* input, PoseFrame& out) {
     }
   }
   if (smoother_) smoother_->apply(out);
+}
+
+void EstimatorModel::set_wearer(const StereoRig& rig, double height_m) {
+  left_from_device_ = rig.T_device_from_left.rotation().transpose();
+  height_m_.reset();
+  if (height_m > 0.0) height_m_ = static_cast<float>(height_m);
 }
 
 std::optional<std::string> lifter_rig_mismatch(const model::LifterGeometry& trained,

@@ -37,9 +37,15 @@ class EstimatorModel final : public pipeline::PoseModel {
     if (smoothing.enabled) smoother_.emplace(smoothing);
   }
   void estimate(const float* input, PoseFrame& out) override;
+  // What a model with gravity or height inputs is told: down from each pose's down_device,
+  // turned into the left camera's frame by the rig's mounting, and the wearer's height (0: not
+  // given). Without this the lifter is told nothing.
+  void set_wearer(const StereoRig& rig, double height_m);
 
  private:
   model::PoseEstimator& estimator_;
+  std::optional<Eigen::Matrix3d> left_from_device_;
+  std::optional<float> height_m_;
   std::optional<PoseSmoother> smoother_;
   log::Limiter invalid_log_;
 };
@@ -61,9 +67,13 @@ class ServerSink final : public pipeline::PoseSink {
 // VMC (OSC over UDP) to avatar software.
 class VmcSink final : public pipeline::PoseSink {
  public:
-  // The avatar's axes come from the left camera's mounting in `rig` (the head upright).
+  // Without an IMU the avatar's axes come from the left camera's mounting in `rig` (the head
+  // upright).
+  // With down (PoseFrame::down_device) the avatar stands upright and its head turns as the
+  // headset does.
   VmcSink(const publish::VmcConfig& config, const StereoRig& rig)
-      : sender_(config, publish::avatar_from_camera(rig.T_device_from_left.rotation())) {}
+      : sender_(config, publish::avatar_from_camera(rig.T_device_from_left.rotation()),
+                rig.T_device_from_left.rotation()) {}
   void publish(const std::shared_ptr<const PoseFrame>& pose) override { sender_.send(*pose); }
   void publish_status(const PipelineStatus&) override {}
 

@@ -59,6 +59,15 @@ SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys) {
       auto replay = pipeline::make_euroc_replay(config.capture, capture::monotonic_clock());
       setup.rig = std::move(replay.rig);
       setup.source = std::move(replay.source);
+      if (config.wearer.imu != "none" && !replay.imu.empty()) {
+        auto gravity = std::make_unique<pipeline::RecordedGravity>(
+            replay.imu, replay.frame_times_ns,
+            "the IMU of " + config.capture.replay_path + " (mav0/imu0)");
+        log::get("pipeline")
+            ->info("{}: {} samples; down for {} of its {} frames", gravity->describe(),
+                   replay.imu.size(), gravity->frames_with_down(), replay.frame_times_ns.size());
+        setup.gravity = std::move(gravity);
+      }
       return setup;
     }
     default:

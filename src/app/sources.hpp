@@ -6,6 +6,7 @@
 #include <ego3dpose/capture/frame_source.hpp>
 #include <ego3dpose/capture/syscalls.hpp>
 #include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/pipeline/gravity_source.hpp>
 
 #include "app_config.hpp"
 
@@ -16,6 +17,8 @@ struct SourceSetup {
   // The cameras of the frames the source delivers: the config's rig for cameras and folders;
   // the recording's own for an EuRoC sequence; the input-size rig for the synthetic source.
   StereoRig rig;
+  // Where down comes from (an EuRoC recording's IMU, unless wearer.imu is none); null: none.
+  std::unique_ptr<pipeline::GravitySource> gravity;
 };
 
 // For camera sources (v4l2_pair, v4l2_sbs): the size of one eye's image that capture.width and

@@ -334,6 +334,7 @@ NextResult FolderReplaySource::next(std::chrono::nanoseconds timeout) {
     f.leases = {std::move(left), std::move(right)};
     f.timestamp_ns = due_ns_;
     f.eye_timestamp_ns = {due_ns_, due_ns_};
+    if (!options_.recorded_ns.empty()) f.recorded_ns = options_.recorded_ns[index_ - 1];
     const auto seq = static_cast<uint32_t>(index_ - 1);
     f.eye_sequence = {seq, seq};
     f.sequence = sequence_++;

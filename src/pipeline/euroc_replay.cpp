@@ -21,8 +21,13 @@ EurocReplay make_euroc_replay(const capture::CaptureConfig& config, capture::Clo
     options.pairs.push_back({sequence.image_paths[0][i], sequence.image_paths[1][i]});
   }
   options.kind = "euroc replay";
+  // Each frame carries its recorded time, which its IMU samples are timed against; the replay
+  // keeps its own pace (recorded_ns paces only with a speed).
+  options.recorded_ns = sequence.timestamps_ns;
   EurocReplay out;
   out.rig = std::move(sequence.rig);
+  out.imu = std::move(sequence.imu);
+  out.frame_times_ns = sequence.timestamps_ns;
   out.source = std::make_unique<capture::FolderReplaySource>(std::move(options), clock);
   return out;
 }

@@ -238,10 +238,18 @@ bool Pipeline::process_frame(capture::StereoFrame&& frame) {
   const int64_t preprocessed = monotonic_now_ns();
   const uint64_t sequence = frame.sequence;
   const int64_t capture_ns = frame.timestamp_ns;
+  std::optional<Eigen::Vector3d> down;
+  if (gravity_ != nullptr) down = gravity_->down_in_device(frame);
   frame = capture::StereoFrame{};  // give the buffers back before the (slow) network runs
 
   std::shared_ptr<PoseFrame> pose = poses_.acquire();
   pose->sequence = sequence;
+  pose->down_device = PoseFrame::nan_down();
+  if (down) {
+    for (int k = 0; k < 3; ++k)
+      pose->down_device[static_cast<size_t>(k)] = static_cast<float>((*down)[k]);
+  }
+  if (gravity_ != nullptr) note_gravity(sequence, down.has_value(), dequeued);
   pose->times = StageTimes{};
   pose->times.capture_ns = capture_ns;
   pose->times.dequeued_ns = dequeued;
@@ -257,6 +265,25 @@ bool Pipeline::process_frame(capture::StereoFrame&& frame) {
   published_.fetch_add(1, std::memory_order_relaxed);
   maybe_preview(*pose);  // after the pose is out: the JPEG encoding does not delay it
   return true;
+}
+
+void Pipeline::note_gravity(uint64_t sequence, bool known, int64_t now_ns) {
+  if (!known) without_down_.fetch_add(1, std::memory_order_relaxed);
+  if (known == had_down_) return;
+  had_down_ = known;
+  std::string suffix;
+  if (!gravity_log_.allow(now_ns, suffix)) return;
+  if (known) {
+    log::get("pipeline")
+        ->info("frame {}: {} says where down is again; poses use it{}", sequence,
+               gravity_->describe(), suffix);
+  } else {
+    log::get("pipeline")
+        ->warn(
+            "frame {}: {} has no down for this frame (no IMU sample near it); poses go on "
+            "camera-only until it has{}",
+            sequence, gravity_->describe(), suffix);
+  }
 }
 
 void Pipeline::maybe_preview(const PoseFrame& pose) {

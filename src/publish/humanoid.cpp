@@ -90,7 +90,43 @@ Eigen::Matrix3d avatar_from_camera(const Eigen::Matrix3d& device_from_camera) {
   return Eigen::Vector3d(1.0, -1.0, 1.0).asDiagonal() * device_from_camera;
 }
 
-HumanoidPose solve_humanoid(const PoseFrame& pose, const Eigen::Matrix3d& avatar_from_camera) {
+Eigen::Matrix3d gravity_aligned_avatar_from_camera(const Eigen::Vector3d& down_in_camera,
+                                                   const Eigen::Matrix3d& device_from_camera) {
+  const Vector3d up = -down_in_camera.normalized();
+  const Eigen::Matrix3d camera_from_device = device_from_camera.transpose();
+  // The device's forward (z), or its up (−y) when it looks nearly straight down or up, made level.
+  Vector3d forward = camera_from_device.col(2);
+  forward -= forward.dot(up) * up;
+  if (forward.squaredNorm() < 1e-4) {
+    forward = -camera_from_device.col(1);
+    forward -= forward.dot(up) * up;
+  }
+  forward.normalize();
+  // OpenCV camera axes are right-handed (right = down × forward); Unity's avatar axes are
+  // left-handed, so the rows (right, up, forward) make a reflection, as avatar_from_camera's.
+  const Vector3d right = (-up).cross(forward);
+  Eigen::Matrix3d a;
+  a.row(0) = right.transpose();
+  a.row(1) = up.transpose();
+  a.row(2) = forward.transpose();
+  return a;
+}
+
+Eigen::Quaterniond head_in_avatar(const Eigen::Matrix3d& avatar_from_camera,
+                                  const Eigen::Matrix3d& device_from_camera) {
+  const Eigen::Matrix3d camera_from_device = device_from_camera.transpose();
+  const Vector3d up = (avatar_from_camera * -camera_from_device.col(1)).normalized();
+  const Vector3d forward = (avatar_from_camera * camera_from_device.col(2)).normalized();
+  // In avatar components x = y × z (the rest frame: up +y, forward +z, right +x).
+  Eigen::Matrix3d r;
+  r.col(0) = up.cross(forward).normalized();
+  r.col(1) = up;
+  r.col(2) = r.col(0).cross(up);
+  return Quaterniond(r).normalized();
+}
+
+HumanoidPose solve_humanoid(const PoseFrame& pose, const Eigen::Matrix3d& avatar_from_camera,
+                            const Eigen::Quaterniond* head) {
   const Joints& J = joints();
   // Pelvis-relative joints in avatar axes; the pelvis is the origin.
   const auto p = [&](int joint) -> Vector3d {
@@ -139,8 +175,11 @@ HumanoidPose solve_humanoid(const PoseFrame& pose, const Eigen::Matrix3d& avatar
   aim(B::kSpine, pelvis, p(J.neck));
   keep_rest(B::kChest);
   aim(B::kNeck, p(J.neck), p(J.head));
-  // The head looks where the device looks (upright, forward): global identity.
-  out.local_rotation[at(B::kHead)] = out.global_rotation[at(B::kNeck)].inverse();
+  // The head looks where the device looks: upright and forward without an IMU, its measured
+  // pitch and roll with one.
+  const Quaterniond head_global = head != nullptr ? *head : Quaterniond::Identity();
+  out.local_rotation[at(B::kHead)] = out.global_rotation[at(B::kNeck)].inverse() * head_global;
+  out.global_rotation[at(B::kHead)] = head_global;
   keep_rest(B::kLeftShoulder);
   keep_rest(B::kRightShoulder);
   const B upper_arm[2] = {B::kLeftUpperArm, B::kRightUpperArm};

@@ -190,6 +190,12 @@ VmcSender::VmcSender(const VmcConfig& config, const Eigen::Matrix3d& avatar_from
   if (fd_ < 0) throw std::runtime_error(std::string("vmc: socket: ") + std::strerror(errno));
 }
 
+VmcSender::VmcSender(const VmcConfig& config, const Eigen::Matrix3d& avatar_from_camera,
+                     const Eigen::Matrix3d& device_from_camera)
+    : VmcSender(config, avatar_from_camera) {
+  device_from_camera_ = device_from_camera;
+}
+
 VmcSender::~VmcSender() {
   if (fd_ >= 0) ::close(fd_);
 }
@@ -198,7 +204,20 @@ void VmcSender::send(const PoseFrame& pose) {
   if (!pose.valid) return;
   if (first_capture_ns_ < 0) first_capture_ns_ = pose.times.capture_ns;
   const double time_s = 1e-9 * static_cast<double>(pose.times.capture_ns - first_capture_ns_);
-  const HumanoidPose humanoid = solve_humanoid(pose, avatar_from_camera_);
+  HumanoidPose humanoid;
+  if (device_from_camera_ && pose.has_down()) {
+    const Eigen::Vector3d down_in_camera =
+        device_from_camera_->transpose() *
+        Eigen::Vector3d(static_cast<double>(pose.down_device[0]),
+                        static_cast<double>(pose.down_device[1]),
+                        static_cast<double>(pose.down_device[2]));
+    const Eigen::Matrix3d upright =
+        gravity_aligned_avatar_from_camera(down_in_camera, *device_from_camera_);
+    const Eigen::Quaterniond head = head_in_avatar(upright, *device_from_camera_);
+    humanoid = solve_humanoid(pose, upright, &head);
+  } else {
+    humanoid = solve_humanoid(pose, avatar_from_camera_);
+  }
   encode_vmc_frame(humanoid, time_s, config_, frame_);
   for (size_t i = 0; i < frame_.count; ++i) {
     const std::string& packet = frame_.packets[i];

@@ -1,5 +1,7 @@
 // The joints → humanoid bone rotations solver: rest in, rest out; the rotations, applied to the
 // rest skeleton, point every bone where the estimate does.
+#include <algorithm>
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -114,6 +116,66 @@ TEST(Humanoid, RotationsAppliedToTheRestSkeletonReproduceTheEstimatedBoneDirecti
                     Eigen::Quaterniond::Identity()),
                 0.0, 1e-6);
   }
+}
+
+// The avatar's space (Unity axes) → the device's (OpenCV-like: x right, y down, z forward) of a
+// headset pitched `pitch` down, its yaw the avatar's.
+Eigen::Matrix3d avatar_from_device_pitched(double pitch) {
+  Eigen::Matrix3d r;
+  r.col(0) = Vector3d::UnitX();                                  // right
+  r.col(1) = Vector3d(0.0, -std::cos(pitch), -std::sin(pitch));  // down, tipped back
+  r.col(2) = Vector3d(0.0, -std::sin(pitch), std::cos(pitch));   // forward, tipped down
+  return r;
+}
+
+// With the IMU's down, looking down leaves the avatar upright and pitches only its head; without
+// it the whole body leans back by the head's pitch (docs/clients.md).
+TEST(Humanoid, WithDownTheAvatarStaysUprightWhenTheWearerLooksDown) {
+  const double pitch = 40.0 * M_PI / 180.0;
+  const Eigen::Matrix3d device_from_cam = pitched_camera();
+  const Eigen::Matrix3d avatar_from_device = avatar_from_device_pitched(pitch);
+  // A person standing upright, seen through the pitched headset's camera.
+  const PoseFrame pose = from_avatar(t_pose(), avatar_from_device * device_from_cam);
+  const Vector3d down_in_device = avatar_from_device.inverse() * -Vector3d::UnitY();
+  const Vector3d down_in_cam = device_from_cam.transpose() * down_in_device;
+
+  const Eigen::Matrix3d upright = gravity_aligned_avatar_from_camera(down_in_cam, device_from_cam);
+  EXPECT_NEAR((upright - avatar_from_device * device_from_cam).norm(), 0.0, 1e-9);
+  const Eigen::Quaterniond head = head_in_avatar(upright, device_from_cam);
+  const HumanoidPose h = solve_humanoid(pose, upright, &head);
+  const auto tilt_deg = [&](HumanoidBone bone) {
+    const Vector3d d = h.global_rotation[static_cast<size_t>(bone)] * rest_direction(bone);
+    return std::acos(std::clamp(d.y(), -1.0, 1.0)) * 180.0 / M_PI;
+  };
+  EXPECT_LT(tilt_deg(HumanoidBone::kSpine), 5.0);
+  EXPECT_LT(tilt_deg(HumanoidBone::kNeck), 5.0);
+  EXPECT_LT(180.0 - tilt_deg(HumanoidBone::kLeftUpperLeg), 5.0);  // the legs hang down
+  // The head looks 40° down.
+  const Vector3d gaze =
+      h.global_rotation[static_cast<size_t>(HumanoidBone::kHead)] * Vector3d::UnitZ();
+  EXPECT_NEAR(std::asin(-gaze.y()) * 180.0 / M_PI, 40.0, 1e-6);
+
+  // Without down: the head is taken as upright, so the body leans back by its pitch.
+  const HumanoidPose guessed = solve_humanoid(pose, avatar_from_camera(device_from_cam));
+  const Vector3d spine = guessed.global_rotation[static_cast<size_t>(HumanoidBone::kSpine)] *
+                         rest_direction(HumanoidBone::kSpine);
+  EXPECT_NEAR(std::acos(spine.y()) * 180.0 / M_PI, 40.0, 1.0);
+
+  // A level headset: the same axes as without an IMU.
+  const Eigen::Matrix3d level = avatar_from_device_pitched(0.0);
+  EXPECT_NEAR(
+      (gravity_aligned_avatar_from_camera(
+           device_from_cam.transpose() * (level.inverse() * -Vector3d::UnitY()), device_from_cam) -
+       avatar_from_camera(device_from_cam))
+          .norm(),
+      0.0, 1e-9);
+  // Looking straight down, the avatar still faces where the head's top points.
+  const Eigen::Matrix3d straight_down = avatar_from_device_pitched(M_PI / 2);
+  const Eigen::Matrix3d a = gravity_aligned_avatar_from_camera(
+      device_from_cam.transpose() * (straight_down.inverse() * -Vector3d::UnitY()),
+      device_from_cam);
+  EXPECT_NEAR((a * device_from_cam.transpose() * -Vector3d::UnitY() - Vector3d::UnitZ()).norm(),
+              0.0, 1e-9);
 }
 
 TEST(Humanoid, TheCameraFrameBecomesUnityAxes) {

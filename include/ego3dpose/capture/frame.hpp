@@ -102,7 +102,10 @@ struct StereoFrame {
   std::array<int64_t, 2> eye_timestamp_ns{};  // each eye's own capture time (equal for one device)
   uint64_t sequence = 0;                      // counts pairs this source delivered, from 0
   std::array<uint32_t, 2> eye_sequence{};     // the driver's per-device frame counters
-  std::array<PoolLease, 2> leases;            // what keeps the images' buffers; [1] empty for SBS
+  // A replayed pair's capture time in its recording (what its IMU samples are timed against);
+  // 0 for live capture and for replays without recorded times.
+  int64_t recorded_ns = 0;
+  std::array<PoolLease, 2> leases;  // what keeps the images' buffers; [1] empty for SBS
 
   bool empty() const { return left.empty() || right.empty(); }
 };

@@ -107,8 +107,8 @@ class FolderReplaySource : public FrameSource {
     // When not empty: replay these pairs instead of scanning `folder` (a sequence reader such as
     // the EuRoC one found them).
     std::vector<StereoFilePair> pairs;
-    // Optional, one per pair: the recorded capture times. With speed > 0 they pace the replay
-    // (rate_hz is then ignored): speed 1 = as recorded.
+    // Optional, one per pair: the recorded capture times (each frame's StereoFrame::recorded_ns).
+    // With speed > 0 they pace the replay (rate_hz is then ignored): speed 1 = as recorded.
     std::vector<int64_t> recorded_ns;
     double speed = 0.0;
     std::string kind = "replay_folder";  // names the source in describe()

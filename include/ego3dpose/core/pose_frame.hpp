@@ -35,7 +35,16 @@ struct PoseFrame {
   // S×S input images (centre of the top-left pixel = (0, 0)). NaN where the network has no 2D
   // estimate (the head has no heatmap; variants without joint heatmaps have none at all).
   std::array<float, 2 * unrealego::kNumJoints* 2> joints_2d_px = nan_joints_2d();
+  // Unit down (towards the ground) in the rig's device frame (x right, y down, z forward, as the
+  // calibration's) at the capture time, from the headset's IMU; NaN when it is not known (no IMU,
+  // or it stalled). The lifter reads it when its model has gravity_input.
+  std::array<float, 3> down_device = nan_down();
+  bool has_down() const { return down_device[0] == down_device[0]; }
 
+  static constexpr std::array<float, 3> nan_down() {
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    return {nan, nan, nan};
+  }
   static constexpr std::array<float, 2 * unrealego::kNumJoints * 2> nan_joints_2d() {
     std::array<float, 2 * unrealego::kNumJoints * 2> a{};
     for (float& v : a)

@@ -4,17 +4,21 @@
 // with the recording's own cameras.
 
 #include <memory>
+#include <vector>
 
 #include <ego3dpose/capture/capture_config.hpp>
 #include <ego3dpose/capture/frame_source.hpp>
 #include <ego3dpose/capture/replay.hpp>
+#include <ego3dpose/core/imu.hpp>
 #include <ego3dpose/core/rig.hpp>
 
 namespace ego3dpose::pipeline {
 
 struct EurocReplay {
   std::unique_ptr<capture::FrameSource> source;
-  StereoRig rig;  // from the sequence's sensor.yaml files
+  StereoRig rig;                        // from the sequence's sensor.yaml files
+  std::vector<ImuSample> imu;           // mav0/imu0/data.csv, empty without one
+  std::vector<int64_t> frame_times_ns;  // each pair's recorded time (StereoFrame::recorded_ns)
 };
 
 // Reads `config.replay_path` (throws DatasetError naming the file on a bad sequence).

@@ -22,6 +22,7 @@
 #include <ego3dpose/core/clock.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/pose_frame.hpp>
+#include <ego3dpose/pipeline/gravity_source.hpp>
 #include <ego3dpose/pipeline/newest_wins_slot.hpp>
 #include <ego3dpose/pipeline/pose_pool.hpp>
 #include <ego3dpose/pipeline/stage_stats.hpp>
@@ -111,6 +112,10 @@ class Pipeline {
 
   PipelineStatus status() const;
   uint64_t poses_published() const { return published_.load(); }
+  // Where down comes from (none: every pose camera-only). Set before start(); not owned.
+  void set_gravity_source(GravitySource* gravity) { gravity_ = gravity; }
+  // Poses that went out without down while a gravity source was set.
+  uint64_t poses_without_down() const { return without_down_.load(); }
 
  private:
   void capture_loop();
@@ -120,6 +125,8 @@ class Pipeline {
   bool process_frame(capture::StereoFrame&& frame);  // process() without the exception guard
   void maybe_report(int64_t now_ns, bool force = false);
   void maybe_preview(const PoseFrame& pose);
+  // Counts a pose without down and logs (rate-limited) when down goes or comes back.
+  void note_gravity(uint64_t sequence, bool known, int64_t now_ns);
   void note_capture_status(const capture::NextResult& result);
   // A frame whose processing threw: counted, logged (rate-limited), and after
   // max_consecutive_errors in a row the pipeline fails.
@@ -132,6 +139,10 @@ class Pipeline {
   std::vector<PoseSink*> sinks_;
   PipelineConfig config_;
   SystemdNotifier* notifier_;
+  GravitySource* gravity_ = nullptr;
+  std::atomic<uint64_t> without_down_{0};
+  bool had_down_ = true;  // inference thread: the last pose's, to log changes once
+  log::Limiter gravity_log_;
 
   NewestWinsSlot<capture::StereoFrame> slot_;
   std::vector<float> input_;                                // 2×3×S×S, reused every frame

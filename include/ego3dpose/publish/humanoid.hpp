@@ -68,12 +68,26 @@ struct HumanoidPose {
 };
 
 // Converts one estimate. `avatar_from_camera` turns the left camera's axes (OpenCV) into avatar
-// axes; see avatar_from_camera() for the usual one.
-HumanoidPose solve_humanoid(const PoseFrame& pose, const Eigen::Matrix3d& avatar_from_camera);
+// axes; see avatar_from_camera() for the usual one. `head` (optional): the head bone's global
+// rotation (the headset's orientation in avatar axes, head_in_avatar()); without it the head
+// looks where the avatar faces.
+HumanoidPose solve_humanoid(const PoseFrame& pose, const Eigen::Matrix3d& avatar_from_camera,
+                            const Eigen::Quaterniond* head = nullptr);
 
 // OpenCV camera axes → Unity avatar axes for a camera whose orientation on the head is
 // `device_from_camera` (the rig's T_device_from_cam rotation; device axes are OpenCV-like:
 // x right, y down, z forward): y flips to up.
 Eigen::Matrix3d avatar_from_camera(const Eigen::Matrix3d& device_from_camera);
+
+// With the headset's IMU: camera axes → avatar axes with the avatar upright whatever the head
+// does. Up is against `down_in_camera`; forward is the device's forward (its z axis) made level,
+// so the avatar's yaw follows the head's (looking straight down, the device's up made level
+// stands in for it). Equal to avatar_from_camera() when the device is level.
+Eigen::Matrix3d gravity_aligned_avatar_from_camera(const Eigen::Vector3d& down_in_camera,
+                                                   const Eigen::Matrix3d& device_from_camera);
+// The headset's orientation in those avatar axes: the head bone's global rotation (pitch and
+// roll of the head; its yaw is the avatar's).
+Eigen::Quaterniond head_in_avatar(const Eigen::Matrix3d& avatar_from_camera,
+                                  const Eigen::Matrix3d& device_from_camera);
 
 }  // namespace ego3dpose::publish

@@ -9,6 +9,7 @@
 // message, per receiver.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -83,6 +84,12 @@ class VmcSender {
   // `avatar_from_camera`: see publish::avatar_from_camera. Throws std::runtime_error naming a
   // host that does not resolve.
   VmcSender(const VmcConfig& config, const Eigen::Matrix3d& avatar_from_camera);
+  // With the rig's camera mounting (`device_from_camera`: T_device_from_left's rotation): a pose
+  // that knows down (PoseFrame::down_device) stands the avatar upright and turns its head as the
+  // headset is turned (gravity_aligned_avatar_from_camera, head_in_avatar); one that does not
+  // falls back to avatar_from_camera(device_from_camera).
+  VmcSender(const VmcConfig& config, const Eigen::Matrix3d& avatar_from_camera,
+            const Eigen::Matrix3d& device_from_camera);
   ~VmcSender();
   VmcSender(const VmcSender&) = delete;
   VmcSender& operator=(const VmcSender&) = delete;
@@ -95,6 +102,7 @@ class VmcSender {
  private:
   VmcConfig config_;
   Eigen::Matrix3d avatar_from_camera_;
+  std::optional<Eigen::Matrix3d> device_from_camera_;
   int fd_ = -1;
   std::vector<unsigned char> address_;  // the resolved sockaddr
   int64_t first_capture_ns_ = -1;

@@ -1,0 +1,153 @@
+// Down for each replayed frame from its recording's IMU, and the pipeline handing it on with the
+// pose, camera-only where there is none.
+#include <algorithm>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include <ego3dpose/core/rig.hpp>
+#include <ego3dpose/pipeline/gravity_source.hpp>
+#include <ego3dpose/pipeline/pipeline.hpp>
+
+#include "support/frame_sources.hpp"
+#include "support/head_motion.hpp"
+
+namespace ego3dpose::pipeline {
+namespace {
+
+using namespace std::chrono_literals;
+
+Eigen::Vector3d true_down(const Trajectory& trajectory, int64_t t_ns) {
+  return trajectory(t_ns).R_world_from_device.conjugate() * Eigen::Vector3d(0.0, 0.0, -1.0);
+}
+
+capture::StereoFrame recorded_frame(int64_t recorded_ns) {
+  capture::StereoFrame f;
+  f.recorded_ns = recorded_ns;
+  return f;
+}
+
+TEST(RecordedGravity, EachRecordedFrameGetsTheFiltersDownAndAGapGetsNone) {
+  const Trajectory head = test::fast_head_turns();
+  std::vector<ImuSample> imu = ideal_imu_samples(head, 0, 6'000'000'000, 200.0);
+  // The IMU says nothing from 3.5 to 4.0 s (a stall).
+  imu.erase(std::remove_if(imu.begin(), imu.end(),
+                           [](const ImuSample& s) {
+                             return s.t_ns > 3'500'000'000 && s.t_ns < 4'000'000'000;
+                           }),
+            imu.end());
+  // Frames from 2 s on: the filter has levelled (AttitudeFilter's tests).
+  std::vector<int64_t> frames;
+  for (int64_t t = 2'000'000'000; t <= 6'000'000'000; t += 66'666'667)
+    frames.push_back(t);
+  RecordedGravity gravity(imu, frames, "test IMU");
+  size_t with = 0, in_gap_with = 0;
+  for (int64_t t : frames) {
+    const auto down = gravity.down_in_device(recorded_frame(t));
+    if (t > 3'560'000'000 && t < 4'000'000'000) {  // more than 50 ms into the stall
+      in_gap_with += down ? 1 : 0;
+      continue;
+    }
+    if (t > 4'000'000'000 && t < 4'500'000'000) continue;  // the filter levels again
+    ASSERT_TRUE(down) << t;
+    EXPECT_LT(test::angle_deg(*down, true_down(head, t)), 5.0) << t;
+    ++with;
+  }
+  EXPECT_EQ(in_gap_with, 0U);
+  EXPECT_GT(with, 40U);
+  EXPECT_LT(gravity.frames_with_down(), frames.size());
+  // A frame the recording does not have (a live one) gets none.
+  EXPECT_FALSE(gravity.down_in_device(recorded_frame(frames[3] + 1)));
+}
+
+// A source of frames 33 ms apart whose recorded times are their own.
+class TimedFrames final : public capture::FrameSource {
+ public:
+  explicit TimedFrames(int count) : count_(count) {}
+  capture::StartResult start() override { return {}; }
+  capture::NextResult next(std::chrono::nanoseconds) override {
+    capture::NextResult r;
+    if (sent_ == count_) {
+      r.status = capture::FrameStatus::kEndOfStream;
+      return r;
+    }
+    r.status = capture::FrameStatus::kOk;
+    r.frame.left = cv::Mat(64, 64, CV_8UC3, cv::Scalar::all(60));
+    r.frame.right = cv::Mat(64, 64, CV_8UC3, cv::Scalar::all(190));
+    r.frame.timestamp_ns = r.frame.recorded_ns = 1'000'000'000 + sent_ * 33'000'000;
+    r.frame.sequence = static_cast<uint64_t>(sent_++);
+    return r;
+  }
+  void stop() override {}
+  capture::DropCounters counters() const override { return {}; }
+  std::string describe() const override { return "timed"; }
+
+ private:
+  int count_;
+  int sent_ = 0;
+};
+
+// What the model was given, frame by frame.
+class DownRecordingModel final : public PoseModel {
+ public:
+  void estimate(const float*, PoseFrame& out) override {
+    seen.push_back(out.down_device);
+    out.valid = true;
+  }
+  std::vector<std::array<float, 3>> seen;
+};
+
+class NullSink final : public PoseSink {
+ public:
+  void publish(const std::shared_ptr<const PoseFrame>& pose) override {
+    downs.push_back(pose->down_device);
+  }
+  void publish_status(const PipelineStatus&) override {}
+  std::vector<std::array<float, 3>> downs;
+};
+
+TEST(Pipeline, PosesCarryDownFromTheGravitySourceAndGoOnWithoutIt) {
+  // An IMU held still, pitched 40° down, that stops after 0.1 s of frames.
+  const Trajectory head = test::still(40 * test::kDeg);
+  const std::vector<ImuSample> imu = ideal_imu_samples(head, 0, 1'110'000'000, 200.0);
+  std::vector<int64_t> times;
+  for (int i = 0; i < 8; ++i)
+    times.push_back(1'000'000'000 + i * 33'000'000);
+  RecordedGravity gravity(imu, times, "still IMU");
+  TimedFrames source(8);
+  const StereoRig rig = test::square_rig(64);
+  preproc::PreprocConfig pc;
+  pc.output_size = 16;
+  preproc::StereoPreprocessor pre(rig, pc);
+  DownRecordingModel model;
+  NullSink sink;
+  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+  pipeline.set_gravity_source(&gravity);
+  while (pipeline.step(10ms) == Pipeline::StepResult::kPose) {
+  }
+
+  ASSERT_EQ(model.seen.size(), 8U);
+  const Eigen::Vector3d truth = true_down(head, 0);
+  size_t known = 0;
+  for (size_t i = 0; i < 8; ++i) {
+    const auto& d = model.seen[i];
+    // The published pose says what the model was told (NaN for unknown).
+    for (size_t k = 0; k < 3; ++k)
+      EXPECT_TRUE(d[k] == sink.downs[i][k] ||
+                  (d[k] != d[k] && sink.downs[i][k] != sink.downs[i][k]));
+    const bool has = d[0] == d[0];
+    if (i < 4) {
+      ASSERT_TRUE(has) << i;
+      EXPECT_LT(test::angle_deg(Eigen::Vector3d(d[0], d[1], d[2]), truth), 1.0);
+    }
+    if (i >= 6) {
+      EXPECT_FALSE(has) << i;  // 60 ms past the last sample
+    }
+    known += has ? 1 : 0;
+  }
+  EXPECT_EQ(pipeline.poses_without_down(), 8U - known);
+}
+
+}  // namespace
+}  // namespace ego3dpose::pipeline
