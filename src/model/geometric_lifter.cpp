@@ -168,9 +168,30 @@ torch::Tensor GeometricLifterImpl::rays(const torch::Tensor& uv) const {
   return r / r.norm(2, -1, true).clamp_min(1e-9);
 }
 
+torch::Tensor GeometricLifterImpl::upright_from_camera(const torch::Tensor& context,
+                                                       int64_t batch) const {
+  const torch::Tensor identity =
+      torch::eye(3, ray_table.options()).unsqueeze(0).expand({batch, 3, 3});
+  if (!config.gravity_frame || !context.defined()) return identity;
+  const torch::Tensor down = context.narrow(1, 0, 3).to(ray_table.dtype());  // (B, 3)
+  const torch::Tensor known = context.select(1, 3) > 0.5;
+  // Level forward: the camera's view plus its image-up, made level. Their sum lies along down
+  // only for down = (z − y)/√2, a camera looking up: never for a downward rig.
+  const torch::Tensor view_and_up =
+      torch::tensor({0.0F, -1.0F, 1.0F}, down.options()).expand_as(down);
+  torch::Tensor forward = view_and_up - (view_and_up * down).sum(-1, true) * down;
+  forward = forward / forward.norm(2, -1, true).clamp_min(1e-6);
+  const torch::Tensor right = torch::cross(down, forward, -1);  // x = y × z, as OpenCV's axes
+  // Rows: the upright frame's axes in camera coordinates (x right, y down, z level forward).
+  const torch::Tensor rotation = torch::stack({right, down, forward}, 1);  // (B, 3, 3)
+  return torch::where(known.view({batch, 1, 1}), rotation, identity);
+}
+
 torch::Tensor GeometricLifterImpl::features(const torch::Tensor& uv,
                                             const torch::Tensor& confidence,
                                             const torch::Tensor& context) const {
+  torch::Tensor upright;
+  if (config.gravity_frame && context.defined()) upright = upright_from_camera(context, uv.size(0));
   torch::Tensor keypoints;
   if (uv.dim() == 5) {  // windows (B, T, 2, NH, 2): each frame's features, current frame first
     const int64_t b = uv.size(0), t = uv.size(1);
@@ -178,9 +199,12 @@ torch::Tensor GeometricLifterImpl::features(const torch::Tensor& uv,
       throw std::invalid_argument("lifter: windows of " + std::to_string(t) +
                                   " frames, the model reads " + std::to_string(window()));
     }
-    keypoints = frame_features(uv.flatten(0, 1), confidence.flatten(0, 1)).view({b, -1});
+    // Every frame of a window in the current frame's upright frame.
+    const torch::Tensor per_frame =
+        upright.defined() ? upright.unsqueeze(1).expand({b, t, 3, 3}).flatten(0, 1) : upright;
+    keypoints = frame_features(uv.flatten(0, 1), confidence.flatten(0, 1), per_frame).view({b, -1});
   } else {
-    const torch::Tensor one = frame_features(uv, confidence);
+    const torch::Tensor one = frame_features(uv, confidence, upright);
     // A single frame for a temporal lifter: a still history, as where a stream starts.
     keypoints = window() == 1 ? one : one.repeat({1, window()});
   }
@@ -198,10 +222,17 @@ torch::Tensor GeometricLifterImpl::features(const torch::Tensor& uv,
 }
 
 torch::Tensor GeometricLifterImpl::frame_features(const torch::Tensor& uv,
-                                                  const torch::Tensor& confidence) const {
+                                                  const torch::Tensor& confidence,
+                                                  const torch::Tensor& upright) const {
   const torch::Tensor r = rays(uv);
-  const torch::Tensor left = r.select(1, 0), right = r.select(1, 1);  // (B, NH, 3)
-  const torch::Tensor point = triangulate_midpoint(left, right, right_origin);
+  torch::Tensor left = r.select(1, 0), right = r.select(1, 1);  // (B, NH, 3)
+  torch::Tensor point = triangulate_midpoint(left, right, right_origin);
+  if (upright.defined()) {  // v' = R v for each row: v · Rᵀ
+    const torch::Tensor rt = upright.transpose(1, 2);
+    left = torch::matmul(left, rt);
+    right = torch::matmul(right, rt);
+    point = torch::matmul(point, rt);
+  }
   const torch::Tensor conf = confidence.clamp(0.0, 1.5).permute({0, 2, 1});  // (B, NH, 2)
   return torch::cat({left, right, conf, point}, -1).flatten(1);
 }
@@ -227,13 +258,18 @@ void GeometricLifterImpl::fold_batchnorm() {
     member->fold_batchnorm();
 }
 
-torch::Tensor GeometricLifterImpl::pose_m(const torch::Tensor& standardised) const {
-  return (standardised * pose_std + pose_mean).view({standardised.size(0), num_joints, 3});
+torch::Tensor GeometricLifterImpl::pose_m(const torch::Tensor& standardised,
+                                          const torch::Tensor& context) const {
+  const torch::Tensor pose =
+      (standardised * pose_std + pose_mean).view({standardised.size(0), num_joints, 3});
+  if (!config.gravity_frame || !context.defined()) return pose;
+  // Back from the upright frame: v = Rᵀ v' for each joint, v' · R.
+  return torch::matmul(pose, upright_from_camera(context, standardised.size(0)));
 }
 
 torch::Tensor GeometricLifterImpl::forward(const torch::Tensor& uv, const torch::Tensor& confidence,
                                            const torch::Tensor& context) {
-  return pose_m(forward_standardised(uv, confidence, context));
+  return pose_m(forward_standardised(uv, confidence, context), context);
 }
 
 void GeometricLifterImpl::set_geometry(const LifterGeometry& geometry) {

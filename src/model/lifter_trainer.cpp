@@ -281,9 +281,25 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
   } else {
     std::vector<double> sum(static_cast<size_t>(3 * nj), 0.0), sq(sum.size(), 0.0);
     size_t count = 0;
+    // A lifter that works upright (model.lifter.gravity_frame) gives its output in the upright
+    // frame wherever down is known: its standardisation is of poses in that frame.
+    LifterContextOptions truth;
+    truth.gravity = model.lifter.gravity_frame;
+    truth.tilt_error_deg = 0.0;
+    std::mt19937_64 unused_rng(0);
     auto add = [&](const KeypointSample& s) {
+      std::vector<float> pose = s.pose_local_m;
+      if (truth.gravity && s.down_left.size() == 3) {
+        const std::vector<float> row = lifter_context_row(
+            model.lifter, lifter_context_from_truth(s.down_left, {}, truth, unused_rng));
+        const torch::Tensor r = lifter->upright_from_camera(
+            torch::tensor(row).view({1, static_cast<int64_t>(row.size())}), 1)[0];
+        const torch::Tensor upright =
+            torch::matmul(torch::tensor(pose).view({nj, 3}), r.t()).contiguous();
+        pose.assign(upright.data_ptr<float>(), upright.data_ptr<float>() + upright.numel());
+      }
       for (size_t i = 0; i < sum.size(); ++i) {
-        const double x = s.pose_local_m.at(i);
+        const double x = pose.at(i);
         sum[i] += x;
         sq[i] += x * x;
       }
@@ -406,7 +422,7 @@ LifterTrainSummary train_lifter(const LifterTrainerConfig& config, const ModelCo
     torch::Tensor loss;
     for (const torch::Tensor& member :
          lifter->forward_members_standardised(b.uv, b.confidence, b.context)) {
-      const torch::Tensor l = mpjpe_m(lifter->pose_m(member), b.pose_m);
+      const torch::Tensor l = mpjpe_m(lifter->pose_m(member, b.context), b.pose_m);
       loss = loss.defined() ? loss + l : l;
     }
     loss = loss / static_cast<double>(lifter->members.size());

@@ -227,6 +227,9 @@ void ModelConfig::load(ConfigReader& reader) {
           "history_interval_s", "must be in (0, 10] seconds");
   g.get("gravity_input", lifter.gravity_input);
   g.get("height_input", lifter.height_input);
+  g.get("gravity_frame", lifter.gravity_frame);
+  g.check(!lifter.gravity_frame || lifter.gravity_input, "gravity_frame",
+          "needs gravity_input: true (the frame is made from down)");
   g.check(!lifter.mirror_average || variant_parts(variant).joint_heatmaps, "mirror_average",
           "averages joint heatmaps; variant '" + to_string(variant) + "' has none");
   g.check(
@@ -310,7 +313,8 @@ std::string ModelConfig::to_json() const {
                  {"history", lifter.history},
                  {"history_interval_s", lifter.history_interval_s},
                  {"gravity_input", lifter.gravity_input},
-                 {"height_input", lifter.height_input}};
+                 {"height_input", lifter.height_input},
+                 {"gravity_frame", lifter.gravity_frame}};
   j["normalisation"] = {{"image_mean", normalisation.image_mean},
                         {"image_std", normalisation.image_std},
                         {"pose_unit_m", normalisation.pose_unit_m}};

@@ -477,6 +477,60 @@ TEST(GeometricLifter, ReadsItsContextAfterTheKeypointsAndUnknownAsZeros) {
             keypoint_features);
 }
 
+// With gravity_frame the lifter reads its keypoints in an upright frame (down along +y) where
+// down is known and in the camera's where it is not, and gives its pose back in the camera's.
+TEST(GeometricLifter, AGravityFrameLifterReadsUprightKeypointsAndAnswersInTheCamerasFrame) {
+  ModelConfig config = tiny_lifter_config();
+  config.lifter.gravity_input = true;
+  config.lifter.gravity_frame = true;
+  Ego3DPoseNet net = seeded_lifter_net(config, 8);
+  randomise_lifter_output(net->lifter);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const int64_t nh = config.num_heatmaps();
+  const torch::Tensor uv = torch::rand({2, 2, nh, 2}) * 63.0;
+  const torch::Tensor confidence = torch::rand({2, 2, nh});
+  LifterContext known;
+  known.down_left = Eigen::Vector3f(0.0F, 0.6F, 0.8F);  // a camera pitched down
+  std::vector<float> rows = lifter_context_row(config.lifter, known);
+  const std::vector<float> unknown = lifter_context_row(config.lifter, {});
+  rows.insert(rows.end(), unknown.begin(), unknown.end());
+  const torch::Tensor context = torch::tensor(rows).view({2, 4});
+
+  const torch::Tensor r = net->lifter->upright_from_camera(context, 2);
+  // A rotation taking down to +y; the identity where down is unknown.
+  EXPECT_TRUE(torch::allclose(torch::matmul(r[0], torch::tensor({0.0F, 0.6F, 0.8F})),
+                              torch::tensor({0.0F, 1.0F, 0.0F}), 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(torch::matmul(r[0], r[0].t()), torch::eye(3), 1e-5, 1e-6));
+  EXPECT_NEAR(torch::det(r[0]).item<float>(), 1.0F, 1e-5F);
+  EXPECT_TRUE(torch::allclose(r[1], torch::eye(3)));
+  // Its features: the camera frame's rotated (the left ray of the first joint).
+  ModelConfig plain_config = config;
+  plain_config.lifter.gravity_frame = false;
+  Ego3DPoseNet plain = seeded_lifter_net(plain_config, 8);
+  const torch::Tensor f = net->lifter->features(uv, confidence, context);
+  const torch::Tensor g = plain->lifter->features(uv, confidence, context);
+  EXPECT_TRUE(
+      torch::allclose(f[0].narrow(0, 0, 3), torch::matmul(r[0], g[0].narrow(0, 0, 3)), 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(f[1], g[1]));
+  // The pose comes back in the camera's frame: the upright output turned by Rᵀ.
+  const torch::Tensor upright_pose =
+      net->lifter->pose_m(net->lifter->forward_standardised(uv, confidence, context));
+  const torch::Tensor pose = net->lifter->forward(uv, confidence, context);
+  EXPECT_TRUE(torch::allclose(pose[0], torch::matmul(upright_pose[0], r[0]), 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(pose[1], upright_pose[1], 1e-5, 1e-6));
+  // It needs gravity_input.
+  ModelConfig bad = tiny_lifter_config();
+  ConfigReader reader = ConfigReader::from_string(
+      "preset: lite\nlifter: {enabled: true, gravity_frame: true}\n", "m.yaml");
+  try {
+    bad.load(reader);
+    FAIL() << "gravity_frame without gravity_input accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("gravity_frame"), std::string::npos) << e.what();
+  }
+}
+
 // Mirror averaging lifts the mirror image of the pair too; the mirror image's down is the
 // pair's reflected through the plane between the cameras, so mirroring the whole input (both
 // keypoints and down) mirrors the pose.

@@ -138,6 +138,11 @@ struct LifterConfig {
   // Each comes with a flag saying whether it is known, so one model serves with or without them.
   bool gravity_input = false;
   bool height_input = false;
+  // With gravity_input: where down is known, the lifter works in an upright frame (y along down,
+  // z the left camera's view made level): its keypoint features go in rotated into it and its
+  // pose comes out rotated back, so a prior such as "feet below the pelvis" is the same for every
+  // head pitch. Unknown down: the camera's own frame.
+  bool gravity_frame = false;
 };
 
 struct ModelConfig {

@@ -52,7 +52,9 @@ struct GeometricLifterImpl : torch::nn::Module {
   // Rays (B, 2, NH, 3) in the left camera's frame for pixels (B, 2, NH, 2).
   torch::Tensor rays(const torch::Tensor& uv) const;
   // One frame's features (B, NH · lifter_features_per_joint()).
-  torch::Tensor frame_features(const torch::Tensor& uv, const torch::Tensor& confidence) const;
+  // `upright` (optional, (B, 3, 3)): rotates the rays and the point (upright_from_camera).
+  torch::Tensor frame_features(const torch::Tensor& uv, const torch::Tensor& confidence,
+                               const torch::Tensor& upright = {}) const;
   // The network's inputs (B, window() · NH · lifter_features_per_joint() + context_features()).
   // Keypoints are one frame's, uv (B, 2, NH, 2) and confidence (B, 2, NH), or windows of window()
   // frames, current frame first: (B, T, 2, NH, 2) and (B, T, 2, NH). A temporal lifter given one
@@ -71,7 +73,11 @@ struct GeometricLifterImpl : torch::nn::Module {
   std::vector<torch::Tensor> forward_members_standardised(const torch::Tensor& uv,
                                                           const torch::Tensor& confidence,
                                                           const torch::Tensor& context = {});
-  torch::Tensor pose_m(const torch::Tensor& standardised) const;  // (B, J, 3)
+  // (B, J, 3); with config.gravity_frame, rotated back from the upright frame of `context`.
+  torch::Tensor pose_m(const torch::Tensor& standardised, const torch::Tensor& context = {}) const;
+  // Per pose (B, 3, 3): the rotation from the left camera's frame into the upright one where
+  // the context knows down (config.gravity_frame), the identity elsewhere.
+  torch::Tensor upright_from_camera(const torch::Tensor& context, int64_t batch) const;
   // Pelvis-relative joints (B, J, 3) in metres, in the left camera's orientation.
   torch::Tensor forward(const torch::Tensor& uv, const torch::Tensor& confidence,
                         const torch::Tensor& context = {});
