@@ -2,8 +2,8 @@
 # What gravity and the wearer's height are worth to the lifter (issue 35, docs/results.md "Knowing
 # down"): the lifter of config/train/heldout/lifter.yaml on one stage 1, trained camera only
 # (as it ships), with gravity (model.lifter.gravity_input) and with gravity and height
-# (height_input), each with the inputs dropped at random in training (train.lifter.
-# gravity_dropout, height_dropout), and each scored on stage 1's keypoints of the held-out
+# (height_input), and with both read in an upright frame (gravity_frame), each with the inputs
+# dropped at random in training (train.lifter.gravity_dropout, height_dropout), and each scored on stage 1's keypoints of the held-out
 # benchmark's test and unseen splits told nothing, gravity, and gravity and height
 # (`keypoints --from ... --context`; down tilted 2° RMS, height ±40 mm).
 #   STAGE1=runs/heldout/stage1/stage1.ckpt scripts/experiments/gravity_ablation.sh
@@ -26,8 +26,9 @@ for split in test unseen; do
 done
 
 declare -A inputs=([camera]="" [gravity]="--set model.lifter.gravity_input=true"
-  [gravity-height]="--set model.lifter.gravity_input=true --set model.lifter.height_input=true")
-for variant in camera gravity gravity-height; do
+  [gravity-height]="--set model.lifter.gravity_input=true --set model.lifter.height_input=true"
+  [gravity-frame-height]="--set model.lifter.gravity_input=true --set model.lifter.height_input=true --set model.lifter.gravity_frame=true")
+for variant in camera gravity gravity-height gravity-frame-height; do
   model=$runs/$variant/model.ckpt
   if [ "$variant" = camera ] && [ -n "${CAMERA_ONLY:-}" ]; then model=$CAMERA_ONLY; fi
   if [ ! -f "$model" ]; then

@@ -428,6 +428,18 @@ TEST(MirrorAverage, MirroredKeypointsAndPoseAreThoseOfTheMirroredBody) {
       1e-6);
 }
 
+// A model config that must be refused, with an error naming `key`.
+void expect_refused_naming(const std::string& yaml, const std::string& key) {
+  ModelConfig c;
+  ConfigReader reader = ConfigReader::from_string(yaml, "m.yaml");
+  try {
+    c.load(reader);
+    FAIL() << "accepted: " << yaml;
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+  }
+}
+
 // A lifter whose output depends on its inputs (a new one starts at the mean pose).
 void randomise_lifter_output(GeometricLifter& lifter) {
   torch::NoGradGuard no_grad;
@@ -520,15 +532,8 @@ TEST(GeometricLifter, AGravityFrameLifterReadsUprightKeypointsAndAnswersInTheCam
   EXPECT_TRUE(torch::allclose(pose[0], torch::matmul(upright_pose[0], r[0]), 1e-5, 1e-6));
   EXPECT_TRUE(torch::allclose(pose[1], upright_pose[1], 1e-5, 1e-6));
   // It needs gravity_input.
-  ModelConfig bad = tiny_lifter_config();
-  ConfigReader reader = ConfigReader::from_string(
-      "preset: lite\nlifter: {enabled: true, gravity_frame: true}\n", "m.yaml");
-  try {
-    bad.load(reader);
-    FAIL() << "gravity_frame without gravity_input accepted";
-  } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("gravity_frame"), std::string::npos) << e.what();
-  }
+  expect_refused_naming("preset: lite\nlifter: {enabled: true, gravity_frame: true}\n",
+                        "gravity_frame");
 }
 
 // Mirror averaging lifts the mirror image of the pair too; the mirror image's down is the
@@ -564,15 +569,8 @@ TEST(MirrorAverage, TheMirrorImageIsLiftedWithDownReflected) {
 }
 
 TEST(MirrorAverage, AVariantWithoutJointHeatmapsIsRefusedNamingTheKey) {
-  ModelConfig c;
-  ConfigReader reader = ConfigReader::from_string(
-      "preset: lite\nvariant: sm\nlifter: {mirror_average: true}\n", "m.yaml");
-  try {
-    c.load(reader);
-    FAIL() << "accepted";
-  } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("mirror_average"), std::string::npos) << e.what();
-  }
+  expect_refused_naming("preset: lite\nvariant: sm\nlifter: {mirror_average: true}\n",
+                        "mirror_average");
 }
 
 TEST(GeometricLifter, AVariantWithoutJointHeatmapsIsRefused) {
