@@ -54,7 +54,7 @@ fi
 # The looks stage's resume point, when an earlier session committed one (models/wip/README.md).
 looks_wip=$repo/models/wip/heldout-stage1-looks
 if [ ! -f "$runs/stage1-looks/stage1.ckpt" ] && [ ! -f "$runs/stage1-looks/last.ckpt" ] &&
-  [ -f "$looks_wip/last.ckpt" ]; then
+  { [ -f "$looks_wip/stage1.ckpt" ] || [ -f "$looks_wip/last.ckpt" ]; }; then
   mkdir -p "$runs/stage1-looks"
   cp "$looks_wip/"* "$runs/stage1-looks/"
 fi
