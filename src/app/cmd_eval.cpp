@@ -74,13 +74,9 @@ EvalSettings load_settings(const EvalArgs& args) {
   options["estimator"]["checkpoint"] = args.model;
   options["estimator"]["threads"] = args.threads;
   options["batch"] = args.batch;
-  if (args.context != "none" && args.context != "gravity" && args.context != "height" &&
-      args.context != "gravity,height" && args.context != "height,gravity") {
-    throw ConfigError("--context: '" + args.context +
-                      "' is not none, gravity, height or gravity,height");
-  }
-  options["context"]["gravity"] = args.context.find("gravity") != std::string::npos;
-  options["context"]["height"] = args.context.find("height") != std::string::npos;
+  const model::LifterContextOptions told = context_choice(args.context);
+  options["context"]["gravity"] = told.gravity;
+  options["context"]["height"] = told.height;
   YAML::Emitter text;
   text << options;
   ConfigReader reader =
@@ -98,12 +94,7 @@ EvalSettings load_settings(const EvalArgs& args) {
   ConfigReader context = reader.child("context");
   context.get("gravity", s.context.gravity);
   context.get("height", s.context.height);
-  context.get("tilt_error_deg", s.context.tilt_error_deg);
-  context.check(s.context.tilt_error_deg >= 0.0 && s.context.tilt_error_deg <= 45.0,
-                "tilt_error_deg", "must be in [0, 45] degrees");
-  context.get("height_error_m", s.context.height_error_m);
-  context.check(s.context.height_error_m >= 0.0 && s.context.height_error_m <= 0.5,
-                "height_error_m", "must be in [0, 0.5] m");
+  s.context.load_errors(context);
   reader.warn_unknown_keys();
   return s;
 }

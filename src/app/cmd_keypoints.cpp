@@ -152,9 +152,7 @@ void run_keypoints(const KeypointsArgs& args) {
                              args.simulate_errors_from, args.seed);
   }
   if (model::read_checkpoint(args.model).info.model.lifter.enabled) {
-    model::LifterContextOptions context;
-    context.gravity = args.context.find("gravity") != std::string::npos;
-    context.height = args.context.find("height") != std::string::npos;
+    const model::LifterContextOptions context = context_choice(args.context);
     if (context.gravity) {
       if (const size_t filled = fill_down_from_frames(set); filled > 0)
         std::cout << fmt::format("down from the frames' JSON for {} samples\n", filled);
@@ -192,7 +190,6 @@ void add_keypoints_command(CLI::App& app) {
                   "What a lifter with gravity/height inputs is told when its error is reported: "
                   "none, gravity, height or gravity,height (the truth with an IMU's and a stated "
                   "height's errors, fixed seed)")
-      ->check(CLI::IsMember({"none", "gravity", "height", "gravity,height"}))
       ->capture_default_str();
   cmd->add_option("--threads", args->threads, "libtorch threads")->check(CLI::PositiveNumber);
   cmd->add_option("--batch", args->batch, "Pairs per forward pass")->check(CLI::PositiveNumber);

@@ -142,6 +142,17 @@ void reserve_keypoint_sample(KeypointSample& k) {
 
 }  // namespace
 
+model::LifterContextOptions context_choice(const std::string& text) {
+  if (text != "none" && text != "gravity" && text != "height" && text != "gravity,height" &&
+      text != "height,gravity") {
+    throw ConfigError("--context: '" + text + "' is not none, gravity, height or gravity,height");
+  }
+  model::LifterContextOptions options;
+  options.gravity = text.find("gravity") != std::string::npos;
+  options.height = text.find("height") != std::string::npos;
+  return options;
+}
+
 size_t fill_down_from_frames(KeypointSet& set) {
   size_t filled = 0;
   for (KeypointSample& s : set.samples()) {

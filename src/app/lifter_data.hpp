@@ -45,6 +45,11 @@ KeypointSample keypoint_sample(const StereoSample& sample, const model::PoseEsti
 // poses). Returns how many samples it filled; throws data::DatasetError naming a missing file.
 size_t fill_down_from_frames(KeypointSet& set);
 
+// What `--context` (of eval and keypoints) asks the lifter to be told: "none", "gravity",
+// "height" or "gravity,height" (either order) set the options' flags; anything else is a
+// ConfigError naming the option.
+model::LifterContextOptions context_choice(const std::string& text);
+
 // Stage 1's keypoints of every `every`-th frame of `source` (consecutive frames of a sequence
 // are nearly the same pose, so a subsample keeps most of the variety at a fraction of the time).
 std::vector<KeypointSample> compute_keypoints(model::PoseEstimator& estimator,

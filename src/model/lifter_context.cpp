@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/gravity.hpp>
 #include <ego3dpose/model/lifter_context.hpp>
 
@@ -38,6 +39,15 @@ std::vector<float> lifter_context_row(const LifterConfig& config, const LifterCo
     }
   }
   return row;
+}
+
+void LifterContextOptions::load_errors(ConfigReader& reader) {
+  reader.get("tilt_error_deg", tilt_error_deg);
+  reader.check(tilt_error_deg >= 0.0 && tilt_error_deg <= 45.0, "tilt_error_deg",
+               "must be in [0, 45] degrees");
+  reader.get("height_error_m", height_error_m);
+  reader.check(height_error_m >= 0.0 && height_error_m <= 0.5, "height_error_m",
+               "must be in [0, 0.5] m");
 }
 
 LifterContext lifter_context_from_truth(const std::vector<float>& down_left,

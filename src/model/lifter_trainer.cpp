@@ -57,12 +57,7 @@ void LifterTrainerConfig::load(ConfigReader& r) {
   r.check(gravity_dropout >= 0.0 && gravity_dropout <= 1.0, "gravity_dropout", "must be in [0, 1]");
   r.get("height_dropout", height_dropout);
   r.check(height_dropout >= 0.0 && height_dropout <= 1.0, "height_dropout", "must be in [0, 1]");
-  r.get("tilt_error_deg", context.tilt_error_deg);
-  r.check(context.tilt_error_deg >= 0.0 && context.tilt_error_deg <= 45.0, "tilt_error_deg",
-          "must be in [0, 45] degrees");
-  r.get("height_error_m", context.height_error_m);
-  r.check(context.height_error_m >= 0.0 && context.height_error_m <= 0.5, "height_error_m",
-          "must be in [0, 0.5] m");
+  context.load_errors(r);
 }
 
 std::string LifterTrainerConfig::to_json() const {

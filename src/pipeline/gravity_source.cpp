@@ -1,5 +1,4 @@
 #include <algorithm>
-#include <numeric>
 
 #include <ego3dpose/core/imu_tracker.hpp>
 #include <ego3dpose/pipeline/gravity_source.hpp>

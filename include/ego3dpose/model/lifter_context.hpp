@@ -15,6 +15,10 @@
 
 #include <ego3dpose/model/model_config.hpp>
 
+namespace ego3dpose {
+class ConfigReader;
+}
+
 namespace ego3dpose::model {
 
 struct LifterContext {
@@ -44,6 +48,9 @@ struct LifterContextOptions {
   double tilt_error_deg = 2.0;
   // Standard deviation of a wearer's stated height against the height their legs imply.
   double height_error_m = 0.04;
+
+  // Keys tilt_error_deg and height_error_m (the flags are the caller's). Errors name the key.
+  void load_errors(ConfigReader& reader);
 };
 LifterContext lifter_context_from_truth(const std::vector<float>& down_left,
                                         const std::vector<float>& pose_local_m,
