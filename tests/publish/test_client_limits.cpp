@@ -250,11 +250,13 @@ TEST(ClientLimits, OneRemoteHostGetsAtMostItsShareOfTheSlotsThisMachineIsNotLimi
   config.reserved_clients_per_port = 0;
   PoseServer server(config, test_hello());
   server.start();
+  // Each client reads its answer before the next connects: the ports accept independently, so
+  // connections made back to back may be admitted in any order.
   RawClient a1("127.0.0.2", server.json_port());
-  RawClient a2("127.0.0.2", server.tcp_port());
-  RawClient a3("127.0.0.2", server.json_port());
   EXPECT_EQ(a1.first_message_kind(), "hello");
+  RawClient a2("127.0.0.2", server.tcp_port());
   EXPECT_EQ(a2.first_message_kind(), "hello");
+  RawClient a3("127.0.0.2", server.json_port());
   EXPECT_EQ(a3.first_message_kind(),
             "client limit of 2 per address reached for 127.0.0.2; try again later");
   RawClient b1("127.0.0.3", server.json_port());
