@@ -302,6 +302,33 @@ void checkpoint_seeds() {
   seed("checkpoint", "paper_no_sections.ckpt", model::encode_checkpoint(info, {}));
 }
 
+// The IIO buffer (capture/iio.hpp): scan element types as drivers write them, and scans laid
+// out by the kernel's rule (each element aligned to its size, the scan padded to the largest).
+void iio_seeds() {
+  auto scans = [](const std::string& header, size_t scan_bytes, int count, size_t extra) {
+    std::string bytes = header + "\n";
+    for (int k = 0; k < count; ++k) {
+      for (size_t i = 0; i < scan_bytes; ++i)
+        bytes.push_back(static_cast<char>((k * 37 + static_cast<int>(i) * 11) & 0xFF));
+    }
+    bytes.append(extra, '\x7f');  // a partial scan
+    return bytes;
+  };
+  const std::string axes =
+      "accel_x 0 le:s16/16>>0\naccel_y 1 le:s16/16>>0\naccel_z 2 le:s16/16>>0\n"
+      "anglvel_x 3 le:s16/16>>0\nanglvel_y 4 le:s16/16>>0\nanglvel_z 5 le:s16/16>>0\n";
+  seed("iio_scan", "bmi160.bin", scans(axes + "timestamp 7 le:s64/64>>0\n", 24, 4, 0));
+  seed("iio_scan", "mpu6050_temp.bin",
+       scans(axes + "temp 6 be:s16/16>>0\ntimestamp 7 le:s64/64>>0\n", 24, 3, 5));
+  seed("iio_scan", "icm42600_accel.bin",
+       scans("accel_x 0 be:s12/16>>4\naccel_y 1 be:s12/16>>4\naccel_z 2 be:s12/16>>4\n"
+             "timestamp 4 le:s64/64>>0\n",
+             16, 3, 0));
+  seed("iio_scan", "repeat_u32.bin",
+       scans("quat 0 le:s32/32X4>>0\nflags 1 le:u8/8>>0\n", 20, 2, 1));
+  seed("iio_scan", "shared_index.bin", scans("a 0 le:s16/16>>0\nb 0 le:s16/16>>0\n", 4, 1, 0));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -321,5 +348,6 @@ int main(int argc, char** argv) {
   euroc_seeds(source);
   motion_seeds();
   checkpoint_seeds();
+  iio_seeds();
   return 0;
 }
