@@ -99,7 +99,10 @@ smoothing:                # One Euro filter per joint, timed by capture timestam
   reset_after_s: 0.5      # a longer gap (no signal) restarts the filter
 
 wearer:                   # who wears the headset (issue 35; docs/model.md "Gravity and height")
-  imu: auto               # auto: use the IMU a source has (an EuRoC recording's mav0/imu0); none
+  imu: auto               # auto: a recording's mav0/imu0, or with cameras the first Linux IIO IMU;
+                          # none; or an IIO device (iio:device2) or driver name (bmi160): docs/capture.md
+  imu_rate_hz: 200        # asked of an IIO IMU's driver
+  imu_rotation: [1, 0, 0, 0, 1, 0, 0, 0, 1]   # the IMU's axes in the rig's device frame, row by row
   height_m: 0             # standing height in metres for a model that reads it; 0 = not given
 
 vmc:                      # VMC protocol (OSC over UDP) for VSeeFace, Warudo, VNyan (docs/clients.md)

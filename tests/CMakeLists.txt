@@ -33,6 +33,10 @@ endif()
 if(TARGET pipeline_test_pipeline_with_server)
   target_link_libraries(pipeline_test_pipeline_with_server PRIVATE ego3dpose::publish)
 endif()
+# The live IMU source reads an emulated IIO kernel.
+if(TARGET pipeline_test_gravity_source)
+  target_link_libraries(pipeline_test_gravity_source PRIVATE ego3dpose::capture_emulator)
+endif()
 # The EgoCap reader's test writes its HDF5 fixtures with the HDF5 C API.
 if(TARGET data_test_egocap)
   target_link_libraries(data_test_egocap PRIVATE ego3dpose::hdf5)

@@ -1,5 +1,7 @@
 #include "app_config.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include <CLI/CLI.hpp>
@@ -30,7 +32,33 @@ YAML::Node SyntheticSourceConfig::to_yaml() const {
 
 void WearerConfig::load(ConfigReader& reader) {
   reader.get("imu", imu);
-  reader.check(imu == "auto" || imu == "none", "imu", "must be auto or none, got '" + imu + "'");
+  reader.check(!imu.empty() && imu.find_first_of(" /\t") == std::string::npos, "imu",
+               "must be auto, none, an IIO device (iio:device0) or an IIO driver name (bmi160), "
+               "got '" +
+                   imu + "'");
+  reader.get("imu_rate_hz", imu_rate_hz);
+  reader.check(imu_rate_hz >= 50.0 && imu_rate_hz <= 2000.0, "imu_rate_hz",
+               "must be between 50 and 2000 Hz");
+  std::vector<double> rotation(imu_rotation.begin(), imu_rotation.end());
+  reader.get("imu_rotation", rotation);
+  reader.check(rotation.size() == 9, "imu_rotation",
+               "must be 9 numbers: R_device_from_imu row by row");
+  // A rotation: orthonormal rows, determinant +1 (a mirrored mount is a wiring mistake).
+  double worst = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      double dot = 0.0;
+      for (int k = 0; k < 3; ++k)
+        dot += rotation[3 * i + k] * rotation[3 * j + k];
+      worst = std::max(worst, std::abs(dot - (i == j ? 1.0 : 0.0)));
+    }
+  }
+  const double det = rotation[0] * (rotation[4] * rotation[8] - rotation[5] * rotation[7]) -
+                     rotation[1] * (rotation[3] * rotation[8] - rotation[5] * rotation[6]) +
+                     rotation[2] * (rotation[3] * rotation[7] - rotation[4] * rotation[6]);
+  reader.check(worst < 1e-3 && det > 0.0, "imu_rotation",
+               "is not a rotation (rows must be orthonormal, determinant +1)");
+  std::copy(rotation.begin(), rotation.end(), imu_rotation.begin());
   reader.get("height_m", height_m);
   reader.check(height_m == 0.0 || (height_m >= 0.5 && height_m <= 2.5), "height_m",
                "must be 0 (not given) or a standing height in metres between 0.5 and 2.5");
@@ -39,6 +67,8 @@ void WearerConfig::load(ConfigReader& reader) {
 YAML::Node WearerConfig::to_yaml() const {
   YAML::Node node;
   node["imu"] = imu;
+  node["imu_rate_hz"] = imu_rate_hz;
+  node["imu_rotation"] = std::vector<double>(imu_rotation.begin(), imu_rotation.end());
   node["height_m"] = height_m;
   return node;
 }

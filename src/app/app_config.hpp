@@ -2,6 +2,7 @@
 // The config file of `ego3dposed` and `ego3dpose` (config/ego3dpose.yaml): one typed section per
 // module, loaded with messages that name the key, printed in full at start-up.
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -37,8 +38,13 @@ struct SyntheticSourceConfig {
 
 // Who wears the headset and what it senses besides the cameras (issue 35; docs/config.md).
 struct WearerConfig {
-  // imu: "auto" reads the IMU a source has (an EuRoC recording's mav0/imu0), "none" ignores it.
+  // imu: "auto" reads the IMU a source has (an EuRoC recording's mav0/imu0; with cameras, the
+  // first Linux IIO IMU), "none" ignores it; an IIO device ("iio:device2") or driver name
+  // ("bmi160") picks that IIO IMU.
   std::string imu = "auto";
+  double imu_rate_hz = 200.0;  // asked of an IIO IMU's driver
+  // The IIO IMU's axes in the rig's device frame as mounted: R_device_from_imu, row-major.
+  std::array<double, 9> imu_rotation{1, 0, 0, 0, 1, 0, 0, 0, 1};
   // Standing height (m), read by a model with model.lifter.height_input; 0 = not given.
   double height_m = 0.0;
 

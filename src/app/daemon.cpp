@@ -125,8 +125,9 @@ int run_daemon(const DaemonOptions& options) {
   pipeline::SystemdNotifier notifier;
   try {
     check_source_matches_rig(config, options.config);
-    SourceSetup setup = make_source(
-        config, options.system_calls ? *options.system_calls : capture::real_syscalls());
+    SourceSetup setup =
+        make_source(config, options.system_calls ? *options.system_calls : capture::real_syscalls(),
+                    options.iio_system_calls);
     logger->info("source: {}", setup.source->describe());
     logger->info("cameras: left {}; right {}", setup.rig.left->describe(),
                  setup.rig.right->describe());

@@ -9,7 +9,8 @@
 
 namespace ego3dpose::capture {
 class Syscalls;
-}
+class IioSyscalls;
+}  // namespace ego3dpose::capture
 
 namespace ego3dpose::app {
 
@@ -35,6 +36,9 @@ struct DaemonOptions {
   // The system calls V4L2 capture goes through; null: the kernel's. In-process tests pass the
   // emulated kernel (capture::V4l2Emulator) and stop the daemon with pthread_kill(SIGTERM).
   capture::Syscalls* system_calls = nullptr;
+  // The system calls an IIO IMU is read through (capture::IioEmulator in tests); null: the
+  // kernel's.
+  capture::IioSyscalls* iio_system_calls = nullptr;
 };
 
 // Returns the process exit code: 0 after a clean stop, 2 for a bad config, 1 for other start-up

@@ -433,15 +433,19 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   // Whose stage-1 errors the simulated samples copy: the training split's cached keypoints
   // ("train"), which leaves the validation split a fair judge, or the validation split's
   // ("validation", the old default: it makes validation look better than test, docs/results.md
-  // "Pose augmentation"). `error_keypoints`, a keypoint file, overrides both.
+  // "Pose augmentation"), or those and data.extra_train_keypoints' ("train_and_extra": stage 1's
+  // errors on other looks than the training split's). `error_keypoints`, a keypoint file,
+  // overrides them all.
   std::string errors_from = "validation";
   mo.get("errors_from", errors_from);
-  mo.check(errors_from == "train" || errors_from == "validation", "errors_from",
-           "must be train or validation");
+  mo.check(
+      errors_from == "train" || errors_from == "validation" || errors_from == "train_and_extra",
+      "errors_from", "must be train, validation or train_and_extra");
   std::string error_keypoints;
   mo.get("error_keypoints", error_keypoints);
   if (!error_keypoints.empty()) error_keypoints = resolve_config_path(config_file, error_keypoints);
-  const bool errors_from_train = error_keypoints.empty() && errors_from == "train";
+  const bool errors_from_train = error_keypoints.empty() && errors_from != "validation";
+  const bool errors_include_extra = errors_from_train && errors_from == "train_and_extra";
   // Each simulated sample copies the errors of one of this many measured frames nearest its pose
   // (0: of any frame; KeypointErrorModel).
   int error_neighbours = 0;
@@ -482,8 +486,10 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
         data_root, "train", config.threads, train_every, model.lifter.mirror_average,
         model.lifter.gravity_input);
   }
+  // The training split's keypoints and the extra files': the real samples, and with
+  // errors_from train_and_extra what the error model is fitted on.
   KeypointSet real_train;
-  if (config.real_fraction > 0.0) {
+  if (config.real_fraction > 0.0 || (simulated && errors_include_extra)) {
     real_train = train_keypoints;
     for (const std::string& file : extra_train_keypoints) {
       KeypointSet extra = read_keypoints_of_size(d, "extra_train_keypoints", file, model);
@@ -499,8 +505,8 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
       real_train.samples().insert(real_train.samples().end(), extra.samples().begin(),
                                   extra.samples().end());
     }
-    inputs.real_train = &real_train;
   }
+  if (config.real_fraction > 0.0) inputs.real_train = &real_train;
   inputs.validation = &validation;
 
   std::unique_ptr<SimulatedKeypointPool> pool;
@@ -509,18 +515,23 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
     if (!error_keypoints.empty())
       error_source = read_keypoints_of_size(mo, "error_keypoints", error_keypoints, model);
     const KeypointSet& fitted_on = !error_keypoints.empty() ? error_source
+                                   : errors_include_extra   ? real_train
                                    : errors_from_train      ? train_keypoints
                                                             : validation;
+    const std::string errors_of =
+        !error_keypoints.empty() ? "'" + error_keypoints + "'"
+        : errors_from_train      ? fmt::format("the training split (1 frame in {}){}", train_every,
+                                          errors_include_extra && !extra_train_keypoints.empty()
+                                                   ? fmt::format(" and {} extra keypoint files",
+                                                                 extra_train_keypoints.size())
+                                                   : std::string())
+                                 : std::string("the validation split");
     KeypointErrorModel errors =
         KeypointErrorModel::fit(fitted_on, model.image_size, error_neighbours);
     log->info(
         "stage-1 error model from {} frames of {}: median error {:.1f} px visible, {:.1f} px "
         "occluded; errors of {}",
-        fitted_on.size(),
-        !error_keypoints.empty() ? "'" + error_keypoints + "'"
-        : errors_from_train      ? fmt::format("the training split (1 frame in {})", train_every)
-                                 : std::string("the validation split"),
-        errors.median_error_px(JointViewState::kVisible),
+        fitted_on.size(), errors_of, errors.median_error_px(JointViewState::kVisible),
         errors.median_error_px(JointViewState::kOccluded),
         error_neighbours > 0 ? fmt::format("one of the {} frames nearest in pose", error_neighbours)
                              : std::string("any frame"));

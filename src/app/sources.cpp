@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <ego3dpose/capture/iio_syscalls.hpp>
 #include <ego3dpose/capture/replay.hpp>
 #include <ego3dpose/core/config_reader.hpp>
 #include <ego3dpose/core/logging.hpp>
@@ -33,7 +34,8 @@ void check_source_matches_rig(const AppConfig& config, const std::string& config
   }
 }
 
-SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys) {
+SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys,
+                        capture::IioSyscalls* iio) {
   SourceSetup setup;
   const StereoRig rig = load_rig(config.rig);
   switch (config.capture.source) {
@@ -70,10 +72,24 @@ SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys) {
       }
       return setup;
     }
-    default:
+    default: {
       setup.rig = rig;
       setup.source = capture::make_frame_source(config.capture, sys);
+      const bool cameras = config.capture.source == capture::SourceKind::kV4l2Pair ||
+                           config.capture.source == capture::SourceKind::kV4l2SideBySide;
+      if (cameras && config.wearer.imu != "none") {
+        capture::IioImuOptions imu;
+        imu.device = config.wearer.imu == "auto" ? "" : config.wearer.imu;
+        imu.rate_hz = config.wearer.imu_rate_hz;
+        Eigen::Matrix3d R_device_from_imu;
+        for (int i = 0; i < 9; ++i)
+          R_device_from_imu(i / 3, i % 3) = config.wearer.imu_rotation[static_cast<size_t>(i)];
+        // It keeps looking (an IMU plugged in later is found); until then poses have no down.
+        setup.gravity = std::make_unique<pipeline::LiveGravity>(
+            iio ? *iio : capture::real_iio_syscalls(), imu, R_device_from_imu);
+      }
       return setup;
+    }
   }
 }
 

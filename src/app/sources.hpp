@@ -17,7 +17,8 @@ struct SourceSetup {
   // The cameras of the frames the source delivers: the config's rig for cameras and folders;
   // the recording's own for an EuRoC sequence; the input-size rig for the synthetic source.
   StereoRig rig;
-  // Where down comes from (an EuRoC recording's IMU, unless wearer.imu is none); null: none.
+  // Where down comes from (an EuRoC recording's IMU; with cameras, a Linux IIO IMU), unless
+  // wearer.imu is none; null: none.
   std::unique_ptr<pipeline::GravitySource> gravity;
 };
 
@@ -29,6 +30,8 @@ void check_source_matches_rig(const AppConfig& config, const std::string& config
 
 // Throws ConfigError / std::runtime_error naming the file or device when it cannot be built.
 // V4L2 sources make their system calls through `sys` (the kernel's; tests pass an emulation).
-SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys);
+// `iio`: the system calls an IIO IMU is read through (null: the kernel's).
+SourceSetup make_source(const AppConfig& config, capture::Syscalls& sys,
+                        capture::IioSyscalls* iio = nullptr);
 
 }  // namespace ego3dpose::app

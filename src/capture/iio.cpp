@@ -339,6 +339,17 @@ std::vector<IioImuInfo> find_iio_imus(IioSyscalls& sys, const std::string& devic
   return imus;
 }
 
+std::string format_iio_imus(const std::vector<IioImuInfo>& imus, const std::string& devices_dir) {
+  if (imus.empty())
+    return fmt::format("IIO IMUs: none under {} (with accelerometer and gyroscope buffers)\n",
+                       devices_dir);
+  std::string out = fmt::format("IIO IMUs ({}):\n", imus.size());
+  for (const IioImuInfo& imu : imus)
+    out += fmt::format("  {}\n    wearer.imu: {}   (or {})\n", imu.describe(), imu.name,
+                       imu.devices.front());
+  return out;
+}
+
 IioImu::IioImu(IioSyscalls& sys, IioImuOptions options) : sys_(sys), options_(std::move(options)) {}
 
 IioImu::~IioImu() {

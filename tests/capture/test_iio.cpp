@@ -158,6 +158,12 @@ TEST(IioImu, FindsImusAndSkipsWhatIsNotOne) {
   EXPECT_EQ(imus[0].describe(), "bmi160: iio:device1 (accel + anglvel, 100 Hz)");
   EXPECT_EQ(imus[1].name, "icm42688");
   EXPECT_EQ(imus[1].devices, (std::vector<std::string>{"iio:device2", "iio:device3"}));
+  const std::string report = format_iio_imus(imus);
+  EXPECT_NE(report.find("IIO IMUs (2):"), std::string::npos) << report;
+  EXPECT_NE(report.find("wearer.imu: icm42688   (or iio:device2)"), std::string::npos) << report;
+  EXPECT_EQ(format_iio_imus({}),
+            "IIO IMUs: none under /sys/bus/iio/devices (with accelerometer and gyroscope "
+            "buffers)\n");
 }
 
 TEST(IioImu, ReadsSamplesInUnitsOnTheMonotonicClock) {

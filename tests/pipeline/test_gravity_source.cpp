@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include <ego3dpose/capture/iio_emulator.hpp>
+#include <ego3dpose/core/clock.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/pipeline/gravity_source.hpp>
 #include <ego3dpose/pipeline/pipeline.hpp>
@@ -150,4 +152,91 @@ TEST(Pipeline, PosesCarryDownFromTheGravitySourceAndGoOnWithoutIt) {
 }
 
 }  // namespace
+namespace {
+
+// Waits up to 5 s for `condition` (the reader thread runs in real time).
+template <typename Condition>
+bool eventually(Condition condition) {
+  for (int i = 0; i < 500; ++i) {
+    if (condition()) return true;
+    std::this_thread::sleep_for(10ms);
+  }
+  return condition();
+}
+
+capture::StereoFrame live_frame() {
+  capture::StereoFrame f;
+  f.timestamp_ns = monotonic_now_ns() - 5'000'000;  // captured 5 ms ago
+  return f;
+}
+
+}  // namespace
+
+TEST(LiveGravity, DownComesFromTheImuTurnedIntoTheDevicesFrame) {
+  capture::IioEmulator emu(capture::EmulatorClock::kReal);
+  capture::EmulatedImuSpec spec;
+  spec.rate_hz = 200;
+  spec.rates_hz = {200};
+  // The unit rests tilted: its z axis 30° from up, towards its +y.
+  const double tilt = 30.0 * M_PI / 180.0;
+  spec.motion = [tilt](int64_t t_ns) {
+    ImuSample s;
+    s.t_ns = t_ns;
+    s.accel_m_s2 = Eigen::Vector3d(0, kGravity * std::sin(tilt), kGravity * std::cos(tilt));
+    return s;
+  };
+  emu.add_imu(spec);
+  // Mounted with its x along the device's z, y along x, z along y.
+  Eigen::Matrix3d R_device_from_imu;
+  R_device_from_imu << 0, 0, 1, 1, 0, 0, 0, 1, 0;
+  LiveGravity gravity(emu, {}, R_device_from_imu);
+  const Eigen::Vector3d expected =
+      -(R_device_from_imu * Eigen::Vector3d(0, std::sin(tilt), std::cos(tilt)));
+  ASSERT_TRUE(eventually([&] { return gravity.down_in_device(live_frame()).has_value(); }));
+  // The filter levels from a stationary start within its start-up time.
+  ASSERT_TRUE(eventually([&] {
+    const auto down = gravity.down_in_device(live_frame());
+    return down && std::acos(std::clamp(down->dot(expected), -1.0, 1.0)) < 1.0 * M_PI / 180.0;
+  })) << gravity.down_in_device(live_frame()).value_or(Eigen::Vector3d::Zero()).transpose();
+  EXPECT_TRUE(gravity.stats().connected);
+  EXPECT_NE(gravity.describe().find("bmi160: iio:device0"), std::string::npos)
+      << gravity.describe();
+  EXPECT_EQ(emu.stats("bmi160").timestamp_clock, "monotonic");
+}
+
+TEST(LiveGravity, AnUnpluggedImuGoesCameraOnlyAndComesBack) {
+  capture::IioEmulator emu(capture::EmulatorClock::kReal);
+  emu.add_imu(capture::EmulatedImuSpec{});
+  LiveGravity gravity(emu, {}, Eigen::Matrix3d::Identity(), {}, 50);
+  ASSERT_TRUE(eventually([&] { return gravity.down_in_device(live_frame()).has_value(); }));
+  emu.unplug("bmi160");
+  ASSERT_TRUE(eventually([&] { return !gravity.down_in_device(live_frame()).has_value(); }));
+  EXPECT_TRUE(
+      eventually([&] { return gravity.stats().losses == 1 && !gravity.stats().connected; }));
+  // While it is gone, the reopening says what is missing.
+  EXPECT_NE(gravity.stats().last_error.find("no IIO IMU"), std::string::npos)
+      << gravity.stats().last_error;
+  emu.replug("bmi160");
+  ASSERT_TRUE(eventually([&] { return gravity.down_in_device(live_frame()).has_value(); }));
+  EXPECT_TRUE(gravity.stats().connected);
+  EXPECT_EQ(gravity.stats().losses, 1u);
+}
+
+TEST(LiveGravity, AStalledImuGivesNoDownAndNoImuAtAllIsSaid) {
+  capture::IioEmulator emu(capture::EmulatorClock::kReal);
+  {
+    LiveGravity none(emu, {}, Eigen::Matrix3d::Identity(), {}, 50);
+    ASSERT_TRUE(eventually([&] { return !none.stats().last_error.empty(); }));
+    EXPECT_NE(none.stats().last_error.find("no IIO IMU"), std::string::npos);
+    EXPECT_FALSE(none.down_in_device(live_frame()).has_value());
+  }  // and it stops promptly
+  emu.add_imu(capture::EmulatedImuSpec{});
+  LiveGravity gravity(emu, {}, Eigen::Matrix3d::Identity(), {}, 50);
+  ASSERT_TRUE(eventually([&] { return gravity.down_in_device(live_frame()).has_value(); }));
+  emu.stall("bmi160", true);
+  EXPECT_TRUE(eventually([&] { return !gravity.down_in_device(live_frame()).has_value(); }));
+  emu.stall("bmi160", false);
+  EXPECT_TRUE(eventually([&] { return gravity.down_in_device(live_frame()).has_value(); }));
+}
+
 }  // namespace ego3dpose::pipeline

@@ -4,7 +4,7 @@
 #   values, only warning about them, so any output fails the test);
 # - `systemd-analyze security --offline=yes` must score an exposure of at most 2.5 ("OK").
 #   A reference camera+GPU daemon unit with the standard hardening set scores 3.5; our unit
-#   scores 1.8, and the threshold catches a hardening option dropped by mistake.
+#   scores 1.9 (1.8 before it needed writable IIO attributes in /sys), and the threshold catches a hardening option dropped by mistake.
 # Usage: test_unit.sh UNIT DAEMON_BINARY
 set -u
 unit=$1

@@ -105,6 +105,11 @@ struct IioImuInfo {
 std::vector<IioImuInfo> find_iio_imus(IioSyscalls& sys,
                                       const std::string& devices_dir = kIioDevicesDir);
 
+// `ego3dpose probe`'s section: one IMU a line and how to pick it (wearer.imu), or a line that
+// says none was found and where it looked.
+std::string format_iio_imus(const std::vector<IioImuInfo>& imus,
+                            const std::string& devices_dir = kIioDevicesDir);
+
 struct IioImuOptions {
   // "" (the first IMU found), an IIO device ("iio:device2") or a driver name ("bmi160").
   std::string device;

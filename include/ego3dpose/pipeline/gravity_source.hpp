@@ -6,16 +6,22 @@
 //
 // Thread contract: down_in_device() from the inference thread only.
 
+#include <atomic>
+#include <condition_variable>
 #include <cstdint>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include <ego3dpose/capture/frame.hpp>
+#include <ego3dpose/capture/iio.hpp>
 #include <ego3dpose/core/attitude.hpp>
 #include <ego3dpose/core/imu.hpp>
+#include <ego3dpose/core/imu_tracker.hpp>
 
 namespace ego3dpose::pipeline {
 
@@ -46,6 +52,50 @@ class RecordedGravity final : public GravitySource {
   std::vector<int64_t> times_ns_;                      // ascending
   std::vector<std::optional<Eigen::Vector3d>> downs_;  // per time
   std::string name_;
+};
+
+// The headset's own IMU, live, through Linux IIO (capture::IioImu). A reader thread turns each
+// sample into the rig's device frame (R_device_from_imu: the IMU's axes as mounted) and runs the
+// attitude filter; a pair asks for down at its capture time (StereoFrame::timestamp_ns, the
+// CLOCK_MONOTONIC the IMU is told to stamp with). A stalled IMU leaves frames without down after
+// ImuTracker's 50 ms; a lost one (unplugged, read errors) is reopened every `retry_ms`, and
+// frames go camera-only meanwhile. Each loss and return is logged once.
+//
+// Thread contract: down_in_device() and stats() from any thread; the reader thread is its own.
+class LiveGravity final : public GravitySource {
+ public:
+  LiveGravity(capture::IioSyscalls& sys, capture::IioImuOptions options,
+              const Eigen::Matrix3d& R_device_from_imu, AttitudeConfig attitude = {},
+              int retry_ms = 1000);
+  ~LiveGravity() override;
+  LiveGravity(const LiveGravity&) = delete;
+  LiveGravity& operator=(const LiveGravity&) = delete;
+
+  std::optional<Eigen::Vector3d> down_in_device(const capture::StereoFrame& frame) override;
+  std::string describe() const override;
+
+  struct Stats {
+    bool connected = false;
+    uint64_t samples = 0;
+    uint64_t rejected = 0;  // by the reader (garbage, time) and the filter
+    uint64_t losses = 0;    // times the device was lost or could not be opened after working
+    std::string last_error;
+  };
+  Stats stats() const;
+
+ private:
+  void run();
+
+  capture::IioImu imu_;
+  Eigen::Matrix3d R_device_from_imu_;
+  int retry_ms_;
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  ImuTracker tracker_;
+  Stats stats_;
+  std::string name_ = "the IIO IMU";
+  bool stopping_ = false;
+  std::thread thread_;
 };
 
 }  // namespace ego3dpose::pipeline
