@@ -1,7 +1,7 @@
 # The benchmark's settings (config/synth/benchmark.yaml) with both looks: each sequence is drawn
 # with human-looking mesh bodies (config/synth/mesh-bodies.yaml) with probability mesh_fraction,
 # else with capsules; the motions, subjects and rooms are the benchmark's, sequence for sequence.
-# The shipped model's stage 1 is continued on a stream of it (scripts/train_shipped_model.sh):
+# The model shipped until 2026-12-25 (`git show 6666660:scripts/train_shipped_model.sh`): its stage 1 is continued on a stream of it (scripts/train_shipped_model.sh):
 #   build/bin/ego3dpose synth --config config/synth/mixed-bodies.yaml --out DIR --frames N --seed S
 rig: ../rigs/glasses-kb-1024.yaml
 image_mode: direct256        # direct256 (render the preprocessed 256x256 view) | native

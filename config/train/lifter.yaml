@@ -1,4 +1,4 @@
-# The shipped model's recipe (docs/model.md "Geometric lifting", docs/model-card.md): the
+# The model shipped until 2026-12-25 (`git show 6666660:scripts/train_shipped_model.sh`): its recipe (docs/model.md "Geometric lifting", docs/model-card.md): the
 # benchmark's trained stage 1 (the heatmap network of models/ego3dpose-lite.ckpt, frozen) and the
 # geometric lifter, trained on
 # - simulated keypoints: sequences planned from motion capture exactly as `synth` plans them (the

@@ -1,7 +1,7 @@
 # Stage 1 continued on a never-repeating stream of both looks (config/synth/mixed-bodies.yaml:
 # each new training-split sequence of the benchmark's plan drawn with mesh bodies or capsules,
 # half and half), so the heatmap networks learn human-looking bodies without forgetting the
-# capsules. The shipped model's step 3 (scripts/train_shipped_model.sh), from the stage 1 of
+# capsules. The model shipped until 2026-12-25 (`git show 6666660:scripts/train_shipped_model.sh`): its step 3 (scripts/train_shipped_model.sh), from the stage 1 of
 # step 2; validation (and the rig check) use the dataset given with --data:
 #   build/bin/ego3dpose train --config config/train/stage1-stream-mixed.yaml --data BENCHMARK \
 #     --out RUN --init STAGE1.ckpt

@@ -1,4 +1,4 @@
-# The shipped model's stage 1 (scripts/train_shipped_model.sh, docs/model-card.md): trained from
+# The model shipped until 2026-12-25 (`git show 6666660:scripts/train_shipped_model.sh`): its stage 1 (scripts/train_shipped_model.sh, docs/model-card.md): trained from
 # scratch on the never-repeating stream of rendered frames alone (data.stream, as
 # config/train/stage1-stream.yaml), in one warm-up and cosine schedule. It replaced a stage 1 that
 # took 92 minutes of a 2026-12-12 two-stage run and 64 of a streamed continuation. 16,000 steps

@@ -3,7 +3,7 @@
 # of the benchmark's synth config and seed, planned beyond the rendered dataset's sequences, so
 # stage 1 never sees an image twice. Sub-pixel targets, Adam with a fresh state, warm-up then
 # cosine decay to 1 %. Validation (and the rig check) use the dataset given with --data.
-# The shipped model's recipe (scripts/train_shipped_model.sh) starts it from the 2026-12-17
+# The model shipped until 2026-12-25 (`git show 6666660:scripts/train_shipped_model.sh`): its recipe (the recipe then) starts it from the 2026-12-17
 # model's stage 1:
 #   build/bin/ego3dpose train --config config/train/stage1-stream.yaml --data BENCHMARK --out RUN \
 #     --set train.init_checkpoint=STAGE1.ckpt
