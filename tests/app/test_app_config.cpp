@@ -54,8 +54,9 @@ const std::string kModel = "model: {checkpoint: model.ckpt}\n";
 TEST(AppConfig, TheImuMountMustBeARotation) {
   test::TempDir dir;
   const std::string rig = "rig: " + kSource + "/config/rigs/glasses-kb-1024.yaml\n" + kModel;
-  const AppConfig turned = load_app_config(dir.write(
-      "ego3dpose.yaml", rig + "wearer: {imu: bmi160, imu_rotation: [0, 0, 1, 1, 0, 0, 0, 1, 0]}\n"));
+  const AppConfig turned = load_app_config(
+      dir.write("ego3dpose.yaml",
+                rig + "wearer: {imu: bmi160, imu_rotation: [0, 0, 1, 1, 0, 0, 0, 1, 0]}\n"));
   EXPECT_EQ(turned.wearer.imu, "bmi160");
   EXPECT_EQ(turned.wearer.imu_rotation[2], 1.0);
   EXPECT_EQ(turned.wearer.imu_rotation[3], 1.0);
@@ -68,10 +69,12 @@ TEST(AppConfig, TheImuMountMustBeARotation) {
             std::string::npos);
   EXPECT_NE(load_error(kModel + "wearer: {imu_rotation: [1, 0, 0]}\n").find("must be 9 numbers"),
             std::string::npos);
-  EXPECT_NE(load_error(kModel + "wearer: {imu: /dev/iio:device0}\n").find("wearer.imu must be auto, none"),
+  EXPECT_NE(load_error(kModel + "wearer: {imu: /dev/iio:device0}\n")
+                .find("wearer.imu must be auto, none"),
             std::string::npos);
-  EXPECT_NE(load_error(kModel + "wearer: {imu_rate_hz: 5}\n").find("wearer.imu_rate_hz must be between"),
-            std::string::npos);
+  EXPECT_NE(
+      load_error(kModel + "wearer: {imu_rate_hz: 5}\n").find("wearer.imu_rate_hz must be between"),
+      std::string::npos);
 }
 
 TEST(AppConfig, RelativePathsResolveBesideTheConfigThenItsFolderThenTheWorkingFolder) {
