@@ -332,6 +332,7 @@ void Pipeline::maybe_report(int64_t now_ns, bool force) {
       now_ns - last_report_ns_ < 1000000LL * config_.status_period_ms) {
     return;
   }
+  const bool same_state = state == last_reported_state_;
   last_reported_state_ = state;
   const bool first = last_report_ns_ == 0;
   last_report_ns_ = now_ns;
@@ -365,6 +366,9 @@ void Pipeline::maybe_report(int64_t now_ns, bool force) {
   for (PoseSink* sink : sinks_)
     sink->publish_status(s);
   if (first && !force) return;  // the first report only starts the rate intervals
+  // A forced report of a state already logged (the last one after "stopping" or "finished")
+  // brings the clients' counters up to date without a second line in the log.
+  if (force && same_state && !first) return;
   const std::string line = fmt::format(
       "{}: {:.1f} fps in, {:.1f} fps out, latency p50 {:.1f} ms p99 {:.1f} ms, "
       "drops: stale {}, unpaired {}, corrupt {}",

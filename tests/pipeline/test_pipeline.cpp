@@ -18,6 +18,7 @@
 #include <ego3dpose/pipeline/pipeline.hpp>
 
 #include "support/frame_sources.hpp"
+#include "support/log_capture.hpp"
 
 namespace ego3dpose::pipeline {
 namespace {
@@ -262,6 +263,23 @@ class EndlessSource final : public capture::FrameSource {
   std::function<capture::NextResult(uint64_t)> at_;
   uint64_t sequence_ = 0;
 };
+
+TEST(Pipeline, AStopIsLoggedOnceAndStillReachesTheSinks) {
+  test::LogCapture log("pipeline");
+  EndlessSource source(EndlessSource::frame);
+  const StereoRig rig = small_rig();
+  preproc::StereoPreprocessor pre(rig, small_preproc());
+  InputEchoModel model;
+  RecordingSink sink;
+  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+  ASSERT_TRUE(pipeline.start().ok);
+  for (int i = 0; i < 2000 && sink.status_count() == 0; ++i)
+    std::this_thread::sleep_for(1ms);
+  pipeline.stop();
+  EXPECT_EQ(log.count("stopping: "), 1) << "a stop is one line in the log, not a second at 0 fps";
+  ASSERT_GT(sink.status_count(), 0u);
+  EXPECT_EQ(sink.statuses.back().state, "stopping");
+}
 
 TEST(Pipeline, AFrameWhoseNetworkThrowsIsSkippedAndCountedAndServingGoesOn) {
   std::vector<ScriptedSource::Item> items;

@@ -28,10 +28,10 @@
 #include <boost/asio/write.hpp>
 #pragma GCC diagnostic pop
 #include <gtest/gtest.h>
-#include <spdlog/sinks/base_sink.h>
 
 #include <ego3dpose/publish/client.hpp>
 
+#include "support/log_capture.hpp"
 #include "support/publish_fixtures.hpp"
 #include "support/ws_client.hpp"
 
@@ -132,44 +132,6 @@ class RawClient {
   std::vector<uint8_t> pending_;
 };
 
-// The publisher's log lines while it is alive. The io thread writes them while the test reads:
-// both under the sink's mutex.
-class LogCapture {
- public:
-  LogCapture() : sink_(std::make_shared<Sink>()) { log::get("publish")->sinks().push_back(sink_); }
-  ~LogCapture() {
-    auto& sinks = log::get("publish")->sinks();
-    sinks.erase(std::remove(sinks.begin(), sinks.end(), sink_), sinks.end());
-  }
-  int count(const std::string& text) {
-    const std::string all = sink_->text();
-    int n = 0;
-    for (size_t at = all.find(text); at != std::string::npos; at = all.find(text, at + 1))
-      ++n;
-    return n;
-  }
-
- private:
-  class Sink final : public spdlog::sinks::base_sink<std::mutex> {
-   public:
-    std::string text() {
-      std::lock_guard<std::mutex> lock(mutex_);
-      return text_;
-    }
-
-   protected:
-    void sink_it_(const spdlog::details::log_msg& msg) override {
-      text_.append(msg.payload.data(), msg.payload.size());
-      text_ += '\n';
-    }
-    void flush_() override {}
-
-   private:
-    std::string text_;
-  };
-  std::shared_ptr<Sink> sink_;
-};
-
 // Publishes a pose every `period` until `done()` or `limit`; true if done() came true.
 template <typename Done>
 bool publish_until(PoseServer& server, Done done, std::chrono::milliseconds period,
@@ -186,7 +148,8 @@ bool publish_until(PoseServer& server, Done done, std::chrono::milliseconds peri
 TEST(ClientLimits, AClientThatNeverReadsIsCutOffOnceItsSocketTakesNothingForTheWriteTimeout) {
   PublishConfig config = test_config();
   config.write_timeout_ms = 300;
-  LogCapture log;  // before the server's io thread starts logging, and destroyed after it ends
+  // Before the server's io thread starts logging, and destroyed after it ends.
+  test::LogCapture log("publish");
   PoseServer server(config, test_hello());
   server.start();
   RawClient squatter("127.0.0.1", server.json_port(), 4096);  // connects and never reads
@@ -403,7 +366,8 @@ TEST(ClientLimits, ARequestNotCompleteWithinTheHandshakeTimeoutIsClosed) {
 TEST(ClientLimits, AFloodOfBadClientsWritesAFewLinesAndCountsTheRest) {
   PublishConfig config = test_config();
   config.max_clients = 100;
-  LogCapture log;  // before the server's io thread starts logging, and destroyed after it ends
+  // Before the server's io thread starts logging, and destroyed after it ends.
+  test::LogCapture log("publish");
   PoseServer server(config, test_hello());
   server.start();
   constexpr int kBad = 40;
