@@ -1,11 +1,10 @@
-#include "app_config.hpp"
-
 #include <filesystem>
 
 #include <gtest/gtest.h>
 
 #include <ego3dpose/core/config_reader.hpp>
 
+#include "app_config.hpp"
 #include "support/temp_dir.hpp"
 
 namespace ego3dpose::app {
