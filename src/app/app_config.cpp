@@ -1,10 +1,11 @@
 #include "app_config.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <filesystem>
 
 #include <CLI/CLI.hpp>
+#include <Eigen/Core>
+#include <Eigen/LU>
 
 #include <ego3dpose/core/config_reader.hpp>
 
@@ -43,21 +44,13 @@ void WearerConfig::load(ConfigReader& reader) {
   reader.get("imu_rotation", rotation);
   reader.check(rotation.size() == 9, "imu_rotation",
                "must be 9 numbers: R_device_from_imu row by row");
-  // A rotation: orthonormal rows, determinant +1 (a mirrored mount is a wiring mistake).
-  double worst = 0.0;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) {
-      double dot = 0.0;
-      for (int k = 0; k < 3; ++k)
-        dot += rotation[3 * i + k] * rotation[3 * j + k];
-      worst = std::max(worst, std::abs(dot - (i == j ? 1.0 : 0.0)));
-    }
-  }
-  const double det = rotation[0] * (rotation[4] * rotation[8] - rotation[5] * rotation[7]) -
-                     rotation[1] * (rotation[3] * rotation[8] - rotation[5] * rotation[6]) +
-                     rotation[2] * (rotation[3] * rotation[7] - rotation[4] * rotation[6]);
-  reader.check(worst < 1e-3 && det > 0.0, "imu_rotation",
-               "is not a rotation (rows must be orthonormal, determinant +1)");
+  // A rotation (orthonormal, determinant +1: a mirrored mount is a wiring mistake), checked as
+  // the rig file's rotation_matrix is.
+  const Eigen::Matrix3d R =
+      Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(rotation.data());
+  reader.check(
+      (R * R.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-3 && R.determinant() > 0,
+      "imu_rotation", "is not a rotation (rows must be orthonormal, determinant +1)");
   std::copy(rotation.begin(), rotation.end(), imu_rotation.begin());
   reader.get("height_m", height_m);
   reader.check(height_m == 0.0 || (height_m >= 0.5 && height_m <= 2.5), "height_m",

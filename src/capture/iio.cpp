@@ -82,6 +82,12 @@ int device_number(const std::string& entry) {
   return number;
 }
 
+// True when `name` is longer than `suffix` and ends with it.
+bool has_suffix(const std::string& name, const std::string& suffix) {
+  return name.size() > suffix.size() &&
+         name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
 // Where a device's scan elements and buffer attributes live: bufferY/ holds both since Linux
 // 5.11; before, scan_elements/ and buffer/.
 struct BufferDirs {
@@ -91,15 +97,13 @@ struct BufferDirs {
 std::optional<BufferDirs> buffer_dirs(IioSyscalls& sys, const std::string& device_dir) {
   const std::vector<std::string> entries = sys.list_directory(device_dir);
   if (contains(entries, "buffer0")) {
+    // 5.11+ keeps scan_elements/ as a copy for old programs; buffer0/ is the one to use.
     const std::string dir = device_dir + "/buffer0";
-    if (contains(sys.list_directory(dir), "enable")) {
-      // 5.11+ keeps scan_elements/ as a copy for old programs; buffer0/ is the one to use.
-      const std::vector<std::string> inside = sys.list_directory(dir);
-      if (std::any_of(inside.begin(), inside.end(), [](const std::string& e) {
-            return e.size() > 3 && e.rfind("_en") == e.size() - 3;
-          }))
-        return BufferDirs{dir, dir};
-    }
+    const std::vector<std::string> inside = sys.list_directory(dir);
+    if (contains(inside, "enable") &&
+        std::any_of(inside.begin(), inside.end(),
+                    [](const std::string& e) { return has_suffix(e, "_en"); }))
+      return BufferDirs{dir, dir};
   }
   if (contains(entries, "scan_elements") && contains(entries, "buffer"))
     return BufferDirs{device_dir + "/scan_elements", device_dir + "/buffer"};
@@ -122,10 +126,7 @@ struct FoundDevice {
 };
 
 std::string strip_suffix(const std::string& name, const std::string& suffix) {
-  if (name.size() > suffix.size() &&
-      name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
-    return name.substr(0, name.size() - suffix.size());
-  return name;
+  return has_suffix(name, suffix) ? name.substr(0, name.size() - suffix.size()) : name;
 }
 
 // "<chip>-accel" / "<chip>-gyro" (inv_icm42600, st_lsm6dsx "<chip>_accel") → "<chip>".
@@ -486,9 +487,7 @@ IoStatus IioImu::open_stream(const std::string& device, bool want_accel, bool wa
   }
   std::vector<IioScanElement> elements;
   for (const std::string& entry : sys_.list_directory(dirs->scan)) {
-    if (entry.size() < 7 || entry.rfind("in_", 0) != 0 ||
-        entry.compare(entry.size() - 3, 3, "_en") != 0)
-      continue;
+    if (entry.size() < 7 || entry.rfind("in_", 0) != 0 || !has_suffix(entry, "_en")) continue;
     const std::string name = entry.substr(3, entry.size() - 6);
     const std::string base = dirs->scan + "/in_" + name;
     const bool want = wanted.count(name) > 0;
