@@ -149,6 +149,7 @@ std::unique_ptr<SampleSource> make_stream(ConfigReader& data, const std::string&
   options.samples_per_epoch = static_cast<size_t>(per_epoch);
   st.get("hard_pose_weight", options.hard_pose_weight);
   st.check(options.hard_pose_weight >= 0.0, "hard_pose_weight", "must not be negative");
+  options.pose_augmentation = read_pose_augmentation(st);
   auto stream = std::make_unique<RenderedStreamSource>(options, sample_options(model));
 
   std::string kind, root, rig_path;

@@ -451,14 +451,7 @@ void run_lifter_training(ConfigReader& root, const std::string& config_file,
   int error_neighbours = 0;
   mo.get("error_neighbours", error_neighbours);
   mo.check(error_neighbours >= 0, "error_neighbours", "must not be negative");
-  sim::PoseAugmentation augmentation;
-  mo.get("bone_noise_rad", augmentation.bone_noise_rad);
-  mo.check(augmentation.bone_noise_rad >= 0.0, "bone_noise_rad", "must not be negative");
-  mo.get("head_turn_deg", augmentation.head_turn_deg);
-  mo.check(augmentation.head_turn_deg >= 0.0, "head_turn_deg", "must not be negative");
-  mo.get("limb_swap", augmentation.limb_swap);
-  mo.check(augmentation.limb_swap >= 0.0 && augmentation.limb_swap <= 1.0, "limb_swap",
-           "must lie in [0, 1]");
+  const sim::PoseAugmentation augmentation = read_pose_augmentation(mo);
   root.warn_unknown_keys();
   if (model.lifter.history > 0 && train_every > 1 &&
       (config.real_fraction > 0.0 || errors_from_train)) {

@@ -41,12 +41,12 @@ RenderedStreamSource::RenderedStreamSource(const RenderedStreamOptions& options,
   if (!(options_.hard_pose_weight >= 0.0) || !std::isfinite(options_.hard_pose_weight)) {
     throw std::invalid_argument("rendered stream: hard_pose_weight must be a number >= 0");
   }
-  if (options_.hard_pose_weight > 0.0) {
+  if (options_.hard_pose_weight > 0.0 || options_.pose_augmentation.any()) {
     // The ground truth through the rendered images' own cameras, without rendering.
     ground_truth_ = std::make_unique<sim::MotionKeypointStream>(
         *generator_,
         std::array<std::unique_ptr<CameraModel>, 2>{camera(0).clone(), camera(1).clone()},
-        sim::Split::kTrain, options_.first_sequence);
+        sim::Split::kTrain, options_.first_sequence, 1, options_.pose_augmentation);
   }
 }
 
@@ -117,9 +117,10 @@ std::pair<int, size_t> RenderedStreamSource::choose(size_t index, sim::Sequence*
     if (generator_->sequence_split(base + k) != sim::Split::kTrain) continue;
     const auto frames = static_cast<uint64_t>(generator_->config().frames_per_sequence);
     size_t frame = static_cast<size_t>(mix(index) % frames);
-    if (sequence == nullptr && !ground_truth_) return {base + k, frame};
-    sim::Sequence planned = generator_->make_sequence(base + k);
-    if (ground_truth_) frame = pick_frame(planned, mix(index));
+    if (sequence == nullptr && options_.hard_pose_weight <= 0.0) return {base + k, frame};
+    sim::Sequence planned = ground_truth_ ? ground_truth_->augmented_sequence(base + k)
+                                          : generator_->make_sequence(base + k);
+    if (options_.hard_pose_weight > 0.0) frame = pick_frame(planned, mix(index));
     if (sequence != nullptr) *sequence = std::move(planned);
     return {base + k, frame};
   }

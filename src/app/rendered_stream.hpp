@@ -33,6 +33,10 @@ struct RenderedStreamOptions {
   // × its hard joints (a calf, foot or toe visible in a view; a hand visible in neither).
   // 0: every frame of the sequence alike.
   double hard_pose_weight = 0.0;
+  // Poses beyond the motions' own, rendered (the lifter's pose augmentation,
+  // sim::PoseAugmentation): limbs of other training sequences, bone noise, a turned head, random
+  // arms. None by default.
+  sim::PoseAugmentation pose_augmentation;
 };
 
 class RenderedStreamSource final : public SampleSource {
@@ -69,7 +73,9 @@ class RenderedStreamSource final : public SampleSource {
   RenderedStreamOptions options_;
   data::SourceOptions sample_options_;
   std::unique_ptr<sim::SynthGenerator> generator_;
-  std::unique_ptr<sim::MotionKeypointStream> ground_truth_;  // with hard_pose_weight > 0
+  // Plans the (augmented) sequences and, with hard_pose_weight > 0, their ground truth; null
+  // with neither.
+  std::unique_ptr<sim::MotionKeypointStream> ground_truth_;
 };
 
 }  // namespace ego3dpose::app

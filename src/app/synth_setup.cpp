@@ -126,4 +126,19 @@ data::FrameRecord frame_record(const sim::Sequence& seq, const sim::RenderedFram
   return r;
 }
 
+sim::PoseAugmentation read_pose_augmentation(ConfigReader& section) {
+  sim::PoseAugmentation augmentation;
+  section.get("bone_noise_rad", augmentation.bone_noise_rad);
+  section.check(augmentation.bone_noise_rad >= 0.0, "bone_noise_rad", "must not be negative");
+  section.get("head_turn_deg", augmentation.head_turn_deg);
+  section.check(augmentation.head_turn_deg >= 0.0, "head_turn_deg", "must not be negative");
+  section.get("limb_swap", augmentation.limb_swap);
+  section.check(augmentation.limb_swap >= 0.0 && augmentation.limb_swap <= 1.0, "limb_swap",
+                "must lie in [0, 1]");
+  section.get("random_arms", augmentation.random_arms);
+  section.check(augmentation.random_arms >= 0.0 && augmentation.random_arms <= 1.0,
+                "random_arms", "must lie in [0, 1]");
+  return augmentation;
+}
+
 }  // namespace ego3dpose::app

@@ -11,6 +11,7 @@
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/data/unrealego_format.hpp>
 #include <ego3dpose/model/lifter_geometry.hpp>
+#include <ego3dpose/sim/motion_keypoints.hpp>
 #include <ego3dpose/sim/synth.hpp>
 
 namespace ego3dpose::app {
@@ -38,6 +39,11 @@ model::LifterGeometry network_input_rays(const CameraModel& stored_left,
                                          const CameraModel& stored_right,
                                          const Eigen::Isometry3d& T_left_from_right, int image_size,
                                          int grid);
+
+// The pose augmentation a config section asks for (bone_noise_rad, limb_swap, head_turn_deg,
+// random_arms; sim::PoseAugmentation): the lifter's `motion` and stage 1's `data.stream`. Throws
+// ConfigError naming the key of a value out of range.
+sim::PoseAugmentation read_pose_augmentation(ConfigReader& section);
 
 // The sim's ground truth of one rendered frame as a dataset record (the joints UnrealEgo's JSON
 // names, plus the pelvis), as `synth` writes it; `width`×`height`: the rendered images' size.

@@ -48,10 +48,11 @@ MotionKeypointStream::MotionKeypointStream(const SynthGenerator& generator,
   }
   if (stride_ < 1) throw std::invalid_argument("motion keypoints: stride must be at least 1");
   if (augmentation_.bone_noise_rad < 0.0 || augmentation_.head_turn_deg < 0.0 ||
-      augmentation_.limb_swap < 0.0 || augmentation_.limb_swap > 1.0) {
+      !(augmentation_.limb_swap >= 0.0 && augmentation_.limb_swap <= 1.0) ||
+      !(augmentation_.random_arms >= 0.0 && augmentation_.random_arms <= 1.0)) {
     throw std::invalid_argument(
-        "motion keypoints: bone noise and head turn must not be negative and the limb-swap share "
-        "must lie in [0, 1]");
+        "motion keypoints: bone noise and head turn must not be negative and the limb-swap and "
+        "random-arms shares must lie in [0, 1]");
   }
 }
 
@@ -80,6 +81,12 @@ Sequence MotionKeypointStream::augmented_sequence(int index) const {
         seq.clip, Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
                                      Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
                                      Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX())));
+  }
+  // Drawn last and only when asked for, so streams without it keep their draws.
+  if (augmentation_.random_arms > 0.0 && u(rng) < augmentation_.random_arms) {
+    static constexpr std::array<Limbs, 4> kArms = {Limbs::kArms, Limbs::kArms, Limbs::kLeftArm,
+                                                   Limbs::kRightArm};
+    seq.clip = with_random_arms(seq.clip, kArms[static_cast<size_t>(rng() % kArms.size())], rng);
   }
   return seq;
 }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <stdexcept>
 #include <utility>
 
 #include <ego3dpose/core/config_reader.hpp>
@@ -418,6 +419,109 @@ MotionClip with_limbs_of(const MotionClip& clip, const MotionClip& donor, Limbs 
     for (int b : bones) {
       const auto i = static_cast<size_t>(b);
       dir[i] = R * donor_dir[i];
+    }
+    chain(p[kPelvis], dir, clip.lengths, out.frames[f].p_world);
+  }
+  return out;
+}
+
+namespace {
+
+// A direction in the chest's axes (x forward, y to the body's left, z up) as an azimuth from the
+// left side towards the front (atan2(x, y), so ±π is straight across to the right) and an
+// elevation; interpolating these, a left arm kept to azimuths in front and to the side never
+// swings through the chest or behind the back on its way between two poses.
+struct ChestAngles {
+  double azimuth = 0.0, elevation = 0.0;
+};
+
+ChestAngles chest_angles(const Eigen::Vector3d& d) {
+  return {std::atan2(d.x(), d.y()), std::asin(std::clamp(d.z(), -1.0, 1.0))};
+}
+
+Eigen::Vector3d chest_direction(const ChestAngles& a) {
+  return {std::sin(a.azimuth) * std::cos(a.elevation), std::cos(a.azimuth) * std::cos(a.elevation),
+          std::sin(a.elevation)};
+}
+
+// A left arm's pose: the upper arm's direction (shoulder → elbow) and the forearm's (elbow →
+// wrist).
+struct ArmPose {
+  ChestAngles upper, fore;
+};
+
+ArmPose random_arm_pose(std::mt19937_64& rng) {
+  std::normal_distribution<double> normal(0.0, 1.0);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const auto random_unit = [&] {
+    for (;;) {
+      const Eigen::Vector3d v(normal(rng), normal(rng), normal(rng));
+      if (v.norm() > 1e-6) return Eigen::Vector3d(v.normalized());
+    }
+  };
+  // Not far behind the back (x ≥ −0.5), and across the body only in front of the chest. The
+  // bound is on the azimuth alone, so poses eased between two such keys keep to it as well.
+  Eigen::Vector3d upper;
+  do {
+    upper = random_unit();
+  } while (chest_angles(upper).azimuth < -M_PI / 6.0 || chest_angles(upper).azimuth > 0.9 * M_PI);
+  // The elbow bends the hand forwards more often than back.
+  const Eigen::Vector3d towards = Eigen::Vector3d::UnitX() + 0.8 * random_unit();
+  const Eigen::Vector3d bend_direction =
+      safe_normalized(towards - towards.dot(upper) * upper, upper.unitOrthogonal());
+  const double bend = uniform(rng) * 150.0 * M_PI / 180.0;
+  return {chest_angles(upper),
+          chest_angles(std::cos(bend) * upper + std::sin(bend) * bend_direction)};
+}
+
+ChestAngles between(const ChestAngles& a, const ChestAngles& b, double s) {
+  return {a.azimuth + s * (b.azimuth - a.azimuth), a.elevation + s * (b.elevation - a.elevation)};
+}
+
+}  // namespace
+
+MotionClip with_random_arms(const MotionClip& clip, Limbs arms, std::mt19937_64& rng) {
+  if (arms == Limbs::kLegs) throw std::invalid_argument("with_random_arms: legs are not arms");
+  MotionClip out = clip;
+  if (clip.frames.empty()) return out;
+  const double duration_s = static_cast<double>(clip.frames.size()) / clip.fps;
+  std::uniform_real_distribution<double> interval_s(0.35, 1.2);
+  // Keyframes (time, pose) of each arm, covering the clip.
+  const auto keyframes = [&] {
+    std::vector<std::pair<double, ArmPose>> keys;
+    for (double t = 0.0;; t += interval_s(rng)) {
+      keys.emplace_back(t, random_arm_pose(rng));
+      if (t > duration_s) return keys;
+    }
+  };
+  struct Arm {
+    int upper_bone, fore_bone;
+    double side;  // +1 left, −1 right: the key's y mirrored
+    std::vector<std::pair<double, ArmPose>> keys;
+  };
+  std::vector<Arm> chosen;
+  if (arms != Limbs::kRightArm) chosen.push_back({kLowerarmL, kHandL, 1.0, keyframes()});
+  if (arms != Limbs::kLeftArm) chosen.push_back({kLowerarmR, kHandR, -1.0, keyframes()});
+  auto fallback = rest_directions();
+  for (size_t f = 0; f < clip.frames.size(); ++f) {
+    const auto& p = clip.frames[f].p_world;
+    auto dir = directions(p, fallback);
+    fallback = dir;
+    const Eigen::Matrix3d R = segment_axes(p, kUpperarmL, kUpperarmR, kSpine, kNeck);
+    const double t = static_cast<double>(f) / clip.fps;
+    for (const Arm& arm : chosen) {
+      size_t k = 0;
+      while (k + 2 < arm.keys.size() && arm.keys[k + 1].first <= t)
+        ++k;
+      const auto& [t0, a] = arm.keys[k];
+      const auto& [t1, b] = arm.keys[k + 1];
+      const double x = std::clamp((t - t0) / (t1 - t0), 0.0, 1.0);
+      const double s = x * x * (3.0 - 2.0 * x);  // eased in and out
+      const Eigen::Vector3d mirror(1.0, arm.side, 1.0);
+      dir[static_cast<size_t>(arm.upper_bone)] =
+          R * chest_direction(between(a.upper, b.upper, s)).cwiseProduct(mirror);
+      dir[static_cast<size_t>(arm.fore_bone)] =
+          R * chest_direction(between(a.fore, b.fore, s)).cwiseProduct(mirror);
     }
     chain(p[kPelvis], dir, clip.lengths, out.frames[f].p_world);
   }

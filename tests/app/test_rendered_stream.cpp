@@ -3,6 +3,7 @@
 // own training sequence; `ego3dpose train` trains stage 1 on it (data.stream) and refuses a
 // stream whose cameras are not those of the dataset that validates.
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <numeric>
@@ -11,6 +12,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/loader.hpp>
 
 #include "commands.hpp"
@@ -181,6 +183,43 @@ TEST(RenderedStream, HardPoseWeightDrawsTheFramesWithHardJointsMoreOften) {
   EXPECT_GT(weighted_excess / 150.0, 0.1);
   EXPECT_LT(std::abs(uniform_excess / 150.0), 0.5 * weighted_excess / 150.0);
   options.hard_pose_weight = -1.0;
+  EXPECT_THROW(RenderedStreamSource(options, {}), std::invalid_argument);
+}
+
+TEST(RenderedStream, PoseAugmentationRendersArmPosesTheMotionsLack) {
+  const RenderedStreamSource plain(stream_options(3000), {});
+  RenderedStreamOptions options = stream_options(3000);
+  options.pose_augmentation.random_arms = 1.0;
+  const RenderedStreamSource augmented(options, {});
+  const Skeleton& skeleton = unrealego_skeleton();
+  const std::set<int> arm_joints = {skeleton.index_of("lowerarm_l"), skeleton.index_of("hand_l"),
+                                    skeleton.index_of("lowerarm_r"), skeleton.index_of("hand_r")};
+  double arms_moved = 0.0, image_change = 0.0;
+  for (size_t i = 0; i < 6; ++i) {
+    ASSERT_EQ(augmented.frame_of(i), plain.frame_of(i));  // the same frame of the same sequence
+    const StereoSample a = augmented.load(i);
+    const StereoSample p = plain.load(i);
+    ASSERT_EQ(a.pose_local_m.size(), 3 * static_cast<size_t>(skeleton.num_joints()));
+    for (int j = 0; j < skeleton.num_joints(); ++j) {
+      const auto k = static_cast<size_t>(3 * j);
+      const double moved = std::hypot(a.pose_local_m[k] - p.pose_local_m[k],
+                                      a.pose_local_m[k + 1] - p.pose_local_m[k + 1],
+                                      a.pose_local_m[k + 2] - p.pose_local_m[k + 2]);
+      if (arm_joints.count(j) > 0) {
+        arms_moved = std::max(arms_moved, moved);
+      } else {
+        EXPECT_LT(moved, 1e-5) << skeleton.joint(j).name << " of sample " << i;
+      }
+    }
+    // The images show the new arms.
+    for (size_t v = 0; v < 2; ++v) {
+      for (size_t k = 0; k < a.images[v].size(); ++k)
+        image_change += static_cast<double>(std::abs(a.images[v][k] - p.images[v][k]));
+    }
+  }
+  EXPECT_GT(arms_moved, 0.1);
+  EXPECT_GT(image_change, 0.0);
+  options.pose_augmentation.random_arms = 1.5;
   EXPECT_THROW(RenderedStreamSource(options, {}), std::invalid_argument);
 }
 

@@ -317,6 +317,73 @@ TEST(Augment, AHeadTurnRotatesTheHeadAboutTheNeckOnly) {
   }
 }
 
+// A bone's direction in the chest's axes (x forward, y to the body's left, z up).
+Eigen::Vector3d in_chest_axes(const BodyPose& p, int j) {
+  const auto at = [&](int k) { return p.p_world[static_cast<size_t>(k)]; };
+  const Eigen::Vector3d y = (at(kUpperarmL) - at(kUpperarmR)).normalized();
+  const Eigen::Vector3d up = at(kNeck) - at(kSpine);
+  const Eigen::Vector3d z = (up - up.dot(y) * y).normalized();
+  Eigen::Matrix3d R;
+  R << y.cross(z), y, z;
+  return R.transpose() * bone(p, j);
+}
+
+TEST(Augment, RandomArmsReachPosesTheWalkLacksAndLeaveTheRestOfTheBody) {
+  const MotionClip clip = generate_procedural(ProceduralMotion::kWalk, 3);
+  int frames = 0, hand_above_neck = 0, walk_hand_above_neck = 0;
+  for (uint64_t seed = 1; seed <= 10; ++seed) {
+    std::mt19937_64 rng(seed);
+    const MotionClip arm = with_random_arms(clip, Limbs::kLeftArm, rng);
+    ASSERT_EQ(arm.frames.size(), clip.frames.size());
+    for (size_t f = 0; f < clip.frames.size(); ++f) {
+      const BodyPose& c = clip.frames[f];
+      const BodyPose& a = arm.frames[f];
+      for (int j = 1; j < kNumBodyJoints; ++j)
+        ASSERT_NEAR(bone_length(a, j), clip.lengths[static_cast<size_t>(j)], 1e-9);
+      for (int j = 0; j < kNumBodyJoints; ++j) {
+        if (j == kLowerarmL || j == kHandL) continue;
+        ASSERT_LT((a.p_world[static_cast<size_t>(j)] - c.p_world[static_cast<size_t>(j)]).norm(),
+                  1e-9)
+            << body_joint_name(j) << " frame " << f;
+      }
+      // Never far behind the back, and across the body only in front of it.
+      const Eigen::Vector3d upper = in_chest_axes(a, kLowerarmL);
+      ASSERT_GT(upper.x(), -0.5 - 1e-9) << "seed " << seed << " frame " << f;
+      ASSERT_FALSE(upper.y() < -1e-9 && upper.x() < -1e-9) << "seed " << seed << " frame " << f;
+      // Smooth: the hand does not jump between frames (30 fps).
+      if (f > 0) {
+        const BodyPose& before = arm.frames[f - 1];
+        const Eigen::Vector3d moved = (a.p_world[kHandL] - a.p_world[kNeck]) -
+                                      (before.p_world[kHandL] - before.p_world[kNeck]);
+        ASSERT_LT(moved.norm(), 0.3) << "seed " << seed << " frame " << f;
+      }
+      ++frames;
+      hand_above_neck += a.p_world[kHandL].z() > a.p_world[kNeck].z() ? 1 : 0;
+      walk_hand_above_neck += c.p_world[kHandL].z() > c.p_world[kNeck].z() ? 1 : 0;
+    }
+  }
+  EXPECT_EQ(walk_hand_above_neck, 0);
+  EXPECT_GT(hand_above_neck, frames / 10);
+
+  // Reproducible from the seed; both arms when asked; never the legs.
+  std::mt19937_64 a(4), b(4);
+  const MotionClip both = with_random_arms(clip, Limbs::kArms, a);
+  const MotionClip again = with_random_arms(clip, Limbs::kArms, b);
+  for (size_t f = 0; f < clip.frames.size(); f += 11) {
+    EXPECT_EQ(both.frames[f].p_world[kHandR], again.frames[f].p_world[kHandR]);
+  }
+  double right_moved = 0.0;
+  for (size_t f = 0; f < clip.frames.size(); ++f) {
+    right_moved = std::max(
+        right_moved, (both.frames[f].p_world[kHandR] - clip.frames[f].p_world[kHandR]).norm());
+    const Eigen::Vector3d upper = in_chest_axes(both.frames[f], kLowerarmR);
+    ASSERT_FALSE(upper.y() > 1e-9 && upper.x() < -1e-9) << "the right arm crossed behind";
+  }
+  EXPECT_GT(right_moved, 0.1);
+  std::mt19937_64 c(1);
+  EXPECT_THROW(with_random_arms(clip, Limbs::kLegs, c), std::invalid_argument);
+}
+
 TEST(Category, KeywordsMapToUnrealEgoIds) {
   EXPECT_EQ(unrealego_category_for("playground - forward jumps, turn around"), "001");
   EXPECT_EQ(unrealego_category_for("walk backwards"), "021");

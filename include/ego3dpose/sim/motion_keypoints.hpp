@@ -34,7 +34,12 @@ struct PoseAugmentation {
   // Standard deviation of the head's turn about the neck (yaw, pitch and roll, each drawn once a
   // sequence; with_head_turned), degrees.
   double head_turn_deg = 0.0;
-  bool any() const { return bone_noise_rad > 0.0 || limb_swap > 0.0 || head_turn_deg > 0.0; }
+  // Share of sequences whose arms (both, or one) follow random paths through their reach
+  // (with_random_arms): arm poses that no training motion holds.
+  double random_arms = 0.0;
+  bool any() const {
+    return bone_noise_rad > 0.0 || limb_swap > 0.0 || head_turn_deg > 0.0 || random_arms > 0.0;
+  }
 };
 
 class MotionKeypointStream {

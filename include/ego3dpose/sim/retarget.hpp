@@ -136,6 +136,13 @@ enum class Limbs { kLegs, kArms, kLeftArm, kRightArm };
 // clip's, and so do all lengths. New combinations of the motions' limbs, for the lifter's
 // simulated samples (pose augmentation); the ground contact is not recomputed.
 MotionClip with_limbs_of(const MotionClip& clip, const MotionClip& donor, Limbs limbs);
+// `clip` with the upper arm and forearm of `arms` (kArms, kLeftArm or kRightArm) following
+// random smooth paths through the arm's reach instead of the motion's: keyframes every 0.35–1.2 s
+// of an upper-arm direction in the chest's axes (anywhere but behind the back or through the
+// chest) and an elbow bend of 0–150° towards the front, eased between. Poses that no motion of
+// the library holds (issue 34: held-out motion is lost mostly in the arms); the shoulders and all
+// lengths stay the clip's. Throws std::invalid_argument for kLegs.
+MotionClip with_random_arms(const MotionClip& clip, Limbs arms, std::mt19937_64& rng);
 // The head turned by `turn` (in the head's own axes) about the neck in every frame: other angles
 // between the head-mounted cameras and the body (lifter augmentation).
 MotionClip with_head_turned(const MotionClip& clip, const Eigen::Quaterniond& turn);
