@@ -26,6 +26,8 @@ MAX_PAYLOAD = 64 * 1024
 
 HELLO, POSE, STATUS, PONG, ERROR, SUBSCRIBE, PING = 1, 2, 3, 4, 5, 16, 17
 POSE_STRUCT = struct.Struct("<Q5qfBBBx48f42f")
+# Appended in revision 1: per-joint confidence and expected error (mm), down in the joints' axes.
+POSE_APPENDED = struct.Struct("<16f16f3f")
 STATUS_STRUCT = struct.Struct("<q4dIHH")
 FORMATS = {"binary": 1, "json": 2}
 
@@ -91,7 +93,7 @@ def _string(payload, at):
 
 def decode_binary(kind, p):
     if kind == HELLO:
-        version, joints, limbs, _ = struct.unpack_from("<4H", p, 0)
+        version, joints, limbs, revision = struct.unpack_from("<4H", p, 0)
         at = 8
         fields = {}
         for key in ("server", "skeleton", "units", "frame", "clock"):
@@ -103,7 +105,8 @@ def decode_binary(kind, p):
             at += 2
             joint_list.append({"name": name, "parent": parent})
         limb_list = [list(struct.unpack_from("<hh", p, at + 4 * i)) for i in range(limbs)]
-        return dict(type="hello", protocol=version, joints=joint_list, limbs=limb_list, **fields)
+        return dict(type="hello", protocol=version, revision=revision, joints=joint_list,
+                    limbs=limb_list, **fields)
     if kind == POSE:
         v = POSE_STRUCT.unpack_from(p, 0)
         seq, cap, deq, pre, inf, pub, conf, valid, nj, nl = v[:10]
@@ -112,10 +115,17 @@ def decode_binary(kind, p):
             raise ProtocolError("pose with %d joints and %d limbs" % (nj, nl))
         joints = [list(floats[3 * i:3 * i + 3]) for i in range(16)]
         limbs = [list(floats[48 + 3 * i:48 + 3 * i + 3]) for i in range(14)]
-        return {"type": "pose", "seq": seq, "t_capture_ns": cap, "t_dequeued_ns": deq,
+        pose = {"type": "pose", "seq": seq, "t_capture_ns": cap, "t_dequeued_ns": deq,
                 "t_preprocessed_ns": pre, "t_inferred_ns": inf, "t_published_ns": pub,
                 "valid": bool(valid), "confidence": conf, "joints": joints,
                 "limb_directions": limbs}
+        if len(p) >= POSE_STRUCT.size + POSE_APPENDED.size:  # absent from servers before revision 1
+            extra = [None if math.isnan(x) else x
+                     for x in POSE_APPENDED.unpack_from(p, POSE_STRUCT.size)]
+            pose["joint_confidence"] = extra[:16]
+            pose["joint_error_mm"] = extra[16:32]
+            pose["down"] = extra[32:35]
+        return pose
     if kind == STATUS:
         t, fin, fout, p50, p99, clients, ndrops, _ = STATUS_STRUCT.unpack_from(p, 0)
         at = STATUS_STRUCT.size
@@ -192,8 +202,9 @@ def main():
                 print(json.dumps(m), flush=True)
             elif m["type"] == "hello":
                 names = [j["name"] for j in m["joints"]]
-                print("hello from %s (protocol %d, %s encoding): %d joints [%s], units %s" % (
-                    m["server"], m["protocol"], m["_encoding"], len(names), " ".join(names), m["units"]))
+                print("hello from %s (protocol %d revision %d, %s encoding): %d joints [%s], units %s" % (
+                    m["server"], m["protocol"], m.get("revision", 0), m["_encoding"], len(names),
+                    " ".join(names), m["units"]))
                 print("  frame: %s" % m["frame"])
             elif m["type"] == "pose":
                 # The daemon's clock is CLOCK_MONOTONIC; on the same host so is time.monotonic_ns().
@@ -204,8 +215,13 @@ def main():
                     m["seq"], "valid  " if m["valid"] else "INVALID", m["confidence"] or 0.0, age, head),
                     flush=True)
                 if args.joints:
-                    for name, p in zip(names or [str(i) for i in range(16)], m["joints"]):
-                        print("    %-12s %s" % (name, fmt_vec(p)))
+                    confidence = m.get("joint_confidence") or [None] * 16
+                    error = m.get("joint_error_mm") or [None] * 16
+                    for name, p, c, e in zip(names or [str(i) for i in range(16)], m["joints"],
+                                             confidence, error):
+                        stated = ("  conf %.2f  expected error %3.0f mm" % (c, e)
+                                  if c is not None and e is not None else "")
+                        print("    %-12s %s%s" % (name, fmt_vec(p), stated))
             elif m["type"] == "status":
                 drops = ", ".join("%s %d" % kv for kv in sorted(m["drops"].items())) or "none"
                 print("status: %s, source %s, in %.1f/s, out %.1f/s, latency p50 %.1f ms p99 %.1f ms, "

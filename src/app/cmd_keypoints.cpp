@@ -3,7 +3,9 @@
 // keypoint file (core/keypoints.hpp): what the geometric lifter trains and is chosen on, cached
 // once instead of running stage 1 in every lifter experiment. With a lifter model it also reports
 // the lifter's error per joint and by what the cameras see of the joint; `--from FILE` reports on
-// an existing keypoint file without running stage 1.
+// existing keypoint files without running stage 1. `--fit-joint-errors OUT` fits the per-joint
+// expected errors and confidences the daemon states (core/joint_errors.hpp) on those files' frames
+// and writes the model with them; a model that has them also gets their reliability reported.
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
@@ -13,6 +15,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <ego3dpose/core/joint_errors.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/data/loader.hpp>
 #include <ego3dpose/model/checkpoint_format.hpp>
@@ -33,7 +36,10 @@ struct KeypointsArgs {
   int threads = 2;
   int batch = 16;
   int every = 1;
-  std::string from;  // an existing keypoint file: report on it instead of running stage 1
+  // Existing keypoint files: report on each instead of running stage 1.
+  std::vector<std::string> from;
+  // Fit the stated per-joint errors on the --from files' frames and write the model with them.
+  std::string fit_joint_errors;
   // Replace stage 1's outputs by errors drawn from this keypoint file's error model (the
   // lifter's simulated training inputs) before reporting: real against simulated errors on the
   // same frames and poses.
@@ -46,8 +52,9 @@ struct KeypointsArgs {
 // Where the lifter's error goes: per joint, split by what the ground truth says the cameras see
 // of the joint (visible in at least one view, in view but occluded in both, out of both views).
 // Then the MPJPE per motion category.
-void print_lifter_errors(const std::string& model, const KeypointSet& set, int threads,
-                         const model::LifterContextOptions& context) {
+// Returns the errors (frames × J, mm).
+std::vector<float> print_lifter_errors(const std::string& model, const KeypointSet& set,
+                                       int threads, const model::LifterContextOptions& context) {
   const std::vector<float> errors = model::lifter_joint_errors_mm(model, set, threads, context);
   const Skeleton& skeleton = unrealego_skeleton();
   const auto nj = static_cast<size_t>(skeleton.num_joints());
@@ -102,36 +109,54 @@ void print_lifter_errors(const std::string& model, const KeypointSet& set, int t
     std::cout << fmt::format("{:<34} {:>7} {:>10.1f}\n", name, sum_count.second / nj,
                              sum_count.first / static_cast<double>(sum_count.second));
   }
+  return errors;
 }
 
-void run_keypoints(const KeypointsArgs& args) {
-  KeypointSet set;
-  int image_size = 0;
-  if (!args.from.empty()) {
-    set = read_keypoint_file(args.from, &image_size);
-  } else {
-    if (args.data.empty() || args.out.empty()) {
-      throw std::invalid_argument("keypoints: pass --data and --out (or --from FILE)");
-    }
-    model::PoseEstimatorConfig ec;
-    ec.checkpoint = args.model;
-    ec.threads = args.threads;
-    if (args.mirror_average) ec.mirror_average = true;
-    model::PoseEstimator estimator(ec);
-    image_size = estimator.image_size();
-    data::SourceOptions options;
-    options.preproc.output_size = image_size;
-    const auto source = data::DatasetSource::open(args.data, args.split, options);
-    if (source->size() == 0) {
-      throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
-    }
-    set = KeypointSet(compute_keypoints(estimator, *source, args.batch, args.every));
-    const auto folder = std::filesystem::path(args.out).parent_path();
-    if (!folder.empty()) std::filesystem::create_directories(folder);
-    write_keypoint_file(args.out, set.samples(), image_size,
-                        estimator.model_config().lifter.mirror_average);
-    std::cout << fmt::format("{}: {} frames\n", args.out, set.size());
+// Stage 1's peak values of every sample: frames × 2·NH, the left view's then the right's.
+std::vector<float> keypoint_peaks(const KeypointSet& set) {
+  std::vector<float> peaks;
+  for (const KeypointSample& s : set.samples()) {
+    for (const auto& view : s.confidence)
+      peaks.insert(peaks.end(), view.begin(), view.end());
   }
+  return peaks;
+}
+
+// The stated errors' reliability by decile (docs/model.md "Per-joint confidence").
+void print_reliability(const JointErrorModel& stated, const std::vector<float>& peaks,
+                       const std::vector<float>& errors) {
+  const size_t nj = stated.num_joints();
+  const size_t nh2 = 2 * stated.num_heatmap_joints();
+  if (errors.size() % nj != 0 || peaks.size() != errors.size() / nj * nh2) {
+    throw std::invalid_argument(
+        "keypoints: the model's joint error tables do not fit these keypoints' joints");
+  }
+  std::vector<float> expected(errors.size()), confidence(errors.size());
+  double within = 0.0, confidence_sum = 0.0;
+  for (size_t i = 0; i < errors.size() / nj; ++i)
+    stated.predict(&peaks[i * nh2], &expected[i * nj], &confidence[i * nj]);
+  for (size_t k = 0; k < errors.size(); ++k) {
+    within += static_cast<double>(errors[k]) <= 1000.0 * stated.within_m() ? 1.0 : 0.0;
+    confidence_sum += static_cast<double>(confidence[k]);
+  }
+  const std::vector<ReliabilityBin> bins = reliability_by_decile(expected, errors);
+  std::string deciles;
+  for (const ReliabilityBin& b : bins)
+    deciles +=
+        fmt::format("{}{:.0f} / {:.0f}", deciles.empty() ? "" : ", ", b.stated_mm, b.measured_mm);
+  std::cout << fmt::format(
+      "stated errors by decile (stated / measured mm): {}; worst miss {:.0f} %; mean confidence "
+      "{:.3f}, share within {:.0f} mm {:.3f}\n",
+      deciles, 100.0 * worst_relative_miss(bins),
+      confidence_sum / static_cast<double>(errors.size()), 1000.0 * stated.within_m(),
+      within / static_cast<double>(errors.size()));
+}
+
+// Reports on one set of keypoints: stage 1's 2D error and, with a lifter, the lifter's error per
+// joint and category and the reliability of the errors the model states. Returns the lifter's
+// errors (frames × J; empty without a lifter).
+std::vector<float> report(const KeypointsArgs& args, KeypointSet& set, int image_size,
+                          const model::CheckpointFile& checkpoint) {
   const KeypointErrorModel errors = KeypointErrorModel::fit(set, image_size);
   std::cout << fmt::format("median 2D error: {:.2f} px visible, {:.2f} px occluded\n",
                            errors.median_error_px(JointViewState::kVisible),
@@ -151,14 +176,80 @@ void run_keypoints(const KeypointsArgs& args) {
     std::cout << fmt::format("stage 1's outputs replaced by errors simulated from '{}' (seed {})\n",
                              args.simulate_errors_from, args.seed);
   }
-  if (model::read_checkpoint(args.model).info.model.lifter.enabled) {
-    const model::LifterContextOptions context = context_choice(args.context);
-    if (context.gravity) {
-      if (const size_t filled = fill_down_from_frames(set); filled > 0)
-        std::cout << fmt::format("down from the frames' JSON for {} samples\n", filled);
-    }
-    print_lifter_errors(args.model, set, args.threads, context);
+  if (!checkpoint.info.model.lifter.enabled) return {};
+  const model::LifterContextOptions context = context_choice(args.context);
+  if (context.gravity) {
+    if (const size_t filled = fill_down_from_frames(set); filled > 0)
+      std::cout << fmt::format("down from the frames' JSON for {} samples\n", filled);
   }
+  std::vector<float> lifter_errors = print_lifter_errors(args.model, set, args.threads, context);
+  if (const auto it = checkpoint.sections.find("joint_errors"); it != checkpoint.sections.end()) {
+    print_reliability(JointErrorModel::from_json(it->second, args.model), keypoint_peaks(set),
+                      lifter_errors);
+  }
+  return lifter_errors;
+}
+
+void run_keypoints(const KeypointsArgs& args) {
+  const model::CheckpointFile checkpoint = model::read_checkpoint(args.model);
+  if (!args.fit_joint_errors.empty() &&
+      (args.from.empty() || !checkpoint.info.model.lifter.enabled)) {
+    throw std::invalid_argument(
+        "keypoints: --fit-joint-errors needs --from keypoint files and a model with a lifter");
+  }
+  if (args.from.empty()) {
+    if (args.data.empty() || args.out.empty()) {
+      throw std::invalid_argument("keypoints: pass --data and --out (or --from FILE)");
+    }
+    model::PoseEstimatorConfig ec;
+    ec.checkpoint = args.model;
+    ec.threads = args.threads;
+    if (args.mirror_average) ec.mirror_average = true;
+    model::PoseEstimator estimator(ec);
+    const int image_size = estimator.image_size();
+    data::SourceOptions options;
+    options.preproc.output_size = image_size;
+    const auto source = data::DatasetSource::open(args.data, args.split, options);
+    if (source->size() == 0) {
+      throw std::runtime_error(args.data + ": the " + args.split + " split is empty");
+    }
+    KeypointSet set(compute_keypoints(estimator, *source, args.batch, args.every));
+    const auto folder = std::filesystem::path(args.out).parent_path();
+    if (!folder.empty()) std::filesystem::create_directories(folder);
+    write_keypoint_file(args.out, set.samples(), image_size,
+                        estimator.model_config().lifter.mirror_average);
+    std::cout << fmt::format("{}: {} frames\n", args.out, set.size());
+    report(args, set, image_size, checkpoint);
+    return;
+  }
+  // Each file on its own (a temporal lifter's windows stay within one file), pooled for the fit.
+  std::vector<float> peaks, errors;
+  for (const std::string& path : args.from) {
+    int image_size = 0;
+    KeypointSet set = read_keypoint_file(path, &image_size);
+    if (args.from.size() > 1) std::cout << fmt::format("== {}: {} frames\n", path, set.size());
+    const std::vector<float> e = report(args, set, image_size, checkpoint);
+    const std::vector<float> p = keypoint_peaks(set);
+    errors.insert(errors.end(), e.begin(), e.end());
+    peaks.insert(peaks.end(), p.begin(), p.end());
+  }
+  if (args.fit_joint_errors.empty()) return;
+  const JointErrorModel fitted = JointErrorModel::fit(unrealego_skeleton(), peaks, errors);
+  std::map<std::string, std::string> sections = checkpoint.sections;
+  sections["joint_errors"] = fitted.to_json();
+  model::write_checkpoint(args.fit_joint_errors, checkpoint.info, sections);
+  std::string scores;
+  for (size_t j = 0; j < fitted.num_joints(); ++j) {
+    scores += fmt::format("{}{} {}", j == 0 ? "" : ", ",
+                          unrealego_skeleton().joint(static_cast<int>(j)).name,
+                          joint_error_score_name(fitted.score_of(j)));
+  }
+  std::cout << fmt::format(
+      "joint error tables fitted on {} frames (told {}; scores: {}); "
+      "written with the model to {}\n",
+      errors.size() / fitted.num_joints(), args.context, scores, args.fit_joint_errors);
+  std::cout << "on the fitting frames: ";
+  print_reliability(fitted, peaks, errors);
 }
 
 }  // namespace
@@ -176,8 +267,12 @@ void add_keypoints_command(CLI::App& app) {
       ->check(CLI::IsMember({"train", "validation", "test", "unseen"}));
   cmd->add_option("--out", args->out, "Keypoint file to write");
   cmd->add_option("--from", args->from,
-                  "Report on this keypoint file (and the model's lifter) instead of computing one")
+                  "Report on these keypoint files (and the model's lifter) instead of computing "
+                  "one (repeat for several)")
       ->check(CLI::ExistingFile);
+  cmd->add_option("--fit-joint-errors", args->fit_joint_errors,
+                  "Fit the per-joint expected errors and confidences the daemon states on the "
+                  "--from files' frames (validation splits) and write the model with them here");
   cmd->add_option("--simulate-errors", args->simulate_errors_from,
                   "Before reporting, replace stage 1's outputs by errors simulated from this "
                   "keypoint file's error model (real against simulated errors, same frames)")

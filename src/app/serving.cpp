@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 #include <fmt/format.h>
 
@@ -42,6 +43,8 @@ void EstimatorModel::estimate(const float* input, PoseFrame& out) {
                                static_cast<double>(out.down_device[1]),
                                static_cast<double>(out.down_device[2]));
     context.down_left = (*left_from_device_ * down).normalized().cast<float>();
+    for (int k = 0; k < 3; ++k)
+      out.down_joints[static_cast<size_t>(k)] = (*context.down_left)[k];
   }
   context.height_m = height_m_;
   const model::PoseEstimate e = estimator_.estimate(input, false, out.times.capture_ns, context);
@@ -54,11 +57,23 @@ void EstimatorModel::estimate(const float* input, PoseFrame& out) {
   std::copy_n(e.joints_2d_px.begin(), std::min(e.joints_2d_px.size(), out.joints_2d_px.size()),
               out.joints_2d_px.begin());
   out.valid = true;
-  // The limb path is trained to output unit vectors; how far their norms stray from 1 is the
-  // only confidence-like signal the network has (reference §10.4): 1 for unit norms, falling
-  // off as e^(−4·|‖v‖ − 1|), averaged over the limbs.
+  out.joint_error_mm = PoseFrame::nan_per_joint();
+  out.joint_confidence = PoseFrame::nan_per_joint();
+  std::copy_n(e.joint_error_mm.begin(),
+              std::min(e.joint_error_mm.size(), out.joint_error_mm.size()),
+              out.joint_error_mm.begin());
+  std::copy_n(e.joint_confidence.begin(),
+              std::min(e.joint_confidence.size(), out.joint_confidence.size()),
+              out.joint_confidence.begin());
+  // With the model's joint error tables, the pose's confidence is its joints' mean. Without, the
+  // limb path's: it is trained to output unit vectors, and how far their norms stray from 1 is
+  // the only confidence-like signal the released network has (reference §10.4): 1 for unit
+  // norms, falling off as e^(−4·|‖v‖ − 1|), averaged over the limbs.
   float confidence = 1.0f;
-  if (!e.limb_norms.empty()) {
+  if (!e.joint_confidence.empty()) {
+    confidence = std::accumulate(e.joint_confidence.begin(), e.joint_confidence.end(), 0.0f) /
+                 static_cast<float>(e.joint_confidence.size());
+  } else if (!e.limb_norms.empty()) {
     float sum = 0.0f;
     for (float n : e.limb_norms)
       sum += std::exp(-std::abs(n - 1.0f) * 4.0f);

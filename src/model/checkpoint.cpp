@@ -112,13 +112,18 @@ void save_model(const std::string& path, const CheckpointInfo& info, Ego3DPoseNe
   write_checkpoint(path, i, {{"model", serialize_module(*net)}});
 }
 
-Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info) {
+Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info,
+                        std::map<std::string, std::string>* sections) {
   CheckpointFile file = read_checkpoint(path);
   auto it = file.sections.find("model");
   if (it == file.sections.end()) throw CheckpointError(path + ": checkpoint has no model weights");
   Ego3DPoseNet net(file.info.model);
   deserialize_module(*net, it->second, path);
   if (info != nullptr) *info = file.info;
+  if (sections != nullptr) {
+    file.sections.erase("model");
+    *sections = std::move(file.sections);
+  }
   return net;
 }
 

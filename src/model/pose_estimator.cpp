@@ -4,6 +4,7 @@
 #include <torch/torch.h>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/joint_errors.hpp>
 #include <ego3dpose/core/logging.hpp>
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
@@ -61,6 +62,7 @@ struct PoseEstimator::Impl {
   Ego3DPoseNet net{nullptr};
   torch::Device device{torch::kCPU};
   std::vector<Limb> limbs;
+  std::optional<JointErrorModel> joint_errors;
   // A temporal lifter's earlier frames: capture times and keypoints ((2, NH, 2), (2, NH)).
   std::vector<int64_t> history_ns;
   std::vector<torch::Tensor> history_uv, history_confidence;
@@ -227,6 +229,12 @@ struct PoseEstimator::Impl {
         e.keypoints_uv.assign(uv, uv + per);
         const float* c = keypoint_confidence.data_ptr<float>() + b * (per / 2);
         e.keypoint_confidence.assign(c, c + per / 2);
+        if (joint_errors) {
+          e.joint_error_mm.resize(joint_errors->num_joints());
+          e.joint_confidence.resize(joint_errors->num_joints());
+          joint_errors->predict(e.keypoint_confidence.data(), e.joint_error_mm.data(),
+                                e.joint_confidence.data());
+        }
       }
       auto copy_maps = [b](const torch::Tensor& maps, std::vector<float>& target) {
         if (!maps.defined()) return;
@@ -266,7 +274,22 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
   torch::set_num_threads(config.threads);
   set_inference_float_mode();
   impl_->device = torch::Device(config.device);
-  impl_->net = load_model(config.checkpoint, &impl_->info);
+  std::map<std::string, std::string> sections;
+  impl_->net = load_model(config.checkpoint, &impl_->info, &sections);
+  if (const auto it = sections.find("joint_errors"); it != sections.end()) {
+    try {
+      impl_->joint_errors = JointErrorModel::from_json(it->second, config.checkpoint);
+    } catch (const std::runtime_error& e) {
+      throw CheckpointError(e.what());
+    }
+    const Skeleton& skeleton = impl_->info.model.skeleton();
+    if (impl_->joint_errors->num_joints() != static_cast<size_t>(skeleton.num_joints()) ||
+        impl_->joint_errors->num_heatmap_joints() != skeleton.heatmap_joints().size() ||
+        !variant_parts(impl_->info.model.variant).joint_heatmaps) {
+      throw CheckpointError(config.checkpoint +
+                            ": its joint error tables are for another skeleton than its model's");
+    }
+  }
   if (config.mirror_average) {
     try {
       impl_->net->set_mirror_average(*config.mirror_average);
@@ -333,6 +356,10 @@ PoseEstimate PoseEstimator::estimate(const float* stereo_chw, bool with_heatmaps
                                      const LifterContext& context) {
   return impl_->run(stereo_chw, 1, with_heatmaps, capture_ns ? &*capture_ns : nullptr, &context)
       .front();
+}
+
+bool PoseEstimator::states_joint_errors() const {
+  return impl_->joint_errors.has_value();
 }
 
 bool PoseEstimator::reads_gravity() const {

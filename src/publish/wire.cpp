@@ -21,6 +21,8 @@ using Json = nlohmann::json;
 
 constexpr size_t kPosePayloadBytes =
     8 + 5 * 8 + 4 + 4 + 4 * 3 * (unrealego::kNumJoints + unrealego::kNumLimbs);
+// Appended in revision 1: per-joint confidence and expected error, down in the joints' axes.
+constexpr size_t kPoseAppendedBytes = 4 * (2 * unrealego::kNumJoints + 3);
 constexpr size_t kSubscribePayloadBytes = 8;
 constexpr size_t kPingPayloadBytes = 8;
 constexpr size_t kPongPayloadBytes = 16;
@@ -243,6 +245,16 @@ void json_vec3_array(std::string& out, const std::array<float, N>& values) {
   out.push_back(']');
 }
 
+template <size_t N>
+void json_float_array(std::string& out, const std::array<float, N>& values) {
+  out.push_back('[');
+  for (size_t i = 0; i < N; ++i) {
+    if (i != 0) out.push_back(',');
+    json_number(out, values[i]);
+  }
+  out.push_back(']');
+}
+
 // ---- JSON reading (no exceptions: every access is checked first) --------------------------------
 
 const Json* member(const Json& object, const char* key) {
@@ -312,6 +324,20 @@ bool read_vec3_array(const Json& object, const char* key, std::array<float, N>& 
   return true;
 }
 
+// An optional array of N numbers (or nulls); absent (an older server) leaves `out` as it is.
+template <size_t N>
+bool read_optional_float_array(const Json& object, const char* key, std::array<float, N>& out) {
+  const Json* v = member(object, key);
+  if (v == nullptr) return true;
+  if (!v->is_array() || v->size() != N) return false;
+  for (size_t i = 0; i < N; ++i) {
+    double d = 0.0;
+    if (!read_double_value((*v)[i], d)) return false;
+    out[i] = static_cast<float>(d);
+  }
+  return true;
+}
+
 Json parse_json(std::string_view text) {
   // nlohmann's lexer ends the input at a NUL byte: `{"type":"ping"}\0garbage` would parse.
   if (text.find('\0') != std::string_view::npos) return Json(Json::value_t::discarded);
@@ -348,7 +374,7 @@ std::string encode_hello_binary(const HelloMessage& m) {
     w.u16(m.protocol_version);
     w.u16(static_cast<uint16_t>(m.joint_names.size()));
     w.u16(static_cast<uint16_t>(m.limbs.size()));
-    w.u16(0);
+    w.u16(m.revision);  // reserved (0) before revision 1
     w.str(m.server);
     w.str(m.skeleton);
     w.str(m.units);
@@ -381,6 +407,13 @@ std::string encode_pose_binary(const PoseFrame& p) {
     for (const float v : p.joints_m)
       w.f32(v);
     for (const float v : p.limb_directions)
+      w.f32(v);
+    // Appended in protocol 1, revision 1 (issue 35): a reader that predates them stops here.
+    for (const float v : p.joint_confidence)
+      w.f32(v);
+    for (const float v : p.joint_error_mm)
+      w.f32(v);
+    for (const float v : p.down_joints)
       w.f32(v);
   });
 }
@@ -421,7 +454,7 @@ Result<ServerMessage> decode_hello_payload(ByteReader& r) {
   m.protocol_version = r.u16();
   const size_t joints = r.u16();
   const size_t limbs = r.u16();
-  r.u16();
+  m.revision = r.u16();
   if (joints > kMaxJoints || limbs > kMaxJoints) {
     return Result<ServerMessage>::failure("hello: too many joints or limbs");
   }
@@ -470,6 +503,15 @@ Result<ServerMessage> decode_pose_payload(ByteReader& r) {
     v = r.f32();
   for (float& v : p.limb_directions)
     v = r.f32();
+  // An older server's pose ends here; the appended fields then stay NaN (unknown).
+  if (r.remaining() >= kPoseAppendedBytes) {
+    for (float& v : p.joint_confidence)
+      v = r.f32();
+    for (float& v : p.joint_error_mm)
+      v = r.f32();
+    for (float& v : p.down_joints)
+      v = r.f32();
+  }
   return ServerMessage{p};
 }
 
@@ -548,6 +590,8 @@ std::string encode_hello_json(const HelloMessage& m) {
   json_string(out, "hello");
   json_key(out, "protocol");
   json_uint(out, m.protocol_version);
+  json_key(out, "revision");
+  json_uint(out, m.revision);
   json_key(out, "server");
   json_string(out, m.server);
   json_key(out, "skeleton");
@@ -610,6 +654,12 @@ std::string encode_pose_json(const PoseFrame& p) {
   json_vec3_array(out, p.joints_m);
   json_key(out, "limb_directions");
   json_vec3_array(out, p.limb_directions);
+  json_key(out, "joint_confidence");
+  json_float_array(out, p.joint_confidence);
+  json_key(out, "joint_error_mm");
+  json_float_array(out, p.joint_error_mm);
+  json_key(out, "down");
+  json_float_array(out, p.down_joints);
   out += "}\n";
   return out;
 }
@@ -668,6 +718,12 @@ Result<ServerMessage> decode_hello_json(const Json& j) {
     return Result<ServerMessage>::failure("hello: missing or mistyped field");
   }
   m.protocol_version = static_cast<uint16_t>(version);
+  int64_t revision = 0;  // absent from servers before revision 1
+  if (member(j, "revision") != nullptr &&
+      (!read_int64(j, "revision", revision) || revision < 0 || revision > 0xffff)) {
+    return Result<ServerMessage>::failure("hello: mistyped revision");
+  }
+  m.revision = static_cast<uint16_t>(revision);
   for (const Json& joint : *joints) {
     std::string name;
     int64_t parent = 0;
@@ -706,7 +762,10 @@ Result<ServerMessage> decode_pose_json(const Json& j) {
       !read_int64(j, "t_published_ns", p.times.published_ns) || valid == nullptr ||
       !valid->is_boolean() || !read_double(j, "confidence", confidence) ||
       !read_vec3_array(j, "joints", p.joints_m) ||
-      !read_vec3_array(j, "limb_directions", p.limb_directions)) {
+      !read_vec3_array(j, "limb_directions", p.limb_directions) ||
+      !read_optional_float_array(j, "joint_confidence", p.joint_confidence) ||
+      !read_optional_float_array(j, "joint_error_mm", p.joint_error_mm) ||
+      !read_optional_float_array(j, "down", p.down_joints)) {
     return Result<ServerMessage>::failure("pose: missing or mistyped field");
   }
   p.valid = valid->get<bool>();
@@ -1055,9 +1114,9 @@ bool HelloMessage::operator==(const HelloMessage& o) const {
   for (size_t i = 0; i < limbs.size(); ++i) {
     if (limbs[i].parent != o.limbs[i].parent || limbs[i].child != o.limbs[i].child) return false;
   }
-  return protocol_version == o.protocol_version && server == o.server && skeleton == o.skeleton &&
-         joint_names == o.joint_names && parents == o.parents && units == o.units &&
-         frame == o.frame && clock == o.clock;
+  return protocol_version == o.protocol_version && revision == o.revision && server == o.server &&
+         skeleton == o.skeleton && joint_names == o.joint_names && parents == o.parents &&
+         units == o.units && frame == o.frame && clock == o.clock;
 }
 
 HelloMessage make_hello(const Skeleton& skeleton, std::string server) {

@@ -188,6 +188,41 @@ TEST(LifterTraining, LearnsFromSimulatedAndRealKeypointsAndServes) {
   for (float v : e.joints_m)
     EXPECT_TRUE(std::isfinite(v));
   EXPECT_EQ(e.keypoints_uv.size(), 60U);
+  EXPECT_TRUE(e.joint_error_mm.empty());  // no joint error tables yet
+
+  // Joint error tables fitted on keypoints (here the same frames, pooled until there are enough
+  // for the tables) are written with the model, which then states them when it serves and
+  // reports their reliability.
+  std::vector<std::string> fit = {"keypoints", "--model", dir.file("run/model.ckpt"),
+                                  "--fit-joint-errors", dir.file("run/stated.ckpt")};
+  const size_t frames = read_keypoint_file(dir.file("kp/validation.kpt")).size();
+  for (size_t pooled = 0; pooled < 200; pooled += frames) {
+    fit.push_back("--from");
+    fit.push_back(dir.file("kp/validation.kpt"));
+  }
+  testing::internal::CaptureStdout();
+  test::run_subcommand(add_keypoints_command, fit);
+  const std::string report = testing::internal::GetCapturedStdout();
+  EXPECT_NE(report.find("joint error tables fitted on"), std::string::npos) << report;
+  ec.checkpoint = dir.file("run/stated.ckpt");
+  model::PoseEstimator stating(ec);
+  EXPECT_TRUE(stating.states_joint_errors());
+  EXPECT_EQ(stating.estimate(input.data()).joint_error_mm.size(), 16U);
+  testing::internal::CaptureStdout();
+  test::run_subcommand(add_keypoints_command, {"keypoints", "--model", dir.file("run/stated.ckpt"),
+                                               "--from", dir.file("kp/validation.kpt")});
+  const std::string reliability = testing::internal::GetCapturedStdout();
+  EXPECT_NE(reliability.find("stated errors by decile"), std::string::npos) << reliability;
+  // Too few frames for the tables: refused, saying so.
+  try {
+    test::run_subcommand(add_keypoints_command, {"keypoints", "--model", dir.file("run/model.ckpt"),
+                                                 "--from", dir.file("kp/validation.kpt"),
+                                                 "--fit-joint-errors", dir.file("run/few.ckpt")});
+    FAIL() << "joint error tables fitted on " << frames << " frames";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("too few"), std::string::npos) << error.what();
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.file("run/few.ckpt")));
 
   // Extra keypoints of other images than the model's are refused, naming the key and the file.
   write_keypoint_file(dir.file("kp/extra.kpt"),

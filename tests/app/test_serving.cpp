@@ -8,6 +8,8 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <ego3dpose/core/joint_errors.hpp>
+#include <ego3dpose/model/checkpoint_format.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
@@ -91,6 +93,53 @@ TEST(EstimatorModel, ANetworkThatOutputsNaNOrAFarAwayBodyIsSentAsInvalid) {
   EXPECT_FALSE(estimate_is_valid(checkpoint_with_pose_bias(dir, 100.0f), false));
   // The smoother must not turn an invalid pose back into a valid one.
   EXPECT_FALSE(estimate_is_valid(checkpoint_with_pose_bias(dir, std::nanf("")), true));
+}
+
+// With joint error tables in the checkpoint, each joint's stated error and confidence reach the
+// pose, and the pose's confidence is its joints' mean (not the limb norms' constant).
+TEST(EstimatorModel, StatesEachJointsErrorAndConfidenceFromTheCheckpointsTables) {
+  test::TempDir dir;
+  const std::string plain = checkpoint_with_pose_bias(dir, 0.01f);
+  const Skeleton& skeleton = unrealego_skeleton();
+  const size_t nh = skeleton.heatmap_joints().size();
+  std::vector<float> peaks, errors;
+  for (int i = 0; i < 400; ++i) {
+    const float quality = static_cast<float>(i % 40) / 40.0F;
+    peaks.insert(peaks.end(), 2 * nh, quality);
+    for (int j = 0; j < skeleton.num_joints(); ++j)
+      errors.push_back((250.0F - 200.0F * quality) * (1.0F + 0.05F * static_cast<float>(j)));
+  }
+  model::CheckpointFile file = model::read_checkpoint(plain);
+  file.sections["joint_errors"] = JointErrorModel::fit(skeleton, peaks, errors).to_json();
+  const std::string stated = dir.file("stated.ckpt");
+  model::write_checkpoint(stated, file.info, file.sections);
+
+  model::PoseEstimatorConfig config;
+  config.checkpoint = stated;
+  config.threads = 1;
+  model::PoseEstimator estimator(config);
+  EstimatorModel model(estimator, SmoothingConfig{});
+  const std::vector<float> input(2 * 3 * 64 * 64, 0.1f);
+  PoseFrame out;
+  model.estimate(input.data(), out);
+  ASSERT_TRUE(out.valid);
+  float sum = 0.0F;
+  for (size_t j = 0; j < out.joint_confidence.size(); ++j) {
+    EXPECT_TRUE(std::isfinite(out.joint_error_mm[j]) && out.joint_error_mm[j] > 0.0F) << j;
+    EXPECT_GE(out.joint_confidence[j], 0.0F);
+    EXPECT_LE(out.joint_confidence[j], 1.0F);
+    sum += out.joint_confidence[j];
+  }
+  EXPECT_NEAR(out.confidence, sum / 16.0F, 1e-6F);
+  // A joint of larger stated error than another in the fitting data states the larger error.
+  EXPECT_GE(out.joint_error_mm[15], out.joint_error_mm[1]);
+
+  config.checkpoint = plain;
+  model::PoseEstimator without(config);
+  EstimatorModel plain_model(without, SmoothingConfig{});
+  PoseFrame unstated;
+  plain_model.estimate(input.data(), unstated);
+  EXPECT_TRUE(std::isnan(unstated.joint_error_mm[0]) && std::isnan(unstated.joint_confidence[0]));
 }
 
 }  // namespace

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/joint_errors.hpp>
+#include <ego3dpose/model/checkpoint_format.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 
@@ -235,6 +237,62 @@ TEST(PoseEstimator, ATemporalLifterReadsTheFramesBeforeAndStartsAgainAfterAReset
   (void)timed.estimate(a, false, 11 * interval);
   EXPECT_EQ(timed.estimate(b, false, 0).joints_m, b_alone);
   fs::remove_all(dir);
+}
+
+// The checkpoint's joint error tables (`keypoints --fit-joint-errors`) state each joint's expected
+// error and confidence from the estimate's own stage-1 peaks; tables that do not parse, or that
+// are for another skeleton, refuse the checkpoint with its path.
+TEST(PoseEstimator, JointErrorTablesStateEachJointsErrorFromItsPeaks) {
+  Fixture f(Variant::kFull, "joint_errors");
+  const Skeleton& skeleton = unrealego_skeleton();
+  const size_t nh = skeleton.heatmap_joints().size();
+  std::vector<float> peaks, errors;
+  for (int i = 0; i < 400; ++i) {
+    const float quality = static_cast<float>(i % 40) / 40.0F;
+    peaks.insert(peaks.end(), 2 * nh, quality);
+    errors.insert(errors.end(), static_cast<size_t>(skeleton.num_joints()),
+                  200.0F - 150.0F * quality);
+  }
+  const JointErrorModel tables = JointErrorModel::fit(skeleton, peaks, errors);
+  CheckpointFile file = read_checkpoint(f.path);
+  const auto with_section = [&](const std::string& name, const std::string& json) {
+    auto sections = file.sections;
+    sections["joint_errors"] = json;
+    const std::string path = (f.dir / name).string();
+    write_checkpoint(path, file.info, sections);
+    return path;
+  };
+  PoseEstimatorConfig config;
+  config.checkpoint = with_section("stated.ckpt", tables.to_json());
+  config.threads = 1;
+  PoseEstimator estimator(config);
+  EXPECT_TRUE(estimator.states_joint_errors());
+  const std::vector<float> data = random_pairs(2, 64, 9);
+  for (const PoseEstimate& e : estimator.estimate_batch(data.data(), 2)) {
+    ASSERT_EQ(e.joint_error_mm.size(), 16U);
+    ASSERT_EQ(e.joint_confidence.size(), 16U);
+    std::vector<float> want_error(16), want_confidence(16);
+    tables.predict(e.keypoint_confidence.data(), want_error.data(), want_confidence.data());
+    EXPECT_EQ(e.joint_error_mm, want_error);
+    EXPECT_EQ(e.joint_confidence, want_confidence);
+  }
+  config.checkpoint = f.path;  // no tables: nothing stated
+  PoseEstimator plain(config);
+  EXPECT_FALSE(plain.states_joint_errors());
+  EXPECT_TRUE(plain.estimate(data.data()).joint_error_mm.empty());
+
+  config.checkpoint = with_section("broken.ckpt", "{\"bins\": 10");
+  try {
+    PoseEstimator broken(config);
+    FAIL() << "broken joint error tables were accepted";
+  } catch (const CheckpointError& e) {
+    EXPECT_NE(std::string(e.what()).find("broken.ckpt: joint error tables"), std::string::npos)
+        << e.what();
+  }
+  std::string other = tables.to_json();
+  other.replace(other.find("\"heatmap_joints\":15"), 19, "\"heatmap_joints\":17");
+  config.checkpoint = with_section("other.ckpt", other);
+  EXPECT_THROW(PoseEstimator{config}, CheckpointError);
 }
 
 TEST(PoseEstimator, BadCheckpointIsRejected) {

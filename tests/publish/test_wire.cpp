@@ -27,7 +27,21 @@ PoseFrame sample_pose(uint64_t seq) {
   }
   p.valid = seq % 3 != 0;
   p.confidence = 0.8125f - static_cast<float>(seq % 7) * 0.01f;
+  for (size_t j = 0; j < p.joint_confidence.size(); ++j) {
+    p.joint_confidence[j] = 0.5f + static_cast<float>(j) * 0.03125f;
+    p.joint_error_mm[j] = 12.5f + static_cast<float>(j + seq) * 7.25f;
+  }
+  p.down_joints = {0.0f, 0.6f, 0.8f};
   return p;
+}
+
+// Equal, or both NaN, in every entry.
+template <size_t N>
+bool same_values(const std::array<float, N>& a, const std::array<float, N>& b) {
+  for (size_t i = 0; i < N; ++i) {
+    if (!(a[i] == b[i] || (std::isnan(a[i]) && std::isnan(b[i])))) return false;
+  }
+  return true;
 }
 
 bool same_pose(const PoseFrame& a, const PoseFrame& b) {
@@ -37,7 +51,10 @@ bool same_pose(const PoseFrame& a, const PoseFrame& b) {
          a.times.inferred_ns == b.times.inferred_ns &&
          a.times.published_ns == b.times.published_ns && a.valid == b.valid &&
          a.confidence == b.confidence && a.joints_m == b.joints_m &&
-         a.limb_directions == b.limb_directions;
+         a.limb_directions == b.limb_directions &&
+         same_values(a.joint_confidence, b.joint_confidence) &&
+         same_values(a.joint_error_mm, b.joint_error_mm) &&
+         same_values(a.down_joints, b.down_joints);
 }
 
 PipelineStatus sample_status() {
@@ -133,12 +150,12 @@ TEST(Wire, PosesWithManyValuesRoundTripExactlyThroughJson) {
 TEST(Wire, BinaryHeaderAndPoseLayoutAreAsDocumented) {
   const PoseFrame pose = sample_pose(42);
   const std::string bytes = encode_binary(pose);
-  ASSERT_EQ(bytes.size(), kHeaderBytes + 416u);  // docs/protocol.md "pose"
+  ASSERT_EQ(bytes.size(), kHeaderBytes + 556u);  // docs/protocol.md "pose"
   EXPECT_EQ(bytes.substr(0, 4), "E3DP");
   EXPECT_EQ(static_cast<uint8_t>(bytes[4]), kProtocolVersion);
   EXPECT_EQ(static_cast<uint8_t>(bytes[5]), 0);
   EXPECT_EQ(static_cast<uint8_t>(bytes[6]), static_cast<uint8_t>(MessageType::kPose));
-  EXPECT_EQ(read_u32(bytes, 8), 416u);
+  EXPECT_EQ(read_u32(bytes, 8), 556u);
   EXPECT_EQ(read_u32(bytes, 12), 42u);  // sequence, low word
   EXPECT_EQ(read_f32(bytes, 12 + 48), pose.confidence);
   EXPECT_EQ(static_cast<uint8_t>(bytes[12 + 52]), 0);   // valid: sample_pose(42) is not
@@ -148,13 +165,52 @@ TEST(Wire, BinaryHeaderAndPoseLayoutAreAsDocumented) {
   EXPECT_EQ(read_f32(bytes, 12 + 56 + 47 * 4), pose.joints_m[47]);
   EXPECT_EQ(read_f32(bytes, 12 + 248), pose.limb_directions[0]);
   EXPECT_EQ(read_f32(bytes, 12 + 412), pose.limb_directions[41]);
+  // Appended in revision 1.
+  EXPECT_EQ(read_f32(bytes, 12 + 416), pose.joint_confidence[0]);
+  EXPECT_EQ(read_f32(bytes, 12 + 476), pose.joint_confidence[15]);
+  EXPECT_EQ(read_f32(bytes, 12 + 480), pose.joint_error_mm[0]);
+  EXPECT_EQ(read_f32(bytes, 12 + 540), pose.joint_error_mm[15]);
+  EXPECT_EQ(read_f32(bytes, 12 + 544), pose.down_joints[0]);
+  EXPECT_EQ(read_f32(bytes, 12 + 552), pose.down_joints[2]);
+  const std::string hello = encode_binary(make_hello(unrealego_skeleton(), "x"));
+  EXPECT_EQ(static_cast<uint8_t>(hello[12 + 6]), kProtocolRevision);
+}
+
+TEST(Wire, AServerBeforeRevisionOneIsReadWithTheAppendedFieldsUnknown) {
+  // Its binary pose ends after the limb directions, and its hello's revision field is 0.
+  std::string old_pose = encode_binary(sample_pose(8)).substr(0, kHeaderBytes + 416);
+  old_pose[8] = static_cast<char>(416 & 0xff);
+  old_pose[9] = static_cast<char>(416 >> 8);
+  const auto binary = decode_server_binary(old_pose);
+  ASSERT_TRUE(binary.ok()) << binary.error();
+  const PoseFrame& p = std::get<PoseFrame>(binary.value());
+  EXPECT_EQ(p.joints_m, sample_pose(8).joints_m);
+  EXPECT_TRUE(std::isnan(p.joint_confidence[0]) && std::isnan(p.joint_error_mm[15]) &&
+              std::isnan(p.down_joints[1]));
+  // Its JSON pose has no such keys, and its hello no revision.
+  auto json = nlohmann::json::parse(encode_json(sample_pose(8)));
+  json.erase("joint_confidence");
+  json.erase("joint_error_mm");
+  json.erase("down");
+  const auto from_json = decode_server_json(json.dump() + "\n");
+  ASSERT_TRUE(from_json.ok()) << from_json.error();
+  EXPECT_TRUE(std::isnan(std::get<PoseFrame>(from_json.value()).joint_confidence[3]));
+  auto hello = nlohmann::json::parse(encode_json(make_hello(unrealego_skeleton(), "x")));
+  hello.erase("revision");
+  const auto old_hello = decode_server_json(hello.dump() + "\n");
+  ASSERT_TRUE(old_hello.ok()) << old_hello.error();
+  EXPECT_EQ(std::get<HelloMessage>(old_hello.value()).revision, 0);
+  // A mistyped appended field is still an error.
+  json = nlohmann::json::parse(encode_json(sample_pose(8)));
+  json["joint_error_mm"] = {1, 2};
+  EXPECT_FALSE(decode_server_json(json.dump() + "\n").ok());
 }
 
 TEST(Wire, JsonFieldNamesAreAsDocumented) {
   const auto pose = nlohmann::json::parse(encode_json(sample_pose(5)));
-  for (const char* key :
-       {"type", "seq", "t_capture_ns", "t_dequeued_ns", "t_preprocessed_ns", "t_inferred_ns",
-        "t_published_ns", "valid", "confidence", "joints", "limb_directions"}) {
+  for (const char* key : {"type", "seq", "t_capture_ns", "t_dequeued_ns", "t_preprocessed_ns",
+                          "t_inferred_ns", "t_published_ns", "valid", "confidence", "joints",
+                          "limb_directions", "joint_confidence", "joint_error_mm", "down"}) {
     EXPECT_TRUE(pose.contains(key)) << key;
   }
   EXPECT_EQ(pose["type"], "pose");
@@ -164,6 +220,7 @@ TEST(Wire, JsonFieldNamesAreAsDocumented) {
   const auto hello = nlohmann::json::parse(encode_json(make_hello(unrealego_skeleton(), "x")));
   EXPECT_EQ(hello["type"], "hello");
   EXPECT_EQ(hello["protocol"], kProtocolVersion);
+  EXPECT_EQ(hello["revision"], kProtocolRevision);
   EXPECT_EQ(hello["units"], "m");
   EXPECT_EQ(hello["joints"][0]["name"], "head");
   EXPECT_EQ(hello["joints"][2]["parent"], 1);

@@ -3,13 +3,16 @@
 // Axes. The server sends joints in the left camera's OpenCV axes: x right, y down, z forward,
 // pelvis at the origin. three.js is y-up, and a camera at rest looks down −z. We draw
 // (x, y, z)_opencv as (x, −y, −z)_three: a 180° rotation about x (a proper rotation, so left and
-// right stay where they are). Up becomes +y and the wearer's forward becomes −z. Nothing is
-// levelled to gravity (there is no IMU), so "up" is the camera's −y, as the protocol says.
+// right stay where they are). Up becomes +y and the wearer's forward becomes −z. As sent, "up" is
+// the camera's −y.
 //
 // Upright (on by default, a checkbox): the cameras look down (45° on the glasses rig), so in
-// camera axes a standing wearer leans away from the viewer. Upright pitches the whole skeleton
-// about the x axis so that the pelvis-to-neck direction, smoothed over a few frames, points up.
-// It is a display rotation of the group only; off shows the camera axes as sent.
+// camera axes a standing wearer leans away from the viewer. Where the pose carries `down` (the
+// headset's IMU, protocol revision 1) upright turns the whole skeleton so that down, smoothed
+// over a few frames, points to −y: the body stands as gravity has it, bending over included.
+// Without it, upright pitches the skeleton about the x axis so that the pelvis-to-neck
+// direction points up. It is a display rotation of the group only; off shows the camera axes
+// as sent.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { COLORS } from './skeleton.js';
@@ -30,6 +33,7 @@ const CAMERA_FOV_DEG = 40;
 // neck does not swing the feet.
 const UPRIGHT_SMOOTHING = 0.12;
 const X_AXIS = new THREE.Vector3(1, 0, 0);
+const DOWN = new THREE.Vector3(0, -1, 0);
 
 export function opencvToThree(p, out = new THREE.Vector3()) {
   return out.set(p[0], -p[1], -p[2]);
@@ -92,6 +96,7 @@ export class SkeletonView {
     this.greyed = false;
     this.upright = true;
     this.uprightAxis = null;  // smoothed (y, z) of pelvis-to-neck, three.js axes
+    this.uprightDown = null;  // smoothed down (three.js axes) where the poses carry it
     this.dirty = true;
 
     new ResizeObserver(() => this.resize_()).observe(canvas.parentElement);
@@ -166,18 +171,30 @@ export class SkeletonView {
       placeBone(this.boneMeshes[b], points[child], points[parent]);
     });
     for (const { joint, mesh } of this.hipBones) placeBone(mesh, points[joint], this.pelvis.position);
-    this.updateUpright_(points[this.skeleton.names.indexOf('neck_01')]);
+    const down = Array.isArray(pose.down) && pose.down.length === 3 && pose.down.every(Number.isFinite)
+      ? opencvToThree(pose.down) : null;
+    this.updateUpright_(points[this.skeleton.names.indexOf('neck_01')], down);
     this.dirty = true;
   }
 
   setUpright(upright) {
     this.upright = upright;
     this.uprightAxis = null;
-    this.updateUpright_(null);
+    this.uprightDown = null;
+    this.updateUpright_(null, null);
   }
 
-  // Pitch about x that takes the smoothed pelvis-to-neck direction (in the y-z plane) to +y.
-  updateUpright_(neck) {
+  // With `down` (three.js axes): the rotation taking the smoothed down to −y. Without: the pitch
+  // about x that takes the smoothed pelvis-to-neck direction (in the y-z plane) to +y.
+  updateUpright_(neck, down) {
+    if (this.upright && down && down.lengthSq() > 1e-12) {
+      if (!this.uprightDown) this.uprightDown = down.clone().normalize();
+      this.uprightDown.lerp(down.normalize(), UPRIGHT_SMOOTHING).normalize();
+      if (this.group) this.group.quaternion.setFromUnitVectors(this.uprightDown, DOWN);
+      this.dirty = true;
+      return;
+    }
+    this.uprightDown = null;
     if (this.upright && neck) {
       const len = Math.hypot(neck.y, neck.z);
       if (len > 1e-6) {

@@ -29,8 +29,15 @@ struct PoseFrame {
   std::array<float, unrealego::kNumJoints * 3> joints_m{};
   // 14 limbs × (x, y, z): the Stereo Matcher's raw (unnormalised) parent→child direction.
   std::array<float, unrealego::kNumLimbs * 3> limb_directions{};
-  bool valid = false;       // false: no signal or a dropped frame; joints are stale or zero
-  float confidence = 0.0f;  // 0..1, from the limb directions' norms (see docs/model.md)
+  bool valid = false;  // false: no signal or a dropped frame; joints are stale or zero
+  // 0..1: the mean of joint_confidence where the model states it, else from the limb directions'
+  // norms (docs/model.md "Per-joint confidence").
+  float confidence = 0.0f;
+  // Per joint (reference §1.1 order): the expected error in millimetres, and the chance that the
+  // joint lies within 10 cm of the truth, from the model's joint error tables
+  // (core/joint_errors.hpp); NaN where the model states none.
+  std::array<float, unrealego::kNumJoints> joint_error_mm = nan_per_joint();
+  std::array<float, unrealego::kNumJoints> joint_confidence = nan_per_joint();
   // The network's 2D joints: left eye's 16 × (u, v), then the right eye's, in pixels of its
   // S×S input images (centre of the top-left pixel = (0, 0)). NaN where the network has no 2D
   // estimate (the head has no heatmap; variants without joint heatmaps have none at all).
@@ -40,6 +47,16 @@ struct PoseFrame {
   // or it stalled). The lifter reads it when its model has gravity_input.
   std::array<float, 3> down_device = nan_down();
   bool has_down() const { return down_device[0] == down_device[0]; }
+  // The same down in the joints' axes (the left camera's): what turns the pose upright. NaN when
+  // not known.
+  std::array<float, 3> down_joints = nan_down();
+
+  static constexpr std::array<float, unrealego::kNumJoints> nan_per_joint() {
+    std::array<float, unrealego::kNumJoints> a{};
+    for (float& v : a)
+      v = std::numeric_limits<float>::quiet_NaN();
+    return a;
+  }
 
   static constexpr std::array<float, 3> nan_down() {
     const float nan = std::numeric_limits<float>::quiet_NaN();

@@ -57,6 +57,11 @@ struct PoseEstimate {
   // what the geometric lifter lifts (docs/model.md). Empty without joint heatmaps.
   std::vector<float> keypoints_uv;
   std::vector<float> keypoint_confidence;
+  // J each: the joint's expected error (mm) and the chance it is within the tables' distance
+  // (10 cm) of the truth, from the checkpoint's joint error tables (core/joint_errors.hpp, fitted
+  // by `ego3dpose keypoints --fit-joint-errors`). Empty when the checkpoint has none.
+  std::vector<float> joint_error_mm;
+  std::vector<float> joint_confidence;
   // Only when asked for: [2·NH][H][W] joint maps (left, right) and [2·K·L][H][W] PE maps, K per
   // limb (trig: L cos, L sin, R cos, R sin); empty when the variant has no such maps.
   std::vector<float> joint_heatmaps;
@@ -103,6 +108,8 @@ class PoseEstimator {
   std::vector<PoseEstimate> estimate_batch(const float* stereo_chw, int batch,
                                            bool with_heatmaps = false,
                                            const std::vector<LifterContext>& contexts = {});
+  // Whether the checkpoint states per-joint errors (PoseEstimate::joint_error_mm).
+  bool states_joint_errors() const;
   // Whether the model reads down and height (model.lifter.gravity_input, height_input).
   bool reads_gravity() const;
   bool reads_height() const;

@@ -31,6 +31,10 @@ namespace ego3dpose::publish {
 inline constexpr uint32_t kMagic = 0x50443345u;
 // Bumped only for changes an old reader would misread (docs/protocol.md "Versioning").
 inline constexpr uint16_t kProtocolVersion = 1;
+// Compatible additions within the version (appended fields, new keys). 1: the pose's per-joint
+// confidence and expected error and down in the joints' axes (issue 35). Servers before it
+// send 0.
+inline constexpr uint16_t kProtocolRevision = 1;
 inline constexpr size_t kHeaderBytes = 12;
 // Upper bounds a reader enforces before it buffers anything.
 inline constexpr size_t kMaxServerPayloadBytes = 64 * 1024;
@@ -56,6 +60,7 @@ const char* format_name(Format format);
 // Sent first on every connection: what the numbers in the pose messages mean.
 struct HelloMessage {
   uint16_t protocol_version = kProtocolVersion;
+  uint16_t revision = kProtocolRevision;
   std::string server;    // e.g. "ego3dpose 0.1.0"
   std::string skeleton;  // "unrealego"
   std::vector<std::string> joint_names;

@@ -38,7 +38,10 @@ void deserialize_optimizer(torch::optim::Optimizer& optimizer, const std::string
 // Convenience: the network alone.
 void save_model(const std::string& path, const CheckpointInfo& info, Ego3DPoseNet& net);
 // Builds the network from the file's config and loads its weights; info is filled when given.
-Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info = nullptr);
+// `sections`, when given, receives the file's sections other than the weights ("joint_errors",
+// "trainer", ...).
+Ego3DPoseNet load_model(const std::string& path, CheckpointInfo* info = nullptr,
+                        std::map<std::string, std::string>* sections = nullptr);
 // Copies the heatmap networks (stage 1) of the model in `path` into `net`, whatever stage 2 the
 // two have (the paper's autoencoder or the geometric lifter). Throws CheckpointError naming the
 // file when it lacks a heatmap network `net` has, or its shapes differ.
