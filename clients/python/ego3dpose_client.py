@@ -91,6 +91,15 @@ def _string(payload, at):
     return payload[at:at + n].decode("utf-8", "replace"), at + n
 
 
+def _counters(payload, at, n):
+    out = {}
+    for _ in range(n):
+        name, at = _string(payload, at)
+        (out[name],) = struct.unpack_from("<Q", payload, at)
+        at += 8
+    return out, at
+
+
 def decode_binary(kind, p):
     if kind == HELLO:
         version, joints, limbs, revision = struct.unpack_from("<4H", p, 0)
@@ -131,15 +140,19 @@ def decode_binary(kind, p):
         at = STATUS_STRUCT.size
         state, at = _string(p, at)
         source, at = _string(p, at)
-        drops = {}
-        for _ in range(ndrops):
-            reason, at = _string(p, at)
-            (count,) = struct.unpack_from("<Q", p, at)
-            at += 8
-            drops[reason] = count
-        return {"type": "status", "time_ns": t, "state": state, "source": source,
-                "frames_in_per_s": fin, "frames_out_per_s": fout, "latency_p50_ms": p50,
-                "latency_p99_ms": p99, "drops": drops, "clients": clients}
+        drops, at = _counters(p, at, ndrops)
+        status = {"type": "status", "time_ns": t, "state": state, "source": source,
+                  "frames_in_per_s": fin, "frames_out_per_s": fout, "latency_p50_ms": p50,
+                  "latency_p99_ms": p99, "drops": drops, "clients": clients}
+        # Appended counters, from servers that send them: the connections', then the IMU's.
+        for key in ("connections", "imu"):
+            if at + 2 > len(p):
+                break
+            (n,) = struct.unpack_from("<H", p, at)
+            status[key], at = _counters(p, at + 2, n)
+        if not status.get("imu"):
+            status.pop("imu", None)
+        return status
     if kind == PONG:
         token, t = struct.unpack_from("<Qq", p, 0)
         return {"type": "pong", "token": token, "time_ns": t}
@@ -228,6 +241,9 @@ def main():
                       "drops: %s, clients %d" % (m["state"], m["source"], m["frames_in_per_s"] or 0,
                                                   m["frames_out_per_s"] or 0, m["latency_p50_ms"] or 0,
                                                   m["latency_p99_ms"] or 0, drops, m["clients"]), flush=True)
+                if m.get("imu"):
+                    print("  imu: " + ", ".join("%s %d" % kv for kv in sorted(m["imu"].items())),
+                          flush=True)
             elif m["type"] == "error":
                 print("server: %s: %s" % (m["code"], m["message"]), file=sys.stderr)
                 if m["code"] != "shutting_down":

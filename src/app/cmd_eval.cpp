@@ -28,6 +28,7 @@
 
 #include <ego3dpose/core/atomic_file.hpp>
 #include <ego3dpose/core/config_reader.hpp>
+#include <ego3dpose/core/joint_errors.hpp>
 #include <ego3dpose/core/metrics.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/core/skeleton.hpp>
@@ -272,6 +273,8 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
     };
   }
   HeatmapPeakErrors peaks(skeleton, estimator.image_size(), estimator.image_size() / 4);
+  // What the model states of each joint (its joint error tables), beside what is measured.
+  std::vector<float> stated_mm, measured_mm, stated_confidence;
   for_each_estimate(
       estimator, *source, settings.batch,
       [&](const StereoSample& sample, const model::PoseEstimate& estimate) {
@@ -285,6 +288,14 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
         }
         accumulator.add(sample.category, pred, gt);
         peaks.add(sample, estimate);
+        if (!estimate.joint_error_mm.empty()) {
+          for (int j : joints) {
+            const auto i = static_cast<size_t>(j);
+            stated_mm.push_back(estimate.joint_error_mm[i]);
+            stated_confidence.push_back(estimate.joint_confidence[i]);
+            measured_mm.push_back(static_cast<float>(1000.0 * (pred.row(j) - gt.row(j)).norm()));
+          }
+        }
       },
       context_of);
 
@@ -315,6 +326,35 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
         peak_summary["mean_px"].get<double>(), peak_summary["within_8px_percent"].get<double>(),
         peak_summary["within_16px_percent"].get<double>(), estimator.image_size());
   }
+  nlohmann::json stated;
+  if (!stated_mm.empty()) {
+    const std::vector<ReliabilityBin> bins = reliability_by_decile(stated_mm, measured_mm);
+    double within = 0.0, confidence = 0.0;
+    for (size_t k = 0; k < measured_mm.size(); ++k) {
+      within += measured_mm[k] <= 100.0F ? 1.0 : 0.0;
+      confidence += static_cast<double>(stated_confidence[k]);
+    }
+    within /= static_cast<double>(measured_mm.size());
+    confidence /= static_cast<double>(measured_mm.size());
+    std::cout << "\nstated joint errors by decile of the stated error (the model's joint error "
+                 "tables):\n";
+    std::cout << fmt::format("{:>8} {:>12} {:>12} {:>8}\n", "decile", "stated mm", "measured mm",
+                             "miss");
+    for (size_t d = 0; d < bins.size(); ++d) {
+      const ReliabilityBin& b = bins[d];
+      std::cout << fmt::format("{:>8} {:>12.1f} {:>12.1f} {:>7.0f}%\n", d + 1, b.stated_mm,
+                               b.measured_mm,
+                               100.0 * (b.stated_mm - b.measured_mm) / b.measured_mm);
+      stated["deciles"].push_back(
+          {{"stated_mm", b.stated_mm}, {"measured_mm", b.measured_mm}, {"count", b.count}});
+    }
+    stated["worst_relative_miss"] = worst_relative_miss(bins);
+    stated["mean_confidence"] = confidence;
+    stated["share_within_100mm"] = within;
+    std::cout << fmt::format(
+        "worst miss {:.0f} %; mean confidence {:.3f}, share of joints within 100 mm {:.3f}\n",
+        100.0 * worst_relative_miss(bins), confidence, within);
+  }
   nlohmann::json out;
   out["model"] = settings.estimator.checkpoint;
   out["data"] = settings.root;
@@ -322,6 +362,7 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
   out["context"] = told;
   out["overall"] = summary_json(overall, skeleton, joints);
   if (!peak_summary.is_null()) out["heatmap_peaks"] = peak_summary;
+  if (!stated.is_null()) out["stated_joint_errors"] = stated;
   if (rig_mismatch) out["rig_mismatch"] = *rig_mismatch;
   for (const auto& [name, s] : categories)
     out["categories"][name] = summary_json(s, skeleton, joints);

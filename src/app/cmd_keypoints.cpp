@@ -183,7 +183,11 @@ std::vector<float> report(const KeypointsArgs& args, KeypointSet& set, int image
       std::cout << fmt::format("down from the frames' JSON for {} samples\n", filled);
   }
   std::vector<float> lifter_errors = print_lifter_errors(args.model, set, args.threads, context);
-  if (const auto it = checkpoint.sections.find("joint_errors"); it != checkpoint.sections.end()) {
+  // The tables the daemon would use for these frames: told down, those for frames with it.
+  auto it = checkpoint.sections.find("joint_errors");
+  if (context.gravity && checkpoint.sections.count("joint_errors_with_down") != 0)
+    it = checkpoint.sections.find("joint_errors_with_down");
+  if (it != checkpoint.sections.end()) {
     print_reliability(JointErrorModel::from_json(it->second, args.model), keypoint_peaks(set),
                       lifter_errors);
   }
@@ -236,7 +240,10 @@ void run_keypoints(const KeypointsArgs& args) {
   if (args.fit_joint_errors.empty()) return;
   const JointErrorModel fitted = JointErrorModel::fit(unrealego_skeleton(), peaks, errors);
   std::map<std::string, std::string> sections = checkpoint.sections;
-  sections["joint_errors"] = fitted.to_json();
+  // Told down, the tables for frames the daemon has an IMU for; else those for frames without.
+  const std::string section =
+      context_choice(args.context).gravity ? "joint_errors_with_down" : "joint_errors";
+  sections[section] = fitted.to_json();
   model::write_checkpoint(args.fit_joint_errors, checkpoint.info, sections);
   std::string scores;
   for (size_t j = 0; j < fitted.num_joints(); ++j) {
@@ -246,8 +253,8 @@ void run_keypoints(const KeypointsArgs& args) {
   }
   std::cout << fmt::format(
       "joint error tables fitted on {} frames (told {}; scores: {}); "
-      "written with the model to {}\n",
-      errors.size() / fitted.num_joints(), args.context, scores, args.fit_joint_errors);
+      "written with the model to {} as its section {}\n",
+      errors.size() / fitted.num_joints(), args.context, scores, args.fit_joint_errors, section);
   std::cout << "on the fitting frames: ";
   print_reliability(fitted, peaks, errors);
 }

@@ -62,7 +62,9 @@ struct PoseEstimator::Impl {
   Ego3DPoseNet net{nullptr};
   torch::Device device{torch::kCPU};
   std::vector<Limb> limbs;
-  std::optional<JointErrorModel> joint_errors;
+  // The checkpoint's joint error tables: fitted told nothing, and (optional) told down, for the
+  // frames whose context has it.
+  std::optional<JointErrorModel> joint_errors, joint_errors_with_down;
   // A temporal lifter's earlier frames: capture times and keypoints ((2, NH, 2), (2, NH)).
   std::vector<int64_t> history_ns;
   std::vector<torch::Tensor> history_uv, history_confidence;
@@ -229,11 +231,15 @@ struct PoseEstimator::Impl {
         e.keypoints_uv.assign(uv, uv + per);
         const float* c = keypoint_confidence.data_ptr<float>() + b * (per / 2);
         e.keypoint_confidence.assign(c, c + per / 2);
-        if (joint_errors) {
-          e.joint_error_mm.resize(joint_errors->num_joints());
-          e.joint_confidence.resize(joint_errors->num_joints());
-          joint_errors->predict(e.keypoint_confidence.data(), e.joint_error_mm.data(),
-                                e.joint_confidence.data());
+        const bool told_down = contexts != nullptr && contexts[b].down_left.has_value() &&
+                               net->lifter && info.model.lifter.gravity_input;
+        const std::optional<JointErrorModel>& tables =
+            told_down && joint_errors_with_down ? joint_errors_with_down : joint_errors;
+        if (tables) {
+          e.joint_error_mm.resize(tables->num_joints());
+          e.joint_confidence.resize(tables->num_joints());
+          tables->predict(e.keypoint_confidence.data(), e.joint_error_mm.data(),
+                          e.joint_confidence.data());
         }
       }
       auto copy_maps = [b](const torch::Tensor& maps, std::vector<float>& target) {
@@ -276,19 +282,28 @@ PoseEstimator::PoseEstimator(const PoseEstimatorConfig& config) : impl_(std::mak
   impl_->device = torch::Device(config.device);
   std::map<std::string, std::string> sections;
   impl_->net = load_model(config.checkpoint, &impl_->info, &sections);
-  if (const auto it = sections.find("joint_errors"); it != sections.end()) {
+  for (auto [name, tables] :
+       {std::pair{"joint_errors", &impl_->joint_errors},
+        std::pair{"joint_errors_with_down", &impl_->joint_errors_with_down}}) {
+    const auto it = sections.find(name);
+    if (it == sections.end()) continue;
     try {
-      impl_->joint_errors = JointErrorModel::from_json(it->second, config.checkpoint);
+      *tables = JointErrorModel::from_json(it->second, config.checkpoint);
     } catch (const std::runtime_error& e) {
       throw CheckpointError(e.what());
     }
     const Skeleton& skeleton = impl_->info.model.skeleton();
-    if (impl_->joint_errors->num_joints() != static_cast<size_t>(skeleton.num_joints()) ||
-        impl_->joint_errors->num_heatmap_joints() != skeleton.heatmap_joints().size() ||
+    if ((*tables)->num_joints() != static_cast<size_t>(skeleton.num_joints()) ||
+        (*tables)->num_heatmap_joints() != skeleton.heatmap_joints().size() ||
         !variant_parts(impl_->info.model.variant).joint_heatmaps) {
       throw CheckpointError(config.checkpoint +
                             ": its joint error tables are for another skeleton than its model's");
     }
+  }
+  if (impl_->joint_errors_with_down && !impl_->joint_errors) {
+    throw CheckpointError(config.checkpoint +
+                          ": it has joint error tables for frames told down but none for frames "
+                          "told nothing");
   }
   if (config.mirror_average) {
     try {

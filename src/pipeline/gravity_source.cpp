@@ -123,4 +123,12 @@ LiveGravity::Stats LiveGravity::stats() const {
   return stats_;
 }
 
+std::map<std::string, uint64_t> LiveGravity::counters() const {
+  const Stats s = stats();
+  return {{"connected", s.connected ? 1 : 0},
+          {"samples", s.samples},
+          {"rejected", s.rejected},
+          {"losses", s.losses}};
+}
+
 }  // namespace ego3dpose::pipeline

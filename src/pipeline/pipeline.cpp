@@ -358,6 +358,10 @@ void Pipeline::maybe_report(int64_t now_ns, bool force) {
   s.drops["pool_exhausted"] = c.pool_exhausted;
   s.drops["reconnects"] = c.reconnects;
   s.drops["errors"] = errors_.load(std::memory_order_relaxed);
+  if (gravity_ != nullptr) {
+    s.imu = gravity_->counters();
+    s.imu["poses_without_down"] = without_down_.load(std::memory_order_relaxed);
+  }
   {
     std::lock_guard<std::mutex> lock(status_mutex_);
     s.clients = status_.clients;

@@ -437,14 +437,17 @@ std::string encode_status_binary(const PipelineStatus& s) {
       w.str(reason);
       w.u64(count);
     }
-    // Appended in protocol 1 (issue 38): a reader that predates it stops at the drops.
-    const size_t connections = std::min(s.connections.size(), kMaxDropReasons);
-    w.u16(static_cast<uint16_t>(connections));
-    written = 0;
-    for (const auto& [name, count] : s.connections) {
-      if (written++ == connections) break;
-      w.str(name);
-      w.u64(count);
+    // Appended in protocol 1 (issue 38; a reader that predates it stops at the drops), then in
+    // revision 1 (issue 35).
+    for (const auto* counters : {&s.connections, &s.imu}) {
+      const size_t count = std::min(counters->size(), kMaxDropReasons);
+      w.u16(static_cast<uint16_t>(count));
+      written = 0;
+      for (const auto& [name, value] : *counters) {
+        if (written++ == count) break;
+        w.str(name);
+        w.u64(value);
+      }
     }
   });
 }
@@ -535,13 +538,14 @@ Result<ServerMessage> decode_status_payload(ByteReader& r) {
     s.drops[reason] = count;
   }
   if (!r.ok()) return Result<ServerMessage>::failure("status: payload truncated");
-  if (r.remaining() > 0) {  // the connection counters, from servers that send them
-    const size_t connections = r.u16();
-    if (connections > kMaxDropReasons)
-      return Result<ServerMessage>::failure("status: too many connection counters");
-    for (size_t i = 0; i < connections && r.ok(); ++i) {
+  // Appended counters, from servers that send them: the connections', then the IMU's.
+  for (auto* counters : {&s.connections, &s.imu}) {
+    if (r.remaining() == 0) break;
+    const size_t count = r.u16();
+    if (count > kMaxDropReasons) return Result<ServerMessage>::failure("status: too many counters");
+    for (size_t i = 0; i < count && r.ok(); ++i) {
       std::string name = r.str();
-      s.connections[name] = r.u64();
+      (*counters)[name] = r.u64();
     }
     if (!r.ok()) return Result<ServerMessage>::failure("status: payload truncated");
   }
@@ -691,10 +695,12 @@ std::string encode_status_json(const PipelineStatus& s) {
   out.push_back('}');
   json_key(out, "clients");
   json_uint(out, s.clients);
-  if (!s.connections.empty()) {
-    json_key(out, "connections");
+  for (const auto& [key, counters] :
+       {std::pair{"connections", &s.connections}, std::pair{"imu", &s.imu}}) {
+    if (counters->empty()) continue;
+    json_key(out, key);
     out.push_back('{');
-    for (const auto& [name, count] : s.connections) {
+    for (const auto& [name, count] : *counters) {
       json_key(out, name);
       json_uint(out, count);
     }
@@ -793,13 +799,17 @@ Result<ServerMessage> decode_status_json(const Json& j) {
       return Result<ServerMessage>::failure("status: bad drop count");
     s.drops[reason] = count.get<uint64_t>();
   }
-  if (const Json* connections = member(j, "connections")) {  // absent from older servers
-    if (!connections->is_object() || connections->size() > kMaxDropReasons)
-      return Result<ServerMessage>::failure("status: \"connections\" is not an object");
-    for (const auto& [name, count] : connections->items()) {
+  // Absent from older servers (and `imu` without an IMU).
+  for (const auto& [key, counters] :
+       {std::pair{"connections", &s.connections}, std::pair{"imu", &s.imu}}) {
+    const Json* object = member(j, key);
+    if (object == nullptr) continue;
+    if (!object->is_object() || object->size() > kMaxDropReasons)
+      return Result<ServerMessage>::failure(fmt::format("status: \"{}\" is not an object", key));
+    for (const auto& [name, count] : object->items()) {
       if (!count.is_number_unsigned())
-        return Result<ServerMessage>::failure("status: bad connection count");
-      s.connections[name] = count.get<uint64_t>();
+        return Result<ServerMessage>::failure(fmt::format("status: bad \"{}\" count", key));
+      (*counters)[name] = count.get<uint64_t>();
     }
   }
   return ServerMessage{std::move(s)};

@@ -2,6 +2,10 @@
 // (small, untrained) checkpoint, and clients over binary TCP and WebSocket receive every pose in
 // order, equal to running the PoseEstimator directly on the same frames.
 #include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <map>
 #include <random>
 #include <string>
 #include <utility>
@@ -18,13 +22,16 @@
 #include <unistd.h>
 
 #include <ego3dpose/core/atomic_file.hpp>
+#include <ego3dpose/core/imu.hpp>
 #include <ego3dpose/core/rig.hpp>
 #include <ego3dpose/data/euroc.hpp>
+#include <ego3dpose/data/imu_csv.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 #include <ego3dpose/preproc/preprocess.hpp>
 #include <ego3dpose/publish/client.hpp>
+#include <ego3dpose/publish/humanoid.hpp>
 
 #include "model/model_test_util.hpp"
 #include "support/fake_systemd.hpp"
@@ -262,6 +269,183 @@ TEST(Daemon, ReplaysASequenceToTcpAndWebSocketClientsInOrder) {
     check(pose, 1e-5);  // JSON: decimal text
 
   EXPECT_EQ(daemon.terminate(15s), 0) << "SIGTERM must stop the daemon cleanly";
+}
+
+// ---- VMC with the headset's IMU: the avatar stands upright while the wearer looks down ----------
+
+// Unity-axes joints (x right, y up, z forward; pelvis-relative, metres) of a person standing with
+// arms out, as UnrealEgo names them.
+std::vector<std::pair<std::string, Eigen::Vector3d>> standing_t_pose() {
+  return {{"head", {0, 0.75, 0}},          {"neck_01", {0, 0.55, 0}},
+          {"upperarm_l", {-0.18, 0.5, 0}}, {"upperarm_r", {0.18, 0.5, 0}},
+          {"lowerarm_l", {-0.46, 0.5, 0}}, {"lowerarm_r", {0.46, 0.5, 0}},
+          {"hand_l", {-0.72, 0.5, 0}},     {"hand_r", {0.72, 0.5, 0}},
+          {"thigh_l", {-0.1, 0, 0}},       {"thigh_r", {0.1, 0, 0}},
+          {"calf_l", {-0.1, -0.45, 0}},    {"calf_r", {0.1, -0.45, 0}},
+          {"foot_l", {-0.1, -0.88, 0}},    {"foot_r", {0.1, -0.88, 0}},
+          {"ball_l", {-0.1, -0.88, 0.14}}, {"ball_r", {0.1, -0.88, 0.14}}};
+}
+
+// A checkpoint whose network outputs `joints_m` (camera axes, metres) whatever it sees: the pose
+// decoder's weights zero, its bias the pose in the network's units.
+std::string fixed_pose_checkpoint(const test::TempDir& dir, const std::vector<float>& joints_m) {
+  torch::manual_seed(5);
+  const model::ModelConfig config = tiny_model();
+  model::Ego3DPoseNet net(config);
+  {
+    torch::NoGradGuard no_grad;
+    net->autoencoder->pose_decoder->out->weight.zero_();
+    auto& bias = net->autoencoder->pose_decoder->out->bias;
+    for (size_t i = 0; i < joints_m.size(); ++i)
+      bias[static_cast<int64_t>(i)] =
+          joints_m[i] / static_cast<float>(config.normalisation.pose_unit_m);
+  }
+  model::CheckpointInfo info;
+  info.model = config;
+  info.stage = "untrained";
+  const std::string path = dir.file("fixed-pose.ckpt");
+  model::save_model(path, info, net);
+  return path;
+}
+
+// Every bone's local rotation in one VMC datagram (an OSC bundle of /VMC/Ext/Bone/Pos messages,
+// big-endian: name, position x y z, quaternion x y z w).
+std::map<std::string, Eigen::Quaterniond> vmc_bone_rotations(const std::string& datagram) {
+  std::map<std::string, Eigen::Quaterniond> out;
+  const auto big_endian = [&](size_t at) {
+    uint32_t v = 0;
+    for (size_t k = 0; k < 4; ++k)
+      v = (v << 8) | static_cast<uint8_t>(datagram[at + k]);
+    return v;
+  };
+  const auto osc_string = [&](size_t& at) {
+    const std::string s(datagram.c_str() + at);
+    at += (s.size() / 4 + 1) * 4;
+    return s;
+  };
+  if (datagram.rfind("#bundle", 0) != 0) return out;
+  for (size_t at = 16; at + 4 <= datagram.size();) {
+    const size_t size = big_endian(at);
+    size_t m = at + 4;
+    at = m + size;
+    if (osc_string(m) != "/VMC/Ext/Bone/Pos" || osc_string(m) != ",sfffffff") continue;
+    const std::string name = osc_string(m);
+    float v[7];
+    for (float& x : v) {
+      const uint32_t bits = big_endian(m);
+      std::memcpy(&x, &bits, sizeof x);
+      m += 4;
+    }
+    out[name] = Eigen::Quaterniond(v[6], v[3], v[4], v[5]);
+  }
+  return out;
+}
+
+// The global rotation of every bone, chained from the hips as the avatar software does.
+std::map<publish::HumanoidBone, Eigen::Quaterniond> global_rotations(
+    const std::map<std::string, Eigen::Quaterniond>& local) {
+  std::map<publish::HumanoidBone, Eigen::Quaterniond> global;
+  for (int b = 0; b < publish::kNumHumanoidBones; ++b) {  // parents come first
+    const auto bone = static_cast<publish::HumanoidBone>(b);
+    const Eigen::Quaterniond q = local.at(std::string(publish::bone_name(bone)));
+    const auto parent = publish::bone_parent(bone);
+    global[bone] = parent == bone ? q : global.at(parent) * q;
+  }
+  return global;
+}
+
+double tilt_from_up_deg(const std::map<publish::HumanoidBone, Eigen::Quaterniond>& global,
+                        publish::HumanoidBone bone) {
+  const Eigen::Vector3d d = global.at(bone) * publish::rest_direction(bone);
+  return std::acos(std::clamp(d.y(), -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+// The daemon replays a recording whose IMU says the headset is pitched 40° down, with a network
+// that sees an upright person through it: the avatar it drives over VMC stands upright (spine
+// and neck within 5° of vertical, legs hanging) and its head looks 40° down. Without the IMU the
+// same poses lean the avatar back by the head's pitch.
+TEST(Daemon, WithTheHeadsetsImuTheVmcAvatarStaysUprightWhileTheWearerLooksDown) {
+  constexpr double kPitchDeg = 40.0;
+  const double pitch = kPitchDeg * M_PI / 180.0;
+  test::TempDir dir;
+  const std::string sequence = dir.file("pitched");
+  {
+    data::EurocWriter writer(sequence, small_rig());
+    cv::Mat image(kImageSize, kImageSize, CV_8UC3, cv::Scalar(90, 120, 150));
+    for (int i = 0; i < kFrames; ++i)
+      writer.write_frame(1'000'000'000LL + i * 33'333'333LL, image, image);
+    writer.finish();
+  }
+  // The device (x right, y down, z forward) pitched down about its x axis, in a z-up world.
+  Eigen::Matrix3d level;
+  level.col(0) = -Eigen::Vector3d::UnitY();
+  level.col(1) = -Eigen::Vector3d::UnitZ();
+  level.col(2) = Eigen::Vector3d::UnitX();
+  const Eigen::Matrix3d world_from_device =
+      level * Eigen::AngleAxisd(-pitch, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const Trajectory still = [&](int64_t) {
+    DevicePose pose;
+    pose.R_world_from_device = Eigen::Quaterniond(world_from_device);
+    pose.p_device_in_world = {0, 0, 1.7};
+    return pose;
+  };
+  std::filesystem::create_directories(sequence + "/mav0/imu0");
+  data::write_imu_csv(sequence + "/mav0/imu0/data.csv",
+                      ideal_imu_samples(still, 500'000'000LL, 1'400'000'000LL, 200.0));
+
+  // The upright person as the pitched camera (the rig's left camera is the device) sees them.
+  Eigen::Matrix3d avatar_from_camera;
+  avatar_from_camera.col(0) = Eigen::Vector3d::UnitX();
+  avatar_from_camera.col(1) = Eigen::Vector3d(0.0, -std::cos(pitch), -std::sin(pitch));
+  avatar_from_camera.col(2) = Eigen::Vector3d(0.0, -std::sin(pitch), std::cos(pitch));
+  std::vector<float> joints(48, 0.0F);
+  for (const auto& [name, p] : standing_t_pose()) {
+    const Eigen::Vector3d c = avatar_from_camera.transpose() * p;
+    for (int k = 0; k < 3; ++k)
+      joints[static_cast<size_t>(unrealego_skeleton().index_of(name) * 3 + k)] =
+          static_cast<float>(c[k]);
+  }
+  const std::string checkpoint = fixed_pose_checkpoint(dir, joints);
+
+  const auto avatar = [&](const std::string& imu) {
+    const std::vector<uint16_t> ports = test::free_ports(3);
+    UdpReceiver vmc;
+    const std::string config = dir.write(
+        "vmc-" + imu + ".yaml",
+        "rig: " + std::string(EGO3DPOSE_SOURCE_DIR) +
+            "/config/rigs/glasses-kb-1024.yaml\n"
+            "preproc: {output_size: 64}\n"
+            "capture:\n  source: replay_euroc\n  replay: {path: " +
+            sequence + ", rate: 10, loop: true}\nmodel: {checkpoint: " + checkpoint +
+            ", threads: 1, warmup_runs: 1}\npublish: {tcp_port: " + std::to_string(ports[0]) +
+            ", json_port: " + std::to_string(ports[1]) +
+            ", websocket_port: " + std::to_string(ports[2]) + "}\nwearer: {imu: " + imu +
+            "}\nvmc: {enabled: true, host: 127.0.0.1, port: " + std::to_string(vmc.port) + "}\n");
+    test::FakeSystemd systemd(dir.file("notify-" + imu + ".sock"));
+    Daemon daemon({"--config", config}, systemd.path());
+    EXPECT_TRUE(systemd.wait_for("READY=1", 60s)) << "the daemon never became ready";
+    std::map<std::string, Eigen::Quaterniond> bones;
+    for (int i = 0; i < 50 && bones.size() < static_cast<size_t>(publish::kNumHumanoidBones); ++i)
+      for (const auto& [name, q] : vmc_bone_rotations(vmc.receive()))
+        bones[name] = q;
+    EXPECT_EQ(daemon.terminate(15s), 0);
+    return bones;
+  };
+
+  const auto upright = avatar("auto");
+  ASSERT_EQ(upright.size(), static_cast<size_t>(publish::kNumHumanoidBones));
+  const auto global = global_rotations(upright);
+  EXPECT_LT(tilt_from_up_deg(global, publish::HumanoidBone::kSpine), 5.0);
+  EXPECT_LT(tilt_from_up_deg(global, publish::HumanoidBone::kNeck), 5.0);
+  EXPECT_GT(tilt_from_up_deg(global, publish::HumanoidBone::kLeftUpperLeg), 175.0);
+  const Eigen::Vector3d gaze = global.at(publish::HumanoidBone::kHead) * Eigen::Vector3d::UnitZ();
+  EXPECT_NEAR(std::asin(-gaze.y()) * 180.0 / M_PI, kPitchDeg, 5.0) << "the head looks down";
+
+  const auto leaning = avatar("none");
+  ASSERT_EQ(leaning.size(), static_cast<size_t>(publish::kNumHumanoidBones));
+  EXPECT_NEAR(tilt_from_up_deg(global_rotations(leaning), publish::HumanoidBone::kSpine), kPitchDeg,
+              5.0)
+      << "without the IMU the head is taken as level and the body leans back";
 }
 
 // ego3dposed on the bundled rig and `config_text`, run to its exit: the exit code (-1 if it did

@@ -78,6 +78,15 @@ TEST(Eval, SetOverridesTheOptions) {
   EXPECT_EQ(result["split"], "validation");
   EXPECT_EQ(result["overall"]["frames"], 2);
   EXPECT_GT(result["overall"]["mpjpe_mm"].get<double>(), 0.0);
+  // The shipped model states each joint's error; eval sets what it states beside what it
+  // measured, by decile of the stated error.
+  ASSERT_TRUE(result.contains("stated_joint_errors")) << result.dump();
+  const auto& stated = result["stated_joint_errors"];
+  ASSERT_EQ(stated["deciles"].size(), 10U);  // 2 frames × 16 joints
+  for (const auto& d : stated["deciles"])
+    EXPECT_GT(d["stated_mm"].get<double>(), 0.0);
+  EXPECT_GE(stated["mean_confidence"].get<double>(), 0.0);
+  EXPECT_LE(stated["mean_confidence"].get<double>(), 1.0);
   // data.rig is read: one that is not there is an error naming it.
   try {
     run_cli({"eval", "--model", model, "--data", dir.file("data"), "--set", "data.split=validation",

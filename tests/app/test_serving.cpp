@@ -8,7 +8,6 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include <ego3dpose/core/joint_errors.hpp>
 #include <ego3dpose/model/checkpoint_format.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/nn/networks.hpp>
@@ -17,6 +16,7 @@
 
 #include "model/model_test_util.hpp"
 #include "serving.hpp"
+#include "support/joint_error_tables.hpp"
 #include "support/temp_dir.hpp"
 
 namespace ego3dpose::app {
@@ -100,17 +100,8 @@ TEST(EstimatorModel, ANetworkThatOutputsNaNOrAFarAwayBodyIsSentAsInvalid) {
 TEST(EstimatorModel, StatesEachJointsErrorAndConfidenceFromTheCheckpointsTables) {
   test::TempDir dir;
   const std::string plain = checkpoint_with_pose_bias(dir, 0.01f);
-  const Skeleton& skeleton = unrealego_skeleton();
-  const size_t nh = skeleton.heatmap_joints().size();
-  std::vector<float> peaks, errors;
-  for (int i = 0; i < 400; ++i) {
-    const float quality = static_cast<float>(i % 40) / 40.0F;
-    peaks.insert(peaks.end(), 2 * nh, quality);
-    for (int j = 0; j < skeleton.num_joints(); ++j)
-      errors.push_back((250.0F - 200.0F * quality) * (1.0F + 0.05F * static_cast<float>(j)));
-  }
   model::CheckpointFile file = model::read_checkpoint(plain);
-  file.sections["joint_errors"] = JointErrorModel::fit(skeleton, peaks, errors).to_json();
+  file.sections["joint_errors"] = test::graded_joint_error_tables(0.05F).to_json();
   const std::string stated = dir.file("stated.ckpt");
   model::write_checkpoint(stated, file.info, file.sections);
 

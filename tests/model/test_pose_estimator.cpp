@@ -6,12 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <ego3dpose/core/config_reader.hpp>
-#include <ego3dpose/core/joint_errors.hpp>
 #include <ego3dpose/model/checkpoint_format.hpp>
 #include <ego3dpose/model/nn/checkpoint.hpp>
 #include <ego3dpose/model/pose_estimator.hpp>
 
 #include "model/model_test_util.hpp"
+#include "support/joint_error_tables.hpp"
 
 namespace ego3dpose::model {
 namespace {
@@ -244,16 +244,7 @@ TEST(PoseEstimator, ATemporalLifterReadsTheFramesBeforeAndStartsAgainAfterAReset
 // are for another skeleton, refuse the checkpoint with its path.
 TEST(PoseEstimator, JointErrorTablesStateEachJointsErrorFromItsPeaks) {
   Fixture f(Variant::kFull, "joint_errors");
-  const Skeleton& skeleton = unrealego_skeleton();
-  const size_t nh = skeleton.heatmap_joints().size();
-  std::vector<float> peaks, errors;
-  for (int i = 0; i < 400; ++i) {
-    const float quality = static_cast<float>(i % 40) / 40.0F;
-    peaks.insert(peaks.end(), 2 * nh, quality);
-    errors.insert(errors.end(), static_cast<size_t>(skeleton.num_joints()),
-                  200.0F - 150.0F * quality);
-  }
-  const JointErrorModel tables = JointErrorModel::fit(skeleton, peaks, errors);
+  const JointErrorModel tables = test::graded_joint_error_tables();
   CheckpointFile file = read_checkpoint(f.path);
   const auto with_section = [&](const std::string& name, const std::string& json) {
     auto sections = file.sections;
@@ -293,6 +284,51 @@ TEST(PoseEstimator, JointErrorTablesStateEachJointsErrorFromItsPeaks) {
   other.replace(other.find("\"heatmap_joints\":15"), 19, "\"heatmap_joints\":17");
   config.checkpoint = with_section("other.ckpt", other);
   EXPECT_THROW(PoseEstimator{config}, CheckpointError);
+}
+
+// A model that reads down states the errors of its tables fitted told down for the frames it is
+// told down, and the others' for the rest.
+TEST(PoseEstimator, FramesToldDownStateTheTablesFittedToldDown) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("ego3dpose_pe_" + std::to_string(::getpid()) + "told_down");
+  fs::create_directories(dir);
+  ModelConfig model = test_util::tiny_lifter_config();
+  model.lifter.gravity_input = true;
+  torch::manual_seed(8);
+  Ego3DPoseNet net(model);
+  CheckpointInfo info;
+  info.model = model;
+  info.stage = "lifter";
+  const std::string plain = (dir / "plain.ckpt").string();
+  save_model(plain, info, net);
+  CheckpointFile file = read_checkpoint(plain);
+  const JointErrorModel without_down = test::graded_joint_error_tables();
+  const JointErrorModel with_down = test::graded_joint_error_tables(0.5F);
+  file.sections["joint_errors"] = without_down.to_json();
+  file.sections["joint_errors_with_down"] = with_down.to_json();
+  const std::string both = (dir / "both.ckpt").string();
+  write_checkpoint(both, file.info, file.sections);
+  PoseEstimatorConfig config;
+  config.checkpoint = both;
+  config.threads = 1;
+  PoseEstimator estimator(config);
+  const std::vector<float> data = random_pairs(1, 64, 4);
+  LifterContext told;
+  told.down_left = Eigen::Vector3f(0.0F, 0.7F, 0.714F);
+  for (const auto& [context, tables] :
+       {std::pair{LifterContext{}, &without_down}, std::pair{told, &with_down}}) {
+    const PoseEstimate e = estimator.estimate(data.data(), false, std::nullopt, context);
+    std::vector<float> want(16), confidence(16);
+    tables->predict(e.keypoint_confidence.data(), want.data(), confidence.data());
+    EXPECT_EQ(e.joint_error_mm, want);
+  }
+  // Tables told down alone are refused: frames without down would state nothing.
+  file.sections.erase("joint_errors");
+  const std::string only = (dir / "only.ckpt").string();
+  write_checkpoint(only, file.info, file.sections);
+  config.checkpoint = only;
+  EXPECT_THROW(PoseEstimator{config}, CheckpointError);
+  fs::remove_all(dir);
 }
 
 TEST(PoseEstimator, BadCheckpointIsRejected) {

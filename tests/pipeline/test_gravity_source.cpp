@@ -105,8 +105,9 @@ class NullSink final : public PoseSink {
   void publish(const std::shared_ptr<const PoseFrame>& pose) override {
     downs.push_back(pose->down_device);
   }
-  void publish_status(const PipelineStatus&) override {}
+  void publish_status(const PipelineStatus& status) override { last_status = status; }
   std::vector<std::array<float, 3>> downs;
+  PipelineStatus last_status;
 };
 
 TEST(Pipeline, PosesCarryDownFromTheGravitySourceAndGoOnWithoutIt) {
@@ -149,6 +150,8 @@ TEST(Pipeline, PosesCarryDownFromTheGravitySourceAndGoOnWithoutIt) {
     known += has ? 1 : 0;
   }
   EXPECT_EQ(pipeline.poses_without_down(), 8U - known);
+  // The status at the end of the stream says so too (docs/protocol.md "status").
+  EXPECT_EQ(sink.last_status.imu.at("poses_without_down"), 8U - known);
 }
 
 }  // namespace
@@ -216,10 +219,16 @@ TEST(LiveGravity, AnUnpluggedImuGoesCameraOnlyAndComesBack) {
   // While it is gone, the reopening says what is missing.
   EXPECT_NE(gravity.stats().last_error.find("no IIO IMU"), std::string::npos)
       << gravity.stats().last_error;
+  EXPECT_EQ(gravity.counters().at("connected"), 0u);
   emu.replug("bmi160");
   ASSERT_TRUE(eventually([&] { return gravity.down_in_device(live_frame()).has_value(); }));
   EXPECT_TRUE(gravity.stats().connected);
   EXPECT_EQ(gravity.stats().losses, 1u);
+  // What the status message's `imu` object reports.
+  const auto counters = gravity.counters();
+  EXPECT_EQ(counters.at("connected"), 1u);
+  EXPECT_EQ(counters.at("losses"), 1u);
+  EXPECT_GT(counters.at("samples"), 0u);
 }
 
 TEST(LiveGravity, AStalledImuGivesNoDownAndNoImuAtAllIsSaid) {

@@ -69,6 +69,7 @@ PipelineStatus sample_status() {
   s.drops = {{"stale", 12}, {"corrupt", 1}, {"unpaired", 0}};
   s.clients = 3;
   s.connections = {{"refused", 2}, {"stalled", 1}};
+  s.imu = {{"connected", 1}, {"poses_without_down", 4}, {"samples", 12000}};
   return s;
 }
 
@@ -76,16 +77,21 @@ bool same_status(const PipelineStatus& a, const PipelineStatus& b) {
   return a.time_ns == b.time_ns && a.state == b.state && a.source == b.source &&
          a.frames_in_per_s == b.frames_in_per_s && a.frames_out_per_s == b.frames_out_per_s &&
          a.latency_p50_ms == b.latency_p50_ms && a.latency_p99_ms == b.latency_p99_ms &&
-         a.drops == b.drops && a.clients == b.clients && a.connections == b.connections;
+         a.drops == b.drops && a.clients == b.clients && a.connections == b.connections &&
+         a.imu == b.imu;
 }
 
 std::vector<ServerMessage> every_server_message() {
   PipelineStatus without_counters = sample_status();  // as a server before issue 38 sent it
   without_counters.connections.clear();
+  without_counters.imu.clear();
+  PipelineStatus without_imu = sample_status();  // a daemon without an IMU
+  without_imu.imu.clear();
   return {make_hello(unrealego_skeleton(), "ego3dpose test"),
           sample_pose(7),
           sample_status(),
           without_counters,
+          without_imu,
           PongMessage{0xfedcba9876543210ull, 123'456'789},
           ErrorMessage{ErrorCode::kClientLimit, "client limit of 2 reached"}};
 }

@@ -96,6 +96,9 @@ struct PipelineStatus {
   // The publisher's counters (refused, stalled, ...: docs/protocol.md "status"); filled in by
   // the server, like `clients`.
   std::map<std::string, uint64_t> connections;
+  // With an IMU in the loop: poses_without_down (camera-only poses since the start) and the IMU's
+  // own counters (a live one's connected, samples, rejected, losses). Empty without an IMU.
+  std::map<std::string, uint64_t> imu;
 };
 
 }  // namespace ego3dpose

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -31,6 +32,9 @@ class GravitySource {
   // Unit down in the rig's device frame at the pair's capture time, or nullopt.
   virtual std::optional<Eigen::Vector3d> down_in_device(const capture::StereoFrame& frame) = 0;
   virtual std::string describe() const = 0;
+  // What the status message's `imu` object reports besides the pipeline's poses_without_down
+  // (docs/protocol.md "status"); none by default.
+  virtual std::map<std::string, uint64_t> counters() const { return {}; }
 };
 
 // The IMU of a recording (EuRoC mav0/imu0): the attitude filter runs over the samples once, in
@@ -73,6 +77,8 @@ class LiveGravity final : public GravitySource {
 
   std::optional<Eigen::Vector3d> down_in_device(const capture::StereoFrame& frame) override;
   std::string describe() const override;
+  // connected (1 while samples arrive), samples, rejected, losses: Stats as numbers.
+  std::map<std::string, uint64_t> counters() const override;
 
   struct Stats {
     bool connected = false;
