@@ -136,8 +136,8 @@ sim::PoseAugmentation read_pose_augmentation(ConfigReader& section) {
   section.check(augmentation.limb_swap >= 0.0 && augmentation.limb_swap <= 1.0, "limb_swap",
                 "must lie in [0, 1]");
   section.get("random_arms", augmentation.random_arms);
-  section.check(augmentation.random_arms >= 0.0 && augmentation.random_arms <= 1.0,
-                "random_arms", "must lie in [0, 1]");
+  section.check(augmentation.random_arms >= 0.0 && augmentation.random_arms <= 1.0, "random_arms",
+                "must lie in [0, 1]");
   return augmentation;
 }
 

@@ -34,6 +34,7 @@
 #include <ego3dpose/publish/humanoid.hpp>
 
 #include "model/model_test_util.hpp"
+#include "support/avatar_poses.hpp"
 #include "support/fake_systemd.hpp"
 #include "support/ports.hpp"
 #include "support/sequences.hpp"
@@ -273,19 +274,6 @@ TEST(Daemon, ReplaysASequenceToTcpAndWebSocketClientsInOrder) {
 
 // ---- VMC with the headset's IMU: the avatar stands upright while the wearer looks down ----------
 
-// Unity-axes joints (x right, y up, z forward; pelvis-relative, metres) of a person standing with
-// arms out, as UnrealEgo names them.
-std::vector<std::pair<std::string, Eigen::Vector3d>> standing_t_pose() {
-  return {{"head", {0, 0.75, 0}},          {"neck_01", {0, 0.55, 0}},
-          {"upperarm_l", {-0.18, 0.5, 0}}, {"upperarm_r", {0.18, 0.5, 0}},
-          {"lowerarm_l", {-0.46, 0.5, 0}}, {"lowerarm_r", {0.46, 0.5, 0}},
-          {"hand_l", {-0.72, 0.5, 0}},     {"hand_r", {0.72, 0.5, 0}},
-          {"thigh_l", {-0.1, 0, 0}},       {"thigh_r", {0.1, 0, 0}},
-          {"calf_l", {-0.1, -0.45, 0}},    {"calf_r", {0.1, -0.45, 0}},
-          {"foot_l", {-0.1, -0.88, 0}},    {"foot_r", {0.1, -0.88, 0}},
-          {"ball_l", {-0.1, -0.88, 0.14}}, {"ball_r", {0.1, -0.88, 0.14}}};
-}
-
 // A checkpoint whose network outputs `joints_m` (camera axes, metres) whatever it sees: the pose
 // decoder's weights zero, its bias the pose in the network's units.
 std::string fixed_pose_checkpoint(const test::TempDir& dir, const std::vector<float>& joints_m) {
@@ -399,7 +387,7 @@ TEST(Daemon, WithTheHeadsetsImuTheVmcAvatarStaysUprightWhileTheWearerLooksDown) 
   avatar_from_camera.col(1) = Eigen::Vector3d(0.0, -std::cos(pitch), -std::sin(pitch));
   avatar_from_camera.col(2) = Eigen::Vector3d(0.0, -std::sin(pitch), std::cos(pitch));
   std::vector<float> joints(48, 0.0F);
-  for (const auto& [name, p] : standing_t_pose()) {
+  for (const auto& [name, p] : test::t_pose()) {
     const Eigen::Vector3d c = avatar_from_camera.transpose() * p;
     for (int k = 0; k < 3; ++k)
       joints[static_cast<size_t>(unrealego_skeleton().index_of(name) * 3 + k)] =

@@ -9,6 +9,8 @@
 #include <ego3dpose/core/skeleton.hpp>
 #include <ego3dpose/publish/humanoid.hpp>
 
+#include "support/avatar_poses.hpp"
+
 namespace ego3dpose::publish {
 namespace {
 
@@ -34,16 +36,7 @@ PoseFrame from_avatar(const std::vector<std::pair<std::string, Vector3d>>& joint
   return pose;
 }
 
-std::vector<std::pair<std::string, Vector3d>> t_pose() {
-  return {{"head", {0, 0.75, 0}},          {"neck_01", {0, 0.55, 0}},
-          {"upperarm_l", {-0.18, 0.5, 0}}, {"upperarm_r", {0.18, 0.5, 0}},
-          {"lowerarm_l", {-0.46, 0.5, 0}}, {"lowerarm_r", {0.46, 0.5, 0}},
-          {"hand_l", {-0.72, 0.5, 0}},     {"hand_r", {0.72, 0.5, 0}},
-          {"thigh_l", {-0.1, 0, 0}},       {"thigh_r", {0.1, 0, 0}},
-          {"calf_l", {-0.1, -0.45, 0}},    {"calf_r", {0.1, -0.45, 0}},
-          {"foot_l", {-0.1, -0.88, 0}},    {"foot_r", {0.1, -0.88, 0}},
-          {"ball_l", {-0.1, -0.93, 0.14}}, {"ball_r", {0.1, -0.93, 0.14}}};
-}
+using test::t_pose;
 
 TEST(Humanoid, ATPoseGivesRestRotationsWhateverTheCameraPitch) {
   const std::vector<std::pair<std::string, Vector3d>> joints = t_pose();
