@@ -1,6 +1,6 @@
 // `ego3dpose eval` takes its settings from its options with --set on top: the shipped model is
-// scored on a two-frame dataset whose split and rig come from --set, and a missing dataset folder
-// says to pass --data.
+// scored on a two-frame dataset whose split and rig come from --set (and sets the joint errors it
+// states beside the measured ones), and a missing dataset folder says to pass --data.
 #include <fstream>
 
 #include <gtest/gtest.h>
