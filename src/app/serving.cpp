@@ -38,6 +38,7 @@ std::optional<std::string> implausible_pose(const PoseFrame& pose) {
 void EstimatorModel::estimate(const float* input, PoseFrame& out) {
   // The capture time orders a temporal lifter's history (PoseEstimator::reset_history).
   model::LifterContext context;
+  out.down_joints = PoseFrame::nan_down();
   if (left_from_device_ && out.has_down()) {
     const Eigen::Vector3d down(static_cast<double>(out.down_device[0]),
                                static_cast<double>(out.down_device[1]),

@@ -244,7 +244,11 @@ bool Pipeline::process_frame(capture::StereoFrame&& frame) {
 
   std::shared_ptr<PoseFrame> pose = poses_.acquire();
   pose->sequence = sequence;
+  // A pooled pose still holds its last frame's: what the model fills is unknown until it does.
   pose->down_device = PoseFrame::nan_down();
+  pose->down_joints = PoseFrame::nan_down();
+  pose->joint_error_mm = PoseFrame::nan_per_joint();
+  pose->joint_confidence = PoseFrame::nan_per_joint();
   if (down) {
     for (int k = 0; k < 3; ++k)
       pose->down_device[static_cast<size_t>(k)] = static_cast<float>((*down)[k]);

@@ -1,6 +1,7 @@
 // Down for each replayed frame from its recording's IMU, and the pipeline handing it on with the
 // pose, camera-only where there is none.
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -95,6 +96,8 @@ class DownRecordingModel final : public PoseModel {
  public:
   void estimate(const float*, PoseFrame& out) override {
     seen.push_back(out.down_device);
+    // As the daemon's model does: down in the joints' axes where it is known.
+    if (out.has_down()) out.down_joints = out.down_device;
     out.valid = true;
   }
   std::vector<std::array<float, 3>> seen;
@@ -104,9 +107,10 @@ class NullSink final : public PoseSink {
  public:
   void publish(const std::shared_ptr<const PoseFrame>& pose) override {
     downs.push_back(pose->down_device);
+    joint_downs.push_back(pose->down_joints);
   }
   void publish_status(const PipelineStatus& status) override { last_status = status; }
-  std::vector<std::array<float, 3>> downs;
+  std::vector<std::array<float, 3>> downs, joint_downs;
   PipelineStatus last_status;
 };
 
@@ -125,7 +129,9 @@ TEST(Pipeline, PosesCarryDownFromTheGravitySourceAndGoOnWithoutIt) {
   preproc::StereoPreprocessor pre(rig, pc);
   DownRecordingModel model;
   NullSink sink;
-  Pipeline pipeline(source, pre, model, {&sink}, PipelineConfig{});
+  PipelineConfig config;
+  config.pose_pool = 2;  // pooled poses are reused: none may keep an earlier frame's down
+  Pipeline pipeline(source, pre, model, {&sink}, config);
   pipeline.set_gravity_source(&gravity);
   while (pipeline.step(10ms) == Pipeline::StepResult::kPose) {
   }
@@ -146,6 +152,7 @@ TEST(Pipeline, PosesCarryDownFromTheGravitySourceAndGoOnWithoutIt) {
     }
     if (i >= 6) {
       EXPECT_FALSE(has) << i;  // 60 ms past the last sample
+      EXPECT_TRUE(std::isnan(sink.joint_downs[i][0])) << i;
     }
     known += has ? 1 : 0;
   }
