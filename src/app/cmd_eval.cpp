@@ -328,14 +328,9 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
   }
   nlohmann::json stated;
   if (!stated_mm.empty()) {
-    const std::vector<ReliabilityBin> bins = reliability_by_decile(stated_mm, measured_mm);
-    double within = 0.0, confidence = 0.0;
-    for (size_t k = 0; k < measured_mm.size(); ++k) {
-      within += measured_mm[k] <= 100.0F ? 1.0 : 0.0;
-      confidence += static_cast<double>(stated_confidence[k]);
-    }
-    within /= static_cast<double>(measured_mm.size());
-    confidence /= static_cast<double>(measured_mm.size());
+    const StatedErrorReport report =
+        stated_error_report(stated_mm, stated_confidence, measured_mm, 0.1);
+    const std::vector<ReliabilityBin>& bins = report.deciles;
     std::cout << "\nstated joint errors by decile of the stated error (the model's joint error "
                  "tables):\n";
     std::cout << fmt::format("{:>8} {:>12} {:>12} {:>8}\n", "decile", "stated mm", "measured mm",
@@ -348,12 +343,12 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
       stated["deciles"].push_back(
           {{"stated_mm", b.stated_mm}, {"measured_mm", b.measured_mm}, {"count", b.count}});
     }
-    stated["worst_relative_miss"] = worst_relative_miss(bins);
-    stated["mean_confidence"] = confidence;
-    stated["share_within_100mm"] = within;
+    stated["worst_relative_miss"] = report.worst_relative_miss;
+    stated["mean_confidence"] = report.mean_confidence;
+    stated["share_within_100mm"] = report.share_within;
     std::cout << fmt::format(
         "worst miss {:.0f} %; mean confidence {:.3f}, share of joints within 100 mm {:.3f}\n",
-        100.0 * worst_relative_miss(bins), confidence, within);
+        100.0 * report.worst_relative_miss, report.mean_confidence, report.share_within);
   }
   nlohmann::json out;
   out["model"] = settings.estimator.checkpoint;

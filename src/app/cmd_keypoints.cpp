@@ -132,24 +132,19 @@ void print_reliability(const JointErrorModel& stated, const std::vector<float>& 
         "keypoints: the model's joint error tables do not fit these keypoints' joints");
   }
   std::vector<float> expected(errors.size()), confidence(errors.size());
-  double within = 0.0, confidence_sum = 0.0;
   for (size_t i = 0; i < errors.size() / nj; ++i)
     stated.predict(&peaks[i * nh2], &expected[i * nj], &confidence[i * nj]);
-  for (size_t k = 0; k < errors.size(); ++k) {
-    within += static_cast<double>(errors[k]) <= 1000.0 * stated.within_m() ? 1.0 : 0.0;
-    confidence_sum += static_cast<double>(confidence[k]);
-  }
-  const std::vector<ReliabilityBin> bins = reliability_by_decile(expected, errors);
+  const StatedErrorReport report =
+      stated_error_report(expected, confidence, errors, stated.within_m());
   std::string deciles;
-  for (const ReliabilityBin& b : bins)
+  for (const ReliabilityBin& b : report.deciles)
     deciles +=
         fmt::format("{}{:.0f} / {:.0f}", deciles.empty() ? "" : ", ", b.stated_mm, b.measured_mm);
   std::cout << fmt::format(
       "stated errors by decile (stated / measured mm): {}; worst miss {:.0f} %; mean confidence "
       "{:.3f}, share within {:.0f} mm {:.3f}\n",
-      deciles, 100.0 * worst_relative_miss(bins),
-      confidence_sum / static_cast<double>(errors.size()), 1000.0 * stated.within_m(),
-      within / static_cast<double>(errors.size()));
+      deciles, 100.0 * report.worst_relative_miss, report.mean_confidence,
+      1000.0 * stated.within_m(), report.share_within);
 }
 
 // Reports on one set of keypoints: stage 1's 2D error and, with a lifter, the lifter's error per

@@ -293,6 +293,25 @@ std::vector<ReliabilityBin> reliability_by_decile(const std::vector<float>& stat
   return bins;
 }
 
+StatedErrorReport stated_error_report(const std::vector<float>& stated_mm,
+                                      const std::vector<float>& confidence,
+                                      const std::vector<float>& measured_mm, double within_m) {
+  if (confidence.size() != measured_mm.size()) {
+    throw std::invalid_argument("reliability: confidences and measured errors differ in count");
+  }
+  StatedErrorReport report;
+  report.deciles = reliability_by_decile(stated_mm, measured_mm);
+  report.worst_relative_miss = worst_relative_miss(report.deciles);
+  if (measured_mm.empty()) return report;
+  for (size_t k = 0; k < measured_mm.size(); ++k) {
+    report.mean_confidence += static_cast<double>(confidence[k]);
+    report.share_within += static_cast<double>(measured_mm[k]) <= 1000.0 * within_m ? 1.0 : 0.0;
+  }
+  report.mean_confidence /= static_cast<double>(measured_mm.size());
+  report.share_within /= static_cast<double>(measured_mm.size());
+  return report;
+}
+
 double worst_relative_miss(const std::vector<ReliabilityBin>& bins) {
   double worst = 0.0;
   for (const ReliabilityBin& b : bins) {

@@ -165,6 +165,16 @@ TEST(JointErrors, ReliabilityGroupsByStatedError) {
   EXPECT_DOUBLE_EQ(bins[0].measured_mm, 9.0);
   EXPECT_EQ(bins[9].count, 10U);
   EXPECT_NEAR(worst_relative_miss(bins), 0.5, 1e-12);
+
+  // The report beside them: confidences' mean and the share measured within 10 cm.
+  const std::vector<float> confidence(100, 0.25F);
+  std::vector<float> metres_apart(measured);
+  metres_apart[0] = 150.0F;  // measured (0, 2, ..., 198): 50 of 100 within 100 mm, then one not
+  const StatedErrorReport report = stated_error_report(stated, confidence, metres_apart, 0.1);
+  EXPECT_EQ(report.deciles.size(), 10U);
+  EXPECT_DOUBLE_EQ(report.mean_confidence, 0.25);
+  EXPECT_DOUBLE_EQ(report.share_within, 0.5);
+  EXPECT_THROW(stated_error_report(stated, {0.5F}, measured, 0.1), std::invalid_argument);
 }
 
 }  // namespace

@@ -78,4 +78,17 @@ std::vector<ReliabilityBin> reliability_by_decile(const std::vector<float>& stat
 // The largest |measured − stated| / measured over the bins (0 for none).
 double worst_relative_miss(const std::vector<ReliabilityBin>& bins);
 
+// What `keypoints --from` and `eval` report of a model's stated errors: the deciles, their worst
+// miss, and the mean stated confidence beside the share of joints measured within `within_m`.
+struct StatedErrorReport {
+  std::vector<ReliabilityBin> deciles;
+  double worst_relative_miss = 0.0;
+  double mean_confidence = 0.0;
+  double share_within = 0.0;
+};
+// One entry per (frame, joint) in each vector. Throws std::invalid_argument for sizes that differ.
+StatedErrorReport stated_error_report(const std::vector<float>& stated_mm,
+                                      const std::vector<float>& confidence,
+                                      const std::vector<float>& measured_mm, double within_m);
+
 }  // namespace ego3dpose
