@@ -329,7 +329,8 @@ nlohmann::json evaluate_split(model::PoseEstimator& estimator, const EvalSetting
   nlohmann::json stated;
   if (!stated_mm.empty()) {
     const StatedErrorReport report =
-        stated_error_report(stated_mm, stated_confidence, measured_mm, 0.1);
+        stated_error_report(stated_mm, stated_confidence, measured_mm,
+                            JointErrorModel::kDefaultWithinM);  // share_within_100mm
     const std::vector<ReliabilityBin>& bins = report.deciles;
     std::cout << "\nstated joint errors by decile of the stated error (the model's joint error "
                  "tables):\n";

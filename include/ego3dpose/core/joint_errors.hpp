@@ -24,6 +24,8 @@ namespace ego3dpose {
 class JointErrorModel {
  public:
   static constexpr int kBins = 10;
+  // The distance a confidence is the chance of being within, unless fit() is told another.
+  static constexpr double kDefaultWithinM = 0.1;
   enum class Score { kViewSum, kViewMax, kFrameMean };
 
   JointErrorModel() = default;
@@ -32,7 +34,8 @@ class JointErrorModel {
   // skeleton.heatmap_joints() order); `errors_mm`: frames × J joint errors (skeleton order).
   // Throws std::invalid_argument for sizes that disagree or fewer than 20·kBins frames.
   static JointErrorModel fit(const Skeleton& skeleton, const std::vector<float>& peaks,
-                             const std::vector<float>& errors_mm, double within_m = 0.1);
+                             const std::vector<float>& errors_mm,
+                             double within_m = kDefaultWithinM);
 
   bool empty() const { return joints_.empty(); }
   size_t num_joints() const { return joints_.size(); }
